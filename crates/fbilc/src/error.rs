@@ -1,0 +1,141 @@
+//! The library's error type.
+//!
+//! Everything that data can cause is an [`Error`]; `assert!` guards only
+//! internal invariants. Each message says what was wrong and, where it can,
+//! how to fix the input.
+
+/// Result alias used throughout the crate.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Errors returned by fbilc.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A vector or matrix has the wrong size.
+    #[error("{what}: expected {expected} entries, found {found}")]
+    DimensionMismatch {
+        /// Which input.
+        what: &'static str,
+        /// The size that was needed.
+        expected: usize,
+        /// The size that was given.
+        found: usize,
+    },
+    /// A NaN or infinite value in an input.
+    #[error("{what}: entry {index} is {value}, values must be finite")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// Position of the first offending entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A parameter outside its valid range.
+    #[error("invalid {name}: {reason}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
+    /// Two discrete systems with different sample times were combined.
+    #[error("sample times differ: {left} s and {right} s; discretise both at the same Ts")]
+    SampleTimeMismatch {
+        /// Sample time of the first system.
+        left: f64,
+        /// Sample time of the second system.
+        right: f64,
+    },
+    /// The plant has a direct feedthrough term, so the PID loop would be algebraic.
+    #[error(
+        "the plant has direct feedthrough D = {d}; the feedback loop and the lifted model \
+         (2.7)-(2.12) need a strictly proper plant (D = 0)"
+    )]
+    NotStrictlyProper {
+        /// The plant's D.
+        d: f64,
+    },
+    /// The closed loop is not asymptotically stable.
+    #[error(
+        "the closed loop with these PID gains is unstable: largest pole |z| = {radius:.6}; \
+         learning needs a stable loop (all |z| < 1, (4.5))"
+    )]
+    UnstableLoop {
+        /// Largest closed-loop pole modulus.
+        radius: f64,
+    },
+    /// A weighting matrix is not symmetric positive (semi)definite.
+    #[error("weight {name} is not {requirement}: {detail}")]
+    InvalidWeight {
+        /// `Q`, `R` or `S`.
+        name: &'static str,
+        /// "positive semidefinite", "symmetric", ...
+        requirement: &'static str,
+        /// Measured evidence, e.g. the smallest eigenvalue.
+        detail: String,
+    },
+    /// `G_d^T Q G_d + R + S` could not be factored.
+    #[error(
+        "G_d^T Q G_d + R + S is not positive definite, so the NOILC update (3.5) is not \
+         unique; make R + S positive definite"
+    )]
+    NotPositiveDefinite,
+    /// The lifted problem is ill-posed because the loop has no response at lag one.
+    #[error(
+        "the first Markov parameter g_1 = {g1:e} of G_c is zero: the lifted model (2.12) is \
+         singular and ILC cannot act on the error at the next sample"
+    )]
+    ZeroFirstMarkov {
+        /// The first Markov parameter.
+        g1: f64,
+    },
+    /// A learning run diverged or produced non-finite values.
+    #[error(
+        "learning diverged at trial {trial}: {detail}; check the model, the weights \
+         (beta >= 1 means no guaranteed convergence) and the initial loop"
+    )]
+    Diverged {
+        /// Trial index (0 = the initial trial).
+        trial: usize,
+        /// What was observed.
+        detail: String,
+    },
+    /// The least-squares problem of Algorithm 2 is rank deficient.
+    #[error(
+        "the information matrix phi of (3.15) is rank deficient (condition number {cond:e}): \
+         the logged error does not excite all three PID terms"
+    )]
+    RankDeficient {
+        /// Condition number of phi (infinite when a singular value is zero).
+        cond: f64,
+    },
+    /// A decomposition failed to converge.
+    #[error("numerical failure: {0}")]
+    Numerical(&'static str),
+}
+
+/// Returns an error naming `what` if any entry of `values` is NaN or infinite.
+pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(Error::NonFinite {
+            what,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Returns an error naming `what` unless `values.len() == expected`.
+pub(crate) fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() == expected {
+        Ok(())
+    } else {
+        Err(Error::DimensionMismatch {
+            what,
+            expected,
+            found: values.len(),
+        })
+    }
+}

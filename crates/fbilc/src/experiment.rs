@@ -1,0 +1,285 @@
+//! The whole pipeline of Section 5.2 as one call: analyse the initial loop,
+//! learn for `kappa` trials (Algorithm 1), fit the learned PID (Algorithm 2),
+//! and run every controller on every task (3.21).
+//!
+//! This is plain numerics: configs, files and plots belong to the CLI.
+
+use crate::closed_loop::{rms, ClosedLoop, Disturbances, TrialRecord};
+use crate::error::{Error, Result};
+use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::lifted::LiftedSystem;
+use crate::model::DiscreteSs;
+use crate::noilc::{DenseNoilc, NoilcWeights};
+use crate::pid::PidGains;
+use crate::reference::Trajectory;
+use crate::runner::{run_ilc, IlcSolution, Observer, SimulatedPlant};
+use faer::c64;
+
+/// A named reference to run controllers on without learning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// Name used in reports (`known`, `varying_yr1`, ...).
+    pub name: String,
+    /// The reference.
+    pub trajectory: Trajectory,
+}
+
+/// Everything Algorithm 1 and 2 need, plus the tasks to evaluate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    /// The model the learner lifts (2.9).
+    pub nominal: DiscreteSs,
+    /// The plant that is actually run (equal to `nominal` unless studying mismatch).
+    pub actual: DiscreteSs,
+    /// The initial PID.
+    pub pid: PidGains,
+    /// The known task that is learned.
+    pub reference: Trajectory,
+    /// NOILC weights.
+    pub weights: NoilcWeights,
+    /// `kappa`, the number of learning trials after trial 0.
+    pub trials: usize,
+    /// `u_0^ff(0..N-1)`; `None` means zero.
+    pub u0: Option<Vec<f64>>,
+    /// Tasks on which the initial and learned PIDs are run.
+    pub tasks: Vec<Task>,
+}
+
+/// The initial loop and the lifted problem, before any trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopAnalysis {
+    /// Closed-loop poles with the initial PID (roots of (4.4)).
+    pub poles: Vec<c64>,
+    /// Their largest modulus.
+    pub max_pole_radius: f64,
+    /// First Markov parameter of `G_c`.
+    pub g1: f64,
+    /// 2-norm condition number of `G_d`.
+    pub cond_gd: f64,
+    /// Convergence factor (4.6)/(4.27).
+    pub beta: f64,
+    /// Lifted trial length.
+    pub n: usize,
+}
+
+impl LoopAnalysis {
+    /// Whether Theorem 4.1's condition `beta < 1` holds.
+    pub fn converges(&self) -> bool {
+        self.beta < 1.0
+    }
+}
+
+/// One controller run on one task, with `u_ff = 0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskOutcome {
+    /// The simulated run (truncated if it diverged).
+    pub record: TrialRecord,
+    /// Largest closed-loop pole modulus of this controller on the plant.
+    pub max_pole_radius: f64,
+    /// True if the loop is unstable or the output left its bound.
+    pub diverged: bool,
+    /// RMSE over the whole run; `None` when diverged.
+    pub rmse: Option<f64>,
+    /// RMSE over the new part (samples from `new_from`); `None` when diverged
+    /// or when the task has a single segment.
+    pub rmse_new: Option<f64>,
+}
+
+/// Runs `gains` on `plant` tracking `y_d(0..N)` with no feedforward (3.21).
+///
+/// `new_from` is the first sample of the task's new part, if any. An unstable
+/// loop is reported as diverged (its RMSE would grow without bound with the
+/// run length) even when the run stayed inside the bound.
+pub fn run_task(
+    plant: &DiscreteSs,
+    gains: PidGains,
+    y_d: &[f64],
+    new_from: Option<usize>,
+) -> Result<TaskOutcome> {
+    let cl = ClosedLoop::new(plant.clone(), gains)?;
+    let max_pole_radius = cl.max_pole_radius()?;
+    let n = y_d.len().saturating_sub(1);
+    let record = cl.simulate(y_d, &vec![0.0; n], &Disturbances::none())?;
+    let diverged = max_pole_radius >= 1.0 || record.diverged_at.is_some();
+    let rmse = (!diverged).then(|| record.rmse());
+    let rmse_new = match new_from {
+        Some(s) if !diverged && s > 0 && s < record.len() => Some(rms(&record.e[s..])),
+        _ => None,
+    };
+    Ok(TaskOutcome {
+        record,
+        max_pole_radius,
+        diverged,
+        rmse,
+        rmse_new,
+    })
+}
+
+/// One task with every controller's outcome, in a fixed order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskResult {
+    /// Task name.
+    pub name: String,
+    /// First sample of the new part, for varying tasks.
+    pub new_from: Option<usize>,
+    /// `(controller name, outcome)`: `initial_pid`, then `learned_literal`
+    /// when the fit succeeded.
+    pub controllers: Vec<(String, TaskOutcome)>,
+}
+
+/// The outcome of [`run_experiment`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentResult {
+    /// The initial loop and lifted problem.
+    pub analysis: LoopAnalysis,
+    /// Algorithm 1's trials.
+    pub solution: IlcSolution,
+    /// Algorithm 2's literal fit, or why it failed.
+    pub literal: std::result::Result<LearnedPid, Error>,
+    /// Every controller on every task.
+    pub tasks: Vec<TaskResult>,
+}
+
+/// Builds the learner for `exp` and analyses the initial loop.
+pub fn prepare(exp: &Experiment) -> Result<(DenseNoilc, LoopAnalysis, ClosedLoop)> {
+    let ts = exp.nominal.ts();
+    exp.actual.check_same_ts(ts)?;
+    let y_d = exp.reference.sample(ts)?;
+    let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
+    let max_pole_radius = nominal.require_stable()?;
+    let poles = nominal.poles()?;
+    let lifted = LiftedSystem::from_loop(&nominal, &y_d)?;
+    let g1 = lifted.g1();
+    let cond_gd = lifted.condition_number()?;
+    let n = lifted.n();
+    let learner = DenseNoilc::new(lifted, exp.weights.clone())?;
+    let beta = learner.beta()?;
+    let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
+    Ok((
+        learner,
+        LoopAnalysis {
+            poles,
+            max_pole_radius,
+            g1,
+            cond_gd,
+            beta,
+            n,
+        },
+        actual,
+    ))
+}
+
+/// Runs Algorithm 1 on the actual plant, Algorithm 2, and every task.
+pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result<ExperimentResult> {
+    let (learner, analysis, actual) = prepare(exp)?;
+    actual.require_stable()?;
+    let ts = exp.nominal.ts();
+    let y_d = exp.reference.sample(ts)?;
+    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
+    let mut plant = SimulatedPlant::new(actual, y_d)?;
+    let solution = run_ilc(&learner, &mut plant, u0, exp.trials, observer)?;
+    let literal = learned_pid_literal(&exp.actual, &solution.last);
+    let mut controllers = vec![("initial_pid".to_string(), exp.pid)];
+    if let Ok(l) = &literal {
+        controllers.push(("learned_literal".to_string(), l.fit.gains));
+    }
+    let tasks = exp
+        .tasks
+        .iter()
+        .map(|task| {
+            let y_d = task.trajectory.sample(ts)?;
+            let start = task.trajectory.last_segment_start();
+            let new_from = (start > 0.0).then(|| (start / ts).round() as usize + 1);
+            let controllers = controllers
+                .iter()
+                .map(|(name, gains)| {
+                    Ok((name.clone(), run_task(&exp.actual, *gains, &y_d, new_from)?))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(TaskResult {
+                name: task.name.clone(),
+                new_from,
+                controllers,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(ExperimentResult {
+        analysis,
+        solution,
+        literal,
+        tasks,
+    })
+}
+
+/// The experiment of Section 5.2 with the paper's settings: model (5.3),
+/// `Ts = 0.01 s`, the parabola over 10 s, initial PID (0.2, 0.1, 0.05),
+/// `Q = I, R = 0.1 I, S = 0.01 I`, 20 trials, `u_0^ff = 0`, and the known and
+/// two varying tasks.
+pub fn paper_experiment() -> Experiment {
+    use crate::model::dc_motor;
+    use crate::reference;
+    let plant = dc_motor::printed_5_3();
+    Experiment {
+        nominal: plant.clone(),
+        actual: plant,
+        pid: PidGains::paper_initial(),
+        reference: reference::paper_known_task(),
+        weights: NoilcWeights::paper(),
+        trials: 20,
+        u0: None,
+        tasks: vec![
+            Task {
+                name: "known".into(),
+                trajectory: reference::paper_known_task(),
+            },
+            Task {
+                name: "varying_yr1".into(),
+                trajectory: reference::paper_varying_yr1(),
+            },
+            Task {
+                name: "varying_yr2".into(),
+                trajectory: reference::paper_varying_yr2(),
+            },
+        ],
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::excessive_precision)] // reference values pasted as printed
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// Reference: numpy.linalg.lstsq on the same trial-20 data from the
+    /// independent numpy implementation, tools/reference_values.py.
+    #[test]
+    fn paper_pipeline_reports_the_literal_fit_as_computed() {
+        let res = run_experiment(&paper_experiment(), &mut ()).unwrap();
+        let lit = res.literal.as_ref().unwrap();
+        assert_relative_eq!(lit.fit.gains.kp, 105.71289633279547, max_relative = 1e-5);
+        assert_relative_eq!(lit.fit.gains.ki, 43.05790299854871, max_relative = 1e-5);
+        assert_relative_eq!(lit.fit.gains.kd, -5.760505923887343, max_relative = 1e-5);
+        assert_relative_eq!(lit.fit.cond_phi, 27.317776511797064, max_relative = 1e-5);
+        assert_relative_eq!(lit.max_pole_radius, 9.665826892539213, max_relative = 1e-5);
+        assert!(!lit.stable);
+        assert_eq!(res.tasks.len(), 3);
+        for t in &res.tasks {
+            let (name, init) = &t.controllers[0];
+            assert_eq!(name, "initial_pid");
+            assert!(!init.diverged && init.rmse.is_some());
+            let (name, learned) = &t.controllers[1];
+            assert_eq!(name, "learned_literal");
+            assert!(learned.diverged && learned.rmse.is_none());
+            assert!(learned.record.y.iter().all(|v| v.is_finite()));
+        }
+        assert_eq!(res.tasks[1].new_from, Some(1001));
+    }
+
+    #[test]
+    fn unstable_initial_loop_is_refused() {
+        let mut exp = paper_experiment();
+        exp.pid = PidGains::new(-5.0, 0.0, 0.0);
+        let err = run_experiment(&exp, &mut ()).unwrap_err();
+        assert!(matches!(err, Error::UnstableLoop { .. }), "{err:?}");
+    }
+}

@@ -1,0 +1,508 @@
+//! SISO state-space models, zero-order-hold discretisation, and the paper's DC motor.
+//!
+//! Continuous and discrete time are different types ([`ContinuousSs`],
+//! [`DiscreteSs`]); a discrete system carries its sample time, and combining
+//! two with different sample times is an error.
+//!
+//! The DC motor of Section 5.1 exists in two forms, see [`dc_motor`]: the
+//! matrices as printed in (5.3), and (5.1) with Table 1's values discretised
+//! by ZOH. They are different systems.
+//!
+//! ## References
+//! - N. J. Higham, "The scaling and squaring method for the matrix exponential
+//!   revisited", SIAM J. Matrix Anal. Appl. 26(4), 2005 (Padé 13 with scaling
+//!   and squaring, used by [`ContinuousSs::c2d_zoh`]).
+//! - K. J. Åström, B. Wittenmark, *Computer-Controlled Systems*, 3rd ed.,
+//!   Sec. 2.3 (zero-order-hold sampling via the augmented matrix exponential).
+
+use crate::error::{check_finite, check_len, Error, Result};
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat};
+
+/// Validates a square matrix given as rows and converts it to a faer matrix.
+fn mat_from_rows(what: &'static str, rows: &[Vec<f64>], n: usize) -> Result<Mat<f64>> {
+    if rows.len() != n {
+        return Err(Error::DimensionMismatch {
+            what,
+            expected: n,
+            found: rows.len(),
+        });
+    }
+    for row in rows {
+        check_len(what, row, n)?;
+        check_finite(what, row)?;
+    }
+    Ok(Mat::from_fn(n, n, |i, j| rows[i][j]))
+}
+
+fn check_vectors(b: &[f64], c: &[f64], d: f64) -> Result<usize> {
+    let n = b.len();
+    if n == 0 {
+        return Err(Error::InvalidParameter {
+            name: "model order",
+            reason: "B is empty; a model needs at least one state".into(),
+        });
+    }
+    check_finite("B", b)?;
+    check_len("C", c, n)?;
+    check_finite("C", c)?;
+    check_finite("D", &[d])?;
+    Ok(n)
+}
+
+/// A continuous-time SISO system `x' = A x + B u`, `y = C x + D u`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContinuousSs {
+    a: Mat<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: f64,
+}
+
+impl ContinuousSs {
+    /// Builds a system from `A` given row by row, `B` and `C` as vectors.
+    ///
+    /// Errors on non-square `A`, mismatched lengths or non-finite entries.
+    pub fn new(a: &[Vec<f64>], b: Vec<f64>, c: Vec<f64>, d: f64) -> Result<Self> {
+        let n = check_vectors(&b, &c, d)?;
+        let a = mat_from_rows("A", a, n)?;
+        Ok(Self { a, b, c, d })
+    }
+
+    /// Number of states.
+    pub fn order(&self) -> usize {
+        self.b.len()
+    }
+
+    /// The state matrix.
+    pub fn a(&self) -> &Mat<f64> {
+        &self.a
+    }
+
+    /// The input vector.
+    pub fn b(&self) -> &[f64] {
+        &self.b
+    }
+
+    /// The output vector.
+    pub fn c(&self) -> &[f64] {
+        &self.c
+    }
+
+    /// The feedthrough.
+    pub fn d(&self) -> f64 {
+        self.d
+    }
+
+    /// Zero-order-hold discretisation at sample time `ts`.
+    ///
+    /// `exp([[A, B], [0, 0]] ts) = [[A_d, B_d], [0, 1]]`, with the matrix
+    /// exponential computed by Padé 13 with scaling and squaring (Higham 2005).
+    pub fn c2d_zoh(&self, ts: f64) -> Result<DiscreteSs> {
+        check_ts(ts)?;
+        let n = self.order();
+        let m = Mat::from_fn(n + 1, n + 1, |i, j| {
+            if i < n && j < n {
+                self.a[(i, j)] * ts
+            } else if i < n {
+                self.b[i] * ts
+            } else {
+                0.0
+            }
+        });
+        let e = expm(&m)?;
+        Ok(DiscreteSs {
+            a: Mat::from_fn(n, n, |i, j| e[(i, j)]),
+            b: (0..n).map(|i| e[(i, n)]).collect(),
+            c: self.c.clone(),
+            d: self.d,
+            ts,
+        })
+    }
+}
+
+fn check_ts(ts: f64) -> Result<()> {
+    if ts.is_finite() && ts > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name: "sample time Ts",
+            reason: format!("must be positive and finite, got {ts}"),
+        })
+    }
+}
+
+/// A discrete-time SISO system `x(t+1) = A x(t) + B u(t)`, `y(t) = C x(t) + D u(t)`
+/// with sample time `ts` seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscreteSs {
+    a: Mat<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: f64,
+    ts: f64,
+}
+
+impl DiscreteSs {
+    /// Builds a system from `A` given row by row, `B`, `C`, `D` and the sample time.
+    pub fn new(a: &[Vec<f64>], b: Vec<f64>, c: Vec<f64>, d: f64, ts: f64) -> Result<Self> {
+        let n = check_vectors(&b, &c, d)?;
+        check_ts(ts)?;
+        let a = mat_from_rows("A", a, n)?;
+        Ok(Self { a, b, c, d, ts })
+    }
+
+    pub(crate) fn from_parts(a: Mat<f64>, b: Vec<f64>, c: Vec<f64>, d: f64, ts: f64) -> Self {
+        debug_assert!(a.nrows() == b.len() && a.ncols() == b.len() && c.len() == b.len());
+        Self { a, b, c, d, ts }
+    }
+
+    /// Number of states.
+    pub fn order(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Sample time in seconds.
+    pub fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    /// The state matrix.
+    pub fn a(&self) -> &Mat<f64> {
+        &self.a
+    }
+
+    /// `A` as rows (for reports).
+    pub fn a_rows(&self) -> Vec<Vec<f64>> {
+        (0..self.order())
+            .map(|i| (0..self.order()).map(|j| self.a[(i, j)]).collect())
+            .collect()
+    }
+
+    /// The input vector.
+    pub fn b(&self) -> &[f64] {
+        &self.b
+    }
+
+    /// The output vector.
+    pub fn c(&self) -> &[f64] {
+        &self.c
+    }
+
+    /// The feedthrough.
+    pub fn d(&self) -> f64 {
+        self.d
+    }
+
+    /// Errors unless `other` has the same sample time.
+    pub fn check_same_ts(&self, other: f64) -> Result<()> {
+        if (self.ts - other).abs() <= 1e-12 * self.ts.max(other) {
+            Ok(())
+        } else {
+            Err(Error::SampleTimeMismatch {
+                left: self.ts,
+                right: other,
+            })
+        }
+    }
+
+    /// Markov parameters `h_0 = D, h_i = C A^{i-1} B` for `i = 1..len-1`.
+    ///
+    /// This is the impulse response: the output to a unit pulse at `t = 0`
+    /// (not scaled by `1/Ts`).
+    pub fn markov(&self, len: usize) -> Vec<f64> {
+        let mut out = Vec::with_capacity(len);
+        if len == 0 {
+            return out;
+        }
+        out.push(self.d);
+        let mut x = self.b.clone();
+        let mut next = vec![0.0; x.len()];
+        for _ in 1..len {
+            out.push(dot(&self.c, &x));
+            mat_vec(&self.a, &x, &mut next);
+            std::mem::swap(&mut x, &mut next);
+        }
+        out
+    }
+
+    /// Output `y(0..len)` for input `u(0..len)` from the zero state.
+    pub fn forced_response(&self, u: &[f64]) -> Vec<f64> {
+        let n = self.order();
+        let mut x = vec![0.0; n];
+        let mut next = vec![0.0; n];
+        u.iter()
+            .map(|&ut| {
+                let y = dot(&self.c, &x) + self.d * ut;
+                mat_vec(&self.a, &x, &mut next);
+                for (xi, bi) in next.iter_mut().zip(&self.b) {
+                    *xi += bi * ut;
+                }
+                std::mem::swap(&mut x, &mut next);
+                y
+            })
+            .collect()
+    }
+
+    /// Eigenvalues of `A`.
+    pub fn poles(&self) -> Result<Vec<c64>> {
+        eigenvalues(&self.a)
+    }
+}
+
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `out = A x` for a small dense matrix.
+pub(crate) fn mat_vec(a: &Mat<f64>, x: &[f64], out: &mut [f64]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = (0..x.len()).map(|j| a[(i, j)] * x[j]).sum();
+    }
+}
+
+/// Eigenvalues of a small real matrix, sorted by decreasing modulus.
+pub(crate) fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
+    let mut ev = a
+        .eigenvalues()
+        .map_err(|_| Error::Numerical("eigenvalues did not converge"))?;
+    ev.sort_by(|x, y| y.norm().total_cmp(&x.norm()).then(y.im.total_cmp(&x.im)));
+    Ok(ev)
+}
+
+/// Matrix exponential by Padé 13 with scaling and squaring (Higham 2005, Alg. 2.3,
+/// the `m = 13` branch for all norms, which is accurate to unit roundoff).
+fn expm(a: &Mat<f64>) -> Result<Mat<f64>> {
+    const B: [f64; 14] = [
+        64764752532480000.0,
+        32382376266240000.0,
+        7771770303897600.0,
+        1187353796428800.0,
+        129060195264000.0,
+        10559470521600.0,
+        670442572800.0,
+        33522128640.0,
+        1323241920.0,
+        40840800.0,
+        960960.0,
+        16380.0,
+        182.0,
+        1.0,
+    ];
+    const THETA13: f64 = 5.371920351148152;
+    let n = a.nrows();
+    let norm1 = (0..n)
+        .map(|j| (0..n).map(|i| a[(i, j)].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let s = if norm1 > THETA13 {
+        (norm1 / THETA13).log2().ceil() as i32
+    } else {
+        0
+    };
+    let scale = 0.5f64.powi(s);
+    let a = Mat::from_fn(n, n, |i, j| a[(i, j)] * scale);
+    let id = Mat::<f64>::identity(n, n);
+    let a2 = &a * &a;
+    let a4 = &a2 * &a2;
+    let a6 = &a4 * &a2;
+    let lin = |c6: f64, c4: f64, c2: f64, c0: f64| {
+        Mat::from_fn(n, n, |i, j| {
+            c6 * a6[(i, j)] + c4 * a4[(i, j)] + c2 * a2[(i, j)] + c0 * id[(i, j)]
+        })
+    };
+    let u_inner = &a6 * lin(B[13], B[11], B[9], 0.0) + lin(B[7], B[5], B[3], B[1]);
+    let u = &a * u_inner;
+    let v = &a6 * lin(B[12], B[10], B[8], 0.0) + lin(B[6], B[4], B[2], B[0]);
+    let p = &v + &u;
+    let q = &v - &u;
+    let mut r = q.partial_piv_lu().solve(&p);
+    for _ in 0..s {
+        r = &r * &r;
+    }
+    check_finite(
+        "matrix exponential",
+        &(0..n * n).map(|k| r[(k / n, k % n)]).collect::<Vec<_>>(),
+    )?;
+    Ok(r)
+}
+
+/// The DC-motor position servo of Section 5.1.
+///
+/// States `x = [i_f, omega, angle]`, input the field voltage `V_f`, output the
+/// angle. Two discrete forms exist and they differ:
+///
+/// - [`printed_5_3`]: the matrices exactly as printed in (5.3). This is the
+///   model the paper's Section 5 results are computed on (it is the only one
+///   for which the reported RMSE of about 0.012 is reachable).
+/// - [`table1_zoh`]: the continuous model (5.1) with Table 1's values,
+///   discretised by ZOH at `Ts = 0.01 s`. Its `A_d[0][0] = exp(-15 * 0.01) =
+///   0.8607`, not the printed 0.8187 (which is `exp(-20 * 0.01)`), and its
+///   `B_d` is orders of magnitude smaller: `B_d[2] = 4.0e-8` against the
+///   printed 0.0211. (5.3) is therefore not the ZOH of (5.1) with Table 1.
+pub mod dc_motor {
+    use super::{ContinuousSs, DiscreteSs};
+
+    /// The sample time of Section 5.1, seconds.
+    pub const PAPER_TS: f64 = 0.01;
+
+    /// Physical parameters of (5.1); [`Default`] gives Table 1.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct Parameters {
+        /// Field winding resistance `R_f`, ohm.
+        pub rf: f64,
+        /// Field inductance `L_f`, H.
+        pub lf: f64,
+        /// Motor torque ratio `k_m`, Nm/A.
+        pub km: f64,
+        /// Load inertia `J`.
+        pub j: f64,
+        /// Friction ratio `f`.
+        pub f: f64,
+    }
+
+    impl Default for Parameters {
+        /// Table 1: `R_f = 15, L_f = 1, k_m = 0.5, J = 2, f = 2`.
+        fn default() -> Self {
+            Self {
+                rf: 15.0,
+                lf: 1.0,
+                km: 0.5,
+                j: 2.0,
+                f: 2.0,
+            }
+        }
+    }
+
+    /// The continuous model (5.1).
+    pub fn continuous(p: &Parameters) -> crate::Result<ContinuousSs> {
+        ContinuousSs::new(
+            &[
+                vec![-p.rf / p.lf, 0.0, 0.0],
+                vec![p.km / p.j, -p.f / p.j, 0.0],
+                vec![0.0, 1.0, 0.0],
+            ],
+            vec![1.0 / p.lf, 0.0, 0.0],
+            vec![0.0, 0.0, 1.0],
+            0.0,
+        )
+    }
+
+    /// (5.1) with Table 1's values, discretised by ZOH at `ts`.
+    pub fn table1_zoh(ts: f64) -> crate::Result<DiscreteSs> {
+        continuous(&Parameters::default())?.c2d_zoh(ts)
+    }
+
+    /// The discrete matrices exactly as printed in (5.3), `Ts = 0.01 s`.
+    pub fn printed_5_3() -> DiscreteSs {
+        DiscreteSs::new(
+            &[
+                vec![0.8187, 0.0, 0.0],
+                vec![0.4526, 0.9975, 0.0],
+                vec![0.0023, 0.0100, 1.0],
+            ],
+            vec![0.0, 0.0197, 0.0211],
+            vec![0.0, 0.0, 1.0],
+            0.0,
+            PAPER_TS,
+        )
+        .expect("the printed model is valid")
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::excessive_precision)] // reference values pasted as printed
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// Reference: python-control 0.10.2 `c2d(ss(A, B, C, D), 0.01, method="zoh")`,
+    /// identical to scipy 1.17 `cont2discrete` (tools/reference_values.py).
+    #[test]
+    fn zoh_of_table1_matches_python_control() {
+        let d = dc_motor::table1_zoh(0.01).unwrap();
+        let ad = [
+            [8.6070797642505781e-01, 0.0, 0.0],
+            [2.3096760236448262e-03, 9.9004983374916811e-01, 0.0],
+            [1.1857702604210721e-05, 9.9501662508319471e-03, 1.0],
+        ];
+        let bd = [
+            9.286134904996147e-03,
+            1.185770260421072e-05,
+            4.004897918684500e-08,
+        ];
+        for i in 0..3 {
+            for j in 0..3 {
+                assert_relative_eq!(
+                    d.a()[(i, j)],
+                    ad[i][j],
+                    epsilon = 1e-15,
+                    max_relative = 1e-12
+                );
+            }
+            assert_relative_eq!(d.b()[i], bd[i], max_relative = 1e-10);
+        }
+        assert_eq!(d.ts(), 0.01);
+    }
+
+    #[test]
+    fn printed_model_is_not_the_zoh_model() {
+        let p = dc_motor::printed_5_3();
+        let z = dc_motor::table1_zoh(0.01).unwrap();
+        // exp(-Rf/Lf * Ts) with Table 1 is 0.8607; the printed 0.8187 is exp(-0.2).
+        assert!((p.a()[(0, 0)] - z.a()[(0, 0)]).abs() > 0.04);
+        assert_relative_eq!(p.a()[(0, 0)], (-0.2f64).exp(), epsilon = 1e-4);
+        assert!(p.b()[2] / z.b()[2] > 1e5);
+    }
+
+    #[test]
+    fn expm_of_rotation_generator_is_closed_form() {
+        // exp([[0, w], [-w, 0]]) = [[cos w, sin w], [-sin w, cos w]], with scaling (|w| > theta13).
+        let w = 20.0;
+        let m = Mat::from_fn(2, 2, |i, j| match (i, j) {
+            (0, 1) => w,
+            (1, 0) => -w,
+            _ => 0.0,
+        });
+        let e = expm(&m).unwrap();
+        assert_relative_eq!(e[(0, 0)], w.cos(), epsilon = 1e-12);
+        assert_relative_eq!(e[(0, 1)], w.sin(), epsilon = 1e-12);
+        assert_relative_eq!(e[(1, 0)], -w.sin(), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn zoh_of_integrator_is_exact() {
+        // x' = u: A_d = 1, B_d = Ts.
+        let s = ContinuousSs::new(&[vec![0.0]], vec![1.0], vec![1.0], 0.0).unwrap();
+        let d = s.c2d_zoh(0.25).unwrap();
+        assert_relative_eq!(d.a()[(0, 0)], 1.0);
+        assert_relative_eq!(d.b()[0], 0.25, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn markov_equals_forced_response_to_a_pulse() {
+        let p = dc_motor::printed_5_3();
+        let mut u = vec![0.0; 30];
+        u[0] = 1.0;
+        let y = p.forced_response(&u);
+        let h = p.markov(30);
+        for (a, b) in y.iter().zip(&h) {
+            assert_relative_eq!(a, b, epsilon = 1e-15);
+        }
+        assert_relative_eq!(h[1], 0.0211, epsilon = 1e-16);
+    }
+
+    #[test]
+    fn bad_models_are_errors() {
+        let e = DiscreteSs::new(&[vec![1.0, 0.0]], vec![1.0], vec![1.0], 0.0, 0.01).unwrap_err();
+        assert_eq!(e.to_string(), "A: expected 1 entries, found 2");
+        let e = DiscreteSs::new(&[vec![1.0]], vec![1.0], vec![1.0], 0.0, -1.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid sample time Ts: must be positive and finite, got -1"
+        );
+        let e = DiscreteSs::new(&[vec![f64::NAN]], vec![1.0], vec![1.0], 0.0, 0.1).unwrap_err();
+        assert_eq!(e.to_string(), "A: entry 0 is NaN, values must be finite");
+        let e = DiscreteSs::new(&[vec![0.5]], vec![1.0], vec![1.0, 2.0], 0.0, 0.1).unwrap_err();
+        assert_eq!(e.to_string(), "C: expected 1 entries, found 2");
+    }
+}

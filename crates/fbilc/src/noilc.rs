@@ -1,0 +1,275 @@
+//! Norm-optimal ILC (3.1)-(3.6), dense lifted backend.
+//!
+//! Each trial minimises (3.1)
+//! `J_{k+1} = ||e_{k+1}||_Q^2 + ||u_{k+1} - u_k||_R^2 + ||u_{k+1}||_S^2`
+//! over the predicted error `e_{k+1} = e_k - G_d (u_{k+1} - u_k)`, whose
+//! stationarity condition (3.9) is
+//! `M u_{k+1} = (G_d^T Q G_d + R) u_k + G_d^T Q e_k` with
+//! `M = G_d^T Q G_d + R + S`. Written as an increment,
+//! `u_{k+1} = u_k + M^{-1} (G_d^T Q e_k - S u_k)`,
+//! which is (3.5)-(3.6) (`L_u = M^{-1}(M - S)`, `L_e = M^{-1} G_d^T Q`) without
+//! forming either gain or any inverse: `M` is Cholesky-factored once in
+//! [`DenseNoilc::new`] and each update is two triangular solves.
+//!
+//! The convergence factor of Theorem 4.1 is `beta = ||L_u - L_e G_d||_2`
+//! (4.6), equal by (4.27) to `||M^{-1} R||_2`; see [`DenseNoilc::beta`].
+//!
+//! ## References
+//! - N. Amann, D. H. Owens, E. Rogers, "Iterative learning control for
+//!   discrete-time systems with exponential rate of convergence", IEE Proc.
+//!   Control Theory Appl. 143(2), 1996 (norm-optimal ILC).
+//! - The paper, Theorem 3.1 and Theorem 4.1.
+
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::lifted::LiftedSystem;
+use crate::weights::Weight;
+use faer::linalg::solvers::{Llt, Solve};
+use faer::{Col, Mat, Side};
+
+/// The weights `Q`, `R`, `S` of (3.1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoilcWeights {
+    /// Error weight.
+    pub q: Weight,
+    /// Weight on the trial-to-trial change of the feedforward.
+    pub r: Weight,
+    /// Weight on the feedforward itself.
+    pub s: Weight,
+}
+
+impl NoilcWeights {
+    /// Section 5.2: `Q = I, R = 0.1 I, S = 0.01 I`.
+    pub fn paper() -> Self {
+        Self {
+            q: Weight::Scalar(1.0),
+            r: Weight::Scalar(0.1),
+            s: Weight::Scalar(0.01),
+        }
+    }
+
+    /// Validates all three for `n` lifted samples.
+    pub fn validate(&self, n: usize) -> Result<()> {
+        self.q.validate("Q", n)?;
+        self.r.validate("R", n)?;
+        self.s.validate("S", n)
+    }
+
+    /// The cost (3.1) of a feedforward `u` that produced the lifted error `e`,
+    /// after the previous feedforward `u_prev`.
+    pub fn cost(&self, e: &[f64], u: &[f64], u_prev: &[f64]) -> f64 {
+        let du: Vec<f64> = u.iter().zip(u_prev).map(|(a, b)| a - b).collect();
+        self.q.quadratic(e) + self.r.quadratic(&du) + self.s.quadratic(u)
+    }
+}
+
+/// A trial-to-trial learning law: from the feedforward applied in trial `k`
+/// and the lifted error it produced, the feedforward for trial `k + 1`.
+///
+/// The expensive set-up (lifting, factorisation) happens when the learner is
+/// built; `update` is the per-trial step a person driving a real rig calls.
+pub trait Learner {
+    /// Lifted trial length `N`.
+    fn n(&self) -> usize;
+
+    /// `u_{k+1}^ff` from `u_k^ff(0..N-1)` and `e_k(1..N)`.
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>>;
+
+    /// The cost (3.1) of trial `k`, for observers.
+    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64;
+}
+
+/// NOILC on the dense lifted model: `M` factored once by Cholesky.
+#[derive(Debug)]
+pub struct DenseNoilc {
+    lifted: LiftedSystem,
+    weights: NoilcWeights,
+    m: Mat<f64>,
+    llt: Llt<f64>,
+}
+
+impl DenseNoilc {
+    /// Validates the weights, forms `M = G_d^T Q G_d + R + S` and factors it.
+    pub fn new(lifted: LiftedSystem, weights: NoilcWeights) -> Result<Self> {
+        let n = lifted.n();
+        weights.validate(n)?;
+        let g = lifted.dense();
+        let mut m = match &weights.q {
+            Weight::Scalar(q) => {
+                let mut gtg = g.transpose() * &g;
+                gtg *= faer::Scale(*q);
+                gtg
+            }
+            Weight::Diagonal(q) => {
+                let qg = Mat::from_fn(n, n, |i, j| q[i] * g[(i, j)]);
+                g.transpose() * qg
+            }
+            Weight::Dense(q) => g.transpose() * (q * &g),
+        };
+        weights.r.add_to(&mut m);
+        weights.s.add_to(&mut m);
+        let llt = m.llt(Side::Lower).map_err(|_| Error::NotPositiveDefinite)?;
+        Ok(Self {
+            lifted,
+            weights,
+            m,
+            llt,
+        })
+    }
+
+    /// The lifted model the learner uses.
+    pub fn lifted(&self) -> &LiftedSystem {
+        &self.lifted
+    }
+
+    /// The weights.
+    pub fn weights(&self) -> &NoilcWeights {
+        &self.weights
+    }
+
+    /// `M^{-1} x` using the stored factorisation.
+    pub fn solve(&self, x: &[f64]) -> Vec<f64> {
+        let mut col = Col::from_fn(x.len(), |i| x[i]);
+        self.llt.solve_in_place(col.as_mat_mut());
+        col.iter().copied().collect()
+    }
+
+    /// The convergence factor `beta = ||(G_d^T Q G_d + R + S)^{-1} R||_2` of
+    /// (4.6)/(4.27). `beta < 1` guarantees the geometric decay of Theorem 4.1.
+    ///
+    /// For `R = r I` this is `r / lambda_min(M)` (M is symmetric), from a
+    /// symmetric eigenvalue solve; otherwise the largest singular value of
+    /// `M^{-1} R`.
+    pub fn beta(&self) -> Result<f64> {
+        let n = self.n();
+        if let Some(r) = self.weights.r.as_scalar() {
+            let ev = self
+                .m
+                .self_adjoint_eigenvalues(Side::Lower)
+                .map_err(|_| Error::Numerical("eigenvalues of M did not converge"))?;
+            return Ok(r / ev[0]);
+        }
+        let mut x = self.weights.r.to_dense(n);
+        self.llt.solve_in_place(x.as_mut());
+        let sv = x
+            .singular_values()
+            .map_err(|_| Error::Numerical("SVD of M^-1 R did not converge"))?;
+        Ok(sv[0])
+    }
+}
+
+impl Learner for DenseNoilc {
+    fn n(&self) -> usize {
+        self.lifted.n()
+    }
+
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let n = self.n();
+        check_len("feedforward u_ff", u_ff, n)?;
+        check_len("lifted error e", e, n)?;
+        check_finite("feedforward u_ff", u_ff)?;
+        check_finite("lifted error e", e)?;
+        let gtqe = self.lifted.apply_transpose(&self.weights.q.apply(e));
+        let su = self.weights.s.apply(u_ff);
+        let rhs: Vec<f64> = gtqe.iter().zip(&su).map(|(a, b)| a - b).collect();
+        let step = self.solve(&rhs);
+        let next: Vec<f64> = u_ff.iter().zip(&step).map(|(u, du)| u + du).collect();
+        check_finite("NOILC update", &next)?;
+        Ok(next)
+    }
+
+    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64 {
+        self.weights.cost(e, u_ff, u_prev)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::excessive_precision)] // reference values pasted as printed
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn small_lifted() -> LiftedSystem {
+        let n = 40;
+        let markov: Vec<f64> = (0..n).map(|i| 0.3 * 0.9f64.powi(i) + 0.05).collect();
+        let d: Vec<f64> = (0..n).map(|i| (i as f64 * 0.1).sin()).collect();
+        LiftedSystem::from_parts(markov, d, 0.01).unwrap()
+    }
+
+    fn explicit_gains(l: &DenseNoilc) -> (Mat<f64>, Mat<f64>, Mat<f64>) {
+        let n = l.n();
+        let g = l.lifted().dense();
+        let q = l.weights().q.to_dense(n);
+        let gtqg = g.transpose() * (&q * &g);
+        let mut lu = &gtqg + l.weights().r.to_dense(n);
+        l.llt.solve_in_place(lu.as_mut());
+        let mut le = g.transpose() * &q;
+        l.llt.solve_in_place(le.as_mut());
+        (lu, le, g)
+    }
+
+    /// The increment form equals (3.5)-(3.6) with explicitly formed L_u, L_e.
+    #[test]
+    fn update_equals_theorem_3_1_gains() {
+        let weights = NoilcWeights {
+            q: Weight::Diagonal((0..40).map(|i| 1.0 + 0.01 * i as f64).collect()),
+            r: Weight::Scalar(0.1),
+            s: Weight::Scalar(0.01),
+        };
+        let l = DenseNoilc::new(small_lifted(), weights).unwrap();
+        let (lu, le, _) = explicit_gains(&l);
+        let u: Vec<f64> = (0..40).map(|i| (i as f64 * 0.3).cos()).collect();
+        let e: Vec<f64> = (0..40).map(|i| (i as f64 * 0.2).sin()).collect();
+        let next = l.update(&u, &e).unwrap();
+        for i in 0..40 {
+            let expect: f64 = (0..40).map(|j| lu[(i, j)] * u[j] + le[(i, j)] * e[j]).sum();
+            assert_relative_eq!(next[i], expect, epsilon = 1e-10);
+        }
+    }
+
+    /// beta by (4.27) equals ||L_u - L_e G_d||_2 of (4.6), for scalar and
+    /// non-scalar R.
+    #[test]
+    fn beta_two_ways() {
+        for r in [
+            Weight::Scalar(0.1),
+            Weight::Diagonal((0..40).map(|i| 0.05 + 0.002 * i as f64).collect()),
+        ] {
+            let weights = NoilcWeights {
+                q: Weight::Scalar(1.0),
+                r,
+                s: Weight::Scalar(0.01),
+            };
+            let l = DenseNoilc::new(small_lifted(), weights).unwrap();
+            let (lu, le, g) = explicit_gains(&l);
+            let direct = (&lu - &le * &g).singular_values().unwrap()[0];
+            assert_relative_eq!(l.beta().unwrap(), direct, max_relative = 1e-9);
+            assert!(l.beta().unwrap() < 1.0);
+        }
+    }
+
+    #[test]
+    fn singular_m_is_an_error() {
+        let weights = NoilcWeights {
+            q: Weight::Scalar(0.0),
+            r: Weight::Scalar(0.0),
+            s: Weight::Scalar(0.0),
+        };
+        let err = DenseNoilc::new(small_lifted(), weights).unwrap_err();
+        assert_eq!(err, Error::NotPositiveDefinite);
+    }
+
+    #[test]
+    fn update_checks_its_inputs() {
+        let l = DenseNoilc::new(small_lifted(), NoilcWeights::paper()).unwrap();
+        assert_eq!(
+            l.update(&[0.0; 3], &[0.0; 40]).unwrap_err().to_string(),
+            "feedforward u_ff: expected 40 entries, found 3"
+        );
+        let mut e = vec![0.0; 40];
+        e[7] = f64::NAN;
+        assert_eq!(
+            l.update(&[0.0; 40], &e).unwrap_err().to_string(),
+            "lifted error e: entry 7 is NaN, values must be finite"
+        );
+    }
+}

@@ -1,0 +1,208 @@
+//! Weighting matrices `Q`, `R`, `S` of the NOILC cost (3.1).
+//!
+//! A weight is a scalar times the identity, a per-sample diagonal, or a dense
+//! symmetric matrix. All three must be positive semidefinite; the NOILC
+//! update additionally needs `G_d^T Q G_d + R + S` positive definite.
+
+use crate::error::{check_finite, check_len, Error, Result};
+use faer::{Mat, Side};
+
+/// One weighting matrix over the `N` lifted samples.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Weight {
+    /// `w I`.
+    Scalar(f64),
+    /// `diag(w_1..w_N)`: time-varying weights.
+    Diagonal(Vec<f64>),
+    /// A dense symmetric `N x N` matrix.
+    Dense(Mat<f64>),
+}
+
+impl Weight {
+    /// Checks size, finiteness, symmetry and positive semidefiniteness.
+    pub fn validate(&self, name: &'static str, n: usize) -> Result<()> {
+        let negative = |detail: String| Error::InvalidWeight {
+            name,
+            requirement: "positive semidefinite",
+            detail,
+        };
+        match self {
+            Weight::Scalar(w) => {
+                check_finite(name, &[*w])?;
+                if *w < 0.0 {
+                    return Err(negative(format!("the scalar weight is {w}")));
+                }
+            }
+            Weight::Diagonal(w) => {
+                check_len(name, w, n)?;
+                check_finite(name, w)?;
+                if let Some(i) = w.iter().position(|v| *v < 0.0) {
+                    return Err(negative(format!("diagonal entry {i} is {}", w[i])));
+                }
+            }
+            Weight::Dense(m) => {
+                if m.nrows() != n || m.ncols() != n {
+                    return Err(Error::InvalidWeight {
+                        name,
+                        requirement: "an N x N matrix",
+                        detail: format!("N = {n}, got {} x {}", m.nrows(), m.ncols()),
+                    });
+                }
+                let mut max = 0.0f64;
+                for i in 0..n {
+                    for j in 0..n {
+                        let v = m[(i, j)];
+                        if !v.is_finite() {
+                            return Err(Error::NonFinite {
+                                what: name,
+                                index: i * n + j,
+                                value: v,
+                            });
+                        }
+                        max = max.max(v.abs());
+                    }
+                }
+                for i in 0..n {
+                    for j in 0..i {
+                        if (m[(i, j)] - m[(j, i)]).abs() > 1e-12 * max {
+                            return Err(Error::InvalidWeight {
+                                name,
+                                requirement: "symmetric",
+                                detail: format!(
+                                    "entry ({i}, {j}) = {} but ({j}, {i}) = {}",
+                                    m[(i, j)],
+                                    m[(j, i)]
+                                ),
+                            });
+                        }
+                    }
+                }
+                let ev = m
+                    .self_adjoint_eigenvalues(Side::Lower)
+                    .map_err(|_| Error::Numerical("eigenvalues of a weight did not converge"))?;
+                let min = ev[0];
+                if min < -1e-12 * max * n as f64 {
+                    return Err(negative(format!("its smallest eigenvalue is {min:e}")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The scalar `w` when the weight is `w I`.
+    pub fn as_scalar(&self) -> Option<f64> {
+        match self {
+            Weight::Scalar(w) => Some(*w),
+            _ => None,
+        }
+    }
+
+    /// The diagonal when the weight is diagonal (scalar included).
+    pub fn diagonal(&self, n: usize) -> Option<Vec<f64>> {
+        match self {
+            Weight::Scalar(w) => Some(vec![*w; n]),
+            Weight::Diagonal(w) => Some(w.clone()),
+            Weight::Dense(_) => None,
+        }
+    }
+
+    /// `W x`.
+    pub fn apply(&self, x: &[f64]) -> Vec<f64> {
+        match self {
+            Weight::Scalar(w) => x.iter().map(|v| w * v).collect(),
+            Weight::Diagonal(w) => x.iter().zip(w).map(|(v, w)| w * v).collect(),
+            Weight::Dense(m) => (0..x.len())
+                .map(|i| (0..x.len()).map(|j| m[(i, j)] * x[j]).sum())
+                .collect(),
+        }
+    }
+
+    /// `x^T W x`.
+    pub fn quadratic(&self, x: &[f64]) -> f64 {
+        self.apply(x).iter().zip(x).map(|(a, b)| a * b).sum()
+    }
+
+    /// `m += W`.
+    pub(crate) fn add_to(&self, m: &mut Mat<f64>) {
+        let n = m.nrows();
+        match self {
+            Weight::Scalar(w) => (0..n).for_each(|i| m[(i, i)] += w),
+            Weight::Diagonal(w) => (0..n).for_each(|i| m[(i, i)] += w[i]),
+            Weight::Dense(d) => {
+                for j in 0..n {
+                    for i in 0..n {
+                        m[(i, j)] += d[(i, j)];
+                    }
+                }
+            }
+        }
+    }
+
+    /// `W` as a dense matrix.
+    pub fn to_dense(&self, n: usize) -> Mat<f64> {
+        let mut m = Mat::zeros(n, n);
+        self.add_to(&mut m);
+        m
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::excessive_precision)] // reference values pasted as printed
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_must_be_psd_and_sized() {
+        assert_eq!(
+            Weight::Scalar(-0.1)
+                .validate("R", 3)
+                .unwrap_err()
+                .to_string(),
+            "weight R is not positive semidefinite: the scalar weight is -0.1"
+        );
+        assert_eq!(
+            Weight::Diagonal(vec![1.0, -2.0, 1.0])
+                .validate("Q", 3)
+                .unwrap_err()
+                .to_string(),
+            "weight Q is not positive semidefinite: diagonal entry 1 is -2"
+        );
+        assert_eq!(
+            Weight::Diagonal(vec![1.0])
+                .validate("Q", 3)
+                .unwrap_err()
+                .to_string(),
+            "Q: expected 3 entries, found 1"
+        );
+        let asym = Mat::from_fn(2, 2, |i, j| if i == 0 && j == 1 { 1.0 } else { 0.0 });
+        assert_eq!(
+            Weight::Dense(asym)
+                .validate("S", 2)
+                .unwrap_err()
+                .to_string(),
+            "weight S is not symmetric: entry (1, 0) = 0 but (0, 1) = 1"
+        );
+        let indefinite = Mat::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 2.0 });
+        assert_eq!(
+            Weight::Dense(indefinite)
+                .validate("S", 2)
+                .unwrap_err()
+                .to_string(),
+            "weight S is not positive semidefinite: its smallest eigenvalue is -1e0"
+        );
+        Weight::Dense(Mat::identity(2, 2)).validate("S", 2).unwrap();
+    }
+
+    #[test]
+    fn apply_and_quadratic_agree_across_forms() {
+        let x = [1.0, -2.0, 0.5];
+        let forms = [
+            Weight::Scalar(0.3),
+            Weight::Diagonal(vec![0.3; 3]),
+            Weight::Dense(Weight::Scalar(0.3).to_dense(3)),
+        ];
+        for w in &forms {
+            assert!((w.quadratic(&x) - 0.3 * 5.25).abs() < 1e-15);
+        }
+    }
+}
