@@ -430,14 +430,9 @@ mod tests {
             1.185770260421072e-05,
             4.004897918684500e-08,
         ];
-        for i in 0..3 {
-            for j in 0..3 {
-                assert_relative_eq!(
-                    d.a()[(i, j)],
-                    ad[i][j],
-                    epsilon = 1e-15,
-                    max_relative = 1e-12
-                );
+        for (i, row) in ad.iter().enumerate() {
+            for (j, want) in row.iter().enumerate() {
+                assert_relative_eq!(d.a()[(i, j)], *want, epsilon = 1e-15, max_relative = 1e-12);
             }
             assert_relative_eq!(d.b()[i], bd[i], max_relative = 1e-10);
         }
