@@ -1,1 +1,261 @@
-fn main() {}
+//! The `fbilc` command line: a thin face over the `fbilc` library.
+//!
+//! Owns configs, CSV/JSON/SVG/HTML output, the terminal summary and exit
+//! codes (0 success, 1 any error, 2 bad command-line usage).
+
+mod config;
+mod figures;
+mod plot;
+mod report;
+mod summary;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use fbilc::closed_loop::ClosedLoop;
+use fbilc::experiment::{prepare, run_experiment, ExperimentResult};
+use fbilc::runner::TrialStats;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use config::{ExperimentFile, Loaded};
+
+#[derive(Parser)]
+#[command(
+    name = "fbilc",
+    version,
+    about = "Feedback-based iterative learning control: PID + norm-optimal ILC, and the learned PID"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce Section 5.2 of the paper with its settings (configs/paper-nominal.toml).
+    Reproduce {
+        /// Output folder for figures (CSV + SVG), summary.json and report.html.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Override the number of learning trials kappa (the paper uses 20).
+        #[arg(long)]
+        trials: Option<usize>,
+    },
+    /// Run the whole pipeline from an experiment file.
+    Run {
+        /// The experiment file (TOML), e.g. configs/paper-nominal.toml.
+        config: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Override the number of learning trials.
+        #[arg(long)]
+        trials: Option<usize>,
+    },
+    /// Analyse the initial loop and the lifted problem without running trials.
+    Analyze {
+        /// The experiment file (TOML).
+        config: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reproduce { out, trials } => {
+            ExperimentFile::parse(config::PAPER_NOMINAL, "configs/paper-nominal.toml")
+                .and_then(|f| f.build("paper-nominal", "configs/paper-nominal.toml (built in)"))
+                .and_then(|loaded| run_and_write(loaded, trials, &out))
+        }
+        Command::Run {
+            config,
+            out,
+            trials,
+        } => ExperimentFile::load(&config).and_then(|loaded| run_and_write(loaded, trials, &out)),
+        Command::Analyze { config, json } => {
+            ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_and_write(mut loaded: Loaded, trials: Option<usize>, out: &Path) -> Result<()> {
+    if let Some(k) = trials {
+        loaded.experiment.trials = k;
+    }
+    let exp = &loaded.experiment;
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "fbilc: {}", loaded.name)?;
+    writeln!(stdout, "  model: {}", loaded.model_description)?;
+    if let Some(a) = &loaded.actual_description {
+        writeln!(stdout, "  actual plant: {a}")?;
+    }
+    writeln!(
+        stdout,
+        "  PID: Kp = {}, Ki = {}, Kd = {}",
+        exp.pid.kp, exp.pid.ki, exp.pid.kd
+    )?;
+    let mut progress = |s: &TrialStats, _: &fbilc::closed_loop::TrialRecord| {
+        let _ = writeln!(
+            std::io::stdout(),
+            "  trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}",
+            s.trial,
+            s.rmse,
+            s.uff_norm,
+            s.cost
+        );
+    };
+    drop(stdout);
+    let res = run_experiment(exp, &mut progress)
+        .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
+    print_analysis(&res);
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let mut figs = vec![figures::fig4(out, &res)?, figures::fig5(out, &res)?];
+    if let Some(f) = figures::fig6(out, &res)? {
+        figs.push(f);
+    }
+    let summary = summary::build(&loaded, &res);
+    let json = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(out.join("summary.json"), json + "\n").context("cannot write summary.json")?;
+    std::fs::write(
+        out.join("report.html"),
+        report::render(&loaded, &res, &figs),
+    )
+    .context("cannot write report.html")?;
+    println!(
+        "  wrote {}/summary.json, report.html, fig4/5/6 (.csv, .svg)",
+        out.display()
+    );
+    Ok(())
+}
+
+fn print_analysis(res: &ExperimentResult) {
+    let a = &res.analysis;
+    println!(
+        "  initial loop: largest pole |z| = {:.6} (stable); g1 = {:.6e}; cond(G_d) = {:.4e}",
+        a.max_pole_radius, a.g1, a.cond_gd
+    );
+    println!("  convergence factor beta (4.27) = {:.6}", a.beta);
+    if !a.converges() {
+        eprintln!(
+            "warning: beta = {:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R",
+            a.beta
+        );
+    }
+    match &res.literal {
+        Ok(l) => println!(
+            "  learned PID (literal fit 3.17): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
+            l.fit.gains.kp,
+            l.fit.gains.ki,
+            l.fit.gains.kd,
+            l.max_pole_radius,
+            if l.stable { "stable" } else { "UNSTABLE" }
+        ),
+        Err(e) => println!("  learned PID (literal fit 3.17) failed: {e}"),
+    }
+    for t in &res.tasks {
+        for (name, o) in &t.controllers {
+            let rmse = o
+                .rmse
+                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6}"));
+            let new = o
+                .rmse_new
+                .map_or(String::new(), |r| format!(", new part {r:.6}"));
+            println!("  task {:<14} {:<16} {rmse}{new}", t.name, name);
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct AnalyzeJson {
+    ad: Vec<Vec<f64>>,
+    bd: Vec<f64>,
+    cd: Vec<f64>,
+    ts: f64,
+    poles: Vec<[f64; 2]>,
+    max_pole_radius: f64,
+    stable: bool,
+    g1: Option<f64>,
+    cond_gd: Option<f64>,
+    beta: Option<f64>,
+    n: usize,
+}
+
+fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
+    let exp = &loaded.experiment;
+    let origin = &loaded.origin;
+    let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid)
+        .with_context(|| format!("{origin}: [pid]"))?;
+    let poles = cl.poles()?;
+    let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
+    let stable = max_pole_radius < 1.0;
+    let lifted = if stable {
+        Some(
+            prepare(exp)
+                .with_context(|| format!("{origin}: cannot lift the problem"))?
+                .1,
+        )
+    } else {
+        None
+    };
+    let out = AnalyzeJson {
+        ad: exp.nominal.a_rows(),
+        bd: exp.nominal.b().to_vec(),
+        cd: exp.nominal.c().to_vec(),
+        ts: exp.nominal.ts(),
+        poles: summary::poles(&poles),
+        max_pole_radius,
+        stable,
+        g1: lifted.as_ref().map(|a| a.g1),
+        cond_gd: lifted.as_ref().map(|a| a.cond_gd),
+        beta: lifted.as_ref().map(|a| a.beta),
+        n: exp.reference.samples(exp.nominal.ts())?,
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("{}: {}", loaded.name, loaded.model_description);
+    println!("  Ts = {} s, N = {}", out.ts, out.n);
+    for (i, r) in out.ad.iter().enumerate() {
+        println!("  A_d[{i}] = {r:?}   B_d[{i}] = {:e}", out.bd[i]);
+    }
+    println!("  C_d = {:?}", out.cd);
+    println!("  closed-loop poles (roots of (4.4)):");
+    for p in &poles {
+        println!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
+    }
+    println!(
+        "  largest |z| = {max_pole_radius:.9} ({})",
+        if stable {
+            "stable"
+        } else {
+            "UNSTABLE: learning is refused"
+        }
+    );
+    if let Some(a) = &lifted {
+        println!(
+            "  g1 = {:.6e}, cond(G_d) = {:.6e}, beta = {:.9}",
+            a.g1, a.cond_gd, a.beta
+        );
+        if !a.converges() {
+            eprintln!(
+                "warning: beta = {:.6} >= 1: Theorem 4.1 does not guarantee convergence",
+                a.beta
+            );
+        }
+    }
+    Ok(())
+}

@@ -19,6 +19,22 @@ pub enum Weight {
 }
 
 impl Weight {
+    /// A dense weight from its rows; errors unless they form a square matrix.
+    /// Symmetry and definiteness are checked by [`Weight::validate`].
+    pub fn dense_from_rows(rows: &[Vec<f64>]) -> Result<Self> {
+        let n = rows.len();
+        for (i, r) in rows.iter().enumerate() {
+            if r.len() != n {
+                return Err(Error::InvalidWeight {
+                    name: "dense weight",
+                    requirement: "a square matrix",
+                    detail: format!("row {i} has {} entries, expected {n}", r.len()),
+                });
+            }
+        }
+        Ok(Weight::Dense(Mat::from_fn(n, n, |i, j| rows[i][j])))
+    }
+
     /// Checks size, finiteness, symmetry and positive semidefiniteness.
     pub fn validate(&self, name: &'static str, n: usize) -> Result<()> {
         let negative = |detail: String| Error::InvalidWeight {

@@ -1,0 +1,336 @@
+//! Experiment files (TOML) and their translation into the library's types.
+//!
+//! Every table rejects unknown keys, naming the key; every value is checked
+//! once here or by the library, and errors name the file and the field.
+
+use anyhow::{anyhow, bail, Context, Result};
+use fbilc::experiment::{Experiment, Task};
+use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
+use fbilc::noilc::NoilcWeights;
+use fbilc::pid::PidGains;
+use fbilc::reference::{Shape, Trajectory};
+use fbilc::weights::Weight;
+use serde::Deserialize;
+use std::path::Path;
+
+/// The built-in Section 5.2 experiment, exactly as shipped in `configs/`.
+pub const PAPER_NOMINAL: &str = include_str!("../../../configs/paper-nominal.toml");
+
+/// A whole experiment file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// Name shown in reports; defaults to the file stem.
+    pub name: Option<String>,
+    /// One-line description shown in reports.
+    pub description: Option<String>,
+    pub model: ModelSpec,
+    /// The plant that is actually run, when it differs from `model`.
+    pub actual_model: Option<ModelSpec>,
+    pub pid: PidSpec,
+    pub reference: TrajectorySpec,
+    pub weights: WeightsSpec,
+    pub learning: LearningSpec,
+    #[serde(default)]
+    pub tasks: Vec<TaskSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ModelSpec {
+    /// `name = "dc_motor_printed_5_3" | "dc_motor_table1_zoh"`.
+    Builtin { name: String },
+    /// Discrete matrices and their sample time.
+    Discrete {
+        a: Vec<Vec<f64>>,
+        b: Vec<f64>,
+        c: Vec<f64>,
+        #[serde(default)]
+        d: f64,
+        ts: f64,
+    },
+    /// Continuous matrices, discretised by ZOH at `ts`.
+    Continuous {
+        a: Vec<Vec<f64>>,
+        b: Vec<f64>,
+        c: Vec<f64>,
+        #[serde(default)]
+        d: f64,
+        ts: f64,
+    },
+}
+
+/// Names of the built-in models.
+pub const BUILTIN_MODELS: [&str; 2] = ["dc_motor_printed_5_3", "dc_motor_table1_zoh"];
+
+impl ModelSpec {
+    pub fn build(&self) -> Result<(DiscreteSs, String)> {
+        Ok(match self {
+            ModelSpec::Builtin { name } => match name.as_str() {
+                "dc_motor_printed_5_3" => (
+                    dc_motor::printed_5_3(),
+                    "DC motor, discrete matrices as printed in (5.3)".into(),
+                ),
+                "dc_motor_table1_zoh" => (
+                    dc_motor::table1_zoh(dc_motor::PAPER_TS)?,
+                    "DC motor (5.1) with Table 1 values, ZOH at Ts = 0.01 s".into(),
+                ),
+                other => bail!(
+                    "unknown built-in model `{other}`; expected one of {}",
+                    BUILTIN_MODELS.join(", ")
+                ),
+            },
+            ModelSpec::Discrete { a, b, c, d, ts } => (
+                DiscreteSs::new(a, b.clone(), c.clone(), *d, *ts)?,
+                format!("user discrete model, order {}, Ts = {ts} s", b.len()),
+            ),
+            ModelSpec::Continuous { a, b, c, d, ts } => (
+                ContinuousSs::new(a, b.clone(), c.clone(), *d)?.c2d_zoh(*ts)?,
+                format!(
+                    "user continuous model, order {}, ZOH at Ts = {ts} s",
+                    b.len()
+                ),
+            ),
+        })
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidSpec {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// Seconds; `duration / Ts` must be a whole number.
+    pub duration: f64,
+    pub segments: Vec<SegmentSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    /// Start time in seconds (the first segment starts at 0).
+    pub start: f64,
+    pub shape: ShapeSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    Parabola { amplitude: f64, period: f64 },
+    AbsSine { amplitude: f64, omega: f64 },
+    PaperYr2,
+    PiecewiseLinear { points: Vec<[f64; 2]> },
+    Constant { value: f64 },
+}
+
+impl TrajectorySpec {
+    pub fn build(&self) -> Result<Trajectory> {
+        build_trajectory(self.duration, &self.segments)
+    }
+}
+
+fn build_trajectory(duration: f64, segments: &[SegmentSpec]) -> Result<Trajectory> {
+    let segments = segments
+        .iter()
+        .map(|s| {
+            let shape = match &s.shape {
+                ShapeSpec::Parabola { amplitude, period } => Shape::Parabola {
+                    amplitude: *amplitude,
+                    period: *period,
+                },
+                ShapeSpec::AbsSine { amplitude, omega } => Shape::AbsSine {
+                    amplitude: *amplitude,
+                    omega: *omega,
+                },
+                ShapeSpec::PaperYr2 => Shape::PaperYr2,
+                ShapeSpec::PiecewiseLinear { points } => {
+                    Shape::PiecewiseLinear(points.iter().map(|p| (p[0], p[1])).collect())
+                }
+                ShapeSpec::Constant { value } => Shape::Constant(*value),
+            };
+            (s.start, shape)
+        })
+        .collect();
+    Ok(Trajectory::new(duration, segments)?)
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WeightsSpec {
+    /// A number (`w I`), an array (per-sample diagonal) or an array of arrays (dense).
+    pub q: toml::Value,
+    pub r: toml::Value,
+    pub s: toml::Value,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningSpec {
+    /// `kappa`: learning trials after trial 0.
+    pub trials: usize,
+    /// Initial feedforward: a number (constant) or an array of N values; default 0.
+    pub u0: Option<toml::Value>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    pub name: String,
+    pub duration: f64,
+    pub segments: Vec<SegmentSpec>,
+}
+
+fn number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+fn numbers(field: &str, v: &[toml::Value]) -> Result<Vec<f64>> {
+    v.iter()
+        .enumerate()
+        .map(|(i, x)| {
+            number(x).ok_or_else(|| anyhow!("{field}[{i}]: expected a number, found {x}"))
+        })
+        .collect()
+}
+
+/// A weight from a number, an array or an array of arrays.
+pub fn weight(field: &str, v: &toml::Value) -> Result<Weight> {
+    if let Some(w) = number(v) {
+        return Ok(Weight::Scalar(w));
+    }
+    let toml::Value::Array(items) = v else {
+        bail!("{field}: expected a number (w I), an array (diagonal) or an array of arrays (dense matrix), found {v}");
+    };
+    if items.iter().all(|x| matches!(x, toml::Value::Array(_))) && !items.is_empty() {
+        let rows = items
+            .iter()
+            .enumerate()
+            .map(|(i, row)| match row {
+                toml::Value::Array(r) => numbers(&format!("{field}[{i}]"), r),
+                _ => unreachable!(),
+            })
+            .collect::<Result<Vec<_>>>()?;
+        return Weight::dense_from_rows(&rows).with_context(|| field.to_string());
+    }
+    Ok(Weight::Diagonal(numbers(field, items)?))
+}
+
+/// Everything the CLI needs besides the library's [`Experiment`].
+pub struct Loaded {
+    /// Where the experiment came from (a path, or the built-in config's name).
+    pub origin: String,
+    pub name: String,
+    pub description: String,
+    pub model_description: String,
+    pub actual_description: Option<String>,
+    pub experiment: Experiment,
+}
+
+impl ExperimentFile {
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))
+    }
+
+    pub fn load(path: &Path) -> Result<Loaded> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read experiment file {}", path.display()))?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "experiment".into());
+        let origin = path.display().to_string();
+        Self::parse(&text, &origin)?
+            .build(&stem, &origin)
+            .with_context(|| format!("{origin}: invalid experiment"))
+    }
+
+    pub fn build(self, default_name: &str, origin: &str) -> Result<Loaded> {
+        let (nominal, model_description) = self.model.build().context("[model]")?;
+        let (actual, actual_description) = match &self.actual_model {
+            Some(m) => {
+                let (a, d) = m.build().context("[actual_model]")?;
+                (a, Some(d))
+            }
+            None => (nominal.clone(), None),
+        };
+        let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd)
+            .check()
+            .context("[pid]")?;
+        let reference = self.reference.build().context("[reference]")?;
+        let n = reference.samples(nominal.ts()).context("[reference]")?;
+        let weights = NoilcWeights {
+            q: weight("weights.q", &self.weights.q)?,
+            r: weight("weights.r", &self.weights.r)?,
+            s: weight("weights.s", &self.weights.s)?,
+        };
+        weights.validate(n).context("[weights]")?;
+        let u0 = match &self.learning.u0 {
+            None => None,
+            Some(v) => Some(match (number(v), v) {
+                (Some(c), _) => vec![c; n],
+                (None, toml::Value::Array(items)) => {
+                    let u = numbers("learning.u0", items)?;
+                    if u.len() != n {
+                        bail!(
+                            "learning.u0: expected {n} values (u_ff(0..N-1)), found {}",
+                            u.len()
+                        );
+                    }
+                    u
+                }
+                _ => bail!("learning.u0: expected a number or an array of {n} numbers, found {v}"),
+            }),
+        };
+        let tasks = self
+            .tasks
+            .iter()
+            .map(|t| {
+                let trajectory = build_trajectory(t.duration, &t.segments)
+                    .with_context(|| format!("task `{}`", t.name))?;
+                trajectory
+                    .samples(nominal.ts())
+                    .with_context(|| format!("task `{}`", t.name))?;
+                Ok(Task {
+                    name: t.name.clone(),
+                    trajectory,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut seen = std::collections::BTreeSet::new();
+        for t in &tasks {
+            if !seen.insert(t.name.as_str()) {
+                bail!(
+                    "two tasks are named `{}`; task names must be unique",
+                    t.name
+                );
+            }
+        }
+        Ok(Loaded {
+            origin: origin.to_string(),
+            name: self.name.unwrap_or_else(|| default_name.to_string()),
+            description: self.description.unwrap_or_default(),
+            model_description,
+            actual_description,
+            experiment: Experiment {
+                nominal,
+                actual,
+                pid,
+                reference,
+                weights,
+                trials: self.learning.trials,
+                u0,
+                tasks,
+            },
+        })
+    }
+}

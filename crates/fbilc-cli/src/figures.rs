@@ -1,0 +1,226 @@
+//! Figures 4-6: the data as CSV and the plot as SVG, numbered as in the paper.
+
+use anyhow::{Context, Result};
+use fbilc::experiment::{ExperimentResult, TaskResult};
+use std::path::Path;
+
+use crate::plot::{self, Panel, Series};
+
+/// A figure: its SVG text and the files written for it.
+pub struct Figure {
+    pub id: String,
+    pub caption: String,
+    pub svg: String,
+    pub files: Vec<String>,
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.12e}")).unwrap_or_default()
+}
+
+/// Writes a CSV with a header and rows of optional numbers (empty cell for none).
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<Option<f64>>>,
+) -> Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
+    w.write_record(header)?;
+    for row in rows {
+        w.write_record(row.into_iter().map(cell))?;
+    }
+    w.flush()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+fn write_svg(dir: &Path, name: &str, svg: &str) -> Result<()> {
+    let path = dir.join(name);
+    std::fs::write(&path, svg).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn series_of(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    t.iter().copied().zip(y.iter().copied()).collect()
+}
+
+/// Fig. 4: desired trajectory and the output before and after learning.
+pub fn fig4(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
+    let (first, last) = (&res.solution.first, &res.solution.last);
+    let t = first.time();
+    let kappa = res.solution.stats.len() - 1;
+    write_csv(
+        &dir.join("fig4.csv"),
+        &["t", "y_d", "y_initial", "y_final"],
+        (0..t.len()).map(|i| {
+            vec![
+                Some(t[i]),
+                Some(first.y_d[i]),
+                Some(first.y[i]),
+                last.y.get(i).copied(),
+            ]
+        }),
+    )?;
+    let svg = plot::render(
+        &[Panel {
+            title: "Fig. 4: tracking before and after learning".into(),
+            x_label: "t [s]".into(),
+            y_label: "angle".into(),
+            series: vec![
+                Series::line("y_d", series_of(&t, &first.y_d), plot::RED),
+                Series::line("initial PID (trial 0)", series_of(&t, &first.y), plot::GREY).dashed(),
+                Series::line(
+                    format!("PID + ILC (trial {kappa})"),
+                    series_of(&t, &last.y),
+                    plot::BLUE,
+                )
+                .dashed(),
+            ],
+            log_y: false,
+            y_range: None,
+        }],
+        1,
+        (800, 500),
+    )?;
+    write_svg(dir, "fig4.svg", &svg)?;
+    Ok(Figure {
+        id: "fig4".into(),
+        caption: format!(
+            "Fig. 4. Desired trajectory, the output of the initial PID loop (trial 0) and the output after {kappa} learning trials."
+        ),
+        svg,
+        files: vec!["fig4.csv".into(), "fig4.svg".into()],
+    })
+}
+
+/// Fig. 5: RMSE per trial.
+pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
+    let st = &res.solution.stats;
+    write_csv(
+        &dir.join("fig5.csv"),
+        &["trial", "rmse", "rmse_true", "uff_norm", "cost"],
+        st.iter().map(|s| {
+            vec![
+                Some(s.trial as f64),
+                Some(s.rmse),
+                Some(s.rmse_true),
+                Some(s.uff_norm),
+                Some(s.cost),
+            ]
+        }),
+    )?;
+    let pts: Vec<(f64, f64)> = st.iter().map(|s| (s.trial as f64, s.rmse)).collect();
+    let svg = plot::render(
+        &[Panel {
+            title: "Fig. 5: RMSE per trial".into(),
+            x_label: "trial k".into(),
+            y_label: "RMSE".into(),
+            series: vec![Series::line("feedback-based ILC", pts, plot::BLUE).with_markers()],
+            log_y: true,
+            y_range: None,
+        }],
+        1,
+        (800, 500),
+    )?;
+    write_svg(dir, "fig5.svg", &svg)?;
+    Ok(Figure {
+        id: "fig5".into(),
+        caption: "Fig. 5. RMSE of the tracking error over t = 0..N per trial (log scale).".into(),
+        svg,
+        files: vec!["fig5.csv".into(), "fig5.svg".into()],
+    })
+}
+
+fn controller_label(name: &str) -> String {
+    match name {
+        "initial_pid" => "initial PID".into(),
+        "learned_literal" => "learned PID (literal fit 3.17)".into(),
+        other => other.replace('_', " "),
+    }
+}
+
+fn task_panel(task: &TaskResult) -> Panel {
+    let rec0 = &task.controllers[0].1.record;
+    let y_d = &rec0.y_d;
+    let t = rec0.time();
+    let (lo, hi) = y_d
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let pad = 0.3 * (hi - lo).max(1.0);
+    let colors = [
+        plot::GREY,
+        plot::BLUE,
+        plot::GREEN,
+        plot::ORANGE,
+        plot::PURPLE,
+    ];
+    let mut series = vec![Series::line("y_d", series_of(&t, y_d), plot::RED)];
+    for (i, (name, o)) in task.controllers.iter().enumerate() {
+        let mut label = controller_label(name);
+        if o.diverged {
+            label.push_str(&format!(" (diverged, max |z| = {:.3})", o.max_pole_radius));
+        }
+        series.push(
+            Series::line(
+                label,
+                series_of(&o.record.time(), &o.record.y),
+                colors[i % colors.len()],
+            )
+            .dashed(),
+        );
+    }
+    Panel {
+        title: format!("task `{}`", task.name),
+        x_label: "t [s]".into(),
+        y_label: "angle".into(),
+        series,
+        log_y: false,
+        y_range: Some((lo - pad, hi + pad)),
+    }
+}
+
+/// Fig. 6: every controller on every task (the learned PID beside the initial one).
+pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+    if res.tasks.is_empty() {
+        return Ok(None);
+    }
+    let mut files = Vec::new();
+    for task in &res.tasks {
+        let name = format!("fig6_{}.csv", task.name);
+        let len = task.controllers[0].1.record.y_d.len();
+        let rec0 = &task.controllers[0].1.record;
+        let t = rec0.time();
+        let mut header: Vec<String> = vec!["t".into(), "y_d".into()];
+        header.extend(task.controllers.iter().map(|(n, _)| format!("y_{n}")));
+        let header_ref: Vec<&str> = header.iter().map(String::as_str).collect();
+        write_csv(
+            &dir.join(&name),
+            &header_ref,
+            (0..len).map(|i| {
+                let mut row = vec![Some(t[i]), Some(rec0.y_d[i])];
+                row.extend(
+                    task.controllers
+                        .iter()
+                        .map(|(_, o)| o.record.y.get(i).copied()),
+                );
+                row
+            }),
+        )?;
+        files.push(name);
+    }
+    let panels: Vec<Panel> = res.tasks.iter().map(task_panel).collect();
+    let svg = plot::render(&panels, panels.len().min(3), (620, 460))?;
+    write_svg(dir, "fig6.svg", &svg)?;
+    files.push("fig6.svg".into());
+    Ok(Some(Figure {
+        id: "fig6".into(),
+        caption: "Fig. 6. The learned PID beside the initial PID on the known task and the varying tasks \
+                  (known parabola over [0, 10] s, then the new trajectory). A diverged run is drawn up to \
+                  where it left the plot; its CSV column is empty after the sample where it left its bound."
+            .into(),
+        svg,
+        files,
+    }))
+}

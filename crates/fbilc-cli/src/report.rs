@@ -1,0 +1,244 @@
+//! `report.html`: one self-contained page (inline SVG, inline CSS) with the
+//! figures, the paper-vs-this-run table and the task table.
+
+use fbilc::experiment::ExperimentResult;
+use fbilc::model::dc_motor;
+use std::fmt::Write;
+
+use crate::config::Loaded;
+use crate::figures::Figure;
+
+/// What the paper reports for Section 5.2, quoted for comparison.
+pub mod paper {
+    /// "stable convergence of the RMSE to a constant value of about 0.012".
+    pub const FINAL_RMSE: f64 = 0.012;
+    /// Trials of Section 5.2.
+    pub const TRIALS: usize = 20;
+}
+
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or("—".into(), |x| format!("{x:.4}"))
+}
+
+fn row(out: &mut String, cells: &[String]) {
+    out.push_str("<tr>");
+    for c in cells {
+        let _ = write!(out, "<td>{c}</td>");
+    }
+    out.push_str("</tr>\n");
+}
+
+/// The table "paper vs this run": each row a quantity, the paper's claim, the
+/// measured value and whether they agree. Only meaningful for the paper's
+/// experiments (their names start with `paper`).
+pub fn paper_rows(loaded: &Loaded, res: &ExperimentResult) -> Vec<[String; 4]> {
+    let rmse = res.solution.rmse();
+    let last = *rmse.last().expect("at least trial 0");
+    let within = |x: f64, y: f64, rel: f64| (x - y).abs() <= rel * y.abs();
+    let mut rows = vec![];
+    rows.push([
+        format!("RMSE after {} trials (Fig. 5)", rmse.len() - 1),
+        format!("about {}", paper::FINAL_RMSE),
+        format!("{last:.5}"),
+        if rmse.len() - 1 == paper::TRIALS && within(last, paper::FINAL_RMSE, 0.1) {
+            "agrees (within 10%)".into()
+        } else {
+            "differs".into()
+        },
+    ]);
+    rows.push([
+        "RMSE of the initial PID loop (trial 0)".into(),
+        "not reported".into(),
+        format!("{:.4}", rmse[0]),
+        "—".into(),
+    ]);
+    let a = &res.analysis;
+    rows.push([
+        "Initial loop stable, largest pole |z| (4.5)".into(),
+        "stable (stated)".into(),
+        format!("{:.6}", a.max_pole_radius),
+        if a.max_pole_radius < 1.0 {
+            "agrees".into()
+        } else {
+            "differs".into()
+        },
+    ]);
+    rows.push([
+        "Convergence factor beta (4.6)/(4.27)".into(),
+        "beta < 1 required".into(),
+        format!("{:.6}", a.beta),
+        if a.beta < 1.0 {
+            "agrees".into()
+        } else {
+            "differs".into()
+        },
+    ]);
+    let g = loaded.experiment.pid;
+    rows.push([
+        "Initial PID gains".into(),
+        "Kp = 0.2, Ki = 0.1, Kd = 0.05 \"from Ziegler-Nichols\"".into(),
+        format!("used as given: Kp = {}, Ki = {}, Kd = {}", g.kp, g.ki, g.kd),
+        "no ZN table gives these (they imply Ti/Td = 8; ZN gives 4)".into(),
+    ]);
+    match &res.literal {
+        Ok(l) => rows.push([
+            "Learned PID of Algorithm 2 (3.17)".into(),
+            "tracks new tasks well (Fig. 6)".into(),
+            format!(
+                "Kp = {:.4}, Ki = {:.4}, Kd = {:.4}; largest pole |z| = {:.4}",
+                l.fit.gains.kp, l.fit.gains.ki, l.fit.gains.kd, l.max_pole_radius
+            ),
+            if l.stable {
+                "stable loop".into()
+            } else {
+                "differs: the literal fit closes an unstable loop and diverges on every task".into()
+            },
+        ]),
+        Err(e) => rows.push([
+            "Learned PID of Algorithm 2 (3.17)".into(),
+            "tracks new tasks well (Fig. 6)".into(),
+            esc(&e.to_string()),
+            "differs".into(),
+        ]),
+    }
+    let printed = dc_motor::printed_5_3();
+    if let Ok(zoh) = dc_motor::table1_zoh(dc_motor::PAPER_TS) {
+        rows.push([
+            "Model (5.3) = ZOH of (5.1) with Table 1 at Ts = 0.01 s".into(),
+            format!(
+                "A_d[0][0] = {}, B_d[2] = {}",
+                printed.a()[(0, 0)],
+                printed.b()[2]
+            ),
+            format!(
+                "ZOH gives A_d[0][0] = {:.4}, B_d[2] = {:.3e}",
+                zoh.a()[(0, 0)],
+                zoh.b()[2]
+            ),
+            "differs: both models are shipped (configs/paper-table1-zoh.toml)".into(),
+        ]);
+    }
+    rows
+}
+
+pub fn render(loaded: &Loaded, res: &ExperimentResult, figures: &[Figure]) -> String {
+    let mut h = String::new();
+    let title = format!("fbilc report: {}", esc(&loaded.name));
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\n<style>\
+         body{{font-family:sans-serif;max-width:1900px;margin:2em auto;padding:0 1em;color:#222}}\
+         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:4px 8px;text-align:left;vertical-align:top}}\
+         th{{background:#eee}}figure{{margin:1.5em 0}}figcaption{{font-size:0.95em;color:#444;max-width:900px}}\
+         .svg svg{{max-width:100%;height:auto}}code{{background:#f4f4f4;padding:0 3px}}</style></head><body>\n\
+         <h1>{title}</h1>\n<p>{}</p>\n",
+        esc(&loaded.description)
+    );
+    let exp = &loaded.experiment;
+    let a = &res.analysis;
+    h.push_str("<h2>Settings</h2>\n<table>\n");
+    row(
+        &mut h,
+        &["model (learner)".into(), esc(&loaded.model_description)],
+    );
+    if let Some(d) = &loaded.actual_description {
+        row(&mut h, &["actual plant".into(), esc(d)]);
+    }
+    row(
+        &mut h,
+        &[
+            "Ts, N".into(),
+            format!("{} s, {} lifted samples", exp.nominal.ts(), a.n),
+        ],
+    );
+    row(
+        &mut h,
+        &[
+            "initial PID".into(),
+            format!(
+                "Kp = {}, Ki = {}, Kd = {}",
+                exp.pid.kp, exp.pid.ki, exp.pid.kd
+            ),
+        ],
+    );
+    row(
+        &mut h,
+        &[
+            "weights".into(),
+            format!(
+                "Q = {}, R = {}, S = {}",
+                crate::summary::describe_weight(&exp.weights.q),
+                crate::summary::describe_weight(&exp.weights.r),
+                crate::summary::describe_weight(&exp.weights.s)
+            ),
+        ],
+    );
+    row(
+        &mut h,
+        &[
+            "trials".into(),
+            format!("kappa = {} (trials 0..={})", exp.trials, exp.trials),
+        ],
+    );
+    row(
+        &mut h,
+        &[
+            "lifted model".into(),
+            format!(
+                "g_1 = {:.6e}, cond(G_d) = {:.4e}, beta = {:.6}",
+                a.g1, a.cond_gd, a.beta
+            ),
+        ],
+    );
+    h.push_str("</table>\n");
+
+    if loaded.name.starts_with("paper") {
+        h.push_str("<h2>Paper vs this run</h2>\n<table>\n<tr><th>quantity</th><th>paper</th><th>this run</th><th>verdict</th></tr>\n");
+        for r in paper_rows(loaded, res) {
+            row(&mut h, &r);
+        }
+        h.push_str("</table>\n");
+    }
+
+    h.push_str("<h2>Tasks (no feedforward, (3.21))</h2>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
+    for t in &res.tasks {
+        for (name, o) in &t.controllers {
+            row(
+                &mut h,
+                &[
+                    esc(&t.name),
+                    esc(name),
+                    fmt_opt(o.rmse),
+                    fmt_opt(o.rmse_new),
+                    format!("{:.4}", o.max_pole_radius),
+                    if o.diverged {
+                        "yes".into()
+                    } else {
+                        "no".into()
+                    },
+                ],
+            );
+        }
+    }
+    h.push_str("</table>\n<h2>Figures</h2>\n");
+    for f in figures {
+        let _ = writeln!(
+            h,
+            "<figure id=\"{}\"><div class=\"svg\">{}</div><figcaption>{} Data: {}.</figcaption></figure>",
+            f.id,
+            f.svg.trim_start_matches(|c| c != '<'),
+            esc(&f.caption),
+            f.files.iter().map(|x| format!("<code>{}</code>", esc(x))).collect::<Vec<_>>().join(", ")
+        );
+    }
+    h.push_str("<p>Generated by fbilc ");
+    h.push_str(env!("CARGO_PKG_VERSION"));
+    h.push_str("; every number on this page is computed by the run, none is copied from the paper except in the column \"paper\".</p>\n</body></html>\n");
+    h
+}

@@ -1,0 +1,193 @@
+//! `summary.json`: the documented contract users script against (README,
+//! "summary.json"). Field names here are that contract; add, never rename.
+
+use fbilc::experiment::{ExperimentResult, LoopAnalysis, TaskOutcome};
+use fbilc::fit::LearnedPid;
+use fbilc::weights::Weight;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+use crate::config::Loaded;
+
+#[derive(Serialize)]
+pub struct Summary {
+    pub fbilc_version: &'static str,
+    pub experiment: String,
+    pub description: String,
+    pub settings: Settings,
+    pub nominal: Nominal,
+    pub learned_pid: LearnedPids,
+    /// task name -> controller name -> outcome.
+    pub tasks: BTreeMap<String, BTreeMap<String, TaskSummary>>,
+}
+
+#[derive(Serialize)]
+pub struct Settings {
+    pub model: String,
+    pub actual_model: Option<String>,
+    pub ts: f64,
+    pub n: usize,
+    pub trials: usize,
+    pub pid: Gains,
+    pub weights: BTreeMap<&'static str, String>,
+}
+
+#[derive(Serialize, Clone, Copy)]
+pub struct Gains {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+}
+
+#[derive(Serialize)]
+pub struct Nominal {
+    /// RMSE of the measured error per trial, k = 0..=kappa.
+    pub rmse: Vec<f64>,
+    /// ||u_k^ff||_2 per trial.
+    pub uff_norm: Vec<f64>,
+    /// Cost (3.1) per trial.
+    pub cost: Vec<f64>,
+    pub beta: f64,
+    pub beta_below_one: bool,
+    pub initial_max_pole_radius: f64,
+    pub initial_poles: Vec<[f64; 2]>,
+    pub g1: f64,
+    pub cond_gd: f64,
+}
+
+#[derive(Serialize)]
+pub struct LearnedPids {
+    pub literal: FitSummary,
+}
+
+#[derive(Serialize)]
+#[serde(untagged)]
+pub enum FitSummary {
+    Fitted {
+        kp: f64,
+        ki: f64,
+        kd: f64,
+        max_pole_radius: f64,
+        stable: bool,
+        poles: Vec<[f64; 2]>,
+        residual_norm: f64,
+        relative_residual: f64,
+        cond_phi: f64,
+    },
+    Failed {
+        error: String,
+    },
+}
+
+#[derive(Serialize)]
+pub struct TaskSummary {
+    /// RMSE over the whole run; null when diverged.
+    pub rmse: Option<f64>,
+    /// RMSE over the new part (after the last segment start); null when
+    /// diverged or when the task has one segment.
+    pub rmse_new: Option<f64>,
+    pub diverged: bool,
+    pub max_pole_radius: f64,
+    /// Time (s) at which the output left its bound, if it did.
+    pub diverged_at_s: Option<f64>,
+}
+
+pub fn poles(p: &[fbilc::c64]) -> Vec<[f64; 2]> {
+    p.iter().map(|z| [z.re, z.im]).collect()
+}
+
+pub fn describe_weight(w: &Weight) -> String {
+    match w {
+        Weight::Scalar(s) => format!("{s} I"),
+        Weight::Diagonal(d) => format!("diagonal ({} entries)", d.len()),
+        Weight::Dense(m) => format!("dense {} x {}", m.nrows(), m.ncols()),
+    }
+}
+
+pub fn fit_summary(lit: &Result<LearnedPid, fbilc::Error>) -> FitSummary {
+    match lit {
+        Ok(l) => FitSummary::Fitted {
+            kp: l.fit.gains.kp,
+            ki: l.fit.gains.ki,
+            kd: l.fit.gains.kd,
+            max_pole_radius: l.max_pole_radius,
+            stable: l.stable,
+            poles: poles(&l.poles),
+            residual_norm: l.fit.residual_norm,
+            relative_residual: l.fit.relative_residual,
+            cond_phi: l.fit.cond_phi,
+        },
+        Err(e) => FitSummary::Failed {
+            error: e.to_string(),
+        },
+    }
+}
+
+pub fn task_summary(o: &TaskOutcome) -> TaskSummary {
+    TaskSummary {
+        rmse: o.rmse,
+        rmse_new: o.rmse_new,
+        diverged: o.diverged,
+        max_pole_radius: o.max_pole_radius,
+        diverged_at_s: o.record.diverged_at.map(|t| t as f64 * o.record.ts),
+    }
+}
+
+pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
+    let st = &res.solution.stats;
+    Nominal {
+        rmse: st.iter().map(|s| s.rmse).collect(),
+        uff_norm: st.iter().map(|s| s.uff_norm).collect(),
+        cost: st.iter().map(|s| s.cost).collect(),
+        beta: a.beta,
+        beta_below_one: a.converges(),
+        initial_max_pole_radius: a.max_pole_radius,
+        initial_poles: poles(&a.poles),
+        g1: a.g1,
+        cond_gd: a.cond_gd,
+    }
+}
+
+pub fn build(loaded: &Loaded, res: &ExperimentResult) -> Summary {
+    let exp = &loaded.experiment;
+    let g = exp.pid;
+    let mut weights = BTreeMap::new();
+    weights.insert("q", describe_weight(&exp.weights.q));
+    weights.insert("r", describe_weight(&exp.weights.r));
+    weights.insert("s", describe_weight(&exp.weights.s));
+    let tasks = res
+        .tasks
+        .iter()
+        .map(|t| {
+            let per = t
+                .controllers
+                .iter()
+                .map(|(name, o)| (name.clone(), task_summary(o)))
+                .collect();
+            (t.name.clone(), per)
+        })
+        .collect();
+    Summary {
+        fbilc_version: env!("CARGO_PKG_VERSION"),
+        experiment: loaded.name.clone(),
+        description: loaded.description.clone(),
+        settings: Settings {
+            model: loaded.model_description.clone(),
+            actual_model: loaded.actual_description.clone(),
+            ts: exp.nominal.ts(),
+            n: res.analysis.n,
+            trials: exp.trials,
+            pid: Gains {
+                kp: g.kp,
+                ki: g.ki,
+                kd: g.kd,
+            },
+            weights,
+        },
+        nominal: nominal(&res.analysis, res),
+        learned_pid: LearnedPids {
+            literal: fit_summary(&res.literal),
+        },
+        tasks,
+    }
+}

@@ -1,0 +1,242 @@
+//! End-to-end tests of the `fbilc` binary.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fbilc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fbilc"))
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .expect("the binary runs")
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn reproduce_writes_every_artifact_with_the_measured_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = fbilc(&["reproduce", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for f in [
+        "fig4.csv",
+        "fig4.svg",
+        "fig5.csv",
+        "fig5.svg",
+        "fig6.svg",
+        "fig6_known.csv",
+        "fig6_varying_yr1.csv",
+        "fig6_varying_yr2.csv",
+        "summary.json",
+        "report.html",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f} missing");
+    }
+    let s = read_json(&dir.path().join("summary.json"));
+    let rmse = s["nominal"]["rmse"].as_array().unwrap();
+    assert_eq!(rmse.len(), 21, "trials 0..=20");
+    let last = rmse[20].as_f64().unwrap();
+    // Independent numpy implementation (tools/reference_values.py): 0.01261752704550979.
+    assert!((last - 0.012617527).abs() < 1e-8, "{last}");
+    assert!((s["nominal"]["beta"].as_f64().unwrap() - 0.9079493161840612).abs() < 1e-9);
+    assert!(
+        (s["nominal"]["initial_max_pole_radius"].as_f64().unwrap() - 0.998580482681783).abs()
+            < 1e-9
+    );
+    let lit = &s["learned_pid"]["literal"];
+    assert_eq!(lit["stable"], Value::Bool(false));
+    assert!((lit["kp"].as_f64().unwrap() - 105.71289633279547).abs() < 1e-3);
+    for task in ["known", "varying_yr1", "varying_yr2"] {
+        let t = &s["tasks"][task];
+        assert_eq!(t["initial_pid"]["diverged"], Value::Bool(false), "{task}");
+        assert!(t["initial_pid"]["rmse"].as_f64().unwrap() > 0.0);
+        assert_eq!(
+            t["learned_literal"]["diverged"],
+            Value::Bool(true),
+            "{task}"
+        );
+        assert_eq!(t["learned_literal"]["rmse"], Value::Null);
+    }
+    let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
+    assert!(report.contains("Paper vs this run"));
+    assert_eq!(report.matches("<svg").count(), 3);
+    assert!(!report.contains("NaN"));
+    let fig6 = std::fs::read_to_string(dir.path().join("fig6_varying_yr2.csv")).unwrap();
+    assert!(fig6.starts_with("t,y_d,y_initial_pid,y_learned_literal\n"));
+    assert_eq!(fig6.lines().count(), 2002);
+    assert!(!fig6.contains("NaN") && !fig6.contains("inf"));
+}
+
+#[test]
+fn shortened_reproduce_runs_the_requested_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = fbilc(&[
+        "reproduce",
+        "--trials",
+        "3",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = read_json(&dir.path().join("summary.json"));
+    assert_eq!(s["nominal"]["rmse"].as_array().unwrap().len(), 4);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("trial   3: RMSE = 1.989926e-2"), "{stdout}");
+}
+
+#[test]
+fn run_equals_reproduce_for_the_shipped_paper_config() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    assert!(fbilc(&[
+        "reproduce",
+        "--trials",
+        "2",
+        "--out",
+        a.path().to_str().unwrap()
+    ])
+    .status
+    .success());
+    let out = fbilc(&[
+        "run",
+        "configs/paper-nominal.toml",
+        "--trials",
+        "2",
+        "--out",
+        b.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_eq!(
+        read_json(&a.path().join("summary.json")),
+        read_json(&b.path().join("summary.json"))
+    );
+}
+
+#[test]
+fn table1_zoh_config_runs_and_reports_its_own_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = fbilc(&[
+        "run",
+        "configs/paper-table1-zoh.toml",
+        "--trials",
+        "2",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = read_json(&dir.path().join("summary.json"));
+    // g_1 = C B_d = B_d[2] of the ZOH model (python-control c2d): 4.004897918684500e-08.
+    assert!((s["nominal"]["g1"].as_f64().unwrap() / 4.0048979186845e-8 - 1.0).abs() < 1e-10);
+}
+
+#[test]
+fn analyze_json_has_the_documented_keys() {
+    let out = fbilc(&["analyze", "configs/paper-nominal.toml", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "ad",
+        "bd",
+        "cd",
+        "ts",
+        "poles",
+        "max_pole_radius",
+        "g1",
+        "cond_gd",
+        "beta",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["poles"].as_array().unwrap().len(), 5);
+    assert!((v["cond_gd"].as_f64().unwrap() - 528.6494226224903).abs() < 1e-5);
+    assert_eq!(v["ad"][1][0].as_f64(), Some(0.4526));
+}
+
+fn write_config(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("exp.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn paper_config() -> String {
+    std::fs::read_to_string(repo_root().join("configs/paper-nominal.toml")).unwrap()
+}
+
+/// Each bad experiment file fails with exit code 1 and a message naming the problem.
+#[test]
+fn bad_experiment_files_are_clear_errors() {
+    let cases: Vec<(String, &str)> = vec![
+        (
+            paper_config().replace("[pid]\n", "[pid]\nkq = 1.0\n"),
+            "unknown field `kq`",
+        ),
+        (
+            paper_config().replace("trials = 20", "trials = 20\nspeed = 1"),
+            "unknown field `speed`",
+        ),
+        (
+            paper_config().replace("kp = 0.2", "kp = -5.0"),
+            "unstable: largest pole |z|",
+        ),
+        (
+            paper_config().replace("r = 0.1", "r = -0.1"),
+            "weight R is not positive semidefinite",
+        ),
+        (
+            paper_config().replace("r = 0.1", "r = \"big\""),
+            "weights.r: expected a number",
+        ),
+        (
+            paper_config().replace(
+                "duration = 10.0\nsegments = [{ start = 0.0, shape = { kind = \"parabola\"",
+                "duration = 10.005\nsegments = [{ start = 0.0, shape = { kind = \"parabola\"",
+            ),
+            "is not a whole number",
+        ),
+        (
+            paper_config().replace("name = \"dc_motor_printed_5_3\"", "name = \"nope\""),
+            "unknown built-in model `nope`",
+        ),
+        (
+            paper_config().replace("u0 = 0.0", "u0 = [1.0, 2.0]"),
+            "learning.u0: expected 1000 values",
+        ),
+        (
+            paper_config().replace("kind = \"abs_sine\"", "kind = \"square\""),
+            "unknown variant `square`",
+        ),
+        ("this is not toml".into(), "invalid experiment file"),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (text, needle) in cases {
+        let p = write_config(dir.path(), &text);
+        let out = fbilc(&[
+            "run",
+            p.to_str().unwrap(),
+            "--out",
+            dir.path().join("o").to_str().unwrap(),
+        ]);
+        assert_eq!(out.status.code(), Some(1), "{needle}: {}", stderr(&out));
+        let err = stderr(&out);
+        assert!(err.contains(needle), "expected `{needle}` in: {err}");
+        assert!(err.contains("exp.toml"), "the file is named: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn missing_file_is_a_clear_error() {
+    let out = fbilc(&["analyze", "no/such/file.toml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("cannot read experiment file no/such/file.toml"));
+}
