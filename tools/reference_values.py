@@ -117,3 +117,9 @@ L = Hs * pid_tf(*theta)
 num, den = control.tfdata(control.tf(L))
 n = np.asarray(num[0][0]); dd = np.asarray(den[0][0]); n = np.pad(n, (len(dd) - len(n), 0))
 print("literal fit max |z| =", max(abs(np.roots(dd + n))))
+
+# Spectral norms of lower-triangular Toeplitz matrices, h_i = r^i cos(0.3 i)
+for n, r in [(300, 0.9), (500, -0.7)]:
+    h = r ** np.arange(n) * np.cos(0.3 * np.arange(n))
+    T = np.tril(toeplitz(h))
+    print(f"toeplitz n={n} r={r}: sigma_max = {np.linalg.norm(T, 2)!r}")

@@ -9,12 +9,17 @@ use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
 use fbilc::noilc::NoilcWeights;
 use fbilc::pid::PidGains;
 use fbilc::reference::{Shape, Trajectory};
+use fbilc::robust;
 use fbilc::weights::Weight;
 use serde::Deserialize;
 use std::path::Path;
 
 /// The built-in Section 5.2 experiment, exactly as shipped in `configs/`.
 pub const PAPER_NOMINAL: &str = include_str!("../../../configs/paper-nominal.toml");
+/// The shipped robustness configs; `reproduce` takes each one's study section.
+pub const PAPER_NOISE: &str = include_str!("../../../configs/paper-noise.toml");
+pub const PAPER_STEP: &str = include_str!("../../../configs/paper-step.toml");
+pub const PAPER_UNCERTAINTY: &str = include_str!("../../../configs/paper-uncertainty.toml");
 
 /// A whole experiment file.
 #[derive(Debug, Deserialize)]
@@ -33,6 +38,141 @@ pub struct ExperimentFile {
     pub learning: LearningSpec,
     #[serde(default)]
     pub tasks: Vec<TaskSpec>,
+    /// Measurement-noise study (Fig. 7).
+    pub noise: Option<NoiseSpec>,
+    /// Step-disturbance study (Fig. 8).
+    pub step_disturbance: Option<StepSpec>,
+    /// Model-uncertainty study (Fig. 9).
+    pub uncertainty: Option<UncertaintySpec>,
+}
+
+/// Monte Carlo runs when a study does not say.
+pub const DEFAULT_RUNS: usize = 100;
+
+fn default_runs() -> usize {
+    DEFAULT_RUNS
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSpec {
+    /// Standard deviation of Gaussian output noise.
+    pub std: f64,
+    /// Seed of the generator (ChaCha8).
+    pub seed: u64,
+    #[serde(default = "default_runs")]
+    pub runs: usize,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LocationSpec {
+    Output,
+    Input,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct StepSpec {
+    pub trial: usize,
+    pub start_time: f64,
+    pub amplitude: f64,
+    pub location: LocationSpec,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum StructureSpec {
+    Diagonal,
+    Causal,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    pub lambda_norm: f64,
+    pub w_norm: f64,
+    pub structure: StructureSpec,
+    pub seed: u64,
+    pub r_values: Vec<f64>,
+    #[serde(default = "default_runs")]
+    pub runs: usize,
+}
+
+/// The robustness studies of an experiment, in the library's types.
+#[derive(Debug, Clone, Default)]
+pub struct Studies {
+    pub noise: Option<robust::NoiseStudy>,
+    pub step: Option<robust::StepStudy>,
+    pub uncertainty: Option<robust::UncertaintyStudy>,
+}
+
+impl Studies {
+    fn from_specs(
+        noise: Option<&NoiseSpec>,
+        step: Option<&StepSpec>,
+        unc: Option<&UncertaintySpec>,
+    ) -> Result<Self> {
+        let noise = noise.map(|n| robust::NoiseStudy {
+            std: n.std,
+            seed: n.seed,
+            runs: n.runs,
+        });
+        if let Some(n) = &noise {
+            if !(n.std.is_finite() && n.std >= 0.0) {
+                bail!("noise.std: must be finite and >= 0, got {}", n.std);
+            }
+            if n.runs == 0 {
+                bail!("noise.runs: must be at least 1");
+            }
+        }
+        let step = step.map(|s| robust::StepStudy {
+            trial: s.trial,
+            start_time: s.start_time,
+            amplitude: s.amplitude,
+            location: match s.location {
+                LocationSpec::Output => robust::DisturbanceLocation::Output,
+                LocationSpec::Input => robust::DisturbanceLocation::Input,
+            },
+        });
+        let uncertainty = match unc {
+            None => None,
+            Some(u) => {
+                if !(u.lambda_norm.is_finite() && (0.0..=1.0).contains(&u.lambda_norm)) {
+                    bail!("uncertainty.lambda_norm: must lie in [0, 1] (||Lambda|| <= 1, Section 4.3), got {}", u.lambda_norm);
+                }
+                if !(u.w_norm.is_finite() && u.w_norm >= 0.0) {
+                    bail!(
+                        "uncertainty.w_norm: must be finite and >= 0, got {}",
+                        u.w_norm
+                    );
+                }
+                if u.r_values.is_empty() || u.r_values.iter().any(|r| !(r.is_finite() && *r >= 0.0))
+                {
+                    bail!("uncertainty.r_values: give one or more finite values >= 0");
+                }
+                if u.runs == 0 {
+                    bail!("uncertainty.runs: must be at least 1");
+                }
+                Some(robust::UncertaintyStudy {
+                    lambda_norm: u.lambda_norm,
+                    w_norm: u.w_norm,
+                    structure: match u.structure {
+                        StructureSpec::Diagonal => robust::UncertaintyStructure::Diagonal,
+                        StructureSpec::Causal => robust::UncertaintyStructure::Causal,
+                    },
+                    seed: u.seed,
+                    r_values: u.r_values.clone(),
+                    runs: u.runs,
+                })
+            }
+        };
+        Ok(Self {
+            noise,
+            step,
+            uncertainty,
+        })
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -234,6 +374,7 @@ pub struct Loaded {
     pub model_description: String,
     pub actual_description: Option<String>,
     pub experiment: Experiment,
+    pub studies: Studies,
 }
 
 impl ExperimentFile {
@@ -255,6 +396,11 @@ impl ExperimentFile {
     }
 
     pub fn build(self, default_name: &str, origin: &str) -> Result<Loaded> {
+        let studies = Studies::from_specs(
+            self.noise.as_ref(),
+            self.step_disturbance.as_ref(),
+            self.uncertainty.as_ref(),
+        )?;
         let (nominal, model_description) = self.model.build().context("[model]")?;
         let (actual, actual_description) = match &self.actual_model {
             Some(m) => {
@@ -321,6 +467,7 @@ impl ExperimentFile {
             description: self.description.unwrap_or_default(),
             model_description,
             actual_description,
+            studies,
             experiment: Experiment {
                 nominal,
                 actual,

@@ -7,6 +7,7 @@ mod config;
 mod figures;
 mod plot;
 mod report;
+mod studies;
 mod summary;
 
 use anyhow::{Context, Result};
@@ -42,6 +43,9 @@ enum Command {
         /// Override the number of learning trials kappa (the paper uses 20).
         #[arg(long)]
         trials: Option<usize>,
+        /// Override the Monte Carlo runs of the noise and uncertainty studies.
+        #[arg(long)]
+        runs: Option<usize>,
     },
     /// Run the whole pipeline from an experiment file.
     Run {
@@ -53,6 +57,9 @@ enum Command {
         /// Override the number of learning trials.
         #[arg(long)]
         trials: Option<usize>,
+        /// Override the Monte Carlo runs of the noise and uncertainty studies.
+        #[arg(long)]
+        runs: Option<usize>,
     },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
@@ -67,16 +74,16 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, trials } => {
-            ExperimentFile::parse(config::PAPER_NOMINAL, "configs/paper-nominal.toml")
-                .and_then(|f| f.build("paper-nominal", "configs/paper-nominal.toml (built in)"))
-                .and_then(|loaded| run_and_write(loaded, trials, &out))
+        Command::Reproduce { out, trials, runs } => {
+            paper_reproduction().and_then(|loaded| run_and_write(loaded, trials, runs, &out))
         }
         Command::Run {
             config,
             out,
             trials,
-        } => ExperimentFile::load(&config).and_then(|loaded| run_and_write(loaded, trials, &out)),
+            runs,
+        } => ExperimentFile::load(&config)
+            .and_then(|loaded| run_and_write(loaded, trials, runs, &out)),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
         }
@@ -90,9 +97,39 @@ fn main() -> ExitCode {
     }
 }
 
-fn run_and_write(mut loaded: Loaded, trials: Option<usize>, out: &Path) -> Result<()> {
+/// `configs/paper-nominal.toml` plus the study sections of the shipped
+/// noise, step and uncertainty configs (all compiled into the binary).
+fn paper_reproduction() -> Result<Loaded> {
+    let builtin = |text: &str, name: &str| -> Result<Loaded> {
+        let origin = format!("configs/{name}.toml (built in)");
+        ExperimentFile::parse(text, &origin)?.build(name, &origin)
+    };
+    let mut loaded = builtin(config::PAPER_NOMINAL, "paper-nominal")?;
+    loaded.studies.noise = builtin(config::PAPER_NOISE, "paper-noise")?.studies.noise;
+    loaded.studies.step = builtin(config::PAPER_STEP, "paper-step")?.studies.step;
+    loaded.studies.uncertainty = builtin(config::PAPER_UNCERTAINTY, "paper-uncertainty")?
+        .studies
+        .uncertainty;
+    Ok(loaded)
+}
+
+fn run_and_write(
+    mut loaded: Loaded,
+    trials: Option<usize>,
+    runs: Option<usize>,
+    out: &Path,
+) -> Result<()> {
     if let Some(k) = trials {
         loaded.experiment.trials = k;
+    }
+    if let Some(r) = runs {
+        anyhow::ensure!(r >= 1, "--runs must be at least 1");
+        if let Some(n) = &mut loaded.studies.noise {
+            n.runs = r;
+        }
+        if let Some(u) = &mut loaded.studies.uncertainty {
+            u.runs = r;
+        }
     }
     let exp = &loaded.experiment;
     let mut stdout = std::io::stdout().lock();
@@ -120,23 +157,29 @@ fn run_and_write(mut loaded: Loaded, trials: Option<usize>, out: &Path) -> Resul
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     print_analysis(&res);
+    let study_results = studies::run(exp, &loaded.studies)
+        .with_context(|| format!("{}: a robustness study failed", loaded.origin))?;
+    studies::print(&study_results);
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let mut figs = vec![figures::fig4(out, &res)?, figures::fig5(out, &res)?];
     if let Some(f) = figures::fig6(out, &res)? {
         figs.push(f);
     }
-    let summary = summary::build(&loaded, &res);
+    figs.extend(studies::figures(out, &study_results)?);
+    let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
     std::fs::write(out.join("summary.json"), json + "\n").context("cannot write summary.json")?;
     std::fs::write(
         out.join("report.html"),
-        report::render(&loaded, &res, &figs),
+        report::render(&loaded, &res, &study_results, &figs),
     )
     .context("cannot write report.html")?;
+    let ids: Vec<&str> = figs.iter().map(|f| f.id.as_str()).collect();
     println!(
-        "  wrote {}/summary.json, report.html, fig4/5/6 (.csv, .svg)",
-        out.display()
+        "  wrote {}/summary.json, report.html and {} (.csv, .svg)",
+        out.display(),
+        ids.join(", ")
     );
     Ok(())
 }

@@ -11,6 +11,8 @@ pub struct Series {
     pub color: RGBColor,
     pub dashed: bool,
     pub markers: bool,
+    /// A shaded min-max band `(x, lo, hi)` drawn under the line.
+    pub band: Option<Vec<(f64, f64, f64)>>,
 }
 
 impl Series {
@@ -21,7 +23,13 @@ impl Series {
             color,
             dashed: false,
             markers: false,
+            band: None,
         }
+    }
+
+    pub fn with_band(mut self, band: Vec<(f64, f64, f64)>) -> Self {
+        self.band = Some(band);
+        self
     }
 
     pub fn dashed(mut self) -> Self {
@@ -61,7 +69,13 @@ fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for &(x, y) in pts {
+    let band_pts = panel.series.iter().flat_map(|s| {
+        s.band
+            .iter()
+            .flatten()
+            .flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)])
+    });
+    for (x, y) in pts.copied().chain(band_pts) {
         if !(x.is_finite() && y.is_finite()) || (panel.log_y && y <= 0.0) {
             continue;
         }
@@ -159,6 +173,14 @@ where
     Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
 {
     let color = s.color;
+    if let Some(band) = &s.band {
+        let mut poly: Vec<(f64, f64)> = band.iter().map(|&(x, _, hi)| (x, hi)).collect();
+        poly.extend(band.iter().rev().map(|&(x, lo, _)| (x, lo)));
+        chart.draw_series(std::iter::once(Polygon::new(
+            poly,
+            color.mix(0.18).filled(),
+        )))?;
+    }
     let style = color.stroke_width(2);
     let anno = if s.dashed {
         chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))?

@@ -7,6 +7,8 @@ use std::fmt::Write;
 
 use crate::config::Loaded;
 use crate::figures::Figure;
+use crate::studies::StudyResults;
+use fbilc::robust::Band;
 
 /// What the paper reports for Section 5.2, quoted for comparison.
 pub mod paper {
@@ -37,7 +39,11 @@ fn row(out: &mut String, cells: &[String]) {
 /// The table "paper vs this run": each row a quantity, the paper's claim, the
 /// measured value and whether they agree. Only meaningful for the paper's
 /// experiments (their names start with `paper`).
-pub fn paper_rows(loaded: &Loaded, res: &ExperimentResult) -> Vec<[String; 4]> {
+pub fn paper_rows(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    studies: &StudyResults,
+) -> Vec<[String; 4]> {
     let rmse = res.solution.rmse();
     let last = *rmse.last().expect("at least trial 0");
     let within = |x: f64, y: f64, rel: f64| (x - y).abs() <= rel * y.abs();
@@ -107,6 +113,113 @@ pub fn paper_rows(loaded: &Loaded, res: &ExperimentResult) -> Vec<[String; 4]> {
             "differs".into(),
         ]),
     }
+    if let Some((s, r)) = &studies.noise {
+        let b = Band::of(&r.rmse);
+        let bt = Band::of(&r.rmse_true);
+        let k = b.mean.len() - 1;
+        rows.push([
+            format!("Noise std {} (Fig. 7): learning", s.std),
+            "\"the final output trajectory is able to follow the desired trajectory\"".into(),
+            format!(
+                "final RMSE of the measured error {:.4} (the noise alone is {}), of the true error {:.4}; mean of {} runs",
+                b.mean[k], s.std, bt.mean[k], r.rmse.len()
+            ),
+            if bt.mean[k] < 0.5 * s.std { "agrees".into() } else { "differs".into() },
+        ]);
+        let learned = r.learned_pid.as_ref();
+        rows.push([
+            "Noise: learned PID".into(),
+            "\"suppresses random disturbances well\"".into(),
+            match learned {
+                Some(o) if !o.diverged => format!("RMSE {:.4}", o.rmse.unwrap_or(f64::NAN)),
+                Some(o) => format!("diverged (largest pole |z| = {:.3})", o.max_pole_radius),
+                None => "the fit failed".into(),
+            },
+            match learned {
+                Some(o) if !o.diverged => "stable".into(),
+                _ => "differs: the literal fit from noisy data is unstable".into(),
+            },
+        ]);
+    }
+    if let Some((s, r)) = &studies.step {
+        let rm = |k: usize| r.stats.get(k).map_or(f64::NAN, |st| st.rmse);
+        rows.push([
+            format!(
+                "Step {} at t = {} s in trial {} (Fig. 8)",
+                s.amplitude, s.start_time, s.trial
+            ),
+            "compensated within the trial; output converges again in later trials".into(),
+            format!(
+                "RMSE trial {}: {:.4}, {}: {:.4}, {}: {:.4}, {}: {:.4}; last trial {:.4}",
+                s.trial.saturating_sub(1),
+                rm(s.trial.saturating_sub(1)),
+                s.trial,
+                rm(s.trial),
+                s.trial + 1,
+                rm(s.trial + 1),
+                s.trial + 2,
+                rm(s.trial + 2),
+                rm(r.stats.len() - 1)
+            ),
+            "see Fig. 8".into(),
+        ]);
+    }
+    if let Some((s, runs)) = &studies.uncertainty {
+        let c: Vec<String> = runs
+            .iter()
+            .map(|u| {
+                format!(
+                    "R = {}: {:.4}{}",
+                    u.r,
+                    u.conditions.c426,
+                    if u.conditions.c426 < 1.0 {
+                        ""
+                    } else {
+                        " (fails)"
+                    }
+                )
+            })
+            .collect();
+        rows.push([
+            format!(
+                "Uncertainty ||Lambda|| = {}, ||W|| = {}: condition (4.26)",
+                s.lambda_norm, s.w_norm
+            ),
+            "satisfied".into(),
+            c.join("; "),
+            if runs.iter().all(|u| u.conditions.c426 < 1.0) {
+                "agrees".into()
+            } else {
+                "differs".into()
+            },
+        ]);
+        let c428 = runs.first().and_then(|u| u.conditions.c428);
+        rows.push([
+            "Uncertainty: sufficient condition (4.28)".into(),
+            "derived for R = r I".into(),
+            c428.map_or("undefined (G^T Q G + S singular)".into(), |c| {
+                format!("{c:.4}")
+            }),
+            match c428 {
+                Some(c) if c < 1.0 => "holds".into(),
+                Some(_) => "does not hold".into(),
+                None => "—".into(),
+            },
+        ]);
+        let finals: Vec<String> = runs
+            .iter()
+            .map(|u| {
+                let b = Band::of(&u.rmse);
+                format!("R = {}: {:.4}", u.r, b.mean[b.mean.len() - 1])
+            })
+            .collect();
+        rows.push([
+            "Uncertainty: final RMSE per R (Fig. 9)".into(),
+            "\"slightly degraded\"; R changes the speed, not the convergence".into(),
+            finals.join("; "),
+            "see Fig. 9".into(),
+        ]);
+    }
     let printed = dc_motor::printed_5_3();
     if let Ok(zoh) = dc_motor::table1_zoh(dc_motor::PAPER_TS) {
         rows.push([
@@ -127,7 +240,12 @@ pub fn paper_rows(loaded: &Loaded, res: &ExperimentResult) -> Vec<[String; 4]> {
     rows
 }
 
-pub fn render(loaded: &Loaded, res: &ExperimentResult, figures: &[Figure]) -> String {
+pub fn render(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    studies: &StudyResults,
+    figures: &[Figure],
+) -> String {
     let mut h = String::new();
     let title = format!("fbilc report: {}", esc(&loaded.name));
     let _ = write!(
@@ -200,7 +318,7 @@ pub fn render(loaded: &Loaded, res: &ExperimentResult, figures: &[Figure]) -> St
 
     if loaded.name.starts_with("paper") {
         h.push_str("<h2>Paper vs this run</h2>\n<table>\n<tr><th>quantity</th><th>paper</th><th>this run</th><th>verdict</th></tr>\n");
-        for r in paper_rows(loaded, res) {
+        for r in paper_rows(loaded, res, studies) {
             row(&mut h, &r);
         }
         h.push_str("</table>\n");

@@ -19,6 +19,9 @@ pub struct Summary {
     pub learned_pid: LearnedPids,
     /// task name -> controller name -> outcome.
     pub tasks: BTreeMap<String, BTreeMap<String, TaskSummary>>,
+    /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
+    #[serde(flatten)]
+    pub studies: crate::studies::StudiesSummary,
 }
 
 #[derive(Serialize)]
@@ -148,7 +151,11 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
     }
 }
 
-pub fn build(loaded: &Loaded, res: &ExperimentResult) -> Summary {
+pub fn build(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    studies: crate::studies::StudiesSummary,
+) -> Summary {
     let exp = &loaded.experiment;
     let g = exp.pid;
     let mut weights = BTreeMap::new();
@@ -189,5 +196,6 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult) -> Summary {
             literal: fit_summary(&res.literal),
         },
         tasks,
+        studies,
     }
 }

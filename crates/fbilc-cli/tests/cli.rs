@@ -38,6 +38,14 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         "fig6_known.csv",
         "fig6_varying_yr1.csv",
         "fig6_varying_yr2.csv",
+        "fig7.svg",
+        "fig7_rmse.csv",
+        "fig7_outputs.csv",
+        "fig8.svg",
+        "fig8.csv",
+        "fig8_rmse.csv",
+        "fig9.svg",
+        "fig9.csv",
         "summary.json",
         "report.html",
     ] {
@@ -70,7 +78,30 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(report.contains("Paper vs this run"));
-    assert_eq!(report.matches("<svg").count(), 3);
+    assert_eq!(report.matches("<svg").count(), 6);
+    // Section 5.2's robustness studies, from the shipped configs.
+    let noise = &s["noise"];
+    assert_eq!(noise["runs"], 100);
+    assert_eq!(noise["rmse"].as_array().unwrap().len(), 21);
+    let final_noisy = noise["rmse"][20].as_f64().unwrap();
+    assert!(
+        final_noisy > 0.19 && final_noisy < 0.22,
+        "the noise itself dominates: {final_noisy}"
+    );
+    assert!(noise["rmse_true"][20].as_f64().unwrap() < 0.1);
+    let step = &s["step_disturbance"];
+    assert_eq!(step["trial"], 10);
+    let rmse10 = step["rmse_trials"]["10"].as_f64().unwrap();
+    assert!(rmse10 > 10.0 * step["rmse"][9].as_f64().unwrap());
+    assert!(step["rmse_trials"]["12"].as_f64().unwrap() < 0.1 * rmse10);
+    let unc = &s["uncertainty"];
+    for r in ["0.01", "0.1", "1"] {
+        assert_eq!(unc["holds_4_26"][r], Value::Bool(true), "R = {r}");
+        assert_eq!(unc["rmse_by_r"][r].as_array().unwrap().len(), 21);
+    }
+    assert!(unc["condition_4_28"].as_f64().unwrap() < 1.0);
+    let fig8 = std::fs::read_to_string(dir.path().join("fig8.csv")).unwrap();
+    assert!(fig8.starts_with("t,y_d,y_trial10,y_trial11,y_trial12\n"));
     assert!(!report.contains("NaN"));
     let fig6 = std::fs::read_to_string(dir.path().join("fig6_varying_yr2.csv")).unwrap();
     assert!(fig6.starts_with("t,y_d,y_initial_pid,y_learned_literal\n"));
@@ -81,44 +112,53 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
 #[test]
 fn shortened_reproduce_runs_the_requested_trials() {
     let dir = tempfile::tempdir().unwrap();
-    let out = fbilc(&[
-        "reproduce",
-        "--trials",
-        "3",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
+    let d = dir.path().to_str().unwrap();
+    let out = fbilc(&["reproduce", "--trials", "12", "--runs", "2", "--out", d]);
     assert!(out.status.success(), "{}", stderr(&out));
     let s = read_json(&dir.path().join("summary.json"));
-    assert_eq!(s["nominal"]["rmse"].as_array().unwrap().len(), 4);
+    assert_eq!(s["nominal"]["rmse"].as_array().unwrap().len(), 13);
+    assert_eq!(s["noise"]["runs"], 2);
+    assert_eq!(s["uncertainty"]["runs"], 2);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("trial   3: RMSE = 1.989926e-2"), "{stdout}");
+    // The step study needs its trial (10) and two more inside the run.
+    let out = fbilc(&["reproduce", "--trials", "3", "--out", d]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("invalid step trial: the run has trials 0..=3, got 10"));
 }
 
 #[test]
 fn run_equals_reproduce_for_the_shipped_paper_config() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    assert!(fbilc(&[
+    let out = fbilc(&[
         "reproduce",
         "--trials",
-        "2",
+        "12",
+        "--runs",
+        "1",
         "--out",
-        a.path().to_str().unwrap()
-    ])
-    .status
-    .success());
+        a.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
     let out = fbilc(&[
         "run",
         "configs/paper-nominal.toml",
         "--trials",
-        "2",
+        "12",
         "--out",
         b.path().to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert_eq!(
+    let (ra, rb) = (
         read_json(&a.path().join("summary.json")),
-        read_json(&b.path().join("summary.json"))
+        read_json(&b.path().join("summary.json")),
+    );
+    for key in ["settings", "nominal", "learned_pid", "tasks"] {
+        assert_eq!(ra[key], rb[key], "{key}");
+    }
+    assert!(
+        rb.get("noise").is_none(),
+        "the nominal config has no studies"
     );
 }
 
@@ -216,6 +256,23 @@ fn bad_experiment_files_are_clear_errors() {
             "unknown variant `square`",
         ),
         ("this is not toml".into(), "invalid experiment file"),
+        (format!("{}\n[noise]\nstd = -0.2\nseed = 1\n", paper_config()), "noise.std: must be finite and >= 0, got -0.2"),
+        (
+            format!("{}\n[uncertainty]\nlambda_norm = 1.5\nw_norm = 0.5\nstructure = \"causal\"\nseed = 1\nr_values = [0.1]\n", paper_config()),
+            "uncertainty.lambda_norm: must lie in [0, 1]",
+        ),
+        (
+            format!("{}\n[uncertainty]\nlambda_norm = 0.5\nw_norm = 0.5\nstructure = \"round\"\nseed = 1\nr_values = [0.1]\n", paper_config()),
+            "unknown variant `round`",
+        ),
+        (
+            format!("{}\n[step_disturbance]\ntrial = 10\nstart_time = 12.0\namplitude = 1.0\nlocation = \"output\"\n", paper_config()),
+            "invalid step start time: must lie inside the trial [0, 10] s, got 12",
+        ),
+        (
+            format!("{}\n[step_disturbance]\ntrial = 30\nstart_time = 3.0\namplitude = 1.0\nlocation = \"output\"\n", paper_config()),
+            "invalid step trial: the run has trials 0..=20, got 30",
+        ),
     ];
     let dir = tempfile::tempdir().unwrap();
     for (text, needle) in cases {
@@ -239,4 +296,48 @@ fn missing_file_is_a_clear_error() {
     let out = fbilc(&["analyze", "no/such/file.toml"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("cannot read experiment file no/such/file.toml"));
+}
+
+#[test]
+fn shipped_study_configs_run() {
+    for (cfg, key) in [
+        ("configs/paper-step.toml", "step_disturbance"),
+        ("configs/paper-noise.toml", "noise"),
+        ("configs/paper-uncertainty.toml", "uncertainty"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = fbilc(&[
+            "run",
+            cfg,
+            "--runs",
+            "2",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{cfg}: {}", stderr(&out));
+        let s = read_json(&dir.path().join("summary.json"));
+        assert!(s.get(key).is_some(), "{cfg} has {key}");
+    }
+}
+
+#[test]
+fn input_step_is_rejected_by_the_feedback_and_learned_away() {
+    let text = std::fs::read_to_string(repo_root().join("configs/paper-step.toml"))
+        .unwrap()
+        .replace("location = \"output\"", "location = \"input\"");
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_config(dir.path(), &text);
+    let out = fbilc(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = read_json(&dir.path().join("summary.json"));
+    let step = &s["step_disturbance"];
+    assert_eq!(step["location"], "input");
+    let r = |k: &str| step["rmse_trials"][k].as_f64().unwrap();
+    assert!(r("10") > step["rmse"][9].as_f64().unwrap());
+    assert!(r("12") < r("10"));
 }

@@ -87,7 +87,8 @@ pub struct TaskOutcome {
 
 /// Runs `gains` on `plant` tracking `y_d(0..N)` with no feedforward (3.21).
 ///
-/// `new_from` is the first sample of the task's new part, if any. An unstable
+/// `new_from` is the first sample of the task's new part, if any; `dist`
+/// may add noise or disturbances (RMSEs are of the measured error). An unstable
 /// loop is reported as diverged (its RMSE would grow without bound with the
 /// run length) even when the run stayed inside the bound.
 pub fn run_task(
@@ -95,11 +96,12 @@ pub fn run_task(
     gains: PidGains,
     y_d: &[f64],
     new_from: Option<usize>,
+    dist: &Disturbances,
 ) -> Result<TaskOutcome> {
     let cl = ClosedLoop::new(plant.clone(), gains)?;
     let max_pole_radius = cl.max_pole_radius()?;
     let n = y_d.len().saturating_sub(1);
-    let record = cl.simulate(y_d, &vec![0.0; n], &Disturbances::none())?;
+    let record = cl.simulate(y_d, &vec![0.0; n], dist)?;
     let diverged = max_pole_radius >= 1.0 || record.diverged_at.is_some();
     let rmse = (!diverged).then(|| record.rmse());
     let rmse_new = match new_from {
@@ -193,7 +195,10 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
             let controllers = controllers
                 .iter()
                 .map(|(name, gains)| {
-                    Ok((name.clone(), run_task(&exp.actual, *gains, &y_d, new_from)?))
+                    Ok((
+                        name.clone(),
+                        run_task(&exp.actual, *gains, &y_d, new_from, &Disturbances::none())?,
+                    ))
                 })
                 .collect::<Result<Vec<_>>>()?;
             Ok(TaskResult {

@@ -17,6 +17,8 @@
 //! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17).
 //! - [`reference`]: the known and varying tasks; [`experiment`]: the
 //!   Section 5.2 pipeline in one call.
+//! - [`robust`]: noise, step disturbance and model uncertainty (4.25)-(4.32),
+//!   with seeded, thread-count-independent Monte Carlo.
 //!
 //! ## Example
 //! ```
@@ -51,7 +53,9 @@ pub mod model;
 pub mod noilc;
 pub mod pid;
 pub mod reference;
+pub mod robust;
 pub mod runner;
+pub mod toeplitz;
 pub mod weights;
 
 pub use error::{Error, Result};

@@ -12,12 +12,13 @@
 
 use crate::closed_loop::{ClosedLoop, Disturbances};
 use crate::error::{check_finite, check_len, Error, Result};
+use crate::toeplitz::LowerToeplitz;
 use faer::Mat;
 
 /// `y = G_d u + d` over one trial of `N` lifted samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiftedSystem {
-    markov: Vec<f64>,
+    g: LowerToeplitz,
     d: Vec<f64>,
     ts: f64,
 }
@@ -49,7 +50,7 @@ impl LiftedSystem {
             });
         }
         Ok(Self {
-            markov,
+            g: LowerToeplitz::new(markov),
             d: free.y[1..].to_vec(),
             ts: loop_.ts(),
         })
@@ -65,12 +66,16 @@ impl LiftedSystem {
                 g1: markov.first().copied().unwrap_or(0.0),
             });
         }
-        Ok(Self { markov, d, ts })
+        Ok(Self {
+            g: LowerToeplitz::new(markov),
+            d,
+            ts,
+        })
     }
 
     /// Trial length `N` (lifted samples).
     pub fn n(&self) -> usize {
-        self.markov.len()
+        self.g.n()
     }
 
     /// Sample time.
@@ -80,12 +85,12 @@ impl LiftedSystem {
 
     /// `g_1`, the diagonal of `G_d`.
     pub fn g1(&self) -> f64 {
-        self.markov[0]
+        self.markov()[0]
     }
 
     /// Markov parameters `g_1..g_N`.
     pub fn markov(&self) -> &[f64] {
-        &self.markov
+        self.g.first_column()
     }
 
     /// Exogenous term `d(1..N)` (2.13).
@@ -93,22 +98,19 @@ impl LiftedSystem {
         &self.d
     }
 
+    /// `G_d` as a Toeplitz operator.
+    pub fn operator(&self) -> &LowerToeplitz {
+        &self.g
+    }
+
     /// `G_d u` by causal convolution.
     pub fn apply(&self, u: &[f64]) -> Vec<f64> {
-        assert_eq!(u.len(), self.n(), "apply: length mismatch");
-        let g = &self.markov;
-        (0..self.n())
-            .map(|i| (0..=i).map(|j| g[i - j] * u[j]).sum())
-            .collect()
+        self.g.apply(u)
     }
 
     /// `G_d^T y` by anti-causal convolution.
     pub fn apply_transpose(&self, y: &[f64]) -> Vec<f64> {
-        assert_eq!(y.len(), self.n(), "apply_transpose: length mismatch");
-        let (g, n) = (&self.markov, self.n());
-        (0..n)
-            .map(|j| (j..n).map(|i| g[i - j] * y[i]).sum())
-            .collect()
+        self.g.apply_transpose(y)
     }
 
     /// The predicted output `G_d u + d` (2.9).
@@ -122,12 +124,7 @@ impl LiftedSystem {
 
     /// The dense matrix (2.12).
     pub fn dense(&self) -> Mat<f64> {
-        let g = &self.markov;
-        Mat::from_fn(
-            self.n(),
-            self.n(),
-            |i, j| if i >= j { g[i - j] } else { 0.0 },
-        )
+        self.g.dense()
     }
 
     /// 2-norm condition number of `G_d`, from its singular values.

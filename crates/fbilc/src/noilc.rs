@@ -126,6 +126,21 @@ impl DenseNoilc {
         &self.weights
     }
 
+    /// `G_d^T Q G_d`, recovered from the stored `M` without a product.
+    pub fn gtqg(&self) -> Mat<f64> {
+        let n = self.n();
+        let mut a = self.m.clone();
+        let mut rs = self.weights.r.to_dense(n);
+        self.weights.s.add_to(&mut rs);
+        a -= &rs;
+        a
+    }
+
+    /// `X <- M^{-1} X` for a block of right-hand sides.
+    pub fn solve_in_place(&self, x: faer::MatMut<'_, f64>) {
+        self.llt.solve_in_place(x);
+    }
+
     /// `M^{-1} x` using the stored factorisation.
     pub fn solve(&self, x: &[f64]) -> Vec<f64> {
         let mut col = Col::from_fn(x.len(), |i| x[i]);

@@ -1,0 +1,122 @@
+//! Lower-triangular Toeplitz operators: causal convolutions applied without
+//! forming the matrix.
+
+use crate::error::{Error, Result};
+use faer::Mat;
+
+/// `T = toeplitz(h)`, lower triangular: `(T u)_i = sum_{j <= i} h_{i-j} u_j`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LowerToeplitz {
+    h: Vec<f64>,
+}
+
+impl LowerToeplitz {
+    /// The operator whose first column is `h`.
+    pub fn new(h: Vec<f64>) -> Self {
+        Self { h }
+    }
+
+    /// Size `N`.
+    pub fn n(&self) -> usize {
+        self.h.len()
+    }
+
+    /// The first column.
+    pub fn first_column(&self) -> &[f64] {
+        &self.h
+    }
+
+    /// `T u` (causal convolution, `O(N^2)`).
+    pub fn apply(&self, u: &[f64]) -> Vec<f64> {
+        assert_eq!(u.len(), self.n(), "LowerToeplitz::apply: length mismatch");
+        // y = sum_j u_j h[. - j]: axpys over contiguous slices vectorise well.
+        let n = u.len();
+        let mut y = vec![0.0; n];
+        for (j, &uj) in u.iter().enumerate() {
+            if uj != 0.0 {
+                for (yi, hi) in y[j..].iter_mut().zip(&self.h[..n - j]) {
+                    *yi += hi * uj;
+                }
+            }
+        }
+        y
+    }
+
+    /// `T^T y` (anti-causal convolution).
+    pub fn apply_transpose(&self, y: &[f64]) -> Vec<f64> {
+        assert_eq!(
+            y.len(),
+            self.n(),
+            "LowerToeplitz::apply_transpose: length mismatch"
+        );
+        let n = self.n();
+        (0..n)
+            .map(|j| {
+                y[j..]
+                    .iter()
+                    .zip(&self.h[..n - j])
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// The dense matrix.
+    pub fn dense(&self) -> Mat<f64> {
+        let h = &self.h;
+        Mat::from_fn(
+            self.n(),
+            self.n(),
+            |i, j| if i >= j { h[i - j] } else { 0.0 },
+        )
+    }
+
+    /// Largest singular value: `sqrt(lambda_max(T^T T))` from a dense
+    /// symmetric eigensolve, accurate to unit roundoff for the largest value
+    /// and faster than a dense SVD here; `O(N^3)`.
+    pub fn spectral_norm(&self) -> Result<f64> {
+        let n = self.n();
+        if n == 0 {
+            return Ok(0.0);
+        }
+        let d = self.dense();
+        let ev = (d.transpose() * &d)
+            .self_adjoint_eigenvalues(faer::Side::Lower)
+            .map_err(|_| Error::Numerical("eigenvalues of T^T T did not converge"))?;
+        Ok(ev[n - 1].max(0.0).sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// Reference: numpy.linalg.norm(T, 2), tools/reference_values.py.
+    #[test]
+    fn spectral_norm_matches_numpy() {
+        for (n, r, want) in [
+            (300usize, 0.9f64, 5.46242144712784),
+            (500, -0.7, 2.3723168648423285),
+        ] {
+            let h: Vec<f64> = (0..n)
+                .map(|i| r.powi(i as i32) * (0.3 * i as f64).cos())
+                .collect();
+            let t = LowerToeplitz::new(h);
+            assert_relative_eq!(t.spectral_norm().unwrap(), want, max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn operator_equals_dense_matrix() {
+        let t = LowerToeplitz::new(vec![1.0, 0.5, -0.25, 0.125]);
+        let u = [1.0, -2.0, 3.0, 0.5];
+        let d = t.dense();
+        for (i, (a, b)) in t.apply(&u).iter().zip(t.apply_transpose(&u)).enumerate() {
+            let row: f64 = (0..4).map(|j| d[(i, j)] * u[j]).sum();
+            let col: f64 = (0..4).map(|j| d[(j, i)] * u[j]).sum();
+            assert_relative_eq!(*a, row, epsilon = 1e-15);
+            assert_relative_eq!(b, col, epsilon = 1e-15);
+        }
+    }
+}
