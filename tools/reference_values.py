@@ -123,3 +123,18 @@ for n, r in [(300, 0.9), (500, -0.7)]:
     h = r ** np.arange(n) * np.cos(0.3 * np.arange(n))
     T = np.tril(toeplitz(h))
     print(f"toeplitz n={n} r={r}: sigma_max = {np.linalg.norm(T, 2)!r}")
+
+# Frequency response and stability margins of L = H C for the initial PID on (5.3)
+H = control.ss(Ap, Bp, Cp, 0, ts)
+L = H * pid_tf(0.2, 0.1, 0.05)
+resp = control.frequency_response(L, [1.0])
+val = complex(np.asarray(resp.complex).ravel()[0])
+print("L(e^{j 1.0 Ts}) =", repr(val.real), repr(val.imag))
+# The default (polynomial) method is ill-conditioned on this loop (poles at and
+# near z = 1): its phase crossover 0.5178 rad/s is not one (L there is
+# -2.36 - 0.39j). The FRD method evaluates L on a dense grid and agrees with
+# direct evaluation.
+w = np.logspace(np.log10(np.pi / ts * 1e-4), np.log10(np.pi / ts), 200000)
+gm, pm, sm, wpc, wgc, wms = control.stability_margins(control.frd(L, w))
+print("stability_margins (frd): gm, pm, sm, wpc, wgc, wms =", repr(gm), repr(pm), repr(sm), repr(wpc), repr(wgc), repr(wms))
+print("stability_margins (poly, wrong here):", control.stability_margins(L))

@@ -4,7 +4,8 @@
 //! once here or by the library, and errors name the file and the field.
 
 use anyhow::{anyhow, bail, Context, Result};
-use fbilc::experiment::{Experiment, Task};
+use fbilc::constrained::{FitConstraints, FitOptions};
+use fbilc::experiment::{Experiment, FitSettings, Task};
 use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
 use fbilc::noilc::NoilcWeights;
 use fbilc::pid::PidGains;
@@ -44,6 +45,108 @@ pub struct ExperimentFile {
     pub step_disturbance: Option<StepSpec>,
     /// Model-uncertainty study (Fig. 9).
     pub uncertainty: Option<UncertaintySpec>,
+    /// How the learned PID is fitted.
+    pub fit: Option<FitSpec>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FitMethod {
+    Literal,
+    Constrained,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct FitSpec {
+    pub method: FitMethod,
+    pub rho_max: Option<f64>,
+    pub gain_margin_min: Option<f64>,
+    pub phase_margin_min_deg: Option<f64>,
+    pub ridge: Option<f64>,
+    pub sample_weights: Option<Vec<f64>>,
+    /// Further constraint sets to compare with the main one.
+    #[serde(default)]
+    pub compare: Vec<ConstraintSpec>,
+    #[serde(default)]
+    pub model_based_reference: bool,
+}
+
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct ConstraintSpec {
+    pub rho_max: f64,
+    pub gain_margin_min: Option<f64>,
+    pub phase_margin_min_deg: Option<f64>,
+}
+
+fn check_constraints(field: &str, c: &FitConstraints) -> Result<()> {
+    if !(c.rho_max.is_finite() && c.rho_max > 0.0 && c.rho_max < 1.0) {
+        bail!("{field}.rho_max: must lie in (0, 1), got {}", c.rho_max);
+    }
+    if let Some(g) = c.gain_margin_min {
+        if !(g.is_finite() && g > 1.0) {
+            bail!("{field}.gain_margin_min: must be finite and > 1, got {g}");
+        }
+    }
+    if let Some(p) = c.phase_margin_min_deg {
+        if !(p.is_finite() && p > 0.0 && p < 180.0) {
+            bail!("{field}.phase_margin_min_deg: must lie in (0, 180), got {p}");
+        }
+    }
+    Ok(())
+}
+
+impl FitSpec {
+    pub fn build(&self) -> Result<FitSettings> {
+        if self.method == FitMethod::Literal {
+            let extra = [
+                ("rho_max", self.rho_max.is_some()),
+                ("gain_margin_min", self.gain_margin_min.is_some()),
+                ("phase_margin_min_deg", self.phase_margin_min_deg.is_some()),
+                ("ridge", self.ridge.is_some()),
+                ("sample_weights", self.sample_weights.is_some()),
+                ("compare", !self.compare.is_empty()),
+                ("model_based_reference", self.model_based_reference),
+            ];
+            if let Some((k, _)) = extra.iter().find(|(_, set)| *set) {
+                bail!("fit.{k} is only used with method = \"constrained\"");
+            }
+            return Ok(FitSettings::default());
+        }
+        let constraints = FitConstraints {
+            rho_max: self.rho_max.unwrap_or(FitConstraints::default().rho_max),
+            gain_margin_min: self.gain_margin_min,
+            phase_margin_min_deg: self.phase_margin_min_deg,
+        };
+        check_constraints("fit", &constraints)?;
+        let compare = self
+            .compare
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let c = FitConstraints {
+                    rho_max: c.rho_max,
+                    gain_margin_min: c.gain_margin_min,
+                    phase_margin_min_deg: c.phase_margin_min_deg,
+                };
+                check_constraints(&format!("fit.compare[{i}]"), &c).map(|_| c)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let ridge = self.ridge.unwrap_or(0.0);
+        if !(ridge.is_finite() && ridge >= 0.0) {
+            bail!("fit.ridge: must be finite and >= 0, got {ridge}");
+        }
+        Ok(FitSettings {
+            constrained: Some(constraints),
+            options: FitOptions {
+                ridge,
+                sample_weights: self.sample_weights.clone(),
+            },
+            compare,
+            model_based_reference: self.model_based_reference,
+        })
+    }
 }
 
 /// Monte Carlo runs when a study does not say.
@@ -401,6 +504,10 @@ impl ExperimentFile {
             self.step_disturbance.as_ref(),
             self.uncertainty.as_ref(),
         )?;
+        let fit = match &self.fit {
+            Some(f) => f.build()?,
+            None => FitSettings::default(),
+        };
         let (nominal, model_description) = self.model.build().context("[model]")?;
         let (actual, actual_description) = match &self.actual_model {
             Some(m) => {
@@ -477,6 +584,7 @@ impl ExperimentFile {
                 trials: self.learning.trials,
                 u0,
                 tasks,
+                fit,
             },
         })
     }

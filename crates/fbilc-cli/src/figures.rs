@@ -78,6 +78,7 @@ pub fn fig4(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
             ],
             log_y: false,
             y_range: None,
+            x_range: None,
         }],
         1,
         (800, 500),
@@ -118,6 +119,7 @@ pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
             series: vec![Series::line("feedback-based ILC", pts, plot::BLUE).with_markers()],
             log_y: true,
             y_range: None,
+            x_range: None,
         }],
         1,
         (800, 500),
@@ -131,12 +133,143 @@ pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
     })
 }
 
-fn controller_label(name: &str) -> String {
+pub fn controller_label(name: &str) -> String {
     match name {
         "initial_pid" => "initial PID".into(),
         "learned_literal" => "learned PID (literal fit 3.17)".into(),
-        other => other.replace('_', " "),
+        "learned_constrained" => "learned PID (constrained fit)".into(),
+        "model_based_best" => "model-based best PID (reference)".into(),
+        other => match other.strip_prefix("learned_constrained_") {
+            Some(r) => format!("learned PID (constrained, {r})"),
+            None => other.replace('_', " "),
+        },
     }
+}
+
+/// The controllers' closed-loop poles (z-plane with the unit circle) and the
+/// Bode magnitude and phase of their loops `H C`.
+pub fn fig_controllers(
+    dir: &Path,
+    res: &ExperimentResult,
+    plant: &fbilc::model::DiscreteSs,
+) -> Result<Option<Figure>> {
+    if res.controllers.is_empty() {
+        return Ok(None);
+    }
+    let colors = [
+        plot::GREY,
+        plot::BLUE,
+        plot::GREEN,
+        plot::ORANGE,
+        plot::PURPLE,
+        plot::RED,
+    ];
+    write_csv(
+        &dir.join("poles.csv"),
+        &["controller_index", "re", "im", "modulus"],
+        res.controllers.iter().enumerate().flat_map(|(i, c)| {
+            c.poles
+                .iter()
+                .map(move |z| vec![Some(i as f64), Some(z.re), Some(z.im), Some(z.norm())])
+        }),
+    )?;
+    let circle: Vec<(f64, f64)> = (0..=360)
+        .map(|k| {
+            let a = (k as f64).to_radians();
+            (a.cos(), a.sin())
+        })
+        .collect();
+    let mut pole_series = vec![Series::line("|z| = 1", circle, plot::RED)];
+    for (i, c) in res.controllers.iter().enumerate() {
+        let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
+        let mut label = format!(
+            "{} (max |z| = {:.4})",
+            controller_label(&c.name),
+            c.max_pole_radius
+        );
+        if outside > 0 {
+            label.push_str(&format!(", {outside} off the plot"));
+        }
+        pole_series.push(Series::points(
+            label,
+            c.poles.iter().map(|z| (z.re, z.im)).collect(),
+            colors[i % colors.len()],
+        ));
+    }
+    let omega = fbilc::freq::grid(plant.ts(), 600);
+    let bodes: Vec<fbilc::freq::Bode> = res
+        .controllers
+        .iter()
+        .map(|c| fbilc::freq::bode(plant, c.gains, &omega))
+        .collect();
+    let mut header = vec!["omega".to_string()];
+    for c in &res.controllers {
+        header.push(format!("mag_db_{}", c.name));
+        header.push(format!("phase_deg_{}", c.name));
+    }
+    let href: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(
+        &dir.join("bode.csv"),
+        &href,
+        (0..omega.len()).map(|k| {
+            let mut row = vec![Some(omega[k])];
+            for b in &bodes {
+                row.push(Some(20.0 * b.magnitude[k].log10()));
+                row.push(Some(b.phase_deg[k]));
+            }
+            row
+        }),
+    )?;
+    let lw: Vec<f64> = omega.iter().map(|w| w.log10()).collect();
+    let mag = bodes
+        .iter()
+        .zip(&res.controllers)
+        .enumerate()
+        .map(|(i, (b, c))| {
+            Series::line(
+                controller_label(&c.name),
+                lw.iter()
+                    .zip(&b.magnitude)
+                    .map(|(x, m)| (*x, 20.0 * m.log10()))
+                    .collect(),
+                colors[i % colors.len()],
+            )
+        })
+        .collect();
+    let svg = plot::render(
+        &[
+            Panel {
+                title: "closed-loop poles (z-plane)".into(),
+                x_label: "Re z".into(),
+                y_label: "Im z".into(),
+                series: pole_series,
+                log_y: false,
+                y_range: Some((-1.5, 1.5)),
+                x_range: Some((-1.5, 1.5)),
+            },
+            Panel {
+                title: "loop gain |H C| on the unit circle".into(),
+                x_label: "log10 omega [rad/s]".into(),
+                y_label: "dB".into(),
+                series: mag,
+                log_y: false,
+                y_range: Some((-80.0, 80.0)),
+                x_range: None,
+            },
+        ],
+        2,
+        (760, 700),
+    )?;
+    write_svg(dir, "controllers.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "controllers".into(),
+        caption: "The controllers compared: closed-loop poles with the unit circle (poles beyond |z| = 1.5 are \
+                  counted in the legend) and the Bode magnitude of the loop H C. Poles per controller in \
+                  poles.csv (controller_index in the order of the table), magnitude and phase in bode.csv."
+            .into(),
+        svg,
+        files: vec!["poles.csv".into(), "bode.csv".into(), "controllers.svg".into()],
+    }))
 }
 
 fn task_panel(task: &TaskResult) -> Panel {
@@ -178,6 +311,7 @@ fn task_panel(task: &TaskResult) -> Panel {
         series,
         log_y: false,
         y_range: Some((lo - pad, hi + pad)),
+        x_range: None,
     }
 }
 

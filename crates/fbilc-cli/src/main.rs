@@ -166,6 +166,9 @@ fn run_and_write(
     if let Some(f) = figures::fig6(out, &res)? {
         figs.push(f);
     }
+    if let Some(f) = figures::fig_controllers(out, &res, &exp.actual)? {
+        figs.push(f);
+    }
     figs.extend(studies::figures(out, &study_results)?);
     let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
@@ -207,6 +210,18 @@ fn print_analysis(res: &ExperimentResult) {
             if l.stable { "stable" } else { "UNSTABLE" }
         ),
         Err(e) => println!("  learned PID (literal fit 3.17) failed: {e}"),
+    }
+    match &res.constrained {
+        Some(Ok(f)) => println!(
+            "  learned PID (constrained fit): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
+            f.pid.gains.kp,
+            f.pid.gains.ki,
+            f.pid.gains.kd,
+            f.pid.max_pole_radius,
+            if f.pid.max_pole_radius < 1.0 { "stable" } else { "UNSTABLE" }
+        ),
+        Some(Err(e)) => println!("  learned PID (constrained fit) failed: {e}"),
+        None => {}
     }
     for t in &res.tasks {
         for (name, o) in &t.controllers {

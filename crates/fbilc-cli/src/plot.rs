@@ -13,6 +13,8 @@ pub struct Series {
     pub markers: bool,
     /// A shaded min-max band `(x, lo, hi)` drawn under the line.
     pub band: Option<Vec<(f64, f64, f64)>>,
+    /// Markers only, no connecting line.
+    pub points_only: bool,
 }
 
 impl Series {
@@ -24,7 +26,15 @@ impl Series {
             dashed: false,
             markers: false,
             band: None,
+            points_only: false,
         }
+    }
+
+    pub fn points(name: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        let mut s = Self::line(name, points, color);
+        s.points_only = true;
+        s.markers = true;
+        s
     }
 
     pub fn with_band(mut self, band: Vec<(f64, f64, f64)>) -> Self {
@@ -52,6 +62,8 @@ pub struct Panel {
     pub log_y: bool,
     /// Fixed y-range; by default the range of the data. Points outside are clipped.
     pub y_range: Option<(f64, f64)>,
+    /// Fixed x-range; markers outside are left out, lines clipped.
+    pub x_range: Option<(f64, f64)>,
 }
 
 pub const RED: RGBColor = RGBColor(214, 39, 40);
@@ -89,6 +101,10 @@ fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     }
     if x1 <= x0 {
         x1 = x0 + 1.0;
+    }
+    if let Some(xr) = panel.x_range {
+        x0 = xr.0;
+        x1 = xr.1;
     }
     if let Some(r) = panel.y_range {
         return ((x0, x1), r);
@@ -129,6 +145,8 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
         .x_label_area_size(40)
         .y_label_area_size(70);
     let clip = |y: f64| y.clamp(y0, y1);
+    let keep =
+        |s: &Series, x: f64, y: f64| !s.points_only || (x >= x0 && x <= x1 && y >= y0 && y <= y1);
     if panel.log_y {
         let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
         chart
@@ -155,7 +173,12 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
             .y_desc(&panel.y_label)
             .draw()?;
         for s in &panel.series {
-            let pts: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, clip(y))).collect();
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .filter(|&&(x, y)| keep(s, x, y))
+                .map(|&(x, y)| (x.clamp(x0, x1), clip(y)))
+                .collect();
             draw_series(&mut chart, s, pts)?;
         }
         legend(&mut chart)?;
@@ -182,6 +205,13 @@ where
         )))?;
     }
     let style = color.stroke_width(2);
+    if s.points_only {
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?
+            .label(s.name.clone())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        return Ok(());
+    }
     let anno = if s.dashed {
         chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))?
     } else {

@@ -220,6 +220,34 @@ pub fn paper_rows(
             "see Fig. 9".into(),
         ]);
     }
+    if let Some(Ok(f)) = &res.constrained {
+        let rm = |task: &str| {
+            res.tasks
+                .iter()
+                .find(|t| t.name == task)
+                .and_then(|t| {
+                    t.controllers
+                        .iter()
+                        .find(|(n, _)| n == "learned_constrained")
+                })
+                .and_then(|(_, o)| o.rmse_new.or(o.rmse))
+        };
+        rows.push([
+            "Stable learned PID (constrained fit, this project)".into(),
+            "—".into(),
+            format!(
+                "Kp = {:.4}, Ki = {:.4}, Kd = {:.4}; largest pole |z| = {:.4}; RMSE known {}, y_r1 new part {}, y_r2 new part {}",
+                f.pid.gains.kp,
+                f.pid.gains.ki,
+                f.pid.gains.kd,
+                f.pid.max_pole_radius,
+                fmt_opt(rm("known")),
+                fmt_opt(rm("varying_yr1")),
+                fmt_opt(rm("varying_yr2"))
+            ),
+            "stable by construction; compare with the initial PID in the task table".into(),
+        ]);
+    }
     let printed = dc_motor::printed_5_3();
     if let Ok(zoh) = dc_motor::table1_zoh(dc_motor::PAPER_TS) {
         rows.push([
@@ -324,6 +352,35 @@ pub fn render(
         h.push_str("</table>\n");
     }
 
+    if !res.controllers.is_empty() {
+        h.push_str("<h2>Controllers</h2>\n<p>Every PID run on the tasks, analysed on the actual plant. \
+            Margins follow python-control's convention (the crossing closest to instability; a gain margin below 1 \
+            is a lower gain margin of a conditionally stable loop). <code>model_based_best</code> is a model-based \
+            reference (it minimises the known task's RMSE by simulation under the same constraint), not a learned PID.</p>\n\
+            <table>\n<tr><th>controller</th><th>Kp</th><th>Ki</th><th>Kd</th><th>largest pole |z|</th><th>stable</th>\
+            <th>gain margin</th><th>phase margin [deg]</th><th>Ms</th></tr>\n");
+        for c in &res.controllers {
+            row(
+                &mut h,
+                &[
+                    esc(&crate::figures::controller_label(&c.name)),
+                    format!("{:.5}", c.gains.kp),
+                    format!("{:.5}", c.gains.ki),
+                    format!("{:.5}", c.gains.kd),
+                    format!("{:.6}", c.max_pole_radius),
+                    if c.stable() {
+                        "yes".into()
+                    } else {
+                        "no".into()
+                    },
+                    fmt_opt(c.margins.gain_margin),
+                    fmt_opt(c.margins.phase_margin_deg),
+                    format!("{:.4}", c.margins.sensitivity_peak),
+                ],
+            );
+        }
+        h.push_str("</table>\n");
+    }
     h.push_str("<h2>Tasks (no feedforward, (3.21))</h2>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
     for t in &res.tasks {
         for (name, o) in &t.controllers {

@@ -19,6 +19,8 @@ pub struct Summary {
     pub learned_pid: LearnedPids,
     /// task name -> controller name -> outcome.
     pub tasks: BTreeMap<String, BTreeMap<String, TaskSummary>>,
+    /// Every controller run on the tasks: gains, poles, margins.
+    pub controllers: BTreeMap<String, ControllerSummary>,
     /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
     #[serde(flatten)]
     pub studies: crate::studies::StudiesSummary,
@@ -61,6 +63,93 @@ pub struct Nominal {
 #[derive(Serialize)]
 pub struct LearnedPids {
     pub literal: FitSummary,
+    /// The stability-constrained fit, when the experiment asks for it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constrained: Option<ConstrainedSummary>,
+    /// Constrained fits for the comparison constraint sets, keyed by their label.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub constrained_variants: BTreeMap<String, ConstrainedSummary>,
+    /// The model-based reference (minimises the known task's RMSE directly).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_based_reference: Option<ConstrainedSummary>,
+}
+
+#[derive(Serialize)]
+#[serde(untagged)]
+pub enum ConstrainedSummary {
+    Found {
+        kp: f64,
+        ki: f64,
+        kd: f64,
+        max_pole_radius: f64,
+        stable: bool,
+        gain_margin: Option<f64>,
+        phase_margin_deg: Option<f64>,
+        sensitivity_peak: f64,
+        rho_max: f64,
+        /// Objective reached: V of (3.16) for fits, the known-task RMSE for the reference.
+        objective: f64,
+        /// Residual ||U - phi theta|| of (3.16) (fits only).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        residual_norm: Option<f64>,
+        unconstrained_was_feasible: bool,
+    },
+    Failed {
+        error: String,
+    },
+}
+
+#[derive(Serialize)]
+pub struct ControllerSummary {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    pub max_pole_radius: f64,
+    pub stable: bool,
+    pub poles: Vec<[f64; 2]>,
+    pub gain_margin: Option<f64>,
+    pub phase_crossover: Option<f64>,
+    pub phase_margin_deg: Option<f64>,
+    pub gain_crossover: Option<f64>,
+    pub sensitivity_peak: f64,
+}
+
+fn constrained_summary(
+    rho_max: f64,
+    r: &Result<fbilc::constrained::ConstrainedPid, fbilc::Error>,
+    residual: Option<f64>,
+) -> ConstrainedSummary {
+    match r {
+        Ok(p) => ConstrainedSummary::Found {
+            kp: p.gains.kp,
+            ki: p.gains.ki,
+            kd: p.gains.kd,
+            max_pole_radius: p.max_pole_radius,
+            stable: p.max_pole_radius < 1.0,
+            gain_margin: p.margins.gain_margin,
+            phase_margin_deg: p.margins.phase_margin_deg,
+            sensitivity_peak: p.margins.sensitivity_peak,
+            rho_max,
+            objective: p.objective,
+            residual_norm: residual,
+            unconstrained_was_feasible: p.unconstrained_was_feasible,
+        },
+        Err(e) => ConstrainedSummary::Failed {
+            error: e.to_string(),
+        },
+    }
+}
+
+fn fit_constrained_summary(
+    rho_max: f64,
+    r: &Result<fbilc::constrained::ConstrainedFit, fbilc::Error>,
+) -> ConstrainedSummary {
+    match r {
+        Ok(f) => constrained_summary(rho_max, &Ok(f.pid.clone()), Some(f.fit.residual_norm)),
+        Err(e) => ConstrainedSummary::Failed {
+            error: e.to_string(),
+        },
+    }
 }
 
 #[derive(Serialize)]
@@ -194,7 +283,46 @@ pub fn build(
         nominal: nominal(&res.analysis, res),
         learned_pid: LearnedPids {
             literal: fit_summary(&res.literal),
+            constrained: exp
+                .fit
+                .constrained
+                .as_ref()
+                .zip(res.constrained.as_ref())
+                .map(|(c, r)| fit_constrained_summary(c.rho_max, r)),
+            constrained_variants: res
+                .constrained_variants
+                .iter()
+                .map(|(c, r)| (c.label(), fit_constrained_summary(c.rho_max, r)))
+                .collect(),
+            model_based_reference: exp
+                .fit
+                .constrained
+                .as_ref()
+                .zip(res.model_based.as_ref())
+                .map(|(c, r)| constrained_summary(c.rho_max, r, None)),
         },
+        controllers: res
+            .controllers
+            .iter()
+            .map(|c| {
+                (
+                    c.name.clone(),
+                    ControllerSummary {
+                        kp: c.gains.kp,
+                        ki: c.gains.ki,
+                        kd: c.gains.kd,
+                        max_pole_radius: c.max_pole_radius,
+                        stable: c.stable(),
+                        poles: poles(&c.poles),
+                        gain_margin: c.margins.gain_margin,
+                        phase_crossover: c.margins.phase_crossover,
+                        phase_margin_deg: c.margins.phase_margin_deg,
+                        gain_crossover: c.margins.gain_crossover,
+                        sensitivity_peak: c.margins.sensitivity_peak,
+                    },
+                )
+            })
+            .collect(),
         tasks,
         studies,
     }

@@ -46,6 +46,9 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         "fig8_rmse.csv",
         "fig9.svg",
         "fig9.csv",
+        "controllers.svg",
+        "poles.csv",
+        "bode.csv",
         "summary.json",
         "report.html",
     ] {
@@ -78,7 +81,36 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(report.contains("Paper vs this run"));
-    assert_eq!(report.matches("<svg").count(), 6);
+    assert_eq!(report.matches("<svg").count(), 7);
+    // The stability-constrained fit: stable with the stated radius, better
+    // than the initial PID on every task, and the model-based reference is at
+    // least as good on the known task as every learned PID.
+    let c = &s["learned_pid"]["constrained"];
+    assert_eq!(c["stable"], Value::Bool(true));
+    assert!(c["max_pole_radius"].as_f64().unwrap() <= 0.995);
+    let ctrl = &s["controllers"]["learned_constrained"];
+    assert!(
+        (ctrl["max_pole_radius"].as_f64().unwrap() - c["max_pole_radius"].as_f64().unwrap()).abs()
+            < 1e-12
+    );
+    let margins = &s["learned_pid"]["constrained_variants"]["rho0.995_gm2_pm30"];
+    assert!(margins["phase_margin_deg"].as_f64().unwrap() >= 30.0 - 1e-9);
+    let gm = margins["gain_margin"].as_f64().unwrap();
+    assert!(gm.ln().abs() >= 2f64.ln() - 1e-12, "{gm}");
+    for task in ["known", "varying_yr1", "varying_yr2"] {
+        let t = &s["tasks"][task];
+        let init = t["initial_pid"]["rmse"].as_f64().unwrap();
+        let learned = t["learned_constrained"]["rmse"].as_f64().unwrap();
+        assert!(learned < init, "{task}: {learned} vs {init}");
+    }
+    let best = s["learned_pid"]["model_based_reference"]["objective"]
+        .as_f64()
+        .unwrap();
+    for (name, o) in s["tasks"]["known"].as_object().unwrap() {
+        if let Some(r) = o["rmse"].as_f64() {
+            assert!(best <= r + 1e-12, "{name}: {r} < model-based {best}");
+        }
+    }
     // Section 5.2's robustness studies, from the shipped configs.
     let noise = &s["noise"];
     assert_eq!(noise["runs"], 100);
@@ -104,7 +136,7 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     assert!(fig8.starts_with("t,y_d,y_trial10,y_trial11,y_trial12\n"));
     assert!(!report.contains("NaN"));
     let fig6 = std::fs::read_to_string(dir.path().join("fig6_varying_yr2.csv")).unwrap();
-    assert!(fig6.starts_with("t,y_d,y_initial_pid,y_learned_literal\n"));
+    assert!(fig6.starts_with("t,y_d,y_initial_pid,y_learned_literal,y_learned_constrained,"));
     assert_eq!(fig6.lines().count(), 2002);
     assert!(!fig6.contains("NaN") && !fig6.contains("inf"));
 }
@@ -256,6 +288,9 @@ fn bad_experiment_files_are_clear_errors() {
             "unknown variant `square`",
         ),
         ("this is not toml".into(), "invalid experiment file"),
+        (paper_config().replace("rho_max = 0.995\ncompare", "rho_max = 1.5\ncompare"), "fit.rho_max: must lie in (0, 1), got 1.5"),
+        (paper_config().replace("method = \"constrained\"", "method = \"literal\""), "fit.rho_max is only used with method = \"constrained\""),
+        (paper_config().replace("{ rho_max = 0.98 }", "{ rho_max = 0.98, gain_margin_min = 0.5 }"), "fit.compare[1].gain_margin_min: must be finite and > 1, got 0.5"),
         (format!("{}\n[noise]\nstd = -0.2\nseed = 1\n", paper_config()), "noise.std: must be finite and >= 0, got -0.2"),
         (
             format!("{}\n[uncertainty]\nlambda_norm = 1.5\nw_norm = 0.5\nstructure = \"causal\"\nseed = 1\nr_values = [0.1]\n", paper_config()),

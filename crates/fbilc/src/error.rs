@@ -110,6 +110,17 @@ pub enum Error {
         /// Condition number of phi (infinite when a singular value is zero).
         cond: f64,
     },
+    /// No controller meeting the constraints was found.
+    #[error(
+        "no PID meeting the constraints was found: the smallest closed-loop spectral radius \
+         reached was {best_radius:.6} (required <= {rho_max}); relax rho_max or the margins"
+    )]
+    NoFeasibleController {
+        /// The required bound.
+        rho_max: f64,
+        /// The best radius the search reached.
+        best_radius: f64,
+    },
     /// A decomposition failed to converge.
     #[error("numerical failure: {0}")]
     Numerical(&'static str),

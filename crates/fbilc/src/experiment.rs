@@ -5,8 +5,13 @@
 //! This is plain numerics: configs, files and plots belong to the CLI.
 
 use crate::closed_loop::{rms, ClosedLoop, Disturbances, TrialRecord};
+use crate::constrained::{
+    best_tracking_pid, fit_pid_constrained, ConstrainedFit, ConstrainedPid, FitConstraints,
+    FitOptions,
+};
 use crate::error::{Error, Result};
 use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::freq::{margins, Margins};
 use crate::lifted::LiftedSystem;
 use crate::model::DiscreteSs;
 use crate::noilc::{DenseNoilc, NoilcWeights};
@@ -43,6 +48,57 @@ pub struct Experiment {
     pub u0: Option<Vec<f64>>,
     /// Tasks on which the initial and learned PIDs are run.
     pub tasks: Vec<Task>,
+    /// How the learned PID is fitted besides the literal (3.17).
+    pub fit: FitSettings,
+}
+
+/// Which fits to compute after learning. The literal fit (3.17) is always
+/// computed and reported as measured.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FitSettings {
+    /// The stability-constrained fit ([`crate::constrained`]), if wanted.
+    pub constrained: Option<FitConstraints>,
+    /// Ridge and sample weights of the constrained fit.
+    pub options: FitOptions,
+    /// Further constraint sets to compare (same options).
+    pub compare: Vec<FitConstraints>,
+    /// Also compute the model-based reference PID that minimises the known
+    /// task's tracking RMSE directly under the same constraints.
+    pub model_based_reference: bool,
+}
+
+/// One controller of the comparison: its loop and margins on the actual plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerAnalysis {
+    /// Name used in reports and `summary.json`.
+    pub name: String,
+    /// The gains.
+    pub gains: PidGains,
+    /// Closed-loop poles, decreasing modulus.
+    pub poles: Vec<c64>,
+    /// Largest pole modulus.
+    pub max_pole_radius: f64,
+    /// Margins and sensitivity peak of `H C`.
+    pub margins: Margins,
+}
+
+impl ControllerAnalysis {
+    /// Analyses `gains` on `plant`.
+    pub fn new(name: &str, plant: &DiscreteSs, gains: PidGains) -> Result<Self> {
+        let poles = ClosedLoop::new(plant.clone(), gains)?.poles()?;
+        Ok(Self {
+            name: name.to_string(),
+            gains,
+            max_pole_radius: poles.first().map_or(0.0, |z| z.norm()),
+            poles,
+            margins: margins(plant, gains)?,
+        })
+    }
+
+    /// `max_pole_radius < 1`.
+    pub fn stable(&self) -> bool {
+        self.max_pole_radius < 1.0
+    }
 }
 
 /// The initial loop and the lifted problem, before any trial.
@@ -125,7 +181,8 @@ pub struct TaskResult {
     /// First sample of the new part, for varying tasks.
     pub new_from: Option<usize>,
     /// `(controller name, outcome)`: `initial_pid`, then `learned_literal`
-    /// when the fit succeeded.
+    /// when the fit succeeded, then the constrained fits and the model-based
+    /// reference when asked for (names as in [`ExperimentResult::controllers`]).
     pub controllers: Vec<(String, TaskOutcome)>,
 }
 
@@ -138,6 +195,14 @@ pub struct ExperimentResult {
     pub solution: IlcSolution,
     /// Algorithm 2's literal fit, or why it failed.
     pub literal: std::result::Result<LearnedPid, Error>,
+    /// The constrained fit, when asked for, or why none was found.
+    pub constrained: Option<std::result::Result<ConstrainedFit, Error>>,
+    /// Constrained fits for the comparison constraint sets.
+    pub constrained_variants: Vec<(FitConstraints, std::result::Result<ConstrainedFit, Error>)>,
+    /// The model-based reference, when asked for.
+    pub model_based: Option<std::result::Result<ConstrainedPid, Error>>,
+    /// Every controller that was run on the tasks, in task order.
+    pub controllers: Vec<ControllerAnalysis>,
     /// Every controller on every task.
     pub tasks: Vec<TaskResult>,
 }
@@ -177,6 +242,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     actual.require_stable()?;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
+    let y_d_known = y_d.clone();
     let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
     let mut plant = SimulatedPlant::new(actual, y_d)?;
     let solution = run_ilc(&learner, &mut plant, u0, exp.trials, observer)?;
@@ -185,6 +251,42 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     if let Ok(l) = &literal {
         controllers.push(("learned_literal".to_string(), l.fit.gains));
     }
+    let last = &solution.last;
+    let fit_with = |c: &FitConstraints| {
+        fit_pid_constrained(&exp.actual, &last.u, &last.e, exp.pid, c, &exp.fit.options)
+    };
+    let constrained = exp.fit.constrained.as_ref().map(&fit_with);
+    if let Some(Ok(f)) = &constrained {
+        controllers.push(("learned_constrained".to_string(), f.pid.gains));
+    }
+    let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> =
+        match &exp.fit.constrained {
+            Some(_) => exp.fit.compare.iter().map(|c| (*c, fit_with(c))).collect(),
+            None => Vec::new(),
+        };
+    for (c, f) in &constrained_variants {
+        if let Ok(f) = f {
+            controllers.push((format!("learned_constrained_{}", c.label()), f.pid.gains));
+        }
+    }
+    let learned_starts: Vec<PidGains> = controllers.iter().skip(1).map(|(_, g)| *g).collect();
+    let model_based = match (&exp.fit.constrained, exp.fit.model_based_reference) {
+        (Some(c), true) => Some(best_tracking_pid(
+            &exp.actual,
+            &y_d_known,
+            exp.pid,
+            c,
+            &learned_starts,
+        )),
+        _ => None,
+    };
+    if let Some(Ok(m)) = &model_based {
+        controllers.push(("model_based_best".to_string(), m.gains));
+    }
+    let analyses = controllers
+        .iter()
+        .map(|(name, g)| ControllerAnalysis::new(name, &exp.actual, *g))
+        .collect::<Result<Vec<_>>>()?;
     let tasks = exp
         .tasks
         .iter()
@@ -212,6 +314,10 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         analysis,
         solution,
         literal,
+        constrained,
+        constrained_variants,
+        model_based,
+        controllers: analyses,
         tasks,
     })
 }
@@ -232,6 +338,7 @@ pub fn paper_experiment() -> Experiment {
         weights: NoilcWeights::paper(),
         trials: 20,
         u0: None,
+        fit: FitSettings::default(),
         tasks: vec![
             Task {
                 name: "known".into(),

@@ -14,7 +14,9 @@
 //! - [`lifted`]: `y = G_d u_ff + d` (2.9)-(2.14).
 //! - [`weights`], [`noilc`]: the NOILC update (3.1)-(3.6) and `beta` (4.6)/(4.27).
 //! - [`runner`]: Algorithm 1 against an actual plant, with observers.
-//! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17).
+//! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17); [`constrained`]: the
+//!   same fit under stability and margin constraints; [`freq`]: Bode data,
+//!   margins and the sensitivity peak.
 //! - [`reference`]: the known and varying tasks; [`experiment`]: the
 //!   Section 5.2 pipeline in one call.
 //! - [`robust`]: noise, step disturbance and model uncertainty (4.25)-(4.32),
@@ -45,9 +47,11 @@
 #![warn(missing_docs)]
 
 pub mod closed_loop;
+pub mod constrained;
 pub mod error;
 pub mod experiment;
 pub mod fit;
+pub mod freq;
 pub mod lifted;
 pub mod model;
 pub mod noilc;

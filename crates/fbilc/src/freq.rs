@@ -1,0 +1,275 @@
+//! Frequency-domain analysis of the loop `L = H C(theta)` on the unit circle:
+//! Bode data, gain and phase margins with their crossover frequencies, and the
+//! sensitivity peak `Ms = max |1 / (1 + L)|`.
+//!
+//! Frequencies are in rad/s, `z = exp(j omega Ts)`, on `(0, pi / Ts]`.
+//! Crossings are located on a logarithmic grid and refined by bisection:
+//! - phase crossover (for the gain margin): `Im L = 0` with `Re L < 0`,
+//!   `GM = 1 / |L|` (absolute, not dB);
+//! - gain crossover (for the phase margin): `|L| = 1`,
+//!   `PM = 180 deg + arg L`, wrapped to `(-180, 180]`.
+//!
+//! When there are several crossings the one closest to instability is
+//! reported, as python-control's `stability_margins` does: the gain margin
+//! with the smallest `|ln GM|` (below 1 is a lower gain margin, for
+//! conditionally stable loops) and the phase margin with the smallest `|PM|`;
+//! `None` when there is no crossing.
+//! Margins describe the loop only when it is stable; check the poles.
+//!
+//! ## References
+//! - K. J. Åström, R. M. Murray, *Feedback Systems*, 2nd ed., Sec. 10.3
+//!   (stability margins, sensitivity peak).
+
+use crate::error::{Error, Result};
+use crate::model::DiscreteSs;
+use crate::pid::PidGains;
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat};
+
+/// `H(e^{j omega Ts}) C(e^{j omega Ts})` for the plant and PID (2.2).
+pub fn loop_gain(plant: &DiscreteSs, gains: PidGains, omega: f64) -> c64 {
+    plant_response(plant, omega) * pid_response(gains, plant.ts(), omega)
+}
+
+/// `C(theta, e^{j omega Ts})` of (2.2).
+pub fn pid_response(gains: PidGains, ts: f64, omega: f64) -> c64 {
+    let z = c64::new(0.0, omega * ts).exp();
+    let one = c64::new(1.0, 0.0);
+    c64::new(gains.kp, 0.0)
+        + c64::new(gains.ki * ts, 0.0) * z / (z - one)
+        + c64::new(gains.kd / ts, 0.0) * (z - one) / z
+}
+
+/// `H(e^{j omega Ts}) = C (zI - A)^{-1} B + D`.
+pub fn plant_response(plant: &DiscreteSs, omega: f64) -> c64 {
+    let ts = plant.ts();
+    let z = c64::new(0.0, omega * ts).exp();
+    let n = plant.order();
+    let a = plant.a();
+    let m = Mat::<c64>::from_fn(n, n, |i, j| {
+        let d = if i == j { z } else { c64::new(0.0, 0.0) };
+        d - c64::new(a[(i, j)], 0.0)
+    });
+    let b = Mat::<c64>::from_fn(n, 1, |i, _| c64::new(plant.b()[i], 0.0));
+    let x = m.partial_piv_lu().solve(&b);
+    (0..n).fold(c64::new(plant.d(), 0.0), |acc, i| {
+        acc + c64::new(plant.c()[i], 0.0) * x[(i, 0)]
+    })
+}
+
+/// The plant's frequency response on the margin grid, computed once so that
+/// margins of many PIDs on the same plant are cheap.
+#[derive(Debug, Clone)]
+pub struct PlantResponse {
+    plant: DiscreteSs,
+    omega: Vec<f64>,
+    h: Vec<c64>,
+}
+
+impl PlantResponse {
+    /// Evaluates `H` on the 4000-point margin grid.
+    pub fn new(plant: &DiscreteSs) -> Self {
+        let omega = grid(plant.ts(), 4000);
+        let h = omega.iter().map(|&w| plant_response(plant, w)).collect();
+        Self {
+            plant: plant.clone(),
+            omega,
+            h,
+        }
+    }
+
+    /// Margins of `H C(gains)`; see [`margins`].
+    pub fn margins(&self, gains: PidGains) -> Result<Margins> {
+        gains.check()?;
+        let ts = self.plant.ts();
+        let l: Vec<c64> = self
+            .omega
+            .iter()
+            .zip(&self.h)
+            .map(|(&w, h)| h * pid_response(gains, ts, w))
+            .collect();
+        margins_from(&self.plant, gains, &self.omega, &l)
+    }
+}
+
+/// Bode data of `L`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bode {
+    /// Frequencies, rad/s.
+    pub omega: Vec<f64>,
+    /// `|L|`.
+    pub magnitude: Vec<f64>,
+    /// `arg L` in degrees, unwrapped along the grid.
+    pub phase_deg: Vec<f64>,
+}
+
+/// Stability margins and the sensitivity peak.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    /// Gain margin (absolute), `None` without a phase crossover.
+    pub gain_margin: Option<f64>,
+    /// Phase-crossover frequency of the gain margin, rad/s.
+    pub phase_crossover: Option<f64>,
+    /// Phase margin in degrees, `None` without a gain crossover.
+    pub phase_margin_deg: Option<f64>,
+    /// Gain-crossover frequency of the phase margin, rad/s.
+    pub gain_crossover: Option<f64>,
+    /// `Ms = max |1 / (1 + L)|` over the grid, refined.
+    pub sensitivity_peak: f64,
+    /// Frequency of `Ms`, rad/s.
+    pub sensitivity_peak_omega: f64,
+}
+
+/// A logarithmic grid from `1e-4 pi / Ts` to `pi / Ts` (`points` >= 2).
+pub fn grid(ts: f64, points: usize) -> Vec<f64> {
+    let hi = std::f64::consts::PI / ts;
+    let lo = hi * 1e-4;
+    let points = points.max(2);
+    (0..points)
+        .map(|k| lo * (hi / lo).powf(k as f64 / (points - 1) as f64))
+        .collect()
+}
+
+/// Bode data of `L` on `omega`.
+pub fn bode(plant: &DiscreteSs, gains: PidGains, omega: &[f64]) -> Bode {
+    let l: Vec<c64> = omega.iter().map(|&w| loop_gain(plant, gains, w)).collect();
+    let mut phase_deg = Vec::with_capacity(l.len());
+    let mut prev: Option<f64> = None;
+    for v in &l {
+        let mut p = v.arg().to_degrees();
+        if let Some(q) = prev {
+            p += 360.0 * ((q - p) / 360.0).round();
+        }
+        phase_deg.push(p);
+        prev = Some(p);
+    }
+    Bode {
+        omega: omega.to_vec(),
+        magnitude: l.iter().map(|v| v.norm()).collect(),
+        phase_deg,
+    }
+}
+
+fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let mut flo = f(lo);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        let fm = f(mid);
+        if (fm < 0.0) == (flo < 0.0) {
+            lo = mid;
+            flo = fm;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Gain and phase margins and `Ms` of `L = H C(theta)`.
+pub fn margins(plant: &DiscreteSs, gains: PidGains) -> Result<Margins> {
+    PlantResponse::new(plant).margins(gains)
+}
+
+fn margins_from(plant: &DiscreteSs, gains: PidGains, omega: &[f64], l: &[c64]) -> Result<Margins> {
+    if l.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        return Err(Error::Numerical(
+            "the loop gain is not finite on the unit circle",
+        ));
+    }
+    let lg = |w: f64| loop_gain(plant, gains, w);
+    let (mut gm, mut wpc): (Option<f64>, Option<f64>) = (None, None);
+    let (mut pm, mut wgc): (Option<f64>, Option<f64>) = (None, None);
+    for k in 1..omega.len() {
+        let (a, b) = (l[k - 1], l[k]);
+        if (a.im < 0.0) != (b.im < 0.0) && (a.re < 0.0 || b.re < 0.0) {
+            let w = bisect(|w| lg(w).im, omega[k - 1], omega[k]);
+            let v = lg(w);
+            if v.re < 0.0 {
+                let g = 1.0 / v.norm();
+                if gm.is_none_or(|m| g.ln().abs() < m.ln().abs()) {
+                    gm = Some(g);
+                    wpc = Some(w);
+                }
+            }
+        }
+        if (a.norm() < 1.0) != (b.norm() < 1.0) {
+            let w = bisect(|w| lg(w).norm() - 1.0, omega[k - 1], omega[k]);
+            let mut p = 180.0 + lg(w).arg().to_degrees();
+            if p > 180.0 {
+                p -= 360.0;
+            }
+            if pm.is_none_or(|m| p.abs() < m.abs()) {
+                pm = Some(p);
+                wgc = Some(w);
+            }
+        }
+    }
+    let s = |v: c64| 1.0 / (c64::new(1.0, 0.0) + v).norm();
+    let (mut kmax, mut smax) = (0, 0.0);
+    for (k, v) in l.iter().enumerate() {
+        if s(*v) > smax {
+            smax = s(*v);
+            kmax = k;
+        }
+    }
+    // Golden-section refinement of the peak between the neighbouring grid points.
+    let (mut a, mut b) = (
+        omega[kmax.saturating_sub(1)],
+        omega[(kmax + 1).min(omega.len() - 1)],
+    );
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..60 {
+        let c = b - phi * (b - a);
+        let d = a + phi * (b - a);
+        if s(lg(c)) > s(lg(d)) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    let w_peak = 0.5 * (a + b);
+    let peak = s(lg(w_peak)).max(smax);
+    Ok(Margins {
+        gain_margin: gm,
+        phase_crossover: wpc,
+        phase_margin_deg: pm,
+        gain_crossover: wgc,
+        sensitivity_peak: peak,
+        sensitivity_peak_omega: if peak > smax { w_peak } else { omega[kmax] },
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::excessive_precision)]
+mod tests {
+    use super::*;
+    use crate::model::dc_motor;
+    use approx::assert_relative_eq;
+
+    /// Reference: python-control 0.10.2 `frequency_response` of H * C and
+    /// `stability_margins`, tools/reference_values.py.
+    #[test]
+    fn margins_match_python_control() {
+        let plant = dc_motor::printed_5_3();
+        let l = loop_gain(&plant, PidGains::paper_initial(), 1.0);
+        assert_relative_eq!(l.re, REF_L1.0, max_relative = 1e-10);
+        assert_relative_eq!(l.im, REF_L1.1, max_relative = 1e-10);
+        let m = margins(&plant, PidGains::paper_initial()).unwrap();
+        assert_relative_eq!(m.gain_margin.unwrap(), REF_GM, max_relative = 1e-6);
+        assert_relative_eq!(m.phase_margin_deg.unwrap(), REF_PM, max_relative = 1e-6);
+        assert_relative_eq!(m.gain_crossover.unwrap(), REF_WGC, max_relative = 1e-6);
+        assert_relative_eq!(m.phase_crossover.unwrap(), REF_WPC, max_relative = 1e-6);
+        assert_relative_eq!(1.0 / m.sensitivity_peak, REF_SM, max_relative = 1e-4);
+    }
+
+    // The initial loop is conditionally stable (a double integrator: plant and
+    // PID), so its gain margin is a lower one (< 1). Values from python-control's
+    // FRD method on 200000 points; its default polynomial method is
+    // ill-conditioned on this loop and returns a phase crossover that is not one.
+    const REF_L1: (f64, f64) = (-0.503461533965669, -0.4195567600226288);
+    const REF_GM: f64 = 0.2008647103143081;
+    const REF_PM: f64 = 27.52715231238912;
+    const REF_WGC: f64 = 0.7911046056094169;
+    const REF_WPC: f64 = 0.3738814524707633;
+    const REF_SM: f64 = 0.4665246491062757;
+}
