@@ -419,6 +419,31 @@ pub struct LearningSpec {
     pub trials: usize,
     /// Initial feedforward: a number (constant) or an array of N values; default 0.
     pub u0: Option<toml::Value>,
+    /// `dense`, `riccati` or `auto` (default).
+    #[serde(default)]
+    pub backend: BackendSpec,
+    /// Refuse the dense backend above this many MiB (default: half the physical memory).
+    pub dense_memory_budget_mib: Option<u64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendSpec {
+    Dense,
+    Riccati,
+    #[default]
+    Auto,
+}
+
+/// Half of `MemTotal` from /proc/meminfo, or 8 GiB where that cannot be read.
+pub fn default_dense_budget() -> u64 {
+    let total_kib = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("MemTotal:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+    });
+    total_kib.map_or(8 << 30, |k| k * 1024 / 2)
 }
 
 #[derive(Debug, Deserialize)]
@@ -585,6 +610,16 @@ impl ExperimentFile {
                 u0,
                 tasks,
                 fit,
+                backend: match self.learning.backend {
+                    BackendSpec::Dense => fbilc::experiment::Backend::Dense,
+                    BackendSpec::Riccati => fbilc::experiment::Backend::Riccati,
+                    BackendSpec::Auto => fbilc::experiment::Backend::Auto,
+                },
+                dense_memory_budget: Some(
+                    self.learning
+                        .dense_memory_budget_mib
+                        .map_or_else(default_dense_budget, |m| m << 20),
+                ),
             },
         })
     }

@@ -3,6 +3,7 @@
 //! Owns configs, CSV/JSON/SVG/HTML output, the terminal summary and exit
 //! codes (0 success, 1 any error, 2 bad command-line usage).
 
+mod bench;
 mod config;
 mod figures;
 mod plot;
@@ -61,6 +62,24 @@ enum Command {
         #[arg(long)]
         runs: Option<usize>,
     },
+    /// Time the NOILC backends on the paper's motor loop with N samples.
+    Bench {
+        /// `dense` or `riccati`.
+        #[arg(long, default_value = "riccati")]
+        backend: String,
+        /// Lifted trial length N.
+        #[arg(long)]
+        n: usize,
+        /// Learning trials to time.
+        #[arg(long, default_value_t = 5)]
+        trials: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Run both backends and report the largest relative difference of their updates.
+        #[arg(long)]
+        compare: bool,
+    },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
         /// The experiment file (TOML).
@@ -84,6 +103,13 @@ fn main() -> ExitCode {
             runs,
         } => ExperimentFile::load(&config)
             .and_then(|loaded| run_and_write(loaded, trials, runs, &out)),
+        Command::Bench {
+            backend,
+            n,
+            trials,
+            json,
+            compare,
+        } => bench::bench(&backend, n, trials, json, compare),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
         }
@@ -190,14 +216,19 @@ fn run_and_write(
 fn print_analysis(res: &ExperimentResult) {
     let a = &res.analysis;
     println!(
-        "  initial loop: largest pole |z| = {:.6} (stable); g1 = {:.6e}; cond(G_d) = {:.4e}",
-        a.max_pole_radius, a.g1, a.cond_gd
+        "  initial loop: largest pole |z| = {:.6} (stable); g1 = {:.6e}; cond(G_d) = {}; backend {}",
+        a.max_pole_radius,
+        a.g1,
+        a.cond_gd.map_or("not computed".into(), |c| format!("{c:.4e}")),
+        a.backend.name()
     );
-    println!("  convergence factor beta (4.27) = {:.6}", a.beta);
-    if !a.converges() {
+    match a.beta {
+        Some(b) => println!("  convergence factor beta (4.27) = {b:.6}"),
+        None => println!("  convergence factor beta (4.27): not computed on this path"),
+    }
+    if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
         eprintln!(
-            "warning: beta = {:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R",
-            a.beta
+            "warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R"
         );
     }
     match &res.literal {
@@ -277,8 +308,8 @@ fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
         max_pole_radius,
         stable,
         g1: lifted.as_ref().map(|a| a.g1),
-        cond_gd: lifted.as_ref().map(|a| a.cond_gd),
-        beta: lifted.as_ref().map(|a| a.beta),
+        cond_gd: lifted.as_ref().and_then(|a| a.cond_gd),
+        beta: lifted.as_ref().and_then(|a| a.beta),
         n: exp.reference.samples(exp.nominal.ts())?,
     };
     if json {
@@ -305,14 +336,15 @@ fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
     );
     if let Some(a) = &lifted {
         println!(
-            "  g1 = {:.6e}, cond(G_d) = {:.6e}, beta = {:.9}",
-            a.g1, a.cond_gd, a.beta
+            "  g1 = {:.6e}, cond(G_d) = {}, beta = {} (backend {})",
+            a.g1,
+            a.cond_gd
+                .map_or("not computed".into(), |c| format!("{c:.6e}")),
+            a.beta.map_or("not computed".into(), |b| format!("{b:.9}")),
+            a.backend.name()
         );
-        if !a.converges() {
-            eprintln!(
-                "warning: beta = {:.6} >= 1: Theorem 4.1 does not guarantee convergence",
-                a.beta
-            );
+        if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
+            eprintln!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
         }
     }
     Ok(())

@@ -17,11 +17,28 @@ pub struct Series {
     pub points_only: bool,
 }
 
+/// Lines keep at most this many points (every k-th sample and the last);
+/// the CSVs hold every sample.
+pub const MAX_POINTS: usize = 4000;
+
+fn decimate(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_POINTS {
+        return points;
+    }
+    let step = points.len().div_ceil(MAX_POINTS);
+    let last = *points.last().expect("non-empty");
+    let mut out: Vec<(f64, f64)> = points.into_iter().step_by(step).collect();
+    if out.last() != Some(&last) {
+        out.push(last);
+    }
+    out
+}
+
 impl Series {
     pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
         Self {
             name: name.into(),
-            points,
+            points: decimate(points),
             color,
             dashed: false,
             markers: false,
@@ -212,7 +229,8 @@ where
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
         return Ok(());
     }
-    let anno = if s.dashed {
+    // Dashes along a long, dense curve would emit one SVG element per dash.
+    let anno = if s.dashed && pts.len() <= 1500 {
         chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))?
     } else {
         chart.draw_series(LineSeries::new(pts.clone(), style))?

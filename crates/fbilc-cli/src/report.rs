@@ -78,8 +78,8 @@ pub fn paper_rows(
     rows.push([
         "Convergence factor beta (4.6)/(4.27)".into(),
         "beta < 1 required".into(),
-        format!("{:.6}", a.beta),
-        if a.beta < 1.0 {
+        a.beta.map_or("not computed".into(), |b| format!("{b:.6}")),
+        if a.beta.is_some_and(|b| b < 1.0) {
             "agrees".into()
         } else {
             "differs".into()
@@ -337,8 +337,12 @@ pub fn render(
         &[
             "lifted model".into(),
             format!(
-                "g_1 = {:.6e}, cond(G_d) = {:.4e}, beta = {:.6}",
-                a.g1, a.cond_gd, a.beta
+                "g_1 = {:.6e}, cond(G_d) = {}, beta = {} (backend {})",
+                a.g1,
+                a.cond_gd
+                    .map_or("not computed".into(), |c| format!("{c:.4e}")),
+                a.beta.map_or("not computed".into(), |b| format!("{b:.6}")),
+                a.backend.name()
             ),
         ],
     );

@@ -52,12 +52,15 @@ pub struct Nominal {
     pub uff_norm: Vec<f64>,
     /// Cost (3.1) per trial.
     pub cost: Vec<f64>,
-    pub beta: f64,
-    pub beta_below_one: bool,
+    /// null when not computed (Riccati backend, or N above the dense limits).
+    pub beta: Option<f64>,
+    pub beta_below_one: Option<bool>,
     pub initial_max_pole_radius: f64,
     pub initial_poles: Vec<[f64; 2]>,
     pub g1: f64,
-    pub cond_gd: f64,
+    pub cond_gd: Option<f64>,
+    /// `dense` or `riccati`.
+    pub backend: &'static str,
 }
 
 #[derive(Serialize)]
@@ -237,6 +240,7 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
         initial_poles: poles(&a.poles),
         g1: a.g1,
         cond_gd: a.cond_gd,
+        backend: a.backend.name(),
     }
 }
 

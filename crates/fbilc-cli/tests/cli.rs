@@ -376,3 +376,116 @@ fn input_step_is_rejected_by_the_feedback_and_learned_away() {
     assert!(r("10") > step["rmse"][9].as_f64().unwrap());
     assert!(r("12") < r("10"));
 }
+
+#[test]
+fn bench_compare_reports_matching_backends() {
+    let out = fbilc(&[
+        "bench",
+        "--compare",
+        "--n",
+        "300",
+        "--trials",
+        "2",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["max_rel_diff"].as_f64().unwrap() < 1e-9, "{v}");
+    for b in ["dense", "riccati"] {
+        for key in ["backend", "n", "setup_s", "update_s", "total_s"] {
+            assert!(v[b].get(key).is_some(), "{b}.{key}");
+        }
+    }
+    let out = fbilc(&["bench", "--backend", "riccati", "--n", "500", "--json"]);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["backend"], "riccati");
+    assert_eq!(v["n"], 500);
+}
+
+#[test]
+fn dense_backend_over_budget_names_the_riccati_backend() {
+    let text = paper_config().replace(
+        "backend = \"dense\"",
+        "backend = \"dense\"\ndense_memory_budget_mib = 1",
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_config(dir.path(), &text);
+    let out = fbilc(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(
+        err.contains("the dense NOILC backend needs about 32000000 bytes for N = 1000"),
+        "{err}"
+    );
+    assert!(err.contains("use backend = \"riccati\""), "{err}");
+}
+
+#[test]
+fn riccati_backend_reproduces_the_dense_run() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let ric = paper_config().replace("backend = \"dense\"", "backend = \"riccati\"");
+    let p = write_config(b.path(), &ric);
+    assert!(fbilc(&[
+        "run",
+        "configs/paper-nominal.toml",
+        "--trials",
+        "5",
+        "--out",
+        a.path().to_str().unwrap()
+    ])
+    .status
+    .success());
+    let out = fbilc(&[
+        "run",
+        p.to_str().unwrap(),
+        "--trials",
+        "5",
+        "--out",
+        b.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (sa, sb) = (
+        read_json(&a.path().join("summary.json")),
+        read_json(&b.path().join("summary.json")),
+    );
+    assert_eq!(sb["nominal"]["backend"], "riccati");
+    assert_eq!(sb["nominal"]["beta"], Value::Null);
+    for k in 0..6 {
+        let (x, y) = (
+            sa["nominal"]["rmse"][k].as_f64().unwrap(),
+            sb["nominal"]["rmse"][k].as_f64().unwrap(),
+        );
+        assert!((x - y).abs() <= 1e-9 * x, "trial {k}: {x} vs {y}");
+    }
+}
+
+/// N = 10^6 end to end (learning, fits, the task): anything N x N would need 8 TB.
+#[test]
+fn long_trial_runs_in_linear_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = fbilc(&[
+        "run",
+        "configs/long-trial.toml",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let s = read_json(&dir.path().join("summary.json"));
+    assert_eq!(s["settings"]["n"], 1_000_000);
+    let rmse = s["nominal"]["rmse"].as_array().unwrap();
+    assert_eq!(rmse.len(), 21);
+    assert!(rmse[20].as_f64().unwrap() < 0.01 * rmse[0].as_f64().unwrap());
+    let c = &s["learned_pid"]["constrained"];
+    assert_eq!(c["stable"], Value::Bool(true), "{c}");
+    assert!(c["phase_margin_deg"].as_f64().unwrap() >= 30.0 - 1e-9);
+    let known = &s["tasks"]["known"];
+    assert!(
+        known["learned_constrained"]["rmse"].as_f64().unwrap()
+            < known["initial_pid"]["rmse"].as_f64().unwrap()
+    );
+}

@@ -92,6 +92,18 @@ impl FitConstraints {
         Ok(())
     }
 
+    /// The constraints in words, e.g. `spectral radius <= 0.995, PM >= 30 deg`.
+    pub fn describe(&self) -> String {
+        let mut s = format!("spectral radius <= {}", self.rho_max);
+        if let Some(g) = self.gain_margin_min {
+            s.push_str(&format!(", gain margin |ln GM| >= ln {g}"));
+        }
+        if let Some(p) = self.phase_margin_min_deg {
+            s.push_str(&format!(", phase margin >= {p} deg"));
+        }
+        s
+    }
+
     /// A short name for reports, e.g. `rho0.99` or `rho0.995_gm2_pm30`.
     pub fn label(&self) -> String {
         let mut s = format!("rho{}", self.rho_max);
@@ -361,7 +373,7 @@ pub fn constrained_minimum(
             Some(g) => starts.push(g),
             None => {
                 return Err(Error::NoFeasibleController {
-                    rho_max: constraints.rho_max,
+                    constraints: constraints.describe(),
                     best_radius: *best_radius.borrow(),
                 })
             }

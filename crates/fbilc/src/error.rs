@@ -110,14 +110,28 @@ pub enum Error {
         /// Condition number of phi (infinite when a singular value is zero).
         cond: f64,
     },
+    /// The dense backend would not fit the memory budget.
+    #[error(
+        "the dense NOILC backend needs about {bytes} bytes for N = {n} lifted samples, over the \
+         budget of {budget} bytes; use backend = \"riccati\" (linear time and memory, diagonal \
+         weights) or raise the budget"
+    )]
+    DenseTooLarge {
+        /// Lifted samples.
+        n: usize,
+        /// Bytes needed.
+        bytes: u64,
+        /// The budget.
+        budget: u64,
+    },
     /// No controller meeting the constraints was found.
     #[error(
-        "no PID meeting the constraints was found: the smallest closed-loop spectral radius \
-         reached was {best_radius:.6} (required <= {rho_max}); relax rho_max or the margins"
+        "no PID meeting the constraints ({constraints}) was found: the smallest closed-loop \
+         spectral radius reached was {best_radius:.6}; relax rho_max or the margins"
     )]
     NoFeasibleController {
-        /// The required bound.
-        rho_max: f64,
+        /// The constraints, in words.
+        constraints: String,
         /// The best radius the search reached.
         best_radius: f64,
     },

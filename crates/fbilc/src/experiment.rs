@@ -14,9 +14,10 @@ use crate::fit::{learned_pid_literal, LearnedPid};
 use crate::freq::{margins, Margins};
 use crate::lifted::LiftedSystem;
 use crate::model::DiscreteSs;
-use crate::noilc::{DenseNoilc, NoilcWeights};
+use crate::noilc::{DenseNoilc, Learner, NoilcWeights};
 use crate::pid::PidGains;
 use crate::reference::Trajectory;
+use crate::riccati::RiccatiNoilc;
 use crate::runner::{run_ilc, IlcSolution, Observer, SimulatedPlant};
 use faer::c64;
 
@@ -50,6 +51,10 @@ pub struct Experiment {
     pub tasks: Vec<Task>,
     /// How the learned PID is fitted besides the literal (3.17).
     pub fit: FitSettings,
+    /// The NOILC backend.
+    pub backend: Backend,
+    /// Refuse the dense backend above this many bytes (`None`: no limit).
+    pub dense_memory_budget: Option<u64>,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -110,19 +115,127 @@ pub struct LoopAnalysis {
     pub max_pole_radius: f64,
     /// First Markov parameter of `G_c`.
     pub g1: f64,
-    /// 2-norm condition number of `G_d`.
-    pub cond_gd: f64,
-    /// Convergence factor (4.6)/(4.27).
-    pub beta: f64,
+    /// 2-norm condition number of `G_d` (an SVD): computed on the dense path
+    /// for `N <= COND_GD_MAX_N`, else `None`.
+    pub cond_gd: Option<f64>,
+    /// Convergence factor (4.6)/(4.27) (a symmetric eigensolve of `M`):
+    /// computed on the dense path for `N <= BETA_MAX_N`, else `None`.
+    pub beta: Option<f64>,
     /// Lifted trial length.
     pub n: usize,
+    /// The NOILC backend in use.
+    pub backend: Backend,
 }
 
+/// Largest `N` for which [`LoopAnalysis::cond_gd`] is computed.
+pub const COND_GD_MAX_N: usize = 2000;
+/// Largest `N` for which [`LoopAnalysis::beta`] is computed.
+pub const BETA_MAX_N: usize = 4000;
+
 impl LoopAnalysis {
-    /// Whether Theorem 4.1's condition `beta < 1` holds.
-    pub fn converges(&self) -> bool {
-        self.beta < 1.0
+    /// Whether Theorem 4.1's condition `beta < 1` holds (`None` when beta
+    /// was not computed).
+    pub fn converges(&self) -> Option<bool> {
+        self.beta.map(|b| b < 1.0)
     }
+}
+
+/// Which NOILC implementation learns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// Dense lifted matrices, Cholesky of `M` ([`DenseNoilc`]); any weights.
+    Dense,
+    /// Linear-time Riccati recursion ([`RiccatiNoilc`]); diagonal weights.
+    Riccati,
+    /// Riccati when every weight is scalar or diagonal, dense otherwise.
+    #[default]
+    Auto,
+}
+
+impl Backend {
+    /// `dense`, `riccati` or `auto`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Dense => "dense",
+            Backend::Riccati => "riccati",
+            Backend::Auto => "auto",
+        }
+    }
+}
+
+/// A NOILC learner of either backend.
+#[derive(Debug)]
+pub enum NoilcLearner {
+    /// The dense backend.
+    Dense(DenseNoilc),
+    /// The linear-time backend.
+    Riccati(RiccatiNoilc),
+}
+
+impl Learner for NoilcLearner {
+    fn n(&self) -> usize {
+        match self {
+            NoilcLearner::Dense(l) => l.n(),
+            NoilcLearner::Riccati(l) => l.n(),
+        }
+    }
+
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        match self {
+            NoilcLearner::Dense(l) => l.update(u_ff, e),
+            NoilcLearner::Riccati(l) => l.update(u_ff, e),
+        }
+    }
+
+    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64 {
+        match self {
+            NoilcLearner::Dense(l) => l.cost(e, u_ff, u_prev),
+            NoilcLearner::Riccati(l) => l.cost(e, u_ff, u_prev),
+        }
+    }
+}
+
+/// Bytes the dense backend needs for `N` lifted samples: `G_d`, `M` and its
+/// Cholesky factor, and one product temporary, `4 N^2` doubles.
+pub fn dense_bytes(n: usize) -> u64 {
+    4 * 8 * (n as u64) * (n as u64)
+}
+
+/// Builds the learner of `backend` for the loop and reference.
+pub fn build_learner(
+    backend: Backend,
+    nominal: &ClosedLoop,
+    y_d: &[f64],
+    weights: &NoilcWeights,
+    dense_memory_budget: Option<u64>,
+) -> Result<NoilcLearner> {
+    let n = y_d.len().saturating_sub(1);
+    let all_diagonal = [&weights.q, &weights.r, &weights.s]
+        .iter()
+        .all(|w| w.diagonal(n).is_some());
+    let use_riccati = match backend {
+        Backend::Riccati => true,
+        Backend::Dense => false,
+        Backend::Auto => all_diagonal,
+    };
+    if use_riccati {
+        return Ok(NoilcLearner::Riccati(RiccatiNoilc::new(
+            &nominal.augmented(),
+            n,
+            weights.clone(),
+        )?));
+    }
+    let bytes = dense_bytes(n);
+    if let Some(budget) = dense_memory_budget {
+        if bytes > budget {
+            return Err(Error::DenseTooLarge { n, bytes, budget });
+        }
+    }
+    let lifted = LiftedSystem::from_loop(nominal, y_d)?;
+    Ok(NoilcLearner::Dense(DenseNoilc::new(
+        lifted,
+        weights.clone(),
+    )?))
 }
 
 /// One controller run on one task, with `u_ff = 0`.
@@ -208,19 +321,41 @@ pub struct ExperimentResult {
 }
 
 /// Builds the learner for `exp` and analyses the initial loop.
-pub fn prepare(exp: &Experiment) -> Result<(DenseNoilc, LoopAnalysis, ClosedLoop)> {
+pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLoop)> {
     let ts = exp.nominal.ts();
     exp.actual.check_same_ts(ts)?;
     let y_d = exp.reference.sample(ts)?;
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
-    let lifted = LiftedSystem::from_loop(&nominal, &y_d)?;
-    let g1 = lifted.g1();
-    let cond_gd = lifted.condition_number()?;
-    let n = lifted.n();
-    let learner = DenseNoilc::new(lifted, exp.weights.clone())?;
-    let beta = learner.beta()?;
+    let g1 = nominal.augmented().markov_uff(1)[0];
+    if g1 == 0.0 {
+        return Err(Error::ZeroFirstMarkov { g1 });
+    }
+    let n = y_d.len() - 1;
+    let learner = build_learner(
+        exp.backend,
+        &nominal,
+        &y_d,
+        &exp.weights,
+        exp.dense_memory_budget,
+    )?;
+    let (backend, cond_gd, beta) = match &learner {
+        NoilcLearner::Dense(l) => (
+            Backend::Dense,
+            if n <= COND_GD_MAX_N {
+                Some(l.lifted().condition_number()?)
+            } else {
+                None
+            },
+            if n <= BETA_MAX_N {
+                Some(l.beta()?)
+            } else {
+                None
+            },
+        ),
+        NoilcLearner::Riccati(_) => (Backend::Riccati, None, None),
+    };
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     Ok((
         learner,
@@ -231,6 +366,7 @@ pub fn prepare(exp: &Experiment) -> Result<(DenseNoilc, LoopAnalysis, ClosedLoop
             cond_gd,
             beta,
             n,
+            backend,
         },
         actual,
     ))
@@ -339,6 +475,8 @@ pub fn paper_experiment() -> Experiment {
         trials: 20,
         u0: None,
         fit: FitSettings::default(),
+        backend: Backend::Dense,
+        dense_memory_budget: None,
         tasks: vec![
             Task {
                 name: "known".into(),

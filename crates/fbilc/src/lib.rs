@@ -57,6 +57,7 @@ pub mod model;
 pub mod noilc;
 pub mod pid;
 pub mod reference;
+pub mod riccati;
 pub mod robust;
 pub mod runner;
 pub mod toeplitz;

@@ -83,6 +83,7 @@ pub trait Learner {
 pub struct DenseNoilc {
     lifted: LiftedSystem,
     weights: NoilcWeights,
+    /// `M`; only its lower triangle is meaningful when `Q` is scalar.
     m: Mat<f64>,
     llt: Llt<f64>,
 }
@@ -92,18 +93,17 @@ impl DenseNoilc {
     pub fn new(lifted: LiftedSystem, weights: NoilcWeights) -> Result<Self> {
         let n = lifted.n();
         weights.validate(n)?;
-        let g = lifted.dense();
         let mut m = match &weights.q {
-            Weight::Scalar(q) => {
-                let mut gtg = g.transpose() * &g;
-                gtg *= faer::Scale(*q);
-                gtg
-            }
+            Weight::Scalar(q) => toeplitz_gram(lifted.markov(), *q),
             Weight::Diagonal(q) => {
+                let g = lifted.dense();
                 let qg = Mat::from_fn(n, n, |i, j| q[i] * g[(i, j)]);
                 g.transpose() * qg
             }
-            Weight::Dense(q) => g.transpose() * (q * &g),
+            Weight::Dense(q) => {
+                let g = lifted.dense();
+                g.transpose() * (q * &g)
+            }
         };
         weights.r.add_to(&mut m);
         weights.s.add_to(&mut m);
@@ -129,11 +129,13 @@ impl DenseNoilc {
     /// `G_d^T Q G_d`, recovered from the stored `M` without a product.
     pub fn gtqg(&self) -> Mat<f64> {
         let n = self.n();
-        let mut a = self.m.clone();
         let mut rs = self.weights.r.to_dense(n);
         self.weights.s.add_to(&mut rs);
-        a -= &rs;
-        a
+        // M may hold only its lower triangle (see toeplitz_gram).
+        Mat::from_fn(n, n, |i, j| {
+            let (i, j) = if i >= j { (i, j) } else { (j, i) };
+            self.m[(i, j)] - rs[(i, j)]
+        })
     }
 
     /// `X <- M^{-1} X` for a block of right-hand sides.
@@ -170,6 +172,42 @@ impl DenseNoilc {
             .map_err(|_| Error::Numerical("SVD of M^-1 R did not converge"))?;
         Ok(sv[0])
     }
+}
+
+/// The lower triangle of `q G^T G` for the lower-triangular Toeplitz `G` of
+/// `h`, in `O(N^2)` instead of a general `O(N^3)` product (the upper
+/// triangle is left zero: Cholesky and the symmetric eigensolver read the
+/// lower one). With `T = G^T G`, `T[i][j] = T[i+1][j+1] + h[N-1-i] h[N-1-j]`:
+/// the two sums differ only by their last term. Columns are filled from the
+/// last one backwards, each from the next, over contiguous slices.
+pub fn toeplitz_gram(h: &[f64], q: f64) -> Mat<f64> {
+    let n = h.len();
+    let mut t = Mat::<f64>::zeros(n, n);
+    for j in (0..n).rev() {
+        let (left, right) = t.as_mut().split_at_col_mut(j + 1);
+        let col = left
+            .col_mut(j)
+            .try_as_col_major_mut()
+            .expect("contiguous")
+            .as_slice_mut();
+        let hj = q * h[n - 1 - j];
+        if j + 1 < n {
+            let next = right
+                .col(0)
+                .try_as_col_major()
+                .expect("contiguous")
+                .as_slice();
+            for i in j..n - 1 {
+                col[i] = next[i + 1] + hj * h[n - 1 - i];
+            }
+        } else {
+            for i in j..n - 1 {
+                col[i] = hj * h[n - 1 - i];
+            }
+        }
+        col[n - 1] = hj * h[0];
+    }
+    t
 }
 
 impl Learner for DenseNoilc {
@@ -238,6 +276,24 @@ mod tests {
         for i in 0..40 {
             let expect: f64 = (0..40).map(|j| lu[(i, j)] * u[j] + le[(i, j)] * e[j]).sum();
             assert_relative_eq!(next[i], expect, epsilon = 1e-10);
+        }
+    }
+
+    #[test]
+    fn toeplitz_gram_equals_the_dense_product() {
+        let l = small_lifted();
+        let g = l.dense();
+        let direct = g.transpose() * &g;
+        let fast = toeplitz_gram(l.markov(), 1.0);
+        for j in 0..l.n() {
+            for i in j..l.n() {
+                assert_relative_eq!(
+                    fast[(i, j)],
+                    direct[(i, j)],
+                    max_relative = 1e-12,
+                    epsilon = 1e-14
+                );
+            }
         }
     }
 
