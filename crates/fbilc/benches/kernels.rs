@@ -1,0 +1,82 @@
+//! Kernel benchmarks (divan): the two NOILC backends' set-up and per-trial
+//! update, the Toeplitz Gram matrix, and one simulated trial, on the paper's
+//! motor loop. Run: `cargo bench -p fbilc --bench kernels`.
+use fbilc::prelude::*;
+use fbilc::riccati::RiccatiNoilc;
+
+fn main() {
+    divan::main();
+}
+
+fn problem(n: usize) -> (ClosedLoop, Vec<f64>) {
+    let t = n as f64 * 0.01;
+    let y_d = Trajectory::single(
+        t,
+        Shape::Parabola {
+            amplitude: 125.0 / (t * t),
+            period: t,
+        },
+    )
+    .unwrap()
+    .sample(0.01)
+    .unwrap();
+    (
+        ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap(),
+        y_d,
+    )
+}
+
+#[divan::bench(args = [250, 1000, 2000])]
+fn dense_setup(bencher: divan::Bencher, n: usize) {
+    let (cl, y_d) = problem(n);
+    let lifted = LiftedSystem::from_loop(&cl, &y_d).unwrap();
+    bencher.bench(|| DenseNoilc::new(lifted.clone(), NoilcWeights::paper()).unwrap());
+}
+
+#[divan::bench(args = [250, 1000, 2000])]
+fn dense_update(bencher: divan::Bencher, n: usize) {
+    let (cl, y_d) = problem(n);
+    let l = DenseNoilc::new(
+        LiftedSystem::from_loop(&cl, &y_d).unwrap(),
+        NoilcWeights::paper(),
+    )
+    .unwrap();
+    let u = vec![0.1; n];
+    let e = vec![0.2; n];
+    bencher.bench(|| {
+        l.update(divan::black_box(&u), divan::black_box(&e))
+            .unwrap()
+    });
+}
+
+#[divan::bench(args = [1000, 100_000])]
+fn riccati_setup(bencher: divan::Bencher, n: usize) {
+    let (cl, _) = problem(n);
+    let sys = cl.augmented();
+    bencher.bench(|| RiccatiNoilc::new(&sys, n, NoilcWeights::paper()).unwrap());
+}
+
+#[divan::bench(args = [1000, 100_000])]
+fn riccati_update(bencher: divan::Bencher, n: usize) {
+    let (cl, _) = problem(n);
+    let l = RiccatiNoilc::new(&cl.augmented(), n, NoilcWeights::paper()).unwrap();
+    let u = vec![0.1; n];
+    let e = vec![0.2; n];
+    bencher.bench(|| {
+        l.update(divan::black_box(&u), divan::black_box(&e))
+            .unwrap()
+    });
+}
+
+#[divan::bench(args = [1000, 2000])]
+fn toeplitz_gram(bencher: divan::Bencher, n: usize) {
+    let h: Vec<f64> = (0..n).map(|i| 0.02 * 0.999f64.powi(i as i32)).collect();
+    bencher.bench(|| fbilc::noilc::toeplitz_gram(divan::black_box(&h), 1.0));
+}
+
+#[divan::bench(args = [1000, 100_000])]
+fn simulate_trial(bencher: divan::Bencher, n: usize) {
+    let (cl, y_d) = problem(n);
+    let u = vec![0.0; n];
+    bencher.bench(|| cl.simulate(&y_d, &u, &Disturbances::none()).unwrap());
+}
