@@ -624,3 +624,36 @@ impl ExperimentFile {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// Arbitrary bytes never panic the experiment parser.
+        #[test]
+        fn config_parser_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let text = String::from_utf8_lossy(&bytes);
+            if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
+                let _ = f.build("fuzz", "fuzz");
+            }
+        }
+
+        /// One byte of the shipped config replaced, or the file cut short,
+        /// gives a config or an error, never a panic.
+        #[test]
+        fn mutated_paper_config_never_panics(pos in 0usize..4000, byte in 32u8..127, cut in 0usize..4000) {
+            let mut text = PAPER_NOMINAL.as_bytes().to_vec();
+            if pos < text.len() {
+                text[pos] = byte;
+            }
+            text.truncate(cut.max(1).min(text.len()));
+            let text = String::from_utf8_lossy(&text);
+            if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
+                let _ = f.build("fuzz", "fuzz");
+            }
+        }
+    }
+}

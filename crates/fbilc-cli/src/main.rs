@@ -8,8 +8,11 @@ mod config;
 mod figures;
 mod plot;
 mod report;
+mod rig;
+mod state;
 mod studies;
 mod summary;
+mod trialcsv;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -80,6 +83,59 @@ enum Command {
         #[arg(long)]
         compare: bool,
     },
+    /// Create a learner state for a rig from an experiment file.
+    Init {
+        /// The experiment file (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// The state folder.
+        #[arg(long)]
+        state: PathBuf,
+        /// Overwrite an existing state.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Read one measured trial, update the feedforward, write the next one.
+    Learn {
+        #[arg(long)]
+        state: PathBuf,
+        /// Trial CSV: columns t, y and optionally u_ff, y_d; rows t = 0..N.
+        #[arg(long)]
+        trial: PathBuf,
+        /// Where to write the next feedforward (default STATE/next_u_ff.csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Refuse unless the state was written for this experiment file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Trials so far, RMSE per trial, beta and the feedforward's norm.
+    Status {
+        #[arg(long)]
+        state: PathBuf,
+        #[arg(long)]
+        json: bool,
+        /// Refuse unless the state was written for this experiment file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Algorithm 2 from logged data: from a state's last trial, or a CSV with columns e and u.
+    FitPid {
+        #[arg(long, conflicts_with = "trial")]
+        state: Option<PathBuf>,
+        /// CSV with columns e and u (and optionally t), rows t = 0..N.
+        #[arg(long)]
+        trial: Option<PathBuf>,
+        /// Sample time of --trial, seconds.
+        #[arg(long)]
+        ts: Option<f64>,
+        /// The experiment file (the plant, to check stability) with --trial.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// `literal` (3.17) or `constrained`.
+        #[arg(long, default_value = "literal")]
+        method: String,
+    },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
         /// The experiment file (TOML).
@@ -110,6 +166,35 @@ fn main() -> ExitCode {
             json,
             compare,
         } => bench::bench(&backend, n, trials, json, compare),
+        Command::Init {
+            config,
+            state,
+            force,
+        } => rig::init(&config, &state, force),
+        Command::Learn {
+            state,
+            trial,
+            out,
+            config,
+        } => rig::learn(&state, &trial, out.as_deref(), config.as_deref()),
+        Command::Status {
+            state,
+            json,
+            config,
+        } => rig::status(&state, json, config.as_deref()),
+        Command::FitPid {
+            state,
+            trial,
+            ts,
+            config,
+            method,
+        } => rig::fit_pid_cmd(
+            state.as_deref(),
+            trial.as_deref(),
+            ts,
+            config.as_deref(),
+            &method,
+        ),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
         }

@@ -90,6 +90,22 @@ pub enum Error {
         /// The first Markov parameter.
         g1: f64,
     },
+    /// The first Markov parameter is tiny compared with the later ones.
+    #[error(
+        "the first Markov parameter g_1 = {g1:e} is tiny against max |g_i| = {g_max:e}: the \
+         lifted model is ill-posed (cond of its leading {m} x {m} block = {cond:e}); check the \
+         model's input and output scaling"
+    )]
+    IllPosed {
+        /// `g_1`.
+        g1: f64,
+        /// The largest Markov parameter seen.
+        g_max: f64,
+        /// Size of the block whose condition number is reported.
+        m: usize,
+        /// Its condition number.
+        cond: f64,
+    },
     /// A learning run diverged or produced non-finite values.
     #[error(
         "learning diverged at trial {trial}: {detail}; check the model, the weights \

@@ -201,6 +201,35 @@ pub fn dense_bytes(n: usize) -> u64 {
     4 * 8 * (n as u64) * (n as u64)
 }
 
+/// Markov parameters whose first is below this fraction of the largest make
+/// the lifted problem ill-posed.
+pub const ILL_POSED_RATIO: f64 = 1e-10;
+
+/// Refuses a loop whose `g_1` is zero, or tiny against the later Markov
+/// parameters (over the first `min(N, 400)`).
+pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<()> {
+    let m = n.clamp(1, 400);
+    let g = nominal.augmented().markov_uff(m);
+    let g1 = g[0];
+    if g1 == 0.0 {
+        return Err(Error::ZeroFirstMarkov { g1 });
+    }
+    let g_max = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if g1.abs() < ILL_POSED_RATIO * g_max {
+        let sv = crate::toeplitz::LowerToeplitz::new(g)
+            .dense()
+            .singular_values()
+            .map_err(|_| Error::Numerical("SVD of G_d did not converge"))?;
+        let cond = if sv[m - 1] > 0.0 {
+            sv[0] / sv[m - 1]
+        } else {
+            f64::INFINITY
+        };
+        return Err(Error::IllPosed { g1, g_max, m, cond });
+    }
+    Ok(())
+}
+
 /// Builds the learner of `backend` for the loop and reference.
 pub fn build_learner(
     backend: Backend,
@@ -210,6 +239,7 @@ pub fn build_learner(
     dense_memory_budget: Option<u64>,
 ) -> Result<NoilcLearner> {
     let n = y_d.len().saturating_sub(1);
+    check_well_posed(nominal, n)?;
     let all_diagonal = [&weights.q, &weights.r, &weights.s]
         .iter()
         .all(|w| w.diagonal(n).is_some());

@@ -1,0 +1,494 @@
+//! The between-trials workflow: init -> learn x 20 -> status -> fit-pid,
+//! driven from an external simulator, against `fbilc run`; bad inputs; crash
+//! and lock safety.
+
+use fbilc::prelude::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn fbilc_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fbilc"));
+    c.args(args).current_dir(repo_root());
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("the binary runs")
+}
+
+fn fbilc(args: &[&str]) -> Output {
+    fbilc_env(args, &[])
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn paper_config() -> PathBuf {
+    repo_root().join("configs/paper-nominal.toml")
+}
+
+/// The rig: the paper's motor under the initial PID, simulated by the library.
+fn simulate(u_ff: &[f64]) -> TrialRecord {
+    let y_d = reference::paper_known_task().sample(0.01).unwrap();
+    let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
+    cl.simulate(&y_d, u_ff, &Disturbances::none()).unwrap()
+}
+
+fn write_trial(path: &Path, rec: &TrialRecord, with_u_ff: bool, with_y_d: bool) {
+    let mut text = String::from("t,y");
+    if with_u_ff {
+        text.push_str(",u_ff");
+    }
+    if with_y_d {
+        text.push_str(",y_d");
+    }
+    text.push('\n');
+    for k in 0..rec.len() {
+        text.push_str(&format!("{},{}", k as f64 * 0.01, rec.y[k]));
+        if with_u_ff {
+            text.push_str(&format!(",{}", rec.u_ff[k]));
+        }
+        if with_y_d {
+            text.push_str(&format!(",{}", rec.y_d[k]));
+        }
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+fn read_feedforward(path: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,u_ff"));
+    lines
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect()
+}
+
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .filter(|e| e.file_type().unwrap().is_file())
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+fn init_state(dir: &Path) {
+    let out = fbilc(&["init", "--config", s(&paper_config()), "--state", s(dir)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
+fn rig_workflow_reproduces_the_in_process_run() {
+    let work = tempfile::tempdir().unwrap();
+    let state = work.path().join("state");
+    init_state(&state);
+    let next = work.path().join("next.csv");
+    let mut u = vec![0.0; 1000];
+    for k in 0..=20 {
+        let rec = simulate(&u);
+        let trial = work.path().join(format!("trial{k}.csv"));
+        write_trial(&trial, &rec, k > 0, k % 2 == 0);
+        let out = fbilc(&[
+            "learn",
+            "--state",
+            s(&state),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&next),
+        ]);
+        assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+        u = read_feedforward(&next);
+        assert_eq!(u.len(), 1000);
+    }
+    let out = fbilc(&["status", "--state", s(&state), "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let st: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(st["trials"], 21);
+    let run_dir = tempfile::tempdir().unwrap();
+    let out = fbilc(&["run", s(&paper_config()), "--out", s(run_dir.path())]);
+    assert!(out.status.success());
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(run_dir.path().join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    for k in 0..=20 {
+        let (a, b) = (
+            st["rmse"][k].as_f64().unwrap(),
+            summary["nominal"]["rmse"][k].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-9 * b, "trial {k}: {a} vs {b}");
+    }
+    assert!(
+        (st["beta"].as_f64().unwrap() - summary["nominal"]["beta"].as_f64().unwrap()).abs() < 1e-12
+    );
+    let text =
+        String::from_utf8_lossy(&fbilc(&["status", "--state", s(&state)]).stdout).into_owned();
+    assert!(text.contains("RMSE per trial (log scale): █"), "{text}");
+    // Algorithm 2 from the state's last trial: the literal fit, as `run` reports it.
+    let out = fbilc(&["fit-pid", "--state", s(&state)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let kp = summary["learned_pid"]["literal"]["kp"].as_f64().unwrap();
+    assert!(text.contains(&format!("Kp = {kp:.6}")), "{text} vs {kp}");
+    assert!(text.contains("UNSTABLE"));
+    let out = fbilc(&["fit-pid", "--state", s(&state), "--method", "constrained"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains(": stable"));
+}
+
+#[test]
+fn failed_write_leaves_the_state_intact() {
+    let work = tempfile::tempdir().unwrap();
+    let state = work.path().join("state");
+    init_state(&state);
+    let trial = work.path().join("t.csv");
+    write_trial(&trial, &simulate(&vec![0.0; 1000]), false, false);
+    let before = std::fs::read(state.join("state.json")).unwrap();
+    let out = fbilc_env(
+        &["learn", "--state", s(&state), "--trial", s(&trial)],
+        &[("FBILC_FAIL_BEFORE_RENAME", "1")],
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("injected failure before renaming"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(
+        std::fs::read(state.join("state.json")).unwrap(),
+        before,
+        "old state intact"
+    );
+    assert!(!state.join("lock").exists(), "the lock is released");
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_ne!(std::fs::read(state.join("state.json")).unwrap(), before);
+}
+
+#[test]
+fn concurrent_learns_one_wins_nothing_lost() {
+    let work = tempfile::tempdir().unwrap();
+    let state = work.path().join("state");
+    init_state(&state);
+    let trial = work.path().join("t.csv");
+    write_trial(&trial, &simulate(&vec![0.0; 1000]), false, false);
+    // A held lock refuses a second process.
+    std::fs::write(state.join("lock"), "12345\n").unwrap();
+    let before = snapshot(&state);
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("is locked by another fbilc process"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(stderr(&out).contains("pid 12345"));
+    assert_eq!(snapshot(&state), before);
+    std::fs::remove_file(state.join("lock")).unwrap();
+    // Two processes at once: every success is recorded, every failure is the lock.
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_fbilc"))
+            .args([
+                "learn",
+                "--state",
+                s(&state),
+                "--trial",
+                s(&trial),
+                "--out",
+                s(&work.path().join("n.csv")),
+            ])
+            .output()
+    };
+    let (a, b) = std::thread::scope(|sc| {
+        let ha = sc.spawn(spawn);
+        let hb = sc.spawn(spawn);
+        (ha.join().unwrap().unwrap(), hb.join().unwrap().unwrap())
+    });
+    let mut wins = 0;
+    for o in [&a, &b] {
+        if o.status.success() {
+            wins += 1;
+        } else {
+            assert!(
+                stderr(o).contains("is locked by another fbilc process"),
+                "{}",
+                stderr(o)
+            );
+        }
+    }
+    assert!(wins >= 1);
+    let st: Value =
+        serde_json::from_slice(&fbilc(&["status", "--state", s(&state), "--json"]).stdout).unwrap();
+    assert_eq!(st["trials"], wins);
+}
+
+/// Each bad input is a clear error with exit code 1 that names the file, line,
+/// column or key, and leaves the state folder byte for byte as it was.
+#[test]
+fn bad_inputs_are_clear_errors_and_leave_the_state_unchanged() {
+    let work = tempfile::tempdir().unwrap();
+    let state = work.path().join("state");
+    init_state(&state);
+    let good = work.path().join("good.csv");
+    write_trial(&good, &simulate(&vec![0.0; 1000]), true, true);
+    let good_text = std::fs::read_to_string(&good).unwrap();
+    let lines: Vec<&str> = good_text.lines().collect();
+    let with_line = |i: usize, new: &str| {
+        let mut l = lines.clone();
+        l[i] = new;
+        l.join("\n") + "\n"
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "missing column",
+            good_text.replace("t,y,u_ff,y_d", "t,u_ff,y_d"),
+            "line 1: missing column `y`",
+        ),
+        (
+            "extra column",
+            good_text.replace("t,y,u_ff,y_d", "t,y,u_ff,y_d,z"),
+            "line 1: unknown column `z`",
+        ),
+        (
+            "duplicate column",
+            good_text.replace("t,y,u_ff,y_d", "t,y,y,y_d"),
+            "line 1: column `y` appears twice",
+        ),
+        (
+            "non-numeric",
+            with_line(5, "0.04,abc,0,5"),
+            "line 6, column `y`: `abc` is not a number",
+        ),
+        (
+            "NaN",
+            with_line(7, "0.06,NaN,0,0"),
+            "line 8, column `y`: NaN is not finite",
+        ),
+        (
+            "infinite",
+            with_line(7, "0.06,inf,0,0"),
+            "line 8, column `y`: inf is not finite",
+        ),
+        (
+            "infinite u_ff",
+            with_line(9, "0.08,1,-inf,0"),
+            "line 10, column `u_ff`: -inf is not finite",
+        ),
+        (
+            "missing cell",
+            with_line(3, "0.02,1,0"),
+            "line 4: 3 cells, expected 4",
+        ),
+        (
+            "too few rows",
+            lines[..1000].join("\n") + "\n",
+            "999 data rows, expected N + 1 = 1001",
+        ),
+        (
+            "too many rows",
+            good_text.clone() + "10.01,0,0,0\n",
+            "1002 data rows, expected N + 1 = 1001",
+        ),
+        (
+            "uneven time",
+            with_line(3, &lines[3].replacen("0.02", "0.025", 1)),
+            "line 4: t = 0.025",
+        ),
+        (
+            "time offset",
+            good_text.replacen("\n0,", "\n0.5,", 1),
+            "line 2: t = 0.5",
+        ),
+        ("empty file", String::new(), "the file is empty"),
+        (
+            "header only",
+            "t,y\n".into(),
+            "no data rows after the header",
+        ),
+        (
+            "other reference",
+            with_line(500, &format!("{},{},0,99", 4.99, 1.0)),
+            "line 501: y_d = 99 differs from the state's reference",
+        ),
+    ];
+    let before = snapshot(&state);
+    let mut checked = 0;
+    for (what, text, needle) in &cases {
+        let p = work.path().join("bad.csv");
+        std::fs::write(&p, text).unwrap();
+        let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&p)]);
+        assert_eq!(out.status.code(), Some(1), "{what}");
+        let err = stderr(&out);
+        assert!(err.contains(needle), "{what}: expected `{needle}` in {err}");
+        assert!(err.contains("bad.csv"), "{what}: names the file: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+        assert_eq!(snapshot(&state), before, "{what}: state unchanged");
+        checked += 1;
+    }
+    // Files that are not there.
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", "no/such.csv"]);
+    assert!(stderr(&out).contains("cannot read trial file no/such.csv"));
+    let out = fbilc(&[
+        "learn",
+        "--state",
+        s(&work.path().join("nostate")),
+        "--trial",
+        s(&good),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("state.json"), "{}", stderr(&out));
+    checked += 2;
+    // Broken state files, each in a copy of the state.
+    let state_text = std::fs::read_to_string(state.join("state.json")).unwrap();
+    let broken: Vec<(&str, String, &str)> = vec![
+        (
+            "truncated state",
+            state_text[..state_text.len() / 2].to_string(),
+            "not valid JSON (truncated or corrupted?)",
+        ),
+        ("empty state", String::new(), "the state file is empty"),
+        (
+            "format version",
+            state_text.replacen("\"format_version\":1", "\"format_version\":2", 1),
+            "state format version 2 is not supported",
+        ),
+        (
+            "edited config",
+            state_text.replacen("kp = 0.2", "kp = 0.3", 1),
+            "the state was written for a different config",
+        ),
+        ("not a state", "{\"hello\": 1}".into(), "not an fbilc state"),
+    ];
+    for (what, text, needle) in &broken {
+        let copy = work.path().join(format!("copy-{}", what.replace(' ', "-")));
+        std::fs::create_dir_all(&copy).unwrap();
+        std::fs::write(copy.join("state.json"), text).unwrap();
+        let before = snapshot(&copy);
+        let out = fbilc(&["learn", "--state", s(&copy), "--trial", s(&good)]);
+        assert_eq!(out.status.code(), Some(1), "{what}");
+        assert!(
+            stderr(&out).contains(needle),
+            "{what}: expected `{needle}` in {}",
+            stderr(&out)
+        );
+        assert_eq!(snapshot(&copy), before, "{what}");
+        checked += 1;
+    }
+    // A config that is not the state's.
+    let out = fbilc(&[
+        "learn",
+        "--state",
+        s(&state),
+        "--trial",
+        s(&good),
+        "--config",
+        "configs/paper-table1-zoh.toml",
+    ]);
+    assert!(
+        stderr(&out).contains("the state was written by a different config"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(snapshot(&state), before);
+    checked += 1;
+    // init refuses to overwrite, and bad experiments never touch an existing state.
+    let out = fbilc(&["init", "--config", s(&paper_config()), "--state", s(&state)]);
+    assert!(
+        stderr(&out).contains("already holds a learner state; use --force"),
+        "{}",
+        stderr(&out)
+    );
+    checked += 1;
+    let paper = std::fs::read_to_string(paper_config()).unwrap();
+    let bad_configs: Vec<(&str, String, &str)> = vec![
+        ("weights not PSD", paper.replace("r = 0.1", "r = -0.1"), "weight R is not positive semidefinite"),
+        ("unstable loop", paper.replace("kp = 0.2", "kp = -5.0"), "unstable: largest pole |z|"),
+        ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "unknown field `gain`"),
+        ("dense too large", paper.replace("backend = \"dense\"", "backend = \"dense\"\ndense_memory_budget_mib = 1"), "use backend = \"riccati\""),
+        (
+            "zero g1",
+            paper.replace("kind = \"builtin\"\nname = \"dc_motor_printed_5_3\"", "kind = \"discrete\"\na = [[0.5, 0.0], [0.1, 0.5]]\nb = [1.0, 0.0]\nc = [0.0, 1.0]\nts = 0.01"),
+            "first Markov parameter g_1 = 0e0",
+        ),
+        (
+            "tiny g1",
+            paper.replace("kind = \"builtin\"\nname = \"dc_motor_printed_5_3\"", "kind = \"discrete\"\na = [[0.5, 0.0], [0.1, 0.5]]\nb = [1.0, 1e-13]\nc = [0.0, 1.0]\nts = 0.01"),
+            "is tiny against max |g_i|",
+        ),
+    ];
+    for (what, text, needle) in &bad_configs {
+        let p = work.path().join("bad.toml");
+        std::fs::write(&p, text).unwrap();
+        let out = fbilc(&["init", "--config", s(&p), "--state", s(&state), "--force"]);
+        assert_eq!(out.status.code(), Some(1), "{what}");
+        assert!(
+            stderr(&out).contains(needle),
+            "{what}: expected `{needle}` in {}",
+            stderr(&out)
+        );
+        assert_eq!(snapshot(&state), before, "{what}");
+        checked += 1;
+    }
+    // fit-pid from a logged CSV.
+    let p = work.path().join("fit.csv");
+    std::fs::write(&p, "e,u\n0,1\n1,oops\n").unwrap();
+    let out = fbilc(&["fit-pid", "--trial", s(&p), "--ts", "0.01"]);
+    assert!(
+        stderr(&out).contains("line 3, column `u`: `oops` is not a number"),
+        "{}",
+        stderr(&out)
+    );
+    let out = fbilc(&["fit-pid", "--trial", s(&p)]);
+    assert_eq!(out.status.code(), Some(1));
+    checked += 2;
+    assert!(checked >= 25, "{checked} cases");
+}
+
+#[test]
+fn fit_pid_from_a_logged_csv() {
+    let work = tempfile::tempdir().unwrap();
+    let g = PidGains::new(1.5, 0.7, 0.02);
+    let mut pid = Pid::new(g, 0.01).unwrap();
+    let mut text = String::from("e,u\n");
+    for t in 0..400 {
+        let e = (t as f64 * 0.05).sin() + 0.3 * (t as f64 * 0.011).cos();
+        text.push_str(&format!("{e},{}\n", pid.step(e)));
+    }
+    let p = work.path().join("log.csv");
+    std::fs::write(&p, text).unwrap();
+    let out = fbilc(&[
+        "fit-pid",
+        "--trial",
+        s(&p),
+        "--ts",
+        "0.01",
+        "--config",
+        "configs/paper-nominal.toml",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let t = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        t.contains("Kp = 1.500000000, Ki = 0.700000000, Kd = 0.020000000"),
+        "{t}"
+    );
+    assert!(t.contains("largest |z|"));
+}
