@@ -156,14 +156,7 @@ pub fn fig_controllers(
     if res.controllers.is_empty() {
         return Ok(None);
     }
-    let colors = [
-        plot::GREY,
-        plot::BLUE,
-        plot::GREEN,
-        plot::ORANGE,
-        plot::PURPLE,
-        plot::RED,
-    ];
+    let colors = plot::PALETTE;
     write_csv(
         &dir.join("poles.csv"),
         &["controller_index", "re", "im", "modulus"],
@@ -282,13 +275,7 @@ fn task_panel(task: &TaskResult) -> Panel {
             (a.min(*v), b.max(*v))
         });
     let pad = 0.3 * (hi - lo).max(1.0);
-    let colors = [
-        plot::GREY,
-        plot::BLUE,
-        plot::GREEN,
-        plot::ORANGE,
-        plot::PURPLE,
-    ];
+    let colors = plot::PALETTE;
     let mut series = vec![Series::line("y_d", series_of(&t, y_d), plot::RED)];
     for (i, (name, o)) in task.controllers.iter().enumerate() {
         let mut label = controller_label(name);

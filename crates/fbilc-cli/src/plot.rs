@@ -90,6 +90,10 @@ pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
 pub const GREY: RGBColor = RGBColor(90, 90, 90);
 pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
 
+/// Colours for one line per controller or method, in order.
+pub const PALETTE: [RGBColor; 6] = [GREY, BLUE, GREEN, ORANGE, PURPLE, BROWN];
+pub const BROWN: RGBColor = RGBColor(140, 86, 75);
+
 fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     let pts = panel.series.iter().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (

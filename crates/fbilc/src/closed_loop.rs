@@ -9,7 +9,7 @@
 //! Closed-loop poles are the roots of (4.4), computed as the eigenvalues of
 //! the augmented state matrix (plant states plus the PID's two states).
 
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
 use crate::model::{dot, eigenvalues, mat_vec, DiscreteSs};
 use crate::pid::{Pid, PidGains};
 use faer::{c64, Mat};
@@ -251,15 +251,7 @@ impl ClosedLoop {
     /// is not finite or exceeds `1e6 * max(1, max |y_d|)` in magnitude: the
     /// record then holds only the samples before it, so it never contains NaN.
     pub fn simulate(&self, y_d: &[f64], u_ff: &[f64], dist: &Disturbances) -> Result<TrialRecord> {
-        if y_d.len() < 2 {
-            return Err(Error::InvalidParameter {
-                name: "reference",
-                reason: format!(
-                    "needs at least 2 samples (t = 0..N, N >= 1), got {}",
-                    y_d.len()
-                ),
-            });
-        }
+        check_reference_len(y_d)?;
         let n = y_d.len() - 1;
         check_finite("reference y_d", y_d)?;
         check_len("feedforward u_ff", u_ff, n)?;

@@ -391,20 +391,9 @@ pub fn constrained_minimum(
             best: &best,
             evaluations: &evaluations,
         };
+        // The start itself is a candidate even if the simplex moves away.
         let _ = problem.cost(&s.to_array().to_vec());
-        nelder_mead(
-            Barrier {
-                objective,
-                plant,
-                freq: &freq,
-                constraints,
-                penalty,
-                best: &best,
-                evaluations: &evaluations,
-            },
-            *s,
-            800,
-        );
+        nelder_mead(problem, *s, 800);
     }
     let (v, g) = best.borrow().expect("a feasible start was evaluated");
     let n = *evaluations.borrow();

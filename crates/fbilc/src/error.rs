@@ -180,3 +180,30 @@ pub(crate) fn check_len(what: &'static str, values: &[f64], expected: usize) -> 
         })
     }
 }
+
+/// Errors unless `ts` is a positive, finite sample time.
+pub(crate) fn check_ts(ts: f64) -> Result<()> {
+    if ts.is_finite() && ts > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name: "sample time Ts",
+            reason: format!("must be positive and finite, got {ts}"),
+        })
+    }
+}
+
+/// Errors unless a reference has the `N + 1 >= 2` samples of a trial.
+pub(crate) fn check_reference_len(y_d: &[f64]) -> Result<()> {
+    if y_d.len() >= 2 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name: "reference",
+            reason: format!(
+                "needs at least 2 samples (t = 0..N, N >= 1), got {}",
+                y_d.len()
+            ),
+        })
+    }
+}

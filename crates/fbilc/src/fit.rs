@@ -19,7 +19,7 @@
 //!   (least squares by QR).
 
 use crate::closed_loop::{ClosedLoop, TrialRecord};
-use crate::error::{check_finite, Error, Result};
+use crate::error::{check_finite, check_ts, Error, Result};
 use crate::model::DiscreteSs;
 use crate::pid::PidGains;
 use faer::linalg::solvers::SolveLstsq;
@@ -80,12 +80,7 @@ pub fn fit_pid(u: &[f64], e: &[f64], ts: f64) -> Result<PidFit> {
             ),
         });
     }
-    if !(ts.is_finite() && ts > 0.0) {
-        return Err(Error::InvalidParameter {
-            name: "sample time Ts",
-            reason: format!("must be positive and finite, got {ts}"),
-        });
-    }
+    check_ts(ts)?;
     check_finite("input u", u)?;
     check_finite("error e", e)?;
     let phi = information_matrix(e, ts);

@@ -11,7 +11,7 @@
 //! matrix); [`LiftedSystem::dense`] builds (2.12) when a dense backend needs it.
 
 use crate::closed_loop::{ClosedLoop, Disturbances};
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
 use crate::toeplitz::LowerToeplitz;
 use faer::Mat;
 
@@ -28,15 +28,7 @@ impl LiftedSystem {
     ///
     /// Errors if `g_1 = 0` exactly (the lifted problem is then singular).
     pub fn from_loop(loop_: &ClosedLoop, y_d: &[f64]) -> Result<Self> {
-        if y_d.len() < 2 {
-            return Err(Error::InvalidParameter {
-                name: "reference",
-                reason: format!(
-                    "needs at least 2 samples (t = 0..N, N >= 1), got {}",
-                    y_d.len()
-                ),
-            });
-        }
+        check_reference_len(y_d)?;
         let n = y_d.len() - 1;
         let markov = loop_.augmented().markov_uff(n);
         if markov[0] == 0.0 {

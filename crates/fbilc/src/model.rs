@@ -15,7 +15,7 @@
 //! - K. J. Åström, B. Wittenmark, *Computer-Controlled Systems*, 3rd ed.,
 //!   Sec. 2.3 (zero-order-hold sampling via the augmented matrix exponential).
 
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, check_ts, Error, Result};
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
 
@@ -117,17 +117,6 @@ impl ContinuousSs {
             c: self.c.clone(),
             d: self.d,
             ts,
-        })
-    }
-}
-
-fn check_ts(ts: f64) -> Result<()> {
-    if ts.is_finite() && ts > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter {
-            name: "sample time Ts",
-            reason: format!("must be positive and finite, got {ts}"),
         })
     }
 }

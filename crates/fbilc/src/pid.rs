@@ -7,7 +7,7 @@
 //! the transfer function agree exactly). The integral includes the current
 //! sample (backward rectangle), the derivative is a backward difference.
 
-use crate::error::{check_finite, Error, Result};
+use crate::error::{check_finite, check_ts, Result};
 use crate::model::DiscreteSs;
 use faer::Mat;
 
@@ -53,12 +53,7 @@ impl PidGains {
     /// States `[sum_{j<t} e(j), e(t-1)]`; input `e`, output `u_fb`.
     pub fn to_state_space(self, ts: f64) -> Result<DiscreteSs> {
         self.check()?;
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "sample time Ts",
-                reason: format!("must be positive and finite, got {ts}"),
-            });
-        }
+        check_ts(ts)?;
         let a = Mat::from_fn(2, 2, |i, j| if i == 0 && j == 0 { 1.0 } else { 0.0 });
         Ok(DiscreteSs::from_parts(
             a,

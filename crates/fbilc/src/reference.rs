@@ -11,7 +11,7 @@
 //! `[10, 20]`, and joins continuously (all three are 0 at `t = 10`). The
 //! "new part" of a varying task is the samples after 10 s.
 
-use crate::error::{Error, Result};
+use crate::error::{check_ts, Error, Result};
 
 /// One analytic piece of a reference.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,12 +208,7 @@ impl Trajectory {
 
 /// `duration / ts` as an integer, or an error if it is not one.
 pub fn samples_in(duration: f64, ts: f64) -> Result<usize> {
-    if !(ts.is_finite() && ts > 0.0) {
-        return Err(Error::InvalidParameter {
-            name: "sample time Ts",
-            reason: format!("must be positive and finite, got {ts}"),
-        });
-    }
+    check_ts(ts)?;
     let n = duration / ts;
     let rounded = n.round();
     if rounded < 1.0 || (n - rounded).abs() > 1e-6 || rounded > 1e9 {

@@ -9,7 +9,7 @@
 //! `kappa` trials therefore has `kappa + 1` trial records and statistics.
 
 use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
 use crate::noilc::Learner;
 
 /// Something that runs one trial for a given feedforward: a simulated loop or
@@ -34,15 +34,7 @@ impl<'a> SimulatedPlant<'a> {
     /// The loop tracking `y_d(0..N)` with no disturbance.
     pub fn new(loop_: ClosedLoop, y_d: Vec<f64>) -> Result<Self> {
         check_finite("reference y_d", &y_d)?;
-        if y_d.len() < 2 {
-            return Err(Error::InvalidParameter {
-                name: "reference",
-                reason: format!(
-                    "needs at least 2 samples (t = 0..N, N >= 1), got {}",
-                    y_d.len()
-                ),
-            });
-        }
+        check_reference_len(&y_d)?;
         Ok(Self {
             loop_,
             y_d,
