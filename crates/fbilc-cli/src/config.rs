@@ -21,6 +21,7 @@ pub const PAPER_NOMINAL: &str = include_str!("../../../configs/paper-nominal.tom
 pub const PAPER_NOISE: &str = include_str!("../../../configs/paper-noise.toml");
 pub const PAPER_STEP: &str = include_str!("../../../configs/paper-step.toml");
 pub const PAPER_UNCERTAINTY: &str = include_str!("../../../configs/paper-uncertainty.toml");
+pub const PAPER_COMPARISON: &str = include_str!("../../../configs/paper-comparison.toml");
 
 /// A whole experiment file.
 #[derive(Debug, Deserialize)]
@@ -47,6 +48,79 @@ pub struct ExperimentFile {
     pub uncertainty: Option<UncertaintySpec>,
     /// How the learned PID is fitted.
     pub fit: Option<FitSpec>,
+    /// The Section 5.3 baselines.
+    pub comparison: Option<ComparisonSpec>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+pub struct IftSpec {
+    pub iterations: usize,
+    pub gamma: f64,
+    #[serde(default)]
+    pub lambda: f64,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+pub struct PidIlcSpec {
+    pub q: f64,
+    pub r: f64,
+    pub r_theta: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+pub struct ComparisonSpec {
+    pub ift: IftSpec,
+    pub dl_ift: IftSpec,
+    pub pid_ilc: PidIlcSpec,
+}
+
+impl ComparisonSpec {
+    pub fn build(&self) -> Result<fbilc::experiment::ComparisonSettings> {
+        let ift = |name: &str, s: &IftSpec| -> Result<fbilc::baselines::IftSettings> {
+            if !(s.gamma.is_finite() && s.gamma > 0.0) {
+                bail!(
+                    "comparison.{name}.gamma: must be finite and > 0, got {}",
+                    s.gamma
+                );
+            }
+            if !(s.lambda.is_finite() && s.lambda >= 0.0) {
+                bail!(
+                    "comparison.{name}.lambda: must be finite and >= 0, got {}",
+                    s.lambda
+                );
+            }
+            Ok(fbilc::baselines::IftSettings {
+                iterations: s.iterations,
+                gamma: s.gamma,
+                lambda: s.lambda,
+            })
+        };
+        let p = &self.pid_ilc;
+        if !(p.q.is_finite() && p.q > 0.0) {
+            bail!("comparison.pid_ilc.q: must be finite and > 0, got {}", p.q);
+        }
+        if !(p.r.is_finite() && p.r >= 0.0) {
+            bail!("comparison.pid_ilc.r: must be finite and >= 0, got {}", p.r);
+        }
+        if let Some(rt) = p.r_theta {
+            if rt.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+                bail!("comparison.pid_ilc.r_theta: entries must be finite and >= 0");
+            }
+        }
+        Ok(fbilc::experiment::ComparisonSettings {
+            ift: ift("ift", &self.ift)?,
+            dl_ift: ift("dl_ift", &self.dl_ift)?,
+            pid_ilc: fbilc::baselines::PidIlcSettings {
+                q: p.q,
+                r: p.r,
+                r_theta: p.r_theta,
+                trials: 0,
+            },
+        })
+    }
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -529,6 +603,7 @@ impl ExperimentFile {
             self.step_disturbance.as_ref(),
             self.uncertainty.as_ref(),
         )?;
+        let comparison = self.comparison.as_ref().map(|c| c.build()).transpose()?;
         let fit = match &self.fit {
             Some(f) => f.build()?,
             None => FitSettings::default(),
@@ -610,6 +685,7 @@ impl ExperimentFile {
                 u0,
                 tasks,
                 fit,
+                comparison,
                 backend: match self.learning.backend {
                     BackendSpec::Dense => fbilc::experiment::Backend::Dense,
                     BackendSpec::Riccati => fbilc::experiment::Backend::Riccati,

@@ -139,6 +139,9 @@ pub fn controller_label(name: &str) -> String {
         "learned_literal" => "learned PID (literal fit 3.17)".into(),
         "learned_constrained" => "learned PID (constrained fit)".into(),
         "model_based_best" => "model-based best PID (reference)".into(),
+        "zn_pid" => "Ziegler-Nichols PID".into(),
+        "ift_pid" => "IFT PID".into(),
+        "dl_ift_pid" => "DL-IFT PID (without its feedforward)".into(),
         other => match other.strip_prefix("learned_constrained_") {
             Some(r) => format!("learned PID (constrained, {r})"),
             None => other.replace('_', " "),
@@ -343,5 +346,170 @@ pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
             .into(),
         svg,
         files,
+    }))
+}
+
+/// Fig. 10: RMSE per trial (iteration) of the proposed method and the
+/// learning baselines, and RMSE against plant experiments.
+pub fn fig10(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+    let Some(c) = &res.comparison else {
+        return Ok(None);
+    };
+    let proposed = fbilc::baselines::TuningResult {
+        rmse: res.solution.rmse(),
+        cost: Vec::new(),
+        experiments: (1..=res.solution.stats.len()).collect(),
+        gains: res.controllers[0].gains,
+        feedforward: None,
+    };
+    let methods: Vec<(&str, &fbilc::baselines::TuningResult)> = [
+        ("proposed (PID + NOILC)", Ok(&proposed)),
+        ("norm-optimal PID-type ILC", c.pid_ilc.as_ref()),
+        ("IFT", c.ift.as_ref()),
+        ("DL-IFT (2-DOF IFT)", c.dl_ift.as_ref()),
+    ]
+    .into_iter()
+    .filter_map(|(n, r)| r.ok().map(|r| (n, r)))
+    .collect();
+    let longest = methods.iter().map(|(_, m)| m.rmse.len()).max().unwrap_or(0);
+    let mut header = vec!["index".to_string()];
+    for (n, _) in &methods {
+        let key = n.split_whitespace().next().unwrap_or(n).to_lowercase();
+        header.push(format!("rmse_{key}"));
+        header.push(format!("experiments_{key}"));
+    }
+    let href: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(
+        &dir.join("fig10.csv"),
+        &href,
+        (0..longest).map(|k| {
+            let mut row = vec![Some(k as f64)];
+            for (_, m) in &methods {
+                row.push(m.rmse.get(k).copied());
+                row.push(m.experiments.get(k).map(|e| *e as f64));
+            }
+            row
+        }),
+    )?;
+    let colors = plot::PALETTE;
+    let per_trial = methods
+        .iter()
+        .enumerate()
+        .map(|(i, (n, m))| {
+            Series::line(
+                *n,
+                m.rmse
+                    .iter()
+                    .enumerate()
+                    .map(|(k, r)| (k as f64, *r))
+                    .collect(),
+                colors[(i + 1) % colors.len()],
+            )
+            .with_markers()
+        })
+        .collect();
+    let per_exp = methods
+        .iter()
+        .enumerate()
+        .map(|(i, (n, m))| {
+            Series::line(
+                *n,
+                m.experiments
+                    .iter()
+                    .zip(&m.rmse)
+                    .map(|(e, r)| (*e as f64, *r))
+                    .collect(),
+                colors[(i + 1) % colors.len()],
+            )
+            .with_markers()
+        })
+        .collect();
+    let svg = plot::render(
+        &[
+            Panel {
+                title: "Fig. 10a: RMSE per trial / iteration".into(),
+                x_label: "trial or iteration".into(),
+                y_label: "RMSE".into(),
+                series: per_trial,
+                log_y: true,
+                y_range: None,
+                x_range: None,
+            },
+            Panel {
+                title: "Fig. 10b: RMSE against plant experiments".into(),
+                x_label: "experiments on the plant".into(),
+                y_label: "RMSE".into(),
+                series: per_exp,
+                log_y: true,
+                y_range: None,
+                x_range: None,
+            },
+        ],
+        2,
+        (760, 500),
+    )?;
+    write_svg(dir, "fig10.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "fig10".into(),
+        caption: "Fig. 10. The proposed method against norm-optimal PID-type ILC, IFT and DL-IFT on the known task, \
+                  all from the same initial PID: RMSE per trial (iteration), and against the number of plant \
+                  experiments (IFT uses 2 per iteration, DL-IFT 3, the ILCs 1 per trial)."
+            .into(),
+        svg,
+        files: vec!["fig10.csv".into(), "fig10.svg".into()],
+    }))
+}
+
+/// Fig. 11: the PIDs of the proposed method and of the baselines on the
+/// varying task with y_r2 (5.4) (data in `fig6_varying_yr2.csv`).
+pub fn fig11(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+    if res.comparison.is_none() {
+        return Ok(None);
+    }
+    let Some(task) = res
+        .tasks
+        .iter()
+        .find(|t| t.name == "varying_yr2")
+        .or(res.tasks.last())
+    else {
+        return Ok(None);
+    };
+    let keep = [
+        "learned_literal",
+        "learned_constrained",
+        "zn_pid",
+        "ift_pid",
+        "dl_ift_pid",
+    ];
+    let filtered = fbilc::experiment::TaskResult {
+        name: task.name.clone(),
+        new_from: task.new_from,
+        controllers: task
+            .controllers
+            .iter()
+            .filter(|(n, _)| keep.contains(&n.as_str()))
+            .cloned()
+            .collect(),
+    };
+    if filtered.controllers.is_empty() {
+        return Ok(None);
+    }
+    let mut panel = task_panel(&filtered);
+    panel.title = format!(
+        "Fig. 11: PIDs of the compared methods, task `{}`",
+        task.name
+    );
+    let svg = plot::render(&[panel], 1, (900, 520))?;
+    write_svg(dir, "fig11.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "fig11".into(),
+        caption: format!(
+            "Fig. 11. The learned PIDs (literal and constrained fits), Ziegler-Nichols (where defined), IFT and the PID \
+             part of DL-IFT on the varying task `{}` (known parabola, then y_r2 of (5.4)). Data in fig6_{}.csv; \
+             RMSE over the whole run and the new part in the task table.",
+            task.name, task.name
+        ),
+        svg,
+        files: vec!["fig11.svg".into(), format!("fig6_{}.csv", task.name)],
     }))
 }

@@ -221,6 +221,9 @@ fn paper_reproduction() -> Result<Loaded> {
     loaded.studies.uncertainty = builtin(config::PAPER_UNCERTAINTY, "paper-uncertainty")?
         .studies
         .uncertainty;
+    loaded.experiment.comparison = builtin(config::PAPER_COMPARISON, "paper-comparison")?
+        .experiment
+        .comparison;
     Ok(loaded)
 }
 
@@ -280,6 +283,8 @@ fn run_and_write(
     if let Some(f) = figures::fig_controllers(out, &res, &exp.actual)? {
         figs.push(f);
     }
+    figs.extend(figures::fig10(out, &res)?);
+    figs.extend(figures::fig11(out, &res)?);
     figs.extend(studies::figures(out, &study_results)?);
     let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;

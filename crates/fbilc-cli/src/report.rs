@@ -248,6 +248,46 @@ pub fn paper_rows(
             "stable by construction; compare with the initial PID in the task table".into(),
         ]);
     }
+    if let Some(c) = &res.comparison {
+        let last = |r: &Result<fbilc::baselines::TuningResult, fbilc::Error>| match r {
+            Ok(t) => format!(
+                "{:.4} after {} experiments",
+                t.rmse.last().copied().unwrap_or(f64::NAN),
+                t.experiments.last().copied().unwrap_or(0)
+            ),
+            Err(e) => esc(&e.to_string()),
+        };
+        let proposed = res.solution.rmse();
+        rows.push([
+            "Fig. 10: final RMSE on the known task".into(),
+            "proposed converges faster than DL-IFT and PID-type ILC, with lower error".into(),
+            format!(
+                "proposed {:.4} after {} experiments; PID-type ILC {}; DL-IFT {}; IFT {}",
+                proposed.last().copied().unwrap_or(f64::NAN),
+                proposed.len(),
+                last(&c.pid_ilc),
+                last(&c.dl_ift),
+                last(&c.ift)
+            ),
+            "see Fig. 10".into(),
+        ]);
+        rows.push([
+            "Ziegler-Nichols PID on (5.3)".into(),
+            "used as a comparison in Fig. 11".into(),
+            match &c.zn {
+                Ok((u, g)) => format!(
+                    "Ku = {:.4}, Tu = {:.4} s: Kp = {:.4}, Ki = {:.4}, Kd = {:.4}",
+                    u.ku, u.tu, g.kp, g.ki, g.kd
+                ),
+                Err(e) => esc(&e.to_string()),
+            },
+            if c.zn.is_ok() {
+                "computed".into()
+            } else {
+                "differs: not defined on this model".into()
+            },
+        ]);
+    }
     let printed = dc_motor::printed_5_3();
     if let Ok(zoh) = dc_motor::table1_zoh(dc_motor::PAPER_TS) {
         rows.push([

@@ -47,6 +47,9 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         "fig9.svg",
         "fig9.csv",
         "controllers.svg",
+        "fig10.svg",
+        "fig10.csv",
+        "fig11.svg",
         "poles.csv",
         "bode.csv",
         "summary.json",
@@ -81,7 +84,27 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(report.contains("Paper vs this run"));
-    assert_eq!(report.matches("<svg").count(), 7);
+    assert_eq!(report.matches("<svg").count(), 9);
+    // Section 5.3: every method's course, ZN not defined on (5.3) (critical pole at z = -1).
+    let cmp = &s["comparison"];
+    for m in ["proposed", "pid_type_ilc", "ift", "dl_ift"] {
+        assert!(cmp[m]["rmse"].as_array().unwrap().len() > 1, "{m}");
+    }
+    assert_eq!(cmp["ift"]["experiments"][1], 4);
+    assert_eq!(cmp["dl_ift"]["experiments"][1], 6);
+    assert!(cmp["zn"]["error"]
+        .as_str()
+        .unwrap()
+        .contains("critical pole sits at z = -1"));
+    assert!(cmp["zn_dc_motor_table1_zoh"]["ku"].as_f64().unwrap() > 0.0);
+    let final_proposed = cmp["proposed"]["rmse"][20].as_f64().unwrap();
+    for m in ["pid_type_ilc", "dl_ift"] {
+        let r = cmp[m]["rmse"].as_array().unwrap();
+        assert!(final_proposed < r[r.len() - 1].as_f64().unwrap(), "{m}");
+    }
+    assert!(s["tasks"]["varying_yr2"]["dl_ift_pid"]["rmse"]
+        .as_f64()
+        .is_some());
     // The stability-constrained fit: stable with the stated radius, better
     // than the initial PID on every task, and the model-based reference is at
     // least as good on the known task as every learned PID.
@@ -185,8 +208,14 @@ fn run_equals_reproduce_for_the_shipped_paper_config() {
         read_json(&a.path().join("summary.json")),
         read_json(&b.path().join("summary.json")),
     );
-    for key in ["settings", "nominal", "learned_pid", "tasks"] {
+    for key in ["settings", "nominal", "learned_pid"] {
         assert_eq!(ra[key], rb[key], "{key}");
+    }
+    // reproduce adds the Section 5.3 controllers; the others are the same.
+    for (task, per) in rb["tasks"].as_object().unwrap() {
+        for (name, outcome) in per.as_object().unwrap() {
+            assert_eq!(&ra["tasks"][task][name], outcome, "{task}/{name}");
+        }
     }
     assert!(
         rb.get("noise").is_none(),
@@ -288,6 +317,10 @@ fn bad_experiment_files_are_clear_errors() {
             "unknown variant `square`",
         ),
         ("this is not toml".into(), "invalid experiment file"),
+        (
+            format!("{}\n[comparison]\nift = {{ iterations = 2, gamma = -1.0 }}\ndl_ift = {{ iterations = 2, gamma = 1.0 }}\npid_ilc = {{ q = 0.1, r = 1.0 }}\n", paper_config()),
+            "comparison.ift.gamma: must be finite and > 0, got -1",
+        ),
         (paper_config().replace("rho_max = 0.995\ncompare", "rho_max = 1.5\ncompare"), "fit.rho_max: must lie in (0, 1), got 1.5"),
         (paper_config().replace("method = \"constrained\"", "method = \"literal\""), "fit.rho_max is only used with method = \"constrained\""),
         (paper_config().replace("{ rho_max = 0.98 }", "{ rho_max = 0.98, gain_margin_min = 0.5 }"), "fit.compare[1].gain_margin_min: must be finite and > 1, got 0.5"),

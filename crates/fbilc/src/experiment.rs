@@ -4,6 +4,10 @@
 //!
 //! This is plain numerics: configs, files and plots belong to the CLI.
 
+use crate::baselines::{
+    run_dl_ift, run_ift, run_pid_ilc, ultimate_gain, zn_gains, IftSettings, PidIlcSettings,
+    TuningResult, UltimateGain, ZnRule,
+};
 use crate::closed_loop::{rms, ClosedLoop, Disturbances, TrialRecord};
 use crate::constrained::{
     best_tracking_pid, fit_pid_constrained, ConstrainedFit, ConstrainedPid, FitConstraints,
@@ -51,6 +55,8 @@ pub struct Experiment {
     pub tasks: Vec<Task>,
     /// How the learned PID is fitted besides the literal (3.17).
     pub fit: FitSettings,
+    /// The Section 5.3 baselines to run, if any.
+    pub comparison: Option<ComparisonSettings>,
     /// The NOILC backend.
     pub backend: Backend,
     /// Refuse the dense backend above this many bytes (`None`: no limit).
@@ -70,6 +76,30 @@ pub struct FitSettings {
     /// Also compute the model-based reference PID that minimises the known
     /// task's tracking RMSE directly under the same constraints.
     pub model_based_reference: bool,
+}
+
+/// Settings of the Section 5.3 baselines ([`crate::baselines`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComparisonSettings {
+    /// Iterative feedback tuning.
+    pub ift: IftSettings,
+    /// 2-DOF IFT.
+    pub dl_ift: IftSettings,
+    /// Norm-optimal PID-type ILC (its trials are the experiment's `trials`).
+    pub pid_ilc: PidIlcSettings,
+}
+
+/// Outcomes of the baselines; each is the method's result or why it failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComparisonResult {
+    /// Ziegler-Nichols on the actual plant: ultimate gain and PID gains.
+    pub zn: std::result::Result<(UltimateGain, PidGains), Error>,
+    /// IFT.
+    pub ift: std::result::Result<TuningResult, Error>,
+    /// DL-IFT.
+    pub dl_ift: std::result::Result<TuningResult, Error>,
+    /// PID-type ILC.
+    pub pid_ilc: std::result::Result<TuningResult, Error>,
 }
 
 /// One controller of the comparison: its loop and margins on the actual plant.
@@ -346,6 +376,8 @@ pub struct ExperimentResult {
     pub model_based: Option<std::result::Result<ConstrainedPid, Error>>,
     /// Every controller that was run on the tasks, in task order.
     pub controllers: Vec<ControllerAnalysis>,
+    /// The Section 5.3 baselines, when asked for.
+    pub comparison: Option<ComparisonResult>,
     /// Every controller on every task.
     pub tasks: Vec<TaskResult>,
 }
@@ -449,6 +481,38 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     if let Some(Ok(m)) = &model_based {
         controllers.push(("model_based_best".to_string(), m.gains));
     }
+    let comparison = exp.comparison.as_ref().map(|c| {
+        let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
+        let ift = run_ift(&exp.actual, exp.pid, &y_d_known, &c.ift);
+        let dl_ift = run_dl_ift(&exp.actual, exp.pid, &y_d_known, &c.dl_ift);
+        let pid_ilc = ClosedLoop::new(exp.actual.clone(), exp.pid).and_then(|cl| {
+            run_pid_ilc(
+                &cl,
+                &y_d_known,
+                &PidIlcSettings {
+                    trials: exp.trials,
+                    ..c.pid_ilc
+                },
+            )
+        });
+        ComparisonResult {
+            zn,
+            ift,
+            dl_ift,
+            pid_ilc,
+        }
+    });
+    if let Some(c) = &comparison {
+        if let Ok((_, g)) = &c.zn {
+            controllers.push(("zn_pid".to_string(), *g));
+        }
+        if let Ok(t) = &c.ift {
+            controllers.push(("ift_pid".to_string(), t.gains));
+        }
+        if let Ok(t) = &c.dl_ift {
+            controllers.push(("dl_ift_pid".to_string(), t.gains));
+        }
+    }
     let analyses = controllers
         .iter()
         .map(|(name, g)| ControllerAnalysis::new(name, &exp.actual, *g))
@@ -484,6 +548,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         constrained_variants,
         model_based,
         controllers: analyses,
+        comparison,
         tasks,
     })
 }
@@ -505,6 +570,7 @@ pub fn paper_experiment() -> Experiment {
         trials: 20,
         u0: None,
         fit: FitSettings::default(),
+        comparison: None,
         backend: Backend::Dense,
         dense_memory_budget: None,
         tasks: vec![

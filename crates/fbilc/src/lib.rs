@@ -46,6 +46,7 @@
 //! sequential and gives the same bits on every thread count.
 #![warn(missing_docs)]
 
+pub mod baselines;
 pub mod closed_loop;
 pub mod constrained;
 pub mod error;
