@@ -332,6 +332,28 @@ fn gradient_from(
     (g, h)
 }
 
+/// `J`, RMSE, gradient and Hessian from the normal experiment `(y1, u1)`
+/// and the output and input sensitivities `dy`, `du`.
+fn measured(
+    y1: &[f64],
+    u1: &[f64],
+    y_d: &[f64],
+    lambda: f64,
+    dy: &[Vec<f64>],
+    du: &[Vec<f64>],
+    experiments: usize,
+) -> IftGradient {
+    let (gradient, hessian) = gradient_from(y1, u1, y_d, lambda, dy, du);
+    let e: Vec<f64> = y_d.iter().zip(y1).map(|(r, y)| r - y).collect();
+    IftGradient {
+        cost: cost(y1, u1, y_d, lambda),
+        rmse: rms(&e),
+        gradient,
+        hessian,
+        experiments,
+    }
+}
+
 /// The IFT estimate of `J`, `dJ/drho` and `R` for a PID, from two experiments.
 pub fn ift_gradient(
     plant: &DiscreteSs,
@@ -354,15 +376,7 @@ pub fn ift_gradient(
     let (y2, u2) = experiment(plant, &rho, &r2)?;
     let dy: Vec<Vec<f64>> = (0..3).map(|i| filter(&n_i[i], &nc, &y2)).collect();
     let du: Vec<Vec<f64>> = (0..3).map(|i| filter(&n_i[i], &nc, &u2)).collect();
-    let (gradient, hessian) = gradient_from(&y1, &u1, y_d, lambda, &dy, &du);
-    let e: Vec<f64> = y_d.iter().zip(&y1).map(|(r, y)| r - y).collect();
-    Ok(IftGradient {
-        cost: cost(&y1, &u1, y_d, lambda),
-        rmse: rms(&e),
-        gradient,
-        hessian,
-        experiments: 2,
-    })
+    Ok(measured(&y1, &u1, y_d, lambda, &dy, &du, 2))
 }
 
 /// The same for the 2-DOF parameters `[kp, ki, kd, f_v, f_a]`, from three experiments.
@@ -394,15 +408,7 @@ fn dl_ift_gradient(plant: &DiscreteSs, rho: &Rho, y_d: &[f64], lambda: f64) -> R
         dy.push(filter(ni, &nr, &sy));
         du.push(filter(ni, &nr, &su));
     }
-    let (gradient, hessian) = gradient_from(&y1, &u1, y_d, lambda, &dy, &du);
-    let e: Vec<f64> = y_d.iter().zip(&y1).map(|(r, y)| r - y).collect();
-    Ok(IftGradient {
-        cost: cost(&y1, &u1, y_d, lambda),
-        rmse: rms(&e),
-        gradient,
-        hessian,
-        experiments: 3,
-    })
+    Ok(measured(&y1, &u1, y_d, lambda, &dy, &du, 3))
 }
 
 /// Settings of IFT and DL-IFT.
