@@ -28,10 +28,11 @@ fn fmt_opt(v: Option<f64>) -> String {
     v.map_or("—".into(), |x| format!("{x:.4}"))
 }
 
+/// One table row; every cell is plain text and is escaped here.
 fn row(out: &mut String, cells: &[String]) {
     out.push_str("<tr>");
     for c in cells {
-        let _ = write!(out, "<td>{c}</td>");
+        let _ = write!(out, "<td>{}</td>", esc(c));
     }
     out.push_str("</tr>\n");
 }
@@ -109,7 +110,7 @@ pub fn paper_rows(
         Err(e) => rows.push([
             "Learned PID of Algorithm 2 (3.17)".into(),
             "tracks new tasks well (Fig. 6)".into(),
-            esc(&e.to_string()),
+            e.to_string(),
             "differs".into(),
         ]),
     }
@@ -255,7 +256,7 @@ pub fn paper_rows(
                 t.rmse.last().copied().unwrap_or(f64::NAN),
                 t.experiments.last().copied().unwrap_or(0)
             ),
-            Err(e) => esc(&e.to_string()),
+            Err(e) => e.to_string(),
         };
         let proposed = res.solution.rmse();
         rows.push([
@@ -279,7 +280,7 @@ pub fn paper_rows(
                     "Ku = {:.4}, Tu = {:.4} s: Kp = {:.4}, Ki = {:.4}, Kd = {:.4}",
                     u.ku, u.tu, g.kp, g.ki, g.kd
                 ),
-                Err(e) => esc(&e.to_string()),
+                Err(e) => e.to_string(),
             },
             if c.zn.is_ok() {
                 "computed".into()
@@ -331,10 +332,10 @@ pub fn render(
     h.push_str("<h2>Settings</h2>\n<table>\n");
     row(
         &mut h,
-        &["model (learner)".into(), esc(&loaded.model_description)],
+        &["model (learner)".into(), loaded.model_description.clone()],
     );
     if let Some(d) = &loaded.actual_description {
-        row(&mut h, &["actual plant".into(), esc(d)]);
+        row(&mut h, &["actual plant".into(), d.clone()]);
     }
     row(
         &mut h,
@@ -407,11 +408,11 @@ pub fn render(
             row(
                 &mut h,
                 &[
-                    esc(&crate::figures::controller_label(&c.name)),
+                    crate::figures::controller_label(&c.name),
                     format!("{:.5}", c.gains.kp),
                     format!("{:.5}", c.gains.ki),
                     format!("{:.5}", c.gains.kd),
-                    format!("{:.6}", c.max_pole_radius),
+                    format!("{:.8}", c.max_pole_radius),
                     if c.stable() {
                         "yes".into()
                     } else {
@@ -431,8 +432,8 @@ pub fn render(
             row(
                 &mut h,
                 &[
-                    esc(&t.name),
-                    esc(name),
+                    t.name.clone(),
+                    name.clone(),
                     fmt_opt(o.rmse),
                     fmt_opt(o.rmse_new),
                     format!("{:.4}", o.max_pole_radius),
