@@ -37,33 +37,33 @@ struct Cli {
     command: Command,
 }
 
+/// Options shared by `reproduce` and `run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Output folder for figures (CSV + SVG), summary.json and report.html.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Override the number of learning trials kappa (the paper uses 20).
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Override the Monte Carlo runs of the noise and uncertainty studies.
+    #[arg(long)]
+    runs: Option<usize>,
+}
+
 #[derive(Subcommand)]
 enum Command {
-    /// Reproduce Section 5.2 of the paper with its settings (configs/paper-nominal.toml).
+    /// Reproduce Sections 5.2-5.3 of the paper with its settings (configs/paper-*.toml).
     Reproduce {
-        /// Output folder for figures (CSV + SVG), summary.json and report.html.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-        /// Override the number of learning trials kappa (the paper uses 20).
-        #[arg(long)]
-        trials: Option<usize>,
-        /// Override the Monte Carlo runs of the noise and uncertainty studies.
-        #[arg(long)]
-        runs: Option<usize>,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Run the whole pipeline from an experiment file.
     Run {
         /// The experiment file (TOML), e.g. configs/paper-nominal.toml.
         config: PathBuf,
-        /// Output folder.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-        /// Override the number of learning trials.
-        #[arg(long)]
-        trials: Option<usize>,
-        /// Override the Monte Carlo runs of the noise and uncertainty studies.
-        #[arg(long)]
-        runs: Option<usize>,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// Time the NOILC backends on the paper's motor loop with N samples.
     Bench {
@@ -149,16 +149,10 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, trials, runs } => {
-            paper_reproduction().and_then(|loaded| run_and_write(loaded, trials, runs, &out))
-        }
-        Command::Run {
-            config,
-            out,
-            trials,
-            runs,
-        } => ExperimentFile::load(&config)
-            .and_then(|loaded| run_and_write(loaded, trials, runs, &out)),
+        Command::Reproduce { run } => paper_reproduction()
+            .and_then(|loaded| run_and_write(loaded, run.trials, run.runs, &run.out)),
+        Command::Run { config, run } => ExperimentFile::load(&config)
+            .and_then(|loaded| run_and_write(loaded, run.trials, run.runs, &run.out)),
         Command::Bench {
             backend,
             n,
