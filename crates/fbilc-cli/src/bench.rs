@@ -3,9 +3,9 @@
 
 use anyhow::{bail, Result};
 use fbilc::closed_loop::{ClosedLoop, Disturbances};
-use fbilc::experiment::{build_learner, Backend, NoilcLearner};
+use fbilc::learn::{build_learner, Backend, Learner, NoilcLearner};
 use fbilc::model::dc_motor;
-use fbilc::noilc::{Learner, NoilcWeights};
+use fbilc::noilc::NoilcWeights;
 use fbilc::pid::PidGains;
 use fbilc::reference::{Shape, Trajectory};
 use serde::Serialize;
@@ -115,12 +115,12 @@ pub fn bench(backend: &str, n: usize, trials: usize, json: bool, compare: bool) 
             max_rel_diff,
         };
         if json {
-            println!("{}", serde_json::to_string_pretty(&c)?);
+            say!("{}", serde_json::to_string_pretty(&c)?);
         } else {
             for b in [&c.dense, &c.riccati] {
                 print_run(b);
             }
-            println!("max relative difference of the first updates: {max_rel_diff:.3e}");
+            say!("max relative difference of the first updates: {max_rel_diff:.3e}");
         }
         return Ok(());
     }
@@ -131,7 +131,7 @@ pub fn bench(backend: &str, n: usize, trials: usize, json: bool, compare: bool) 
     };
     let (b, _) = run_one(backend, n, trials, budget)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&b)?);
+        say!("{}", serde_json::to_string_pretty(&b)?);
     } else {
         print_run(&b);
     }
@@ -139,7 +139,7 @@ pub fn bench(backend: &str, n: usize, trials: usize, json: bool, compare: bool) 
 }
 
 fn print_run(b: &BenchRun) {
-    println!(
+    say!(
         "{:<8} N = {:>8}: setup {:.4} s, update {:.6} s per trial, end to end {:.4} s for {} trials, peak RSS {}",
         b.backend,
         b.n,

@@ -1,7 +1,17 @@
 //! Experiment files (TOML) and their translation into the library's types.
 //!
-//! Every table rejects unknown keys, naming the key; every value is checked
-//! once here or by the library, and errors name the file and the field.
+//! Every table rejects unknown keys, naming the key. Values are checked by
+//! the library's own `check` methods (one place for every rule); this layer
+//! only maps TOML onto the library's types and adds the TOML path to the
+//! library's message (`fit.compare[1]: invalid gain_margin_min: ...`).
+//!
+//! ## `extends`
+//! A file may start with `extends = "other.toml"` (a path relative to the
+//! file; the shipped `paper-*.toml` names also resolve to the built-in
+//! copies when a file is not on disk). The other file is read first and this
+//! file's keys are laid over it: tables merge key by key, any other value
+//! (numbers, strings, arrays, arrays of tables such as `[[tasks]]`) replaces
+//! the base's. Chains are followed up to 8 deep; a cycle is an error.
 
 use anyhow::{anyhow, bail, Context, Result};
 use fbilc::constrained::{FitConstraints, FitOptions};
@@ -22,6 +32,93 @@ pub const PAPER_NOISE: &str = include_str!("../../../configs/paper-noise.toml");
 pub const PAPER_STEP: &str = include_str!("../../../configs/paper-step.toml");
 pub const PAPER_UNCERTAINTY: &str = include_str!("../../../configs/paper-uncertainty.toml");
 pub const PAPER_COMPARISON: &str = include_str!("../../../configs/paper-comparison.toml");
+
+/// The shipped configs that `extends` finds without a file on disk.
+const BUILTIN_FILES: [(&str, &str); 5] = [
+    ("paper-nominal.toml", PAPER_NOMINAL),
+    ("paper-noise.toml", PAPER_NOISE),
+    ("paper-step.toml", PAPER_STEP),
+    ("paper-uncertainty.toml", PAPER_UNCERTAINTY),
+    ("paper-comparison.toml", PAPER_COMPARISON),
+];
+
+/// Lays `over` onto `base`: tables merge recursively, other values replace.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// Parses `text` and applies its `extends` chain (see the module docs).
+/// `dir` is the folder relative paths resolve in (`None`: built-ins only).
+pub fn resolve(text: &str, origin: &str, dir: Option<&Path>) -> Result<toml::Table> {
+    resolve_depth(text, origin, dir, &mut Vec::new())
+}
+
+fn resolve_depth(
+    text: &str,
+    origin: &str,
+    dir: Option<&Path>,
+    chain: &mut Vec<String>,
+) -> Result<toml::Table> {
+    let mut table: toml::Table =
+        toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?;
+    let Some(ext) = table.remove("extends") else {
+        return Ok(table);
+    };
+    let toml::Value::String(name) = ext else {
+        bail!("{origin}: extends: expected a file name (a string), found {ext}");
+    };
+    if chain.len() >= 8 {
+        bail!(
+            "{origin}: extends: more than 8 files deep ({})",
+            chain.join(" -> ")
+        );
+    }
+    let on_disk = dir.map(|d| d.join(&name)).filter(|p| p.is_file());
+    let (base_text, base_origin, base_dir) = match on_disk {
+        Some(p) => {
+            let t = crate::fsio::read_text(&p, "experiment file", crate::fsio::CONFIG_CAP)?;
+            let d = crate::fsio::parent_of(&p).to_path_buf();
+            (t, p.display().to_string(), Some(d))
+        }
+        None => match BUILTIN_FILES.iter().find(|(n, _)| *n == name) {
+            Some((n, t)) => (t.to_string(), format!("configs/{n} (built in)"), None),
+            None => bail!(
+                "{origin}: extends: cannot find `{name}`{}",
+                dir.map_or(String::new(), |d| format!(" in {}", d.display()))
+            ),
+        },
+    };
+    if chain.contains(&base_origin) {
+        bail!(
+            "{origin}: extends: `{name}` extends itself through {}",
+            chain.join(" -> ")
+        );
+    }
+    chain.push(base_origin.clone());
+    let mut base = resolve_depth(&base_text, &base_origin, base_dir.as_deref(), chain)?;
+    merge(&mut base, table);
+    Ok(base)
+}
+
+/// The library's error with the TOML path in front: `path.key: reason` when
+/// the library names a key of that table, else `path: message`.
+pub fn at(path: &str, e: fbilc::Error) -> anyhow::Error {
+    match &e {
+        fbilc::Error::InvalidParameter { name, reason }
+            if name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') =>
+        {
+            anyhow!("{path}.{name}: {reason}")
+        }
+        _ => anyhow!("{path}: {e}"),
+    }
+}
 
 /// A whole experiment file.
 #[derive(Debug, Deserialize)]
@@ -79,47 +176,32 @@ pub struct ComparisonSpec {
 
 impl ComparisonSpec {
     pub fn build(&self) -> Result<fbilc::experiment::ComparisonSettings> {
-        let ift = |name: &str, s: &IftSpec| -> Result<fbilc::baselines::IftSettings> {
-            if !(s.gamma.is_finite() && s.gamma > 0.0) {
-                bail!(
-                    "comparison.{name}.gamma: must be finite and > 0, got {}",
-                    s.gamma
-                );
-            }
-            if !(s.lambda.is_finite() && s.lambda >= 0.0) {
-                bail!(
-                    "comparison.{name}.lambda: must be finite and >= 0, got {}",
-                    s.lambda
-                );
-            }
-            Ok(fbilc::baselines::IftSettings {
-                iterations: s.iterations,
-                gamma: s.gamma,
-                lambda: s.lambda,
-            })
+        let ift = |s: &IftSpec| fbilc::baselines::IftSettings {
+            iterations: s.iterations,
+            gamma: s.gamma,
+            lambda: s.lambda,
         };
         let p = &self.pid_ilc;
-        if !(p.q.is_finite() && p.q > 0.0) {
-            bail!("comparison.pid_ilc.q: must be finite and > 0, got {}", p.q);
-        }
-        if !(p.r.is_finite() && p.r >= 0.0) {
-            bail!("comparison.pid_ilc.r: must be finite and >= 0, got {}", p.r);
-        }
-        if let Some(rt) = p.r_theta {
-            if rt.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
-                bail!("comparison.pid_ilc.r_theta: entries must be finite and >= 0");
-            }
-        }
-        Ok(fbilc::experiment::ComparisonSettings {
-            ift: ift("ift", &self.ift)?,
-            dl_ift: ift("dl_ift", &self.dl_ift)?,
+        let settings = fbilc::experiment::ComparisonSettings {
+            ift: ift(&self.ift),
+            dl_ift: ift(&self.dl_ift),
             pid_ilc: fbilc::baselines::PidIlcSettings {
                 q: p.q,
                 r: p.r,
                 r_theta: p.r_theta,
                 trials: 0,
             },
-        })
+        };
+        settings.ift.check().map_err(|e| at("comparison.ift", e))?;
+        settings
+            .dl_ift
+            .check()
+            .map_err(|e| at("comparison.dl_ift", e))?;
+        settings
+            .pid_ilc
+            .check()
+            .map_err(|e| at("comparison.pid_ilc", e))?;
+        Ok(settings)
     }
 }
 
@@ -154,23 +236,6 @@ pub struct ConstraintSpec {
     pub phase_margin_min_deg: Option<f64>,
 }
 
-fn check_constraints(field: &str, c: &FitConstraints) -> Result<()> {
-    if !(c.rho_max.is_finite() && c.rho_max > 0.0 && c.rho_max < 1.0) {
-        bail!("{field}.rho_max: must lie in (0, 1), got {}", c.rho_max);
-    }
-    if let Some(g) = c.gain_margin_min {
-        if !(g.is_finite() && g > 1.0) {
-            bail!("{field}.gain_margin_min: must be finite and > 1, got {g}");
-        }
-    }
-    if let Some(p) = c.phase_margin_min_deg {
-        if !(p.is_finite() && p > 0.0 && p < 180.0) {
-            bail!("{field}.phase_margin_min_deg: must lie in (0, 180), got {p}");
-        }
-    }
-    Ok(())
-}
-
 impl FitSpec {
     pub fn build(&self) -> Result<FitSettings> {
         if self.method == FitMethod::Literal {
@@ -193,7 +258,7 @@ impl FitSpec {
             gain_margin_min: self.gain_margin_min,
             phase_margin_min_deg: self.phase_margin_min_deg,
         };
-        check_constraints("fit", &constraints)?;
+        constraints.check().map_err(|e| at("fit", e))?;
         let compare = self
             .compare
             .iter()
@@ -204,19 +269,19 @@ impl FitSpec {
                     gain_margin_min: c.gain_margin_min,
                     phase_margin_min_deg: c.phase_margin_min_deg,
                 };
-                check_constraints(&format!("fit.compare[{i}]"), &c).map(|_| c)
+                c.check()
+                    .map(|_| c)
+                    .map_err(|e| at(&format!("fit.compare[{i}]"), e))
             })
             .collect::<Result<Vec<_>>>()?;
-        let ridge = self.ridge.unwrap_or(0.0);
-        if !(ridge.is_finite() && ridge >= 0.0) {
-            bail!("fit.ridge: must be finite and >= 0, got {ridge}");
-        }
+        let options = FitOptions {
+            ridge: self.ridge.unwrap_or(0.0),
+            sample_weights: self.sample_weights.clone(),
+        };
+        options.check(None).map_err(|e| at("fit", e))?;
         Ok(FitSettings {
             constrained: Some(constraints),
-            options: FitOptions {
-                ridge,
-                sample_weights: self.sample_weights.clone(),
-            },
+            options,
             compare,
             model_based_reference: self.model_based_reference,
         })
@@ -296,12 +361,7 @@ impl Studies {
             runs: n.runs,
         });
         if let Some(n) = &noise {
-            if !(n.std.is_finite() && n.std >= 0.0) {
-                bail!("noise.std: must be finite and >= 0, got {}", n.std);
-            }
-            if n.runs == 0 {
-                bail!("noise.runs: must be at least 1");
-            }
+            n.check().map_err(|e| at("noise", e))?;
         }
         let step = step.map(|s| robust::StepStudy {
             trial: s.trial,
@@ -312,38 +372,20 @@ impl Studies {
                 LocationSpec::Input => robust::DisturbanceLocation::Input,
             },
         });
-        let uncertainty = match unc {
-            None => None,
-            Some(u) => {
-                if !(u.lambda_norm.is_finite() && (0.0..=1.0).contains(&u.lambda_norm)) {
-                    bail!("uncertainty.lambda_norm: must lie in [0, 1] (||Lambda|| <= 1, Section 4.3), got {}", u.lambda_norm);
-                }
-                if !(u.w_norm.is_finite() && u.w_norm >= 0.0) {
-                    bail!(
-                        "uncertainty.w_norm: must be finite and >= 0, got {}",
-                        u.w_norm
-                    );
-                }
-                if u.r_values.is_empty() || u.r_values.iter().any(|r| !(r.is_finite() && *r >= 0.0))
-                {
-                    bail!("uncertainty.r_values: give one or more finite values >= 0");
-                }
-                if u.runs == 0 {
-                    bail!("uncertainty.runs: must be at least 1");
-                }
-                Some(robust::UncertaintyStudy {
-                    lambda_norm: u.lambda_norm,
-                    w_norm: u.w_norm,
-                    structure: match u.structure {
-                        StructureSpec::Diagonal => robust::UncertaintyStructure::Diagonal,
-                        StructureSpec::Causal => robust::UncertaintyStructure::Causal,
-                    },
-                    seed: u.seed,
-                    r_values: u.r_values.clone(),
-                    runs: u.runs,
-                })
-            }
-        };
+        let uncertainty = unc.map(|u| robust::UncertaintyStudy {
+            lambda_norm: u.lambda_norm,
+            w_norm: u.w_norm,
+            structure: match u.structure {
+                StructureSpec::Diagonal => robust::UncertaintyStructure::Diagonal,
+                StructureSpec::Causal => robust::UncertaintyStructure::Causal,
+            },
+            seed: u.seed,
+            r_values: u.r_values.clone(),
+            runs: u.runs,
+        });
+        if let Some(u) = &uncertainty {
+            u.check().map_err(|e| at("uncertainty", e))?;
+        }
         Ok(Self {
             noise,
             step,
@@ -496,8 +538,11 @@ pub struct LearningSpec {
     /// `dense`, `riccati` or `auto` (default).
     #[serde(default)]
     pub backend: BackendSpec,
-    /// Refuse the dense backend above this many MiB (default: half the physical memory).
-    pub dense_memory_budget_mib: Option<u64>,
+    /// Refuse a learner (any backend) and its trial records above this many
+    /// MiB (default: half the physical memory). The old name
+    /// `dense_memory_budget_mib` is accepted.
+    #[serde(alias = "dense_memory_budget_mib")]
+    pub memory_budget_mib: Option<u64>,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
@@ -577,27 +622,56 @@ pub struct Loaded {
     pub actual_description: Option<String>,
     pub experiment: Experiment,
     pub studies: Studies,
+    /// The experiment's resolved text (what a rig state stores).
+    pub resolved: String,
+}
+
+/// Parses, resolves and builds an experiment from its text; errors name
+/// `origin`.
+pub fn load_text(
+    text: &str,
+    origin: &str,
+    dir: Option<&Path>,
+    default_name: &str,
+) -> Result<Loaded> {
+    let (file, resolved) = ExperimentFile::parse_in(text, origin, dir)?;
+    file.build(default_name, origin, resolved)
+        .with_context(|| format!("{origin}: invalid experiment"))
 }
 
 impl ExperimentFile {
-    pub fn parse(text: &str, origin: &str) -> Result<Self> {
-        toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))
+    /// Parses an experiment's text, applying `extends` (relative paths in
+    /// `dir`; `None` finds only the built-in configs). Returns the file and
+    /// its resolved text (TOML with the chain applied; the text itself when
+    /// there is no `extends`).
+    pub fn parse_in(text: &str, origin: &str, dir: Option<&Path>) -> Result<(Self, String)> {
+        let table = resolve(text, origin, dir)?;
+        let resolved = toml::to_string(&table)
+            .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
+        // Parse text, not the table, so errors keep their line and column.
+        let file = toml::from_str(&resolved)
+            .with_context(|| format!("{origin}: invalid experiment file"))?;
+        Ok((file, resolved))
     }
 
+    /// [`ExperimentFile::parse_in`] without a folder (built-in bases only).
+    #[cfg(test)]
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        Ok(Self::parse_in(text, origin, None)?.0)
+    }
+
+    /// Reads (bounded, regular files only), resolves and builds an experiment file.
     pub fn load(path: &Path) -> Result<Loaded> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read experiment file {}", path.display()))?;
+        let text = crate::fsio::read_text(path, "experiment file", crate::fsio::CONFIG_CAP)?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "experiment".into());
         let origin = path.display().to_string();
-        Self::parse(&text, &origin)?
-            .build(&stem, &origin)
-            .with_context(|| format!("{origin}: invalid experiment"))
+        load_text(&text, &origin, Some(crate::fsio::parent_of(path)), &stem)
     }
 
-    pub fn build(self, default_name: &str, origin: &str) -> Result<Loaded> {
+    pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
         let studies = Studies::from_specs(
             self.noise.as_ref(),
             self.step_disturbance.as_ref(),
@@ -626,11 +700,15 @@ impl ExperimentFile {
             r: weight("weights.r", &self.weights.r)?,
             s: weight("weights.s", &self.weights.s)?,
         };
-        weights.validate(n).context("[weights]")?;
+        weights.validate(n).map_err(|e| at("weights", e))?;
         let u0 = match &self.learning.u0 {
             None => None,
             Some(v) => Some(match (number(v), v) {
-                (Some(c), _) => vec![c; n],
+                (Some(c), _) => {
+                    fbilc::error::check_finite("initial feedforward u_0", &[c])
+                        .map_err(|e| at("learning.u0", e))?;
+                    vec![c; n]
+                }
                 (None, toml::Value::Array(items)) => {
                     let u = numbers("learning.u0", items)?;
                     if u.len() != n {
@@ -639,10 +717,27 @@ impl ExperimentFile {
                             u.len()
                         );
                     }
+                    fbilc::error::check_finite("initial feedforward u_0", &u)
+                        .map_err(|e| at("learning.u0", e))?;
                     u
                 }
                 _ => bail!("learning.u0: expected a number or an array of {n} numbers, found {v}"),
             }),
+        };
+        fbilc::learn::check_trials(self.learning.trials).map_err(|e| at("learning", e))?;
+        if let Some(step) = &studies.step {
+            step.check(reference.duration(), self.learning.trials)
+                .map_err(|e| at("step_disturbance", e))?;
+        }
+        let memory_budget = match self.learning.memory_budget_mib {
+            None => default_dense_budget(),
+            Some(m) => match m.checked_mul(1 << 20) {
+                Some(b) if m >= 1 => b,
+                _ => bail!(
+                    "learning.memory_budget_mib: must lie in [1, {}] MiB, got {m}",
+                    u64::MAX >> 20
+                ),
+            },
         };
         let tasks = self
             .tasks
@@ -687,16 +782,13 @@ impl ExperimentFile {
                 fit,
                 comparison,
                 backend: match self.learning.backend {
-                    BackendSpec::Dense => fbilc::experiment::Backend::Dense,
-                    BackendSpec::Riccati => fbilc::experiment::Backend::Riccati,
-                    BackendSpec::Auto => fbilc::experiment::Backend::Auto,
+                    BackendSpec::Dense => fbilc::learn::Backend::Dense,
+                    BackendSpec::Riccati => fbilc::learn::Backend::Riccati,
+                    BackendSpec::Auto => fbilc::learn::Backend::Auto,
                 },
-                dense_memory_budget: Some(
-                    self.learning
-                        .dense_memory_budget_mib
-                        .map_or_else(default_dense_budget, |m| m << 20),
-                ),
+                memory_budget: Some(memory_budget),
             },
+            resolved,
         })
     }
 }
@@ -713,7 +805,7 @@ mod tests {
         fn config_parser_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
             let text = String::from_utf8_lossy(&bytes);
             if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
-                let _ = f.build("fuzz", "fuzz");
+                let _ = f.build("fuzz", "fuzz", String::new());
             }
         }
 
@@ -728,7 +820,7 @@ mod tests {
             text.truncate(cut.max(1).min(text.len()));
             let text = String::from_utf8_lossy(&text);
             if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
-                let _ = f.build("fuzz", "fuzz");
+                let _ = f.build("fuzz", "fuzz", String::new());
             }
         }
     }

@@ -1,6 +1,6 @@
 //! Figures 4-6: the data as CSV and the plot as SVG, numbered as in the paper.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use fbilc::experiment::{ExperimentResult, TaskResult};
 use std::path::Path;
 
@@ -24,20 +24,20 @@ pub fn write_csv(
     header: &[&str],
     rows: impl Iterator<Item = Vec<Option<f64>>>,
 ) -> Result<()> {
-    let mut w =
-        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(header)?;
     for row in rows {
         w.write_record(row.into_iter().map(cell))?;
     }
-    w.flush()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    let bytes = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    crate::fsio::atomic_write(path, &bytes, "output file")
 }
 
-fn write_svg(dir: &Path, name: &str, svg: &str) -> Result<()> {
-    let path = dir.join(name);
-    std::fs::write(&path, svg).with_context(|| format!("cannot write {}", path.display()))
+/// Writes an SVG figure atomically into `dir`.
+pub fn write_svg(dir: &Path, name: &str, svg: &str) -> Result<()> {
+    crate::fsio::atomic_write(&dir.join(name), svg.as_bytes(), "output file")
 }
 
 fn series_of(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {

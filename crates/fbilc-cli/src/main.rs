@@ -3,9 +3,12 @@
 //! Owns configs, CSV/JSON/SVG/HTML output, the terminal summary and exit
 //! codes (0 success, 1 any error, 2 bad command-line usage).
 
+#[macro_use]
+mod out;
 mod bench;
 mod config;
 mod figures;
+mod fsio;
 mod plot;
 mod report;
 mod rig;
@@ -20,7 +23,6 @@ use fbilc::closed_loop::ClosedLoop;
 use fbilc::experiment::{prepare, run_experiment, ExperimentResult};
 use fbilc::runner::TrialStats;
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -102,12 +104,16 @@ enum Command {
         /// Trial CSV: columns t, y and optionally u_ff, y_d; rows t = 0..N.
         #[arg(long)]
         trial: PathBuf,
-        /// Where to write the next feedforward (default STATE/next_u_ff.csv).
+        /// Where to write the next feedforward (default STATE/next_u_ff.csv):
+        /// a regular file or a new path, outside STATE, never the trial file.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Refuse unless the state was written for this experiment file.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Learn from a trial whose content was already learned from.
+        #[arg(long)]
+        again: bool,
     },
     /// Trials so far, RMSE per trial, beta and the feedforward's norm.
     Status {
@@ -132,9 +138,10 @@ enum Command {
         /// The experiment file (the plant, to check stability) with --trial.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// `literal` (3.17) or `constrained`.
-        #[arg(long, default_value = "literal")]
-        method: String,
+        /// `literal` (3.17) or `constrained` (default: constrained when the
+        /// experiment has a constrained [fit] section, with its constraints).
+        #[arg(long)]
+        method: Option<String>,
     },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
@@ -170,7 +177,8 @@ fn main() -> ExitCode {
             trial,
             out,
             config,
-        } => rig::learn(&state, &trial, out.as_deref(), config.as_deref()),
+            again,
+        } => rig::learn(&state, &trial, out.as_deref(), config.as_deref(), again),
         Command::Status {
             state,
             json,
@@ -187,16 +195,22 @@ fn main() -> ExitCode {
             trial.as_deref(),
             ts,
             config.as_deref(),
-            &method,
+            method.as_deref(),
         ),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
         }
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) => match out::stdout_error() {
+            None => ExitCode::SUCCESS,
+            Some(e) => {
+                warn!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Err(e) => {
-            eprintln!("error: {e:#}");
+            warn!("error: {e:#}");
             ExitCode::FAILURE
         }
     }
@@ -207,7 +221,7 @@ fn main() -> ExitCode {
 fn paper_reproduction() -> Result<Loaded> {
     let builtin = |text: &str, name: &str| -> Result<Loaded> {
         let origin = format!("configs/{name}.toml (built in)");
-        ExperimentFile::parse(text, &origin)?.build(name, &origin)
+        config::load_text(text, &origin, None, name)
     };
     let mut loaded = builtin(config::PAPER_NOMINAL, "paper-nominal")?;
     loaded.studies.noise = builtin(config::PAPER_NOISE, "paper-noise")?.studies.noise;
@@ -240,20 +254,19 @@ fn run_and_write(
         }
     }
     let exp = &loaded.experiment;
-    let mut stdout = std::io::stdout().lock();
-    writeln!(stdout, "fbilc: {}", loaded.name)?;
-    writeln!(stdout, "  model: {}", loaded.model_description)?;
+    say!("fbilc: {}", loaded.name);
+    say!("  model: {}", loaded.model_description);
     if let Some(a) = &loaded.actual_description {
-        writeln!(stdout, "  actual plant: {a}")?;
+        say!("  actual plant: {a}");
     }
-    writeln!(
-        stdout,
+    say!(
         "  PID: Kp = {}, Ki = {}, Kd = {}",
-        exp.pid.kp, exp.pid.ki, exp.pid.kd
-    )?;
+        exp.pid.kp,
+        exp.pid.ki,
+        exp.pid.kd
+    );
     let mut progress = |s: &TrialStats, _: &fbilc::closed_loop::TrialRecord| {
-        let _ = writeln!(
-            std::io::stdout(),
+        say!(
             "  trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}",
             s.trial,
             s.rmse,
@@ -261,7 +274,6 @@ fn run_and_write(
             s.cost
         );
     };
-    drop(stdout);
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     print_analysis(&res);
@@ -282,14 +294,18 @@ fn run_and_write(
     figs.extend(studies::figures(out, &study_results)?);
     let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(out.join("summary.json"), json + "\n").context("cannot write summary.json")?;
-    std::fs::write(
-        out.join("report.html"),
-        report::render(&loaded, &res, &study_results, &figs),
-    )
-    .context("cannot write report.html")?;
+    fsio::atomic_write(
+        &out.join("summary.json"),
+        (json + "\n").as_bytes(),
+        "output file",
+    )?;
+    fsio::atomic_write(
+        &out.join("report.html"),
+        report::render(&loaded, &res, &study_results, &figs).as_bytes(),
+        "output file",
+    )?;
     let ids: Vec<&str> = figs.iter().map(|f| f.id.as_str()).collect();
-    println!(
+    say!(
         "  wrote {}/summary.json, report.html and {} (.csv, .svg)",
         out.display(),
         ids.join(", ")
@@ -299,7 +315,7 @@ fn run_and_write(
 
 fn print_analysis(res: &ExperimentResult) {
     let a = &res.analysis;
-    println!(
+    say!(
         "  initial loop: largest pole |z| = {:.6} (stable); g1 = {:.6e}; cond(G_d) = {}; backend {}",
         a.max_pole_radius,
         a.g1,
@@ -307,16 +323,16 @@ fn print_analysis(res: &ExperimentResult) {
         a.backend.name()
     );
     match a.beta {
-        Some(b) => println!("  convergence factor beta (4.27) = {b:.6}"),
-        None => println!("  convergence factor beta (4.27): not computed on this path"),
+        Some(b) => say!("  convergence factor beta (4.27) = {b:.6}"),
+        None => say!("  convergence factor beta (4.27): not computed on this path"),
     }
     if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
-        eprintln!(
+        warn!(
             "warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R"
         );
     }
     match &res.literal {
-        Ok(l) => println!(
+        Ok(l) => say!(
             "  learned PID (literal fit 3.17): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
             l.fit.gains.kp,
             l.fit.gains.ki,
@@ -324,10 +340,10 @@ fn print_analysis(res: &ExperimentResult) {
             l.max_pole_radius,
             if l.stable { "stable" } else { "UNSTABLE" }
         ),
-        Err(e) => println!("  learned PID (literal fit 3.17) failed: {e}"),
+        Err(e) => say!("  learned PID (literal fit 3.17) failed: {e}"),
     }
     match &res.constrained {
-        Some(Ok(f)) => println!(
+        Some(Ok(f)) => say!(
             "  learned PID (constrained fit): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
             f.pid.gains.kp,
             f.pid.gains.ki,
@@ -335,7 +351,7 @@ fn print_analysis(res: &ExperimentResult) {
             f.pid.max_pole_radius,
             if f.pid.max_pole_radius < 1.0 { "stable" } else { "UNSTABLE" }
         ),
-        Some(Err(e)) => println!("  learned PID (constrained fit) failed: {e}"),
+        Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
         None => {}
     }
     for t in &res.tasks {
@@ -346,7 +362,7 @@ fn print_analysis(res: &ExperimentResult) {
             let new = o
                 .rmse_new
                 .map_or(String::new(), |r| format!(", new part {r:.6}"));
-            println!("  task {:<14} {:<16} {rmse}{new}", t.name, name);
+            say!("  task {:<14} {:<16} {rmse}{new}", t.name, name);
         }
     }
 }
@@ -397,20 +413,20 @@ fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
         n: exp.reference.samples(exp.nominal.ts())?,
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        say!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("{}: {}", loaded.name, loaded.model_description);
-    println!("  Ts = {} s, N = {}", out.ts, out.n);
+    say!("{}: {}", loaded.name, loaded.model_description);
+    say!("  Ts = {} s, N = {}", out.ts, out.n);
     for (i, r) in out.ad.iter().enumerate() {
-        println!("  A_d[{i}] = {r:?}   B_d[{i}] = {:e}", out.bd[i]);
+        say!("  A_d[{i}] = {r:?}   B_d[{i}] = {:e}", out.bd[i]);
     }
-    println!("  C_d = {:?}", out.cd);
-    println!("  closed-loop poles (roots of (4.4)):");
+    say!("  C_d = {:?}", out.cd);
+    say!("  closed-loop poles (roots of (4.4)):");
     for p in &poles {
-        println!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
+        say!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
     }
-    println!(
+    say!(
         "  largest |z| = {max_pole_radius:.9} ({})",
         if stable {
             "stable"
@@ -419,7 +435,7 @@ fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
         }
     );
     if let Some(a) = &lifted {
-        println!(
+        say!(
             "  g1 = {:.6e}, cond(G_d) = {}, beta = {} (backend {})",
             a.g1,
             a.cond_gd
@@ -428,7 +444,7 @@ fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
             a.backend.name()
         );
         if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
-            eprintln!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
+            warn!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
         }
     }
     Ok(())

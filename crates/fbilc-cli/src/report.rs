@@ -8,7 +8,6 @@ use std::fmt::Write;
 use crate::config::Loaded;
 use crate::figures::Figure;
 use crate::studies::StudyResults;
-use fbilc::robust::Band;
 
 /// What the paper reports for Section 5.2, quoted for comparison.
 pub mod paper {
@@ -115,8 +114,8 @@ pub fn paper_rows(
         ]),
     }
     if let Some((s, r)) = &studies.noise {
-        let b = Band::of(&r.rmse);
-        let bt = Band::of(&r.rmse_true);
+        let b = r.band.clone();
+        let bt = r.band_true.clone();
         let k = b.mean.len() - 1;
         rows.push([
             format!("Noise std {} (Fig. 7): learning", s.std),
@@ -168,17 +167,14 @@ pub fn paper_rows(
     if let Some((s, runs)) = &studies.uncertainty {
         let c: Vec<String> = runs
             .iter()
-            .map(|u| {
-                format!(
+            .map(|u| match &u.conditions {
+                Some(c) => format!(
                     "R = {}: {:.4}{}",
                     u.r,
-                    u.conditions.c426,
-                    if u.conditions.c426 < 1.0 {
-                        ""
-                    } else {
-                        " (fails)"
-                    }
-                )
+                    c.c426,
+                    if c.c426 < 1.0 { "" } else { " (fails)" }
+                ),
+                None => format!("R = {}: not computed (dense matrices over budget)", u.r),
             })
             .collect();
         rows.push([
@@ -188,13 +184,19 @@ pub fn paper_rows(
             ),
             "satisfied".into(),
             c.join("; "),
-            if runs.iter().all(|u| u.conditions.c426 < 1.0) {
+            if runs
+                .iter()
+                .all(|u| u.conditions.as_ref().is_some_and(|c| c.c426 < 1.0))
+            {
                 "agrees".into()
             } else {
                 "differs".into()
             },
         ]);
-        let c428 = runs.first().and_then(|u| u.conditions.c428);
+        let c428 = runs
+            .first()
+            .and_then(|u| u.conditions.as_ref())
+            .and_then(|c| c.c428);
         rows.push([
             "Uncertainty: sufficient condition (4.28)".into(),
             "derived for R = r I".into(),
@@ -210,7 +212,7 @@ pub fn paper_rows(
         let finals: Vec<String> = runs
             .iter()
             .map(|u| {
-                let b = Band::of(&u.rmse);
+                let b = u.band.clone();
                 format!("R = {}: {:.4}", u.r, b.mean[b.mean.len() - 1])
             })
             .collect();

@@ -1,24 +1,65 @@
 //! The between-trials workflow for a real rig: `init`, `learn`, `status`,
 //! `fit-pid`. The PID and the feedforward run in the drive; between trials
 //! these commands read the logged trial and write the next feedforward.
+//!
+//! ## What a crash can leave
+//! `learn` holds the state's OS lock, computes everything in memory, checks
+//! that every number is finite, then writes the next feedforward (tagged
+//! with the trial it is for and the new state's checksum) and only then the
+//! state, each atomically. A crash at any point leaves either the old pair,
+//! or the new feedforward beside the old state (the tag says it is one trial
+//! ahead; rerunning `learn` with the same trial writes the same pair), or
+//! the new pair. `status` says which.
 
 use anyhow::{bail, Context, Result};
 use fbilc::closed_loop::{rms, ClosedLoop};
 use fbilc::constrained::{fit_pid_constrained, FitConstraints, FitOptions};
-use fbilc::experiment::{build_learner, NoilcLearner};
 use fbilc::fit::{analyse_fit, fit_pid};
-use fbilc::noilc::Learner;
+use fbilc::learn::{build_learner, Learner, NoilcLearner};
 use fbilc::pid::Pid;
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use crate::config::{ExperimentFile, Loaded};
-use crate::state::{fingerprint, Lock, State, TrialEntry, FORMAT_VERSION, STATE_FILE};
+use crate::config::{load_text, ExperimentFile, Loaded};
+use crate::fsio::{self, Lock};
+use crate::state::{
+    feedforward_tag, fingerprint, parse_feedforward_tag, trial_hash, Checksums, State, TrialEntry,
+    FEEDFORWARD_FILE, FORMAT_VERSION, REFERENCE_FILE, STATE_FILE,
+};
 use crate::trialcsv;
 
+/// The state's experiment, rebuilt and checked against the state's reference
+/// part (so an edited `ts`, `N` or `y_d` is named even if re-sealed).
 fn loaded_from(state: &State, dir: &Path) -> Result<Loaded> {
     let origin = format!("{} (stored experiment)", dir.join(STATE_FILE).display());
-    ExperimentFile::parse(&state.config, &origin)?.build("state", &origin)
+    let loaded = load_text(&state.config, &origin, None, "state")?;
+    let ts = loaded.experiment.nominal.ts();
+    let file = dir.join(STATE_FILE);
+    if (ts - state.ts).abs() > 1e-12 * ts {
+        bail!(
+            "{}: ts = {} but its stored experiment has Ts = {ts} s",
+            file.display(),
+            state.ts
+        );
+    }
+    let y_d = loaded.experiment.reference.sample(ts)?;
+    if y_d.len() != state.n + 1 {
+        bail!(
+            "{}: n = {} but its stored experiment has N = {}",
+            file.display(),
+            state.n,
+            y_d.len() - 1
+        );
+    }
+    if let Some(k) = (0..y_d.len()).find(|&k| y_d[k] != state.y_d[k]) {
+        bail!(
+            "{}: y_d[{k}] = {} but its stored experiment gives {}",
+            file.display(),
+            state.y_d[k],
+            y_d[k]
+        );
+    }
+    Ok(loaded)
 }
 
 fn learner_for(loaded: &Loaded, y_d: &[f64]) -> Result<NoilcLearner> {
@@ -30,62 +71,117 @@ fn learner_for(loaded: &Loaded, y_d: &[f64]) -> Result<NoilcLearner> {
         &nominal,
         y_d,
         &exp.weights,
-        exp.dense_memory_budget,
+        exp.memory_budget,
     )?)
 }
 
 fn check_config(state: &State, config: Option<&Path>) -> Result<()> {
     if let Some(p) = config {
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("cannot read experiment file {}", p.display()))?;
-        if fingerprint(&text) != state.fingerprint {
+        let loaded = ExperimentFile::load(p)?;
+        let fp = fingerprint(&loaded.resolved);
+        if fp != state.fingerprint {
             bail!(
-                "the state was written by a different config: its fingerprint is {}, {} has {}",
+                "the state was written by a different config: its fingerprint is {}, {} has {fp}",
                 state.fingerprint,
                 p.display(),
-                fingerprint(&text)
             );
         }
     }
     Ok(())
 }
 
+/// `t,u_ff` rows for `t = 0..N-1` after the tag line.
+fn feedforward_csv(u: &[f64], ts: f64, tag: &str) -> String {
+    let mut s = String::with_capacity(u.len() * 24 + 80);
+    s.push_str(tag);
+    s.push_str("\nt,u_ff\n");
+    for (k, v) in u.iter().enumerate() {
+        s.push_str(&format!("{},{}\n", k as f64 * ts, v));
+    }
+    s
+}
+
+fn reference_csv(y_d: &[f64], ts: f64) -> String {
+    let mut s = String::from("t,y_d\n");
+    for (k, v) in y_d.iter().enumerate() {
+        s.push_str(&format!("{},{}\n", k as f64 * ts, v));
+    }
+    s
+}
+
+/// Refuses a state folder path that is not a folder (or a symlink to one is
+/// fine: it is the user's folder).
+fn check_state_dir(dir: &Path) -> Result<()> {
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(m) => bail!(
+            "state folder {} is {}, not a folder",
+            dir.display(),
+            fsio::kind(&m)
+        ),
+        Err(_) => bail!(
+            "no learner state in {} (missing {}); create one with `fbilc init`",
+            dir.display(),
+            dir.join(STATE_FILE).display()
+        ),
+    }
+}
+
 pub fn init(config: &Path, dir: &Path, force: bool) -> Result<()> {
-    let text = std::fs::read_to_string(config)
-        .with_context(|| format!("cannot read experiment file {}", config.display()))?;
+    let loaded = ExperimentFile::load(config)?;
     let origin = config.display().to_string();
-    let loaded = ExperimentFile::parse(&text, &origin)?
-        .build("state", &origin)
-        .with_context(|| format!("{origin}: invalid experiment"))?;
     let exp = &loaded.experiment;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     learner_for(&loaded, &y_d).with_context(|| format!("{origin}: cannot build the learner"))?;
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create state folder {}", dir.display()))?;
+    if std::fs::symlink_metadata(dir).is_err() {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create state folder {}", dir.display()))?;
+    }
+    check_state_dir(dir)?;
     let _lock = Lock::acquire(dir)?;
-    if dir.join(STATE_FILE).exists() && !force {
+    fsio::remove_stale_temps(dir, STATE_FILE);
+    fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
+    let state_path = dir.join(STATE_FILE);
+    if std::fs::symlink_metadata(&state_path).is_ok() && !force {
         bail!(
             "{} already holds a learner state; use --force to overwrite it",
             dir.display()
         );
     }
     let n = y_d.len() - 1;
-    let state = State {
+    let ff_path = absolute(&dir.join(FEEDFORWARD_FILE))?;
+    let mut state = State {
         format_version: FORMAT_VERSION,
-        fingerprint: fingerprint(&text),
-        config: text,
+        fingerprint: fingerprint(&loaded.resolved),
+        config: loaded.resolved.clone(),
         ts,
         n,
         u_ff: exp.u0.clone().unwrap_or_else(|| vec![0.0; n]),
         y_d,
         u_prev: None,
+        feedforward_file: Some(ff_path.display().to_string()),
         last_u: None,
         last_e: None,
         history: Vec::new(),
+        checksums: Checksums::default(),
     };
+    state.check_finite()?;
+    state.seal();
+    fsio::atomic_write(
+        &dir.join(REFERENCE_FILE),
+        reference_csv(&state.y_d, ts).as_bytes(),
+        "reference file",
+    )?;
+    let tag = feedforward_tag(0, &state.checksums.all);
+    fsio::atomic_write(
+        &ff_path,
+        feedforward_csv(&state.u_ff, ts, &tag).as_bytes(),
+        "feedforward file",
+    )?;
     state.save(dir)?;
-    println!(
+    crate::out::commit();
+    say!(
         "initialised {} for N = {} samples at Ts = {} s ({} backend); fingerprint {}",
         dir.display(),
         n,
@@ -93,41 +189,70 @@ pub fn init(config: &Path, dir: &Path, force: bool) -> Result<()> {
         exp.backend.name(),
         state.fingerprint
     );
+    say!(
+        "  wrote {} (the reference) and {} (the feedforward for trial 0)",
+        dir.join(REFERENCE_FILE).display(),
+        dir.join(FEEDFORWARD_FILE).display()
+    );
     Ok(())
 }
 
-/// Writes `t,u_ff` rows for `t = 0..N-1` atomically.
-fn write_feedforward(path: &Path, u: &[f64], ts: f64) -> Result<()> {
-    let mut s = String::with_capacity(u.len() * 24 + 8);
-    s.push_str("t,u_ff\n");
-    for (k, v) in u.iter().enumerate() {
-        s.push_str(&format!("{},{}\n", k as f64 * ts, v));
+/// An absolute form of `p` (its folder canonicalised, the name kept).
+fn absolute(p: &Path) -> Result<PathBuf> {
+    let parent = fsio::parent_of(p);
+    let dir = parent
+        .canonicalize()
+        .with_context(|| format!("folder {} does not exist", parent.display()))?;
+    match p.file_name() {
+        Some(name) => Ok(dir.join(name)),
+        None => bail!("{}: not a file path", p.display()),
     }
-    crate::state::atomic_write(path, s.as_bytes())
 }
 
-fn require_state(dir: &Path) -> Result<()> {
-    if !dir.join(STATE_FILE).is_file() {
+/// Where `learn` may write the next feedforward (see `fbilc learn --help`).
+fn check_out_path(out: &Path, dir: &Path, trial: &Path) -> Result<PathBuf> {
+    let abs = absolute(out)?;
+    fsio::check_write_target(&abs, "--out")?;
+    if fsio::same_file(&abs, trial) {
         bail!(
-            "no learner state in {} (missing {}); create one with `fbilc init`",
-            dir.display(),
-            dir.join(STATE_FILE).display()
+            "--out {} is the trial file itself; write the feedforward elsewhere",
+            out.display()
         );
     }
-    Ok(())
+    let state_dir = dir
+        .canonicalize()
+        .with_context(|| format!("cannot resolve state folder {}", dir.display()))?;
+    let default = state_dir.join(FEEDFORWARD_FILE);
+    if fsio::parent_of(&abs) == state_dir && abs != default {
+        bail!(
+            "--out {} is inside the state folder {}; only the default {} may be written there",
+            out.display(),
+            dir.display(),
+            FEEDFORWARD_FILE
+        );
+    }
+    Ok(abs)
 }
 
-pub fn learn(dir: &Path, trial: &Path, out: Option<&Path>, config: Option<&Path>) -> Result<()> {
-    require_state(dir)?;
+pub fn learn(
+    dir: &Path,
+    trial: &Path,
+    out: Option<&Path>,
+    config: Option<&Path>,
+    again: bool,
+) -> Result<()> {
+    check_state_dir(dir)?;
     let _lock = Lock::acquire(dir)?;
+    fsio::remove_stale_temps(dir, STATE_FILE);
+    fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
     let mut state = State::load(dir)?;
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
-    let origin = trial.display().to_string();
-    let text = std::fs::read_to_string(trial)
-        .with_context(|| format!("cannot read trial file {origin}"))?;
-    let table = trialcsv::parse(&text, &origin, &["t", "y"], &["u_ff", "y_d"])?;
     let n = state.n;
+    let out_path = check_out_path(out.unwrap_or(&dir.join(FEEDFORWARD_FILE)), dir, trial)?;
+    let origin = trial.display().to_string();
+    let text = fsio::read_text(trial, "trial file", trialcsv::byte_cap(n + 1))?;
+    let table = trialcsv::parse(&text, &origin, &["t", "y"], &["u_ff", "y_d"], Some(n + 1))?;
     if table.rows != n + 1 {
         bail!(
             "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
@@ -135,50 +260,70 @@ pub fn learn(dir: &Path, trial: &Path, out: Option<&Path>, config: Option<&Path>
             n + 1
         );
     }
-    trialcsv::check_time(table.get("t").expect("required"), state.ts, &origin)?;
+    table.check_time(state.ts, &origin)?;
     if let Some(yd) = table.get("y_d") {
         for (k, (a, b)) in yd.iter().zip(&state.y_d).enumerate() {
             if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {
                 bail!(
                     "{origin}: line {}: y_d = {a} differs from the state's reference {b} at sample {k}: this trial tracked another reference",
-                    k + 2
+                    table.lines[k]
                 );
             }
+        }
+    }
+    let hash = trial_hash(&table);
+    if let Some(h) = state.history.iter().find(|h| h.trial_hash == hash) {
+        if !again {
+            bail!(
+                "{origin}: this trial's content was already learned from as trial {} (hash {}); pass --again to learn from the same data once more",
+                h.trial,
+                &hash[..16]
+            );
         }
     }
     let u_applied: Vec<f64> = match table.get("u_ff") {
         Some(u) => u[..n].to_vec(),
         None => state.u_ff.clone(),
     };
-    let y = table.get("y").expect("required");
+    let y = table.column("y")?;
     let e: Vec<f64> = state.y_d.iter().zip(y).map(|(r, y)| r - y).collect();
+    fbilc::error::check_finite("tracking error e = y_d - y", &e)
+        .with_context(|| format!("{origin}: the error is out of range"))?;
     let learner = learner_for(&loaded, &state.y_d)?;
     let next = learner.update(&u_applied, &e[1..])?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
-    let cost = learner.cost(&e[1..], &u_applied, &u_prev);
+    let cost = learner.cost(&e[1..], &u_applied, &u_prev)?;
     let mut pid = Pid::new(loaded.experiment.pid, state.ts)?;
     let last_u: Vec<f64> = (0..=n)
         .map(|t| u_applied[t.min(n - 1)] + pid.step(e[t]))
         .collect();
     let k = state.history.len();
+    let rmse = rms(&e);
     state.history.push(TrialEntry {
         trial: k,
-        rmse: rms(&e),
+        rmse,
         uff_norm: u_applied.iter().map(|v| v * v).sum::<f64>().sqrt(),
         cost,
+        trial_hash: hash,
     });
     state.u_prev = Some(u_applied);
     state.u_ff = next;
     state.last_u = Some(last_u);
     state.last_e = Some(e);
-    let out_path = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| dir.join("next_u_ff.csv"));
-    write_feedforward(&out_path, &state.u_ff, state.ts)?;
+    state.feedforward_file = Some(out_path.display().to_string());
+    state.check_finite()?;
+    state.seal();
+    let tag = feedforward_tag(k + 1, &state.checksums.all);
+    fsio::atomic_write(
+        &out_path,
+        feedforward_csv(&state.u_ff, state.ts, &tag).as_bytes(),
+        "--out",
+    )?;
     state.save(dir)?;
-    println!(
-        "trial {k}: RMSE = {:.6e}; next feedforward written to {}",
-        state.history[k].rmse,
+    crate::out::commit();
+    say!(
+        "trial {k}: RMSE = {rmse:.6e}; feedforward for trial {} written to {}",
+        k + 1,
         out_path.display()
     );
     Ok(())
@@ -200,19 +345,63 @@ fn sparkline(values: &[f64]) -> String {
         .collect()
 }
 
+/// How the feedforward file on disk relates to the state.
+#[derive(Serialize, Debug, PartialEq)]
+#[serde(rename_all = "snake_case")]
+enum FeedforwardAgreement {
+    /// The file is the state's next feedforward.
+    Agrees,
+    /// The file is one learn ahead: the last `learn` stopped between its
+    /// two writes; rerun it with the same trial.
+    AheadOfState,
+    /// The file is for an older trial or another state.
+    Stale,
+    /// The file is missing or unreadable.
+    Missing,
+}
+
+fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>) {
+    let Some(path) = &state.feedforward_file else {
+        return (FeedforwardAgreement::Missing, None);
+    };
+    let cap = trialcsv::byte_cap(state.n);
+    let Ok(text) = fsio::read_text(Path::new(path), "feedforward file", cap) else {
+        return (FeedforwardAgreement::Missing, Some(path.clone()));
+    };
+    let verdict = match parse_feedforward_tag(&text) {
+        Some((trial, sum))
+            if trial == state.next_trial() && state.checksums.all.starts_with(&sum) =>
+        {
+            let values = trialcsv::parse(&text, path, &["t", "u_ff"], &[], Some(state.n));
+            match values {
+                Ok(t) if t.get("u_ff") == Some(&state.u_ff[..]) => FeedforwardAgreement::Agrees,
+                _ => FeedforwardAgreement::Stale,
+            }
+        }
+        Some((trial, _)) if trial == state.next_trial() + 1 => FeedforwardAgreement::AheadOfState,
+        _ => FeedforwardAgreement::Stale,
+    };
+    (verdict, Some(path.clone()))
+}
+
 #[derive(Serialize)]
 struct StatusJson {
     trials: usize,
+    next_trial: usize,
     rmse: Vec<f64>,
     beta: Option<f64>,
     uff_norm: f64,
     n: usize,
     ts: f64,
     fingerprint: String,
+    checksum: String,
     backend: &'static str,
+    feedforward_file: Option<String>,
+    feedforward: FeedforwardAgreement,
 }
 
 pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
+    check_state_dir(dir)?;
     let state = State::load(dir)?;
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
@@ -224,22 +413,27 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         NoilcLearner::Dense(_) => (None, "dense"),
         NoilcLearner::Riccati(_) => (None, "riccati"),
     };
+    let (agreement, ff_file) = feedforward_agreement(&state);
     let rmse: Vec<f64> = state.history.iter().map(|h| h.rmse).collect();
     let out = StatusJson {
         trials: state.history.len(),
+        next_trial: state.next_trial(),
         rmse: rmse.clone(),
         beta,
         uff_norm: state.u_ff.iter().map(|v| v * v).sum::<f64>().sqrt(),
         n: state.n,
         ts: state.ts,
         fingerprint: state.fingerprint.clone(),
+        checksum: state.checksums.all.clone(),
         backend,
+        feedforward_file: ff_file.clone(),
+        feedforward: agreement,
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        say!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!(
+    say!(
         "state {}: {} trials, N = {}, Ts = {} s, {} backend",
         dir.display(),
         out.trials,
@@ -248,20 +442,50 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         backend
     );
     if !rmse.is_empty() {
-        println!("  RMSE per trial (log scale): {}", sparkline(&rmse));
+        say!("  RMSE per trial (log scale): {}", sparkline(&rmse));
         for h in &state.history {
-            println!(
+            say!(
                 "    trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}",
-                h.trial, h.rmse, h.uff_norm, h.cost
+                h.trial,
+                h.rmse,
+                h.uff_norm,
+                h.cost
             );
         }
     }
     match beta {
-        Some(b) => println!("  beta (4.27) = {b:.6}"),
-        None => println!("  beta (4.27): not computed on this path"),
+        Some(b) => say!("  beta (4.27) = {b:.6}"),
+        None => say!("  beta (4.27): not computed on this path"),
     }
-    println!("  ||u_ff|| of the next trial = {:.6e}", out.uff_norm);
+    say!("  ||u_ff|| of the next trial = {:.6e}", out.uff_norm);
+    let file = ff_file.unwrap_or_else(|| "(none recorded)".into());
+    match out.feedforward {
+        FeedforwardAgreement::Agrees => say!(
+            "  feedforward file {file}: for trial {}, agrees with the state",
+            out.next_trial
+        ),
+        FeedforwardAgreement::AheadOfState => say!(
+            "  feedforward file {file}: one trial ahead of the state (the last `learn` stopped between its two writes); rerun `fbilc learn` with the same trial"
+        ),
+        FeedforwardAgreement::Stale => say!(
+            "  feedforward file {file}: does NOT hold the state's next feedforward (an older trial or another state); do not apply it"
+        ),
+        FeedforwardAgreement::Missing => say!("  feedforward file {file}: missing"),
+    }
     Ok(())
+}
+
+/// The constraints `fit-pid` uses: the stored `[fit]` section's when it is
+/// constrained, else fbilc's defaults.
+fn fit_settings(loaded: Option<&Loaded>) -> (FitConstraints, FitOptions) {
+    loaded
+        .and_then(|l| {
+            l.experiment
+                .fit
+                .constrained
+                .map(|c| (c, l.experiment.fit.options.clone()))
+        })
+        .unwrap_or_default()
 }
 
 pub fn fit_pid_cmd(
@@ -269,10 +493,11 @@ pub fn fit_pid_cmd(
     trial: Option<&Path>,
     ts: Option<f64>,
     config: Option<&Path>,
-    method: &str,
+    method: Option<&str>,
 ) -> Result<()> {
-    let (u, e, ts, plant, initial) = match (dir, trial) {
+    let (u, e, ts, loaded) = match (dir, trial) {
         (Some(d), None) => {
+            check_state_dir(d)?;
             let state = State::load(d)?;
             check_config(&state, config)?;
             let loaded = loaded_from(&state, d)?;
@@ -282,50 +507,52 @@ pub fn fit_pid_cmd(
                     d.display()
                 );
             };
-            (
-                u,
-                e,
-                state.ts,
-                Some(loaded.experiment.actual.clone()),
-                loaded.experiment.pid,
-            )
+            (u, e, state.ts, Some(loaded))
         }
         (None, Some(t)) => {
             let origin = t.display().to_string();
-            let text = std::fs::read_to_string(t)
-                .with_context(|| format!("cannot read trial file {origin}"))?;
-            let table = trialcsv::parse(&text, &origin, &["e", "u"], &["t"])?;
             let Some(ts) = ts else {
                 bail!("--ts is required with --trial")
             };
             if !(ts.is_finite() && ts > 0.0) {
                 bail!("--ts must be positive and finite, got {ts}");
             }
-            if let Some(tcol) = table.get("t") {
-                trialcsv::check_time(tcol, ts, &origin)?;
+            let loaded = config.map(ExperimentFile::load).transpose()?;
+            if let Some(l) = &loaded {
+                l.experiment.actual.check_same_ts(ts)?;
             }
-            let (plant, pid) = match config {
-                Some(c) => {
-                    let l = ExperimentFile::load(c)?;
-                    l.experiment.actual.check_same_ts(ts)?;
-                    (Some(l.experiment.actual.clone()), l.experiment.pid)
-                }
-                None => (None, fbilc::pid::PidGains::paper_initial()),
-            };
+            // A logged trial of a rig: at most 10^8 samples.
+            let cap = trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
+            let text = fsio::read_text(t, "trial file", cap)?;
+            let table = trialcsv::parse(&text, &origin, &["e", "u"], &["t"], None)?;
+            if table.get("t").is_some() {
+                table.check_time(ts, &origin)?;
+            }
             (
-                table.get("u").expect("required").to_vec(),
-                table.get("e").expect("required").to_vec(),
+                table.column("u")?.to_vec(),
+                table.column("e")?.to_vec(),
                 ts,
-                plant,
-                pid,
+                loaded,
             )
         }
         _ => bail!("give either --state DIR or --trial TRIAL.csv (with --ts)"),
     };
+    let plant = loaded.as_ref().map(|l| l.experiment.actual.clone());
+    let initial = loaded
+        .as_ref()
+        .map_or(fbilc::pid::PidGains::paper_initial(), |l| l.experiment.pid);
+    let stored_constrained = loaded
+        .as_ref()
+        .is_some_and(|l| l.experiment.fit.constrained.is_some());
+    let method = match method {
+        Some(m) => m,
+        None if stored_constrained => "constrained",
+        None => "literal",
+    };
     let gains = match method {
         "literal" => {
             let fit = fit_pid(&u, &e, ts)?;
-            println!(
+            say!(
                 "literal fit (3.17): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}; residual {:.6e} (relative {:.4}), cond(phi) = {:.4e}",
                 fit.gains.kp, fit.gains.ki, fit.gains.kd, fit.residual_norm, fit.relative_residual, fit.cond_phi
             );
@@ -337,17 +564,20 @@ pub fn fit_pid_cmd(
                     "--method constrained needs the plant: use --state, or --config with --trial"
                 );
             };
-            let f = fit_pid_constrained(
-                p,
-                &u,
-                &e,
-                initial,
-                &FitConstraints::default(),
-                &FitOptions::default(),
-            )?;
-            println!(
-                "constrained fit (rho_max 0.995): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}; residual {:.6e}",
-                f.pid.gains.kp, f.pid.gains.ki, f.pid.gains.kd, f.fit.residual_norm
+            let (constraints, options) = fit_settings(loaded.as_ref());
+            let source = if stored_constrained {
+                "the experiment's [fit]"
+            } else {
+                "fbilc's defaults; the experiment has no constrained [fit]"
+            };
+            let f = fit_pid_constrained(p, &u, &e, initial, &constraints, &options)?;
+            say!(
+                "constrained fit ({}; {source}): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}; residual {:.6e}",
+                constraints.describe(),
+                f.pid.gains.kp,
+                f.pid.gains.ki,
+                f.pid.gains.kd,
+                f.fit.residual_norm
             );
             f.fit
         }
@@ -356,17 +586,20 @@ pub fn fit_pid_cmd(
     match plant {
         Some(p) => {
             let l = analyse_fit(&p, gains)?;
-            println!("closed-loop poles:");
+            say!("closed-loop poles:");
             for z in &l.poles {
-                println!("  {:+.9} {:+.9}i   |z| = {:.9}", z.re, z.im, z.norm());
+                say!("  {:+.9} {:+.9}i   |z| = {:.9}", z.re, z.im, z.norm());
             }
-            println!(
+            say!(
                 "largest |z| = {:.9}: {}",
                 l.max_pole_radius,
                 if l.stable { "stable" } else { "UNSTABLE" }
             );
+            if !l.stable {
+                warn!("warning: the fitted PID gives an unstable loop; do not deploy it");
+            }
         }
-        None => println!("poles: give --config (the plant) to close the loop and check stability"),
+        None => say!("poles: give --config (the plant) to close the loop and check stability"),
     }
     Ok(())
 }

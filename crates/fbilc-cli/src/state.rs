@@ -1,39 +1,48 @@
 //! The learner's state on disk for the between-trials workflow.
 //!
-//! A state folder holds one file, `state.json` (format version, the
-//! experiment file's text and its fingerprint, the reference, the current
-//! feedforward, the last trial and the history), and while a command works on
-//! it, a `lock` file. The learner itself (lifted model and Cholesky factor, or
-//! the Riccati recursion) is rebuilt from the stored experiment on every call:
-//! it is deterministic, so the result is bit-identical to keeping it, and the
-//! state stays `O(N)` on disk.
+//! A state folder holds `state.json` (format version 2: the resolved
+//! experiment and its fingerprint, the reference, the next feedforward, the
+//! last trial, the history with each trial's content hash, and checksums),
+//! the next feedforward `next_u_ff.csv` (unless `learn --out` puts it
+//! elsewhere), the reference `reference.csv`, and `lock`, the file a
+//! command holds an OS lock on while it works. The learner itself (lifted
+//! model and Cholesky factor, or the Riccati recursion) is rebuilt from the
+//! stored experiment on every call: it is deterministic, so the result is
+//! bit-identical to keeping it, and the state stays `O(N)` on disk.
 //!
-//! Every write is atomic: the new state goes to `state.json.tmp` in the same
-//! folder, is fsynced, renamed over `state.json`, and the folder is fsynced.
-//! A command that fails for any reason before the rename leaves `state.json`
-//! byte for byte as it was.
+//! ## Integrity
+//! Every part of the state is covered by a SHA-256 checksum over its
+//! canonical JSON: `experiment` (the resolved experiment text and its
+//! fingerprint), `reference` (`ts`, `N`, `y_d`), `feedforward` (`u_ff`,
+//! `u_prev`, where the feedforward was written), `last_trial` (`last_u`,
+//! `last_e`) and `history`; `all` covers the five. A state whose content does
+//! not match is refused, naming the part that differs. The reference part is
+//! also re-derived from the stored experiment, so `ts`, `N` or `y_d` that
+//! disagree with it are named too.
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
-use std::fs::{self, File, OpenOptions};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+use crate::fsio;
 
 /// Version of the `state.json` layout; a state of another version is refused.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 pub const STATE_FILE: &str = "state.json";
-pub const LOCK_FILE: &str = "lock";
+pub const FEEDFORWARD_FILE: &str = "next_u_ff.csv";
+pub const REFERENCE_FILE: &str = "reference.csv";
 
-/// FNV-1a, 64 bit: a stable fingerprint of the experiment text (not a
-/// cryptographic hash; it detects a state and a config that do not belong
-/// together).
+/// SHA-256 of `bytes`, as lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    let d = Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A stable fingerprint of an experiment's resolved text: the first 16 hex
+/// digits of its SHA-256.
 pub fn fingerprint(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.as_bytes() {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
+    sha256_hex(text.as_bytes())[..16].to_string()
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -43,6 +52,21 @@ pub struct TrialEntry {
     pub rmse: f64,
     pub uff_norm: f64,
     pub cost: f64,
+    /// SHA-256 of the trial's content (its columns' values, see
+    /// [`trial_hash`]): the same trial fed twice is recognised.
+    pub trial_hash: String,
+}
+
+/// The checksums of the state's parts (see the module docs).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Checksums {
+    pub experiment: String,
+    pub reference: String,
+    pub feedforward: String,
+    pub last_trial: String,
+    pub history: String,
+    pub all: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -50,7 +74,7 @@ pub struct TrialEntry {
 pub struct State {
     pub format_version: u32,
     pub fingerprint: String,
-    /// The experiment file, verbatim.
+    /// The experiment, resolved (`extends` applied), as TOML.
     pub config: String,
     pub ts: f64,
     /// Lifted trial length.
@@ -61,13 +85,51 @@ pub struct State {
     pub u_ff: Vec<f64>,
     /// The feedforward applied in the last trial (for the cost's `u_{k-1}`).
     pub u_prev: Option<Vec<f64>>,
+    /// Where the next feedforward was last written (absolute path).
+    pub feedforward_file: Option<String>,
     /// The last trial's total input `u(0..N)` and error `e(0..N)` (for fit-pid).
     pub last_u: Option<Vec<f64>>,
     pub last_e: Option<Vec<f64>>,
     pub history: Vec<TrialEntry>,
+    pub checksums: Checksums,
+}
+
+fn hash_of<T: Serialize>(part: &T) -> String {
+    sha256_hex(&serde_json::to_vec(part).expect("plain data serialises"))
 }
 
 impl State {
+    /// The checksums of the current content.
+    pub fn compute_checksums(&self) -> Checksums {
+        let experiment = hash_of(&(&self.config, &self.fingerprint));
+        let reference = hash_of(&(self.ts, self.n, &self.y_d));
+        let feedforward = hash_of(&(&self.u_ff, &self.u_prev, &self.feedforward_file));
+        let last_trial = hash_of(&(&self.last_u, &self.last_e));
+        let history = hash_of(&self.history);
+        let all = sha256_hex(
+            format!("{experiment}{reference}{feedforward}{last_trial}{history}").as_bytes(),
+        );
+        Checksums {
+            experiment,
+            reference,
+            feedforward,
+            last_trial,
+            history,
+            all,
+        }
+    }
+
+    /// Sets the checksums to the content's.
+    pub fn seal(&mut self) {
+        self.checksums = self.compute_checksums();
+    }
+
+    /// The trial the next feedforward is for (0-based: trial `k` after `k`
+    /// learned trials).
+    pub fn next_trial(&self) -> usize {
+        self.history.len()
+    }
+
     /// Parses and checks a state file's text (never panics on bad input).
     pub fn parse(text: &str, origin: &str) -> Result<State> {
         if text.trim().is_empty() {
@@ -80,115 +142,158 @@ impl State {
         match probe.get("format_version").and_then(|v| v.as_u64()) {
             Some(v) if v == FORMAT_VERSION as u64 => {}
             Some(v) => bail!(
-                "{origin}: state format version {v} is not supported by this fbilc (it reads version {FORMAT_VERSION})"
+                "{origin}: state format version {v} is not supported by this fbilc (it reads version {FORMAT_VERSION}); create a new state with `fbilc init`"
             ),
             None => bail!("{origin}: not an fbilc state (no format_version)"),
         }
         let s: State = serde_json::from_value(probe)
             .with_context(|| format!("{origin}: invalid state file"))?;
+        let want = s.compute_checksums();
+        let parts = [
+            ("experiment", &s.checksums.experiment, &want.experiment),
+            (
+                "reference (ts, n, y_d)",
+                &s.checksums.reference,
+                &want.reference,
+            ),
+            (
+                "feedforward (u_ff, u_prev, feedforward_file)",
+                &s.checksums.feedforward,
+                &want.feedforward,
+            ),
+            (
+                "last trial (last_u, last_e)",
+                &s.checksums.last_trial,
+                &want.last_trial,
+            ),
+            ("history", &s.checksums.history, &want.history),
+            ("whole state", &s.checksums.all, &want.all),
+        ];
+        for (part, stored, computed) in parts {
+            if stored != computed {
+                bail!(
+                    "{origin}: the {part} does not match its checksum (stored {}, content gives {}): the state was edited or corrupted; restore it from a copy or start again with `fbilc init --force`",
+                    short(stored),
+                    short(computed)
+                );
+            }
+        }
         if fingerprint(&s.config) != s.fingerprint {
             bail!(
-                "{origin}: the stored experiment does not match the state's fingerprint ({} vs {}): the state was written for a different config",
+                "{origin}: the stored experiment does not match the state's fingerprint ({} vs {})",
                 fingerprint(&s.config),
                 s.fingerprint
             );
         }
-        let ok = s.y_d.len() == s.n + 1
-            && s.u_ff.len() == s.n
-            && s.u_prev.as_ref().is_none_or(|u| u.len() == s.n)
-            && s.last_u.as_ref().is_none_or(|u| u.len() == s.n + 1)
-            && s.last_e.as_ref().is_none_or(|u| u.len() == s.n + 1);
-        if !(ok && s.ts.is_finite() && s.ts > 0.0) {
-            bail!(
-                "{origin}: inconsistent state (vector lengths do not match N = {})",
-                s.n
-            );
+        let lengths = [
+            ("y_d", s.y_d.len(), s.n + 1),
+            ("u_ff", s.u_ff.len(), s.n),
+            ("u_prev", s.u_prev.as_ref().map_or(s.n, Vec::len), s.n),
+            (
+                "last_u",
+                s.last_u.as_ref().map_or(s.n + 1, Vec::len),
+                s.n + 1,
+            ),
+            (
+                "last_e",
+                s.last_e.as_ref().map_or(s.n + 1, Vec::len),
+                s.n + 1,
+            ),
+        ];
+        for (name, found, expected) in lengths {
+            if found != expected {
+                bail!(
+                    "{origin}: {name} has {found} values, expected {expected} for N = {}",
+                    s.n
+                );
+            }
+        }
+        if !(s.ts.is_finite() && s.ts > 0.0) {
+            bail!("{origin}: ts = {} is not a positive sample time", s.ts);
         }
         Ok(s)
     }
 
     pub fn load(dir: &Path) -> Result<State> {
         let path = dir.join(STATE_FILE);
-        let text = fs::read_to_string(&path)
-            .with_context(|| format!("cannot read state {}", path.display()))?;
+        let text = fsio::read_text(&path, "state", fsio::STATE_CAP)?;
         State::parse(&text, &path.display().to_string())
     }
 
-    /// Writes the state atomically (see the module docs).
-    pub fn save(&self, dir: &Path) -> Result<()> {
-        let text = serde_json::to_string(self)? + "\n";
-        atomic_write(&dir.join(STATE_FILE), text.as_bytes())
-    }
-}
-
-/// Test hook: `FBILC_FAIL_BEFORE_RENAME=1` makes every atomic write stop
-/// after the temporary file is written and synced, as a crash would.
-fn fail_before_rename() -> bool {
-    std::env::var_os("FBILC_FAIL_BEFORE_RENAME").is_some_and(|v| v == "1")
-}
-
-pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .ok_or_else(|| anyhow!("{}: not a file path", path.display()))?;
-    let tmp = dir.join(format!("{}.tmp", name.to_string_lossy()));
-    {
-        let mut f =
-            File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        f.sync_all()
-            .with_context(|| format!("cannot sync {}", tmp.display()))?;
-    }
-    if fail_before_rename() {
-        bail!(
-            "injected failure before renaming {} (FBILC_FAIL_BEFORE_RENAME)",
-            tmp.display()
-        );
-    }
-    fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .with_context(|| format!("cannot sync folder {}", dir.display()))?;
-    Ok(())
-}
-
-/// An exclusive lock on a state folder, released when dropped.
-pub struct Lock {
-    path: PathBuf,
-}
-
-impl Lock {
-    pub fn acquire(dir: &Path) -> Result<Lock> {
-        let path = dir.join(LOCK_FILE);
-        match OpenOptions::new().write(true).create_new(true).open(&path) {
-            Ok(mut f) => {
-                let _ = writeln!(f, "{}", std::process::id());
-                Ok(Lock { path })
+    /// Checks that every number is finite (a state is never written with a
+    /// NaN or an infinity, which JSON cannot hold).
+    pub fn check_finite(&self) -> Result<()> {
+        let vectors: [(&str, Option<&Vec<f64>>); 5] = [
+            ("y_d", Some(&self.y_d)),
+            ("u_ff", Some(&self.u_ff)),
+            ("u_prev", self.u_prev.as_ref()),
+            ("last_u", self.last_u.as_ref()),
+            ("last_e", self.last_e.as_ref()),
+        ];
+        for (name, v) in vectors {
+            if let Some(i) = v.and_then(|v| v.iter().position(|x| !x.is_finite())) {
+                bail!("the new state's {name} has a non-finite value at sample {i}; nothing was written");
             }
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                let holder = fs::read_to_string(&path).unwrap_or_default();
+        }
+        for h in &self.history {
+            if !(h.rmse.is_finite() && h.uff_norm.is_finite() && h.cost.is_finite()) {
                 bail!(
-                    "state {} is locked by another fbilc process (lock file {}, pid {}); if none is running, remove the lock file",
-                    dir.display(),
-                    path.display(),
-                    holder.trim()
-                )
+                    "trial {}: RMSE {}, ||u_ff|| {} or cost {} is not finite; nothing was written",
+                    h.trial,
+                    h.rmse,
+                    h.uff_norm,
+                    h.cost
+                );
             }
-            Err(e) => Err(e).with_context(|| format!("cannot create lock file {}", path.display())),
+        }
+        Ok(())
+    }
+
+    /// Seals and writes the state atomically ([`fsio::atomic_write`]).
+    pub fn save(&mut self, dir: &Path) -> Result<()> {
+        self.check_finite()?;
+        self.seal();
+        let text = serde_json::to_string(self)? + "\n";
+        fsio::atomic_write(&dir.join(STATE_FILE), text.as_bytes(), "state")
+    }
+}
+
+/// The first 16 characters of a checksum as stored (which may be any text
+/// in an edited file).
+fn short(h: &str) -> String {
+    h.chars().take(16).collect()
+}
+
+/// The content hash of a trial: SHA-256 over its column names and the bits
+/// of every value, in column order (so the same numbers hash alike whatever
+/// the file's formatting, line ends or comments).
+pub fn trial_hash(table: &crate::trialcsv::Table) -> String {
+    let mut h = Sha256::new();
+    for (name, values) in &table.columns {
+        h.update(name.as_bytes());
+        h.update([0u8]);
+        for v in values {
+            h.update(v.to_bits().to_le_bytes());
         }
     }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-impl Drop for Lock {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.path);
-    }
+/// The first line of a feedforward file: which trial it is for and the
+/// checksum of the state it belongs to.
+pub fn feedforward_tag(trial: usize, checksum: &str) -> String {
+    format!(
+        "# fbilc feedforward for trial {trial}; state {}",
+        short(checksum)
+    )
+}
+
+/// Reads the tag of a feedforward file: `(trial, state checksum prefix)`.
+pub fn parse_feedforward_tag(text: &str) -> Option<(usize, String)> {
+    let line = text.lines().next()?;
+    let rest = line.strip_prefix("# fbilc feedforward for trial ")?;
+    let (trial, state) = rest.split_once("; state ")?;
+    Some((trial.trim().parse().ok()?, state.trim().to_string()))
 }
 
 #[cfg(test)]
@@ -196,11 +301,55 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    fn small() -> State {
+        let mut s = State {
+            format_version: FORMAT_VERSION,
+            fingerprint: fingerprint("x"),
+            config: "x".into(),
+            ts: 0.1,
+            n: 2,
+            y_d: vec![0.0, 1.0, 2.0],
+            u_ff: vec![0.0, 0.0],
+            u_prev: None,
+            feedforward_file: None,
+            last_u: None,
+            last_e: None,
+            history: vec![],
+            checksums: Checksums::default(),
+        };
+        s.seal();
+        s
+    }
+
     #[test]
-    fn fingerprint_is_stable() {
-        // FNV-1a 64 test vectors.
-        assert_eq!(fingerprint(""), "cbf29ce484222325");
-        assert_eq!(fingerprint("a"), "af63dc4c8601ec8c");
+    fn sha256_test_vector() {
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+
+    #[test]
+    fn an_edit_is_named() {
+        let s = small();
+        let text = serde_json::to_string(&s).unwrap();
+        State::parse(&text, "s").unwrap();
+        let edited = text.replace("\"ts\":0.1", "\"ts\":0.2");
+        let e = State::parse(&edited, "s").unwrap_err().to_string();
+        assert!(
+            e.starts_with("s: the reference (ts, n, y_d) does not match its checksum"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn tags_round_trip() {
+        let t = feedforward_tag(7, "0123456789abcdef0123");
+        assert_eq!(t, "# fbilc feedforward for trial 7; state 0123456789abcdef");
+        assert_eq!(
+            parse_feedforward_tag(&format!("{t}\nt,u_ff\n")),
+            Some((7, "0123456789abcdef".into()))
+        );
     }
 
     proptest! {
@@ -211,26 +360,18 @@ mod tests {
             let _ = State::parse(&text, "fuzz");
         }
 
-        /// Arbitrary mutations of a valid state never panic either.
+        /// Any one-byte change of a valid state is refused (or leaves it
+        /// equal), never a panic.
         #[test]
-        fn mutated_state_never_panics(cut in 0usize..400, byte in any::<u8>(), pos in 0usize..400) {
-            let s = State {
-                format_version: FORMAT_VERSION,
-                fingerprint: fingerprint("x"),
-                config: "x".into(),
-                ts: 0.1,
-                n: 2,
-                y_d: vec![0.0, 1.0, 2.0],
-                u_ff: vec![0.0, 0.0],
-                u_prev: None,
-                last_u: None,
-                last_e: None,
-                history: vec![],
-            };
-            let mut text = serde_json::to_string(&s).unwrap().into_bytes();
+        fn mutated_state_is_refused(cut in 0usize..2000, byte in any::<u8>(), pos in 0usize..2000) {
+            let s = small();
+            let orig = serde_json::to_string(&s).unwrap().into_bytes();
+            let mut text = orig.clone();
             if pos < text.len() { text[pos] = byte; }
             text.truncate(cut.min(text.len()));
-            let _ = State::parse(&String::from_utf8_lossy(&text), "fuzz");
+            if let Ok(p) = State::parse(&String::from_utf8_lossy(&text), "fuzz") {
+                prop_assert_eq!(p, s);
+            }
         }
     }
 }

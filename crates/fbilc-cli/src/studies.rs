@@ -74,16 +74,16 @@ pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
 
 pub fn print(res: &StudyResults) {
     if let Some((s, r)) = &res.noise {
-        let b = Band::of(&r.rmse);
+        let b = r.band.clone();
         let k = b.mean.len() - 1;
-        println!(
+        say!(
             "  noise std {} over {} runs: final RMSE mean {:.5} (min {:.5}, max {:.5}); true error {:.5}",
             s.std,
             r.rmse.len(),
             b.mean[k],
             b.min[k],
             b.max[k],
-            Band::of(&r.rmse_true).mean[k]
+            r.band_true.clone().mean[k]
         );
     }
     if let Some((s, r)) = &res.step {
@@ -92,7 +92,7 @@ pub fn print(res: &StudyResults) {
             .iter()
             .map(|(k, rec)| format!("trial {k}: {:.5}", rec.rmse()))
             .collect();
-        println!(
+        say!(
             "  step of {} at t = {} s in trial {}: RMSE {}",
             s.amplitude,
             s.start_time,
@@ -102,13 +102,15 @@ pub fn print(res: &StudyResults) {
     }
     if let Some((s, runs)) = &res.uncertainty {
         for u in runs {
-            let b = Band::of(&u.rmse);
-            println!(
-                "  uncertainty ||Lambda|| = {}, ||W|| = {}, R = {} I: (4.26) = {:.5}, final RMSE mean {:.5} (max {:.5})",
+            let b = u.band.clone();
+            say!(
+                "  uncertainty ||Lambda|| = {}, ||W|| = {}, R = {} I: (4.26) = {}, final RMSE mean {:.5} (max {:.5})",
                 s.lambda_norm,
                 s.w_norm,
                 u.r,
-                u.conditions.c426,
+                u.conditions
+                    .as_ref()
+                    .map_or("not computed".into(), |c| format!("{:.5}", c.c426)),
                 b.mean[b.mean.len() - 1],
                 b.max[b.max.len() - 1]
             );
@@ -150,13 +152,13 @@ fn y_range(y: &[f64]) -> (f64, f64) {
 }
 
 fn write(dir: &Path, name: &str, svg: &str) -> Result<()> {
-    std::fs::write(dir.join(name), svg).with_context(|| format!("cannot write {name}"))
+    crate::figures::write_svg(dir, name, svg)
 }
 
 pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
     let mut out = Vec::new();
     if let Some((s, r)) = &res.noise {
-        let (m, t) = (Band::of(&r.rmse), Band::of(&r.rmse_true));
+        let (m, t) = (r.band.clone(), r.band_true.clone());
         write_csv(
             &dir.join("fig7_rmse.csv"),
             &[
@@ -360,7 +362,7 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
         });
     }
     if let Some((s, runs)) = &res.uncertainty {
-        let bands: Vec<Band> = runs.iter().map(|u| Band::of(&u.rmse)).collect();
+        let bands: Vec<Band> = runs.iter().map(|u| u.band.clone()).collect();
         let mut header = vec!["trial".to_string()];
         for u in runs {
             for stat in ["mean", "min", "max"] {
@@ -468,12 +470,12 @@ pub struct UncertaintySummary {
     pub seed: u64,
     pub runs: usize,
     /// ||L_u - L_e G_Lambda|| (4.26) for run 0's Lambda, keyed by R.
-    pub condition_4_26: BTreeMap<String, f64>,
-    pub holds_4_26: BTreeMap<String, bool>,
+    pub condition_4_26: BTreeMap<String, Option<f64>>,
+    pub holds_4_26: BTreeMap<String, Option<bool>>,
     /// (4.28), independent of R; null if G^T Q G + S is singular.
     pub condition_4_28: Option<f64>,
     pub holds_4_28: Option<bool>,
-    pub beta_by_r: BTreeMap<String, f64>,
+    pub beta_by_r: BTreeMap<String, Option<f64>>,
     /// Mean RMSE per trial over the draws, keyed by R.
     pub rmse_by_r: BTreeMap<String, Vec<f64>>,
     pub rmse_min_by_r: BTreeMap<String, Vec<f64>>,
@@ -496,7 +498,7 @@ fn r_key(r: f64) -> String {
 
 pub fn summary(res: &StudyResults) -> StudiesSummary {
     let noise = res.noise.as_ref().map(|(s, r)| {
-        let b = Band::of(&r.rmse);
+        let b = r.band.clone();
         let mut known_task = BTreeMap::new();
         known_task.insert("initial_pid".to_string(), task_summary(&r.initial_pid));
         if let Some(o) = &r.learned_pid {
@@ -509,7 +511,7 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
             rmse: b.mean,
             rmse_min: b.min,
             rmse_max: b.max,
-            rmse_true: Band::of(&r.rmse_true).mean,
+            rmse_true: r.band_true.clone().mean,
             learned_pid_literal: crate::summary::fit_summary(&r.learned),
             known_task,
         }
@@ -530,7 +532,10 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
             .collect(),
     });
     let uncertainty = res.uncertainty.as_ref().map(|(s, runs)| {
-        let c428 = runs.first().and_then(|u| u.conditions.c428);
+        let c428 = runs
+            .first()
+            .and_then(|u| u.conditions.as_ref())
+            .and_then(|c| c.c428);
         UncertaintySummary {
             lambda_norm: s.lambda_norm,
             w_norm: s.w_norm,
@@ -539,26 +544,26 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
             runs: s.runs,
             condition_4_26: runs
                 .iter()
-                .map(|u| (r_key(u.r), u.conditions.c426))
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426)))
                 .collect(),
             holds_4_26: runs
                 .iter()
-                .map(|u| (r_key(u.r), u.conditions.c426 < 1.0))
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426 < 1.0)))
                 .collect(),
             condition_4_28: c428,
             holds_4_28: c428.map(|c| c < 1.0),
             beta_by_r: runs.iter().map(|u| (r_key(u.r), u.beta)).collect(),
             rmse_by_r: runs
                 .iter()
-                .map(|u| (r_key(u.r), Band::of(&u.rmse).mean))
+                .map(|u| (r_key(u.r), u.band.clone().mean))
                 .collect(),
             rmse_min_by_r: runs
                 .iter()
-                .map(|u| (r_key(u.r), Band::of(&u.rmse).min))
+                .map(|u| (r_key(u.r), u.band.clone().min))
                 .collect(),
             rmse_max_by_r: runs
                 .iter()
-                .map(|u| (r_key(u.r), Band::of(&u.rmse).max))
+                .map(|u| (r_key(u.r), u.band.clone().max))
                 .collect(),
         }
     });

@@ -179,7 +179,11 @@ fn shortened_reproduce_runs_the_requested_trials() {
     // The step study needs its trial (10) and two more inside the run.
     let out = fbilc(&["reproduce", "--trials", "3", "--out", d]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(stderr(&out).contains("invalid step trial: the run has trials 0..=3, got 10"));
+    assert!(
+        stderr(&out).contains("invalid trial: the run has trials 0..=3, got 10"),
+        "{}",
+        stderr(&out)
+    );
 }
 
 #[test]
@@ -335,11 +339,11 @@ fn bad_experiment_files_are_clear_errors() {
         ),
         (
             format!("{}\n[step_disturbance]\ntrial = 10\nstart_time = 12.0\namplitude = 1.0\nlocation = \"output\"\n", paper_config()),
-            "invalid step start time: must lie inside the trial [0, 10] s, got 12",
+            "step_disturbance.start_time: must lie inside the trial [0, 10] s, got 12",
         ),
         (
             format!("{}\n[step_disturbance]\ntrial = 30\nstart_time = 3.0\namplitude = 1.0\nlocation = \"output\"\n", paper_config()),
-            "invalid step trial: the run has trials 0..=20, got 30",
+            "step_disturbance.trial: the run has trials 0..=20, got 30",
         ),
     ];
     let dir = tempfile::tempdir().unwrap();
@@ -439,7 +443,7 @@ fn bench_compare_reports_matching_backends() {
 fn dense_backend_over_budget_names_the_riccati_backend() {
     let text = paper_config().replace(
         "backend = \"dense\"",
-        "backend = \"dense\"\ndense_memory_budget_mib = 1",
+        "backend = \"dense\"\nmemory_budget_mib = 1",
     );
     let dir = tempfile::tempdir().unwrap();
     let p = write_config(dir.path(), &text);
@@ -452,10 +456,10 @@ fn dense_backend_over_budget_names_the_riccati_backend() {
     assert_eq!(out.status.code(), Some(1));
     let err = stderr(&out);
     assert!(
-        err.contains("the dense NOILC backend needs about 32000000 bytes for N = 1000"),
+        err.contains("the dense NOILC backend needs about 32200200 bytes for N = 1000"),
         "{err}"
     );
-    assert!(err.contains("use backend = \"riccati\""), "{err}");
+    assert!(err.contains("use the Riccati backend"), "{err}");
 }
 
 #[test]

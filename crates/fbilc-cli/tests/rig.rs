@@ -68,6 +68,10 @@ fn write_trial(path: &Path, rec: &TrialRecord, with_u_ff: bool, with_y_d: bool) 
 fn read_feedforward(path: &Path) -> Vec<f64> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("# fbilc feedforward for trial "));
     assert_eq!(lines.next(), Some("t,u_ff"));
     lines
         .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
@@ -78,7 +82,9 @@ fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap())
-        .filter(|e| e.file_type().unwrap().is_file())
+        // The lock file holds nothing (the lock is the kernel's); it is
+        // created on first use.
+        .filter(|e| e.file_type().unwrap().is_file() && e.file_name() != "lock")
         .map(|e| {
             (
                 e.file_name().to_string_lossy().into_owned(),
@@ -144,15 +150,25 @@ fn rig_workflow_reproduces_the_in_process_run() {
         String::from_utf8_lossy(&fbilc(&["status", "--state", s(&state)]).stdout).into_owned();
     assert!(text.contains("RMSE per trial (log scale): █"), "{text}");
     // Algorithm 2 from the state's last trial: the literal fit, as `run` reports it.
-    let out = fbilc(&["fit-pid", "--state", s(&state)]);
+    let out = fbilc(&["fit-pid", "--state", s(&state), "--method", "literal"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8_lossy(&out.stdout);
     let kp = summary["learned_pid"]["literal"]["kp"].as_f64().unwrap();
     assert!(text.contains(&format!("Kp = {kp:.6}")), "{text} vs {kp}");
     assert!(text.contains("UNSTABLE"));
-    let out = fbilc(&["fit-pid", "--state", s(&state), "--method", "constrained"]);
+    // Without --method, the stored [fit] section's constrained fit, as `run` reports it.
+    let out = fbilc(&["fit-pid", "--state", s(&state)]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(String::from_utf8_lossy(&out.stdout).contains(": stable"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(": stable"), "{text}");
+    assert!(
+        text.contains("spectral radius <= 0.995; the experiment's [fit]"),
+        "{text}"
+    );
+    let kp = summary["learned_pid"]["constrained"]["kp"]
+        .as_f64()
+        .unwrap();
+    assert!(text.contains(&format!("Kp = {kp:.9}")), "{text} vs {kp}");
 }
 
 #[test]
@@ -178,7 +194,15 @@ fn failed_write_leaves_the_state_intact() {
         before,
         "old state intact"
     );
-    assert!(!state.join("lock").exists(), "the lock is released");
+    let leftovers: Vec<String> = std::fs::read_dir(&state)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("fbilc-tmp"))
+        .collect();
+    assert!(
+        leftovers.is_empty(),
+        "temporary files removed: {leftovers:?}"
+    );
     let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert_ne!(std::fs::read(state.join("state.json")).unwrap(), before);
@@ -191,8 +215,13 @@ fn concurrent_learns_one_wins_nothing_lost() {
     init_state(&state);
     let trial = work.path().join("t.csv");
     write_trial(&trial, &simulate(&vec![0.0; 1000]), false, false);
-    // A held lock refuses a second process.
-    std::fs::write(state.join("lock"), "12345\n").unwrap();
+    // A held lock refuses a second process; it is an OS lock, so it dies
+    // with its holder (here: when `held` is dropped).
+    let held = std::fs::OpenOptions::new()
+        .write(true)
+        .open(state.join("lock"))
+        .unwrap();
+    held.try_lock().unwrap();
     let before = snapshot(&state);
     let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
     assert_eq!(out.status.code(), Some(1));
@@ -201,9 +230,8 @@ fn concurrent_learns_one_wins_nothing_lost() {
         "{}",
         stderr(&out)
     );
-    assert!(stderr(&out).contains("pid 12345"));
     assert_eq!(snapshot(&state), before);
-    std::fs::remove_file(state.join("lock")).unwrap();
+    drop(held);
     // Two processes at once: every success is recorded, every failure is the lock.
     let spawn = || {
         Command::new(env!("CARGO_BIN_EXE_fbilc"))
@@ -228,14 +256,17 @@ fn concurrent_learns_one_wins_nothing_lost() {
         if o.status.success() {
             wins += 1;
         } else {
+            // Locked out, or (when they ran one after the other) refused as
+            // the same trial fed twice.
             assert!(
-                stderr(o).contains("is locked by another fbilc process"),
+                stderr(o).contains("is locked by another fbilc process")
+                    || stderr(o).contains("was already learned from as trial 0"),
                 "{}",
                 stderr(o)
             );
         }
     }
-    assert!(wins >= 1);
+    assert_eq!(wins, 1);
     let st: Value =
         serde_json::from_slice(&fbilc(&["status", "--state", s(&state), "--json"]).stdout).unwrap();
     assert_eq!(st["trials"], wins);
@@ -306,7 +337,7 @@ fn bad_inputs_are_clear_errors_and_leave_the_state_unchanged() {
         (
             "too many rows",
             good_text.clone() + "10.01,0,0,0\n",
-            "1002 data rows, expected N + 1 = 1001",
+            "line 1003: more than the 1001 data rows expected",
         ),
         (
             "uneven time",
@@ -368,13 +399,13 @@ fn bad_inputs_are_clear_errors_and_leave_the_state_unchanged() {
         ("empty state", String::new(), "the state file is empty"),
         (
             "format version",
-            state_text.replacen("\"format_version\":1", "\"format_version\":2", 1),
-            "state format version 2 is not supported",
+            state_text.replacen("\"format_version\":2", "\"format_version\":3", 1),
+            "state format version 3 is not supported",
         ),
         (
             "edited config",
             state_text.replacen("kp = 0.2", "kp = 0.3", 1),
-            "the state was written for a different config",
+            "the experiment does not match its checksum",
         ),
         ("not a state", "{\"hello\": 1}".into(), "not an fbilc state"),
     ];
@@ -423,7 +454,7 @@ fn bad_inputs_are_clear_errors_and_leave_the_state_unchanged() {
         ("weights not PSD", paper.replace("r = 0.1", "r = -0.1"), "weight R is not positive semidefinite"),
         ("unstable loop", paper.replace("kp = 0.2", "kp = -5.0"), "unstable: largest pole |z|"),
         ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "unknown field `gain`"),
-        ("dense too large", paper.replace("backend = \"dense\"", "backend = \"dense\"\ndense_memory_budget_mib = 1"), "use backend = \"riccati\""),
+        ("dense too large", paper.replace("backend = \"dense\"", "backend = \"dense\"\nmemory_budget_mib = 1"), "use the Riccati backend"),
         (
             "zero g1",
             paper.replace("kind = \"builtin\"\nname = \"dc_motor_printed_5_3\"", "kind = \"discrete\"\na = [[0.5, 0.0], [0.1, 0.5]]\nb = [1.0, 0.0]\nc = [0.0, 1.0]\nts = 0.01"),
@@ -483,6 +514,8 @@ fn fit_pid_from_a_logged_csv() {
         "0.01",
         "--config",
         "configs/paper-nominal.toml",
+        "--method",
+        "literal",
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let t = String::from_utf8_lossy(&out.stdout);

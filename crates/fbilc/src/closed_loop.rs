@@ -111,9 +111,43 @@ impl TrialRecord {
         (sq / self.len().max(1) as f64).sqrt()
     }
 
-    /// The lifted error `e(1..N)` used by the learning law (2.9), (3.2).
+    /// The lifted error `e(1..N)` used by the learning law (2.9), (3.2)
+    /// (empty for an empty record).
     pub fn lifted_error(&self) -> &[f64] {
-        &self.e[1..]
+        self.e.get(1..).unwrap_or(&[])
+    }
+
+    /// Checks a record of `N + 1` samples, as a [`crate::runner::TrialPlant`]
+    /// must return: every signal has `N + 1` finite samples (fewer only up to
+    /// `diverged_at` when the run diverged) and `ts` is a valid sample time.
+    pub fn check(&self, n: usize) -> Result<()> {
+        crate::error::check_ts(self.ts)?;
+        let len = match self.diverged_at {
+            Some(t) if t <= n + 1 => self.y.len().min(n + 1),
+            Some(t) => {
+                return Err(Error::InvalidParameter {
+                    name: "trial record",
+                    reason: format!("diverged_at = {t} is beyond the trial's {} samples", n + 1),
+                })
+            }
+            None => n + 1,
+        };
+        let signals: [(&'static str, &[f64]); 7] = [
+            ("trial record y_d", &self.y_d),
+            ("trial record y", &self.y),
+            ("trial record y_measured", &self.y_measured),
+            ("trial record e", &self.e),
+            ("trial record u_ff", &self.u_ff),
+            ("trial record u_fb", &self.u_fb),
+            ("trial record u", &self.u),
+        ];
+        for (what, v) in signals {
+            check_len(what, v, len)?;
+            if self.diverged_at.is_none() {
+                check_finite(what, v)?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -33,7 +33,7 @@
 //!   (PID design under robustness constraints).
 
 use crate::closed_loop::{rms, ClosedLoop, Disturbances};
-use crate::error::{check_finite, Error, Result};
+use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
 use crate::fit::{information_matrix, PidFit};
 use crate::freq::{Margins, PlantResponse};
 use crate::model::DiscreteSs;
@@ -66,7 +66,9 @@ impl Default for FitConstraints {
 }
 
 impl FitConstraints {
-    fn check(&self) -> Result<()> {
+    /// Checks the constraints: `0 < rho_max < 1`, `gain_margin_min > 1`,
+    /// `0 < phase_margin_min_deg < 180`, all finite.
+    pub fn check(&self) -> Result<()> {
         if !(self.rho_max.is_finite() && self.rho_max > 0.0 && self.rho_max < 1.0) {
             return Err(Error::InvalidParameter {
                 name: "rho_max",
@@ -118,6 +120,33 @@ impl FitConstraints {
 
     fn needs_margins(&self) -> bool {
         self.gain_margin_min.is_some() || self.phase_margin_min_deg.is_some()
+    }
+}
+
+impl FitOptions {
+    /// Checks the options: `ridge` finite and `>= 0`, sample weights finite
+    /// and `>= 0`, and (when `rows` is given) one weight per fitted row
+    /// `j = 1..N`.
+    pub fn check(&self, rows: Option<usize>) -> Result<()> {
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "ridge",
+                reason: format!("must be finite and >= 0, got {}", self.ridge),
+            });
+        }
+        if let Some(w) = &self.sample_weights {
+            if let Some(n) = rows {
+                check_len("sample weights (j = 1..N)", w, n)?;
+            }
+            check_finite("sample weights", w)?;
+            if let Some(i) = w.iter().position(|v| *v < 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "sample weights",
+                    reason: format!("must be >= 0, entry {i} is {}", w[i]),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -395,7 +424,12 @@ pub fn constrained_minimum(
         let _ = problem.cost(&s.to_array().to_vec());
         nelder_mead(problem, *s, 800);
     }
-    let (v, g) = best.borrow().expect("a feasible start was evaluated");
+    let Some((v, g)) = *best.borrow() else {
+        // Every start was feasible but none gave a finite objective.
+        return Err(Error::Numerical(
+            "the fit's objective is not finite at any feasible start",
+        ));
+    };
     let n = *evaluations.borrow();
     finish(g, v, false, n)
 }
@@ -415,32 +449,11 @@ pub fn fit_pid_constrained(
     let plain = crate::fit::fit_pid(u, e, ts)?;
     let phi = information_matrix(e, ts);
     let n = phi.nrows();
-    let w = match &options.sample_weights {
-        Some(w) => {
-            if w.len() != n {
-                return Err(Error::DimensionMismatch {
-                    what: "sample weights (j = 1..N)",
-                    expected: n,
-                    found: w.len(),
-                });
-            }
-            check_finite("sample weights", w)?;
-            if w.iter().any(|v| *v < 0.0) {
-                return Err(Error::InvalidParameter {
-                    name: "sample weights",
-                    reason: "must be >= 0".into(),
-                });
-            }
-            w.clone()
-        }
-        None => vec![1.0; n],
-    };
-    if !(options.ridge.is_finite() && options.ridge >= 0.0) {
-        return Err(Error::InvalidParameter {
-            name: "ridge",
-            reason: format!("must be finite and >= 0, got {}", options.ridge),
-        });
-    }
+    options.check(Some(n))?;
+    let w = options
+        .sample_weights
+        .clone()
+        .unwrap_or_else(|| vec![1.0; n]);
     let theta0 = initial.to_array();
     let lam = options.ridge.sqrt();
     let a = Mat::from_fn(n + 3, 3, |r, c| {
@@ -506,7 +519,9 @@ pub fn best_tracking_pid(
     constraints: &FitConstraints,
     extra_starts: &[PidGains],
 ) -> Result<ConstrainedPid> {
-    let n = y_d.len().saturating_sub(1);
+    check_reference_len(y_d)?;
+    check_finite("reference y_d", y_d)?;
+    let n = y_d.len() - 1;
     let zeros = vec![0.0; n];
     let objective = |g: PidGains| match ClosedLoop::new(plant.clone(), g)
         .and_then(|cl| cl.simulate(y_d, &zeros, &Disturbances::none()))

@@ -31,6 +31,21 @@ pub enum Error {
         /// The offending value.
         value: f64,
     },
+    /// A finite value so large that its square overflows (see [`MAX_MAGNITUDE`]).
+    #[error(
+        "{what}: entry {index} is {value:e}, beyond the magnitude bound {bound:e} that fbilc \
+         accepts (its square would overflow); check the units and scaling of the input"
+    )]
+    TooLarge {
+        /// Which input.
+        what: &'static str,
+        /// Position of the first offending entry.
+        index: usize,
+        /// The offending value.
+        value: f64,
+        /// The bound, [`MAX_MAGNITUDE`].
+        bound: f64,
+    },
     /// A parameter outside its valid range.
     #[error("invalid {name}: {reason}")]
     InvalidParameter {
@@ -129,7 +144,7 @@ pub enum Error {
     /// The dense backend would not fit the memory budget.
     #[error(
         "the dense NOILC backend needs about {bytes} bytes for N = {n} lifted samples, over the \
-         budget of {budget} bytes; use backend = \"riccati\" (linear time and memory, diagonal \
+         budget of {budget} bytes; use the Riccati backend (linear time and memory, diagonal \
          weights) or raise the budget"
     )]
     DenseTooLarge {
@@ -139,6 +154,31 @@ pub enum Error {
         bytes: u64,
         /// The budget.
         budget: u64,
+    },
+    /// A run would need more memory than its budget allows (any backend).
+    #[error(
+        "{what} needs about {bytes} bytes, over the memory budget of {budget} bytes; shorten \
+         the trial, run fewer trials or raise the budget"
+    )]
+    MemoryBudget {
+        /// What was estimated, e.g. "N = 1000000000 lifted samples and 21 trials".
+        what: String,
+        /// Bytes needed (saturating).
+        bytes: u64,
+        /// The budget.
+        budget: u64,
+    },
+    /// A count (trials, Monte Carlo runs, samples) beyond its documented cap.
+    #[error("{name} = {value} is over the limit of {max}: {why}")]
+    OverLimit {
+        /// The count.
+        name: &'static str,
+        /// Its value.
+        value: u64,
+        /// The largest accepted.
+        max: u64,
+        /// Why the cap exists.
+        why: &'static str,
     },
     /// No controller meeting the constraints was found.
     #[error(
@@ -156,20 +196,35 @@ pub enum Error {
     Numerical(&'static str),
 }
 
-/// Returns an error naming `what` if any entry of `values` is NaN or infinite.
-pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(Error::NonFinite {
-            what,
-            index,
-            value: values[index],
-        }),
-        None => Ok(()),
+/// The largest magnitude accepted in any signal, model entry or weight.
+///
+/// Squares of values up to `1e150` stay far from `f64::MAX` (about
+/// `1.8e308`), so sums of squares over long trials, costs (3.1) and the
+/// products that form `G_d^T Q G_d` cannot overflow to infinity and write
+/// non-finite numbers into a result or a saved state.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
+/// Returns an error naming `what` if any entry of `values` is NaN, infinite,
+/// or larger in magnitude than [`MAX_MAGNITUDE`].
+pub fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    for (index, &value) in values.iter().enumerate() {
+        if !value.is_finite() {
+            return Err(Error::NonFinite { what, index, value });
+        }
+        if value.abs() > MAX_MAGNITUDE {
+            return Err(Error::TooLarge {
+                what,
+                index,
+                value,
+                bound: MAX_MAGNITUDE,
+            });
+        }
     }
+    Ok(())
 }
 
 /// Returns an error naming `what` unless `values.len() == expected`.
-pub(crate) fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
     if values.len() == expected {
         Ok(())
     } else {

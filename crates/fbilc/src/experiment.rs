@@ -16,12 +16,11 @@ use crate::constrained::{
 use crate::error::{Error, Result};
 use crate::fit::{learned_pid_literal, LearnedPid};
 use crate::freq::{margins, Margins};
-use crate::lifted::LiftedSystem;
+use crate::learn::{build_learner, Backend, NoilcLearner};
 use crate::model::DiscreteSs;
-use crate::noilc::{DenseNoilc, Learner, NoilcWeights};
+use crate::noilc::NoilcWeights;
 use crate::pid::PidGains;
 use crate::reference::Trajectory;
-use crate::riccati::RiccatiNoilc;
 use crate::runner::{run_ilc, IlcSolution, Observer, SimulatedPlant};
 use faer::c64;
 
@@ -60,7 +59,7 @@ pub struct Experiment {
     /// The NOILC backend.
     pub backend: Backend,
     /// Refuse the dense backend above this many bytes (`None`: no limit).
-    pub dense_memory_budget: Option<u64>,
+    pub memory_budget: Option<u64>,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -87,6 +86,22 @@ pub struct ComparisonSettings {
     pub dl_ift: IftSettings,
     /// Norm-optimal PID-type ILC (its trials are the experiment's `trials`).
     pub pid_ilc: PidIlcSettings,
+}
+
+impl ComparisonSettings {
+    /// Checks every method's settings; the error names the method.
+    pub fn check(&self) -> Result<()> {
+        let named = |method: &'static str, e: Error| match e {
+            Error::InvalidParameter { name, reason } => Error::InvalidParameter {
+                name,
+                reason: format!("{reason} ({method})"),
+            },
+            other => other,
+        };
+        self.ift.check().map_err(|e| named("IFT", e))?;
+        self.dl_ift.check().map_err(|e| named("DL-IFT", e))?;
+        self.pid_ilc.check().map_err(|e| named("PID-type ILC", e))
+    }
 }
 
 /// Outcomes of the baselines; each is the method's result or why it failed.
@@ -168,134 +183,6 @@ impl LoopAnalysis {
     pub fn converges(&self) -> Option<bool> {
         self.beta.map(|b| b < 1.0)
     }
-}
-
-/// Which NOILC implementation learns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Backend {
-    /// Dense lifted matrices, Cholesky of `M` ([`DenseNoilc`]); any weights.
-    Dense,
-    /// Linear-time Riccati recursion ([`RiccatiNoilc`]); diagonal weights.
-    Riccati,
-    /// Riccati when every weight is scalar or diagonal, dense otherwise.
-    #[default]
-    Auto,
-}
-
-impl Backend {
-    /// `dense`, `riccati` or `auto`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Backend::Dense => "dense",
-            Backend::Riccati => "riccati",
-            Backend::Auto => "auto",
-        }
-    }
-}
-
-/// A NOILC learner of either backend.
-#[derive(Debug)]
-pub enum NoilcLearner {
-    /// The dense backend.
-    Dense(DenseNoilc),
-    /// The linear-time backend.
-    Riccati(RiccatiNoilc),
-}
-
-impl Learner for NoilcLearner {
-    fn n(&self) -> usize {
-        match self {
-            NoilcLearner::Dense(l) => l.n(),
-            NoilcLearner::Riccati(l) => l.n(),
-        }
-    }
-
-    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
-        match self {
-            NoilcLearner::Dense(l) => l.update(u_ff, e),
-            NoilcLearner::Riccati(l) => l.update(u_ff, e),
-        }
-    }
-
-    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64 {
-        match self {
-            NoilcLearner::Dense(l) => l.cost(e, u_ff, u_prev),
-            NoilcLearner::Riccati(l) => l.cost(e, u_ff, u_prev),
-        }
-    }
-}
-
-/// Bytes the dense backend needs for `N` lifted samples: `G_d`, `M` and its
-/// Cholesky factor, and one product temporary, `4 N^2` doubles.
-pub fn dense_bytes(n: usize) -> u64 {
-    4 * 8 * (n as u64) * (n as u64)
-}
-
-/// Markov parameters whose first is below this fraction of the largest make
-/// the lifted problem ill-posed.
-pub const ILL_POSED_RATIO: f64 = 1e-10;
-
-/// Refuses a loop whose `g_1` is zero, or tiny against the later Markov
-/// parameters (over the first `min(N, 400)`).
-pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<()> {
-    let m = n.clamp(1, 400);
-    let g = nominal.augmented().markov_uff(m);
-    let g1 = g[0];
-    if g1 == 0.0 {
-        return Err(Error::ZeroFirstMarkov { g1 });
-    }
-    let g_max = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    if g1.abs() < ILL_POSED_RATIO * g_max {
-        let sv = crate::toeplitz::LowerToeplitz::new(g)
-            .dense()
-            .singular_values()
-            .map_err(|_| Error::Numerical("SVD of G_d did not converge"))?;
-        let cond = if sv[m - 1] > 0.0 {
-            sv[0] / sv[m - 1]
-        } else {
-            f64::INFINITY
-        };
-        return Err(Error::IllPosed { g1, g_max, m, cond });
-    }
-    Ok(())
-}
-
-/// Builds the learner of `backend` for the loop and reference.
-pub fn build_learner(
-    backend: Backend,
-    nominal: &ClosedLoop,
-    y_d: &[f64],
-    weights: &NoilcWeights,
-    dense_memory_budget: Option<u64>,
-) -> Result<NoilcLearner> {
-    let n = y_d.len().saturating_sub(1);
-    check_well_posed(nominal, n)?;
-    let all_diagonal = [&weights.q, &weights.r, &weights.s]
-        .iter()
-        .all(|w| w.diagonal(n).is_some());
-    let use_riccati = match backend {
-        Backend::Riccati => true,
-        Backend::Dense => false,
-        Backend::Auto => all_diagonal,
-    };
-    if use_riccati {
-        return Ok(NoilcLearner::Riccati(RiccatiNoilc::new(
-            &nominal.augmented(),
-            n,
-            weights.clone(),
-        )?));
-    }
-    let bytes = dense_bytes(n);
-    if let Some(budget) = dense_memory_budget {
-        if bytes > budget {
-            return Err(Error::DenseTooLarge { n, bytes, budget });
-        }
-    }
-    let lifted = LiftedSystem::from_loop(nominal, y_d)?;
-    Ok(NoilcLearner::Dense(DenseNoilc::new(
-        lifted,
-        weights.clone(),
-    )?))
 }
 
 /// One controller run on one task, with `u_ff = 0`.
@@ -382,26 +269,52 @@ pub struct ExperimentResult {
     pub tasks: Vec<TaskResult>,
 }
 
+impl Experiment {
+    /// Checks every setting once, before any work: the plants share one
+    /// sample time, the reference and every task sample to whole trials at
+    /// it, the weights fit `N`, `u0` has `N` finite values, the trial count
+    /// is within [`crate::learn::MAX_TRIALS`], and the fit and comparison
+    /// settings are valid. [`prepare`] and [`run_experiment`] call it.
+    pub fn check(&self) -> Result<()> {
+        let ts = self.nominal.ts();
+        self.actual.check_same_ts(ts)?;
+        self.pid.check()?;
+        let n = self.reference.samples(ts)?;
+        crate::learn::check_samples(n)?;
+        crate::learn::check_trials(self.trials)?;
+        self.weights.validate(n)?;
+        if let Some(u0) = &self.u0 {
+            crate::error::check_len("initial feedforward u_0", u0, n)?;
+            crate::error::check_finite("initial feedforward u_0", u0)?;
+        }
+        for t in &self.tasks {
+            t.trajectory.samples(ts)?;
+        }
+        if let Some(c) = &self.fit.constrained {
+            c.check()?;
+            for c in &self.fit.compare {
+                c.check()?;
+            }
+            self.fit.options.check(Some(n))?;
+        }
+        if let Some(c) = &self.comparison {
+            c.check()?;
+        }
+        Ok(())
+    }
+}
+
 /// Builds the learner for `exp` and analyses the initial loop.
 pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLoop)> {
+    exp.check()?;
     let ts = exp.nominal.ts();
-    exp.actual.check_same_ts(ts)?;
     let y_d = exp.reference.sample(ts)?;
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
     let g1 = nominal.augmented().markov_uff(1)[0];
-    if g1 == 0.0 {
-        return Err(Error::ZeroFirstMarkov { g1 });
-    }
     let n = y_d.len() - 1;
-    let learner = build_learner(
-        exp.backend,
-        &nominal,
-        &y_d,
-        &exp.weights,
-        exp.dense_memory_budget,
-    )?;
+    let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?;
     let (backend, cond_gd, beta) = match &learner {
         NoilcLearner::Dense(l) => (
             Backend::Dense,
@@ -572,7 +485,7 @@ pub fn paper_experiment() -> Experiment {
         fit: FitSettings::default(),
         comparison: None,
         backend: Backend::Dense,
-        dense_memory_budget: None,
+        memory_budget: None,
         tasks: vec![
             Task {
                 name: "known".into(),

@@ -12,7 +12,9 @@
 //! - [`pid`]: the PID (2.2)/(2.5), per-sample and as a system.
 //! - [`closed_loop`]: one trial of the loop of Fig. 1/2, closed-loop poles (4.4).
 //! - [`lifted`]: `y = G_d u_ff + d` (2.9)-(2.14).
-//! - [`weights`], [`noilc`]: the NOILC update (3.1)-(3.6) and `beta` (4.6)/(4.27).
+//! - [`weights`], [`noilc`]: the NOILC update (3.1)-(3.6) and `beta` (4.6)/(4.27);
+//!   [`riccati`]: the same update in linear time; [`learn`]: the [`learn::Learner`]
+//!   trait, the backend choice and the factory.
 //! - [`runner`]: Algorithm 1 against an actual plant, with observers.
 //! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17); [`constrained`]: the
 //!   same fit under stability and margin constraints; [`freq`]: Bode data,
@@ -53,6 +55,7 @@ pub mod error;
 pub mod experiment;
 pub mod fit;
 pub mod freq;
+pub mod learn;
 pub mod lifted;
 pub mod model;
 pub mod noilc;
@@ -69,14 +72,19 @@ pub use error::{Error, Result};
 /// Complex numbers used for poles.
 pub use faer::c64;
 
+/// The linear-algebra crate behind fbilc's matrices (dense weights, `G_d`),
+/// re-exported so users need not pin its version themselves.
+pub use faer;
+
 /// The common imports.
 pub mod prelude {
     pub use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
     pub use crate::experiment::{paper_experiment, run_experiment, Experiment, Task};
     pub use crate::fit;
+    pub use crate::learn::{build_learner, Backend, Learner, NoilcLearner};
     pub use crate::lifted::LiftedSystem;
     pub use crate::model::{dc_motor, ContinuousSs, DiscreteSs};
-    pub use crate::noilc::{DenseNoilc, Learner, NoilcWeights};
+    pub use crate::noilc::{DenseNoilc, NoilcWeights};
     pub use crate::pid::{Pid, PidGains};
     pub use crate::reference::{self, Shape, Trajectory};
     pub use crate::runner::{run_ilc, Observer, SimulatedPlant, TrialPlant, TrialStats};

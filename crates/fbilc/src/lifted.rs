@@ -41,6 +41,8 @@ impl LiftedSystem {
                 detail: format!("the loop's response to y_d alone left its bound at sample {t}"),
             });
         }
+        check_finite("Markov parameters of G_d", &markov)?;
+        check_finite("free response d", &free.y)?;
         Ok(Self {
             g: LowerToeplitz::new(markov),
             d: free.y[1..].to_vec(),
@@ -50,6 +52,7 @@ impl LiftedSystem {
 
     /// A lifted system from given Markov parameters `g_1..g_N` and `d(1..N)`.
     pub fn from_parts(markov: Vec<f64>, d: Vec<f64>, ts: f64) -> Result<Self> {
+        crate::error::check_ts(ts)?;
         check_len("exogenous term d", &d, markov.len())?;
         check_finite("Markov parameters", &markov)?;
         check_finite("exogenous term d", &d)?;
@@ -95,23 +98,30 @@ impl LiftedSystem {
         &self.g
     }
 
-    /// `G_d u` by causal convolution.
-    pub fn apply(&self, u: &[f64]) -> Vec<f64> {
+    /// `G_d u` by causal convolution; errors unless `u` has `N` finite entries.
+    pub fn apply(&self, u: &[f64]) -> Result<Vec<f64>> {
         self.g.apply(u)
     }
 
-    /// `G_d^T y` by anti-causal convolution.
-    pub fn apply_transpose(&self, y: &[f64]) -> Vec<f64> {
+    /// `G_d^T y` by anti-causal convolution; errors unless `y` has `N` finite
+    /// entries.
+    pub fn apply_transpose(&self, y: &[f64]) -> Result<Vec<f64>> {
         self.g.apply_transpose(y)
     }
 
+    /// `G_d^T y` for an operand the caller has checked.
+    pub(crate) fn apply_transpose_unchecked(&self, y: &[f64]) -> Vec<f64> {
+        self.g.apply_transpose_unchecked(y)
+    }
+
     /// The predicted output `G_d u + d` (2.9).
-    pub fn output(&self, u: &[f64]) -> Vec<f64> {
-        self.apply(u)
+    pub fn output(&self, u: &[f64]) -> Result<Vec<f64>> {
+        Ok(self
+            .apply(u)?
             .iter()
             .zip(&self.d)
             .map(|(a, b)| a + b)
-            .collect()
+            .collect())
     }
 
     /// The dense matrix (2.12).
@@ -169,8 +179,8 @@ mod tests {
             LiftedSystem::from_parts(vec![1.0, 0.5, -0.25, 0.125], vec![0.0; 4], 1.0).unwrap();
         let u = [1.0, -2.0, 3.0, 0.5];
         let dense = lifted.dense();
-        let gu = lifted.apply(&u);
-        let gtu = lifted.apply_transpose(&u);
+        let gu = lifted.apply(&u).unwrap();
+        let gtu = lifted.apply_transpose(&u).unwrap();
         for i in 0..4 {
             let row: f64 = (0..4).map(|j| dense[(i, j)] * u[j]).sum();
             let col: f64 = (0..4).map(|j| dense[(j, i)] * u[j]).sum();
@@ -223,7 +233,7 @@ mod tests {
                 Err(e) => panic!("{e}"),
             };
             let sim = cl.simulate(&y_d, &u, &Disturbances::none()).unwrap();
-            let pred = lifted.output(&u);
+            let pred = lifted.output(&u).unwrap();
             let scale = 1.0 + sim.y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for (p, y) in pred.iter().zip(&sim.y[1..]) {
                 prop_assert!((p - y).abs() <= 1e-10 * scale, "{p} vs {y}");

@@ -20,34 +20,38 @@ use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
 
 /// Validates a square matrix given as rows and converts it to a faer matrix.
-fn mat_from_rows(what: &'static str, rows: &[Vec<f64>], n: usize) -> Result<Mat<f64>> {
-    if rows.len() != n {
-        return Err(Error::DimensionMismatch {
-            what,
-            expected: n,
-            found: rows.len(),
+fn mat_from_rows(what: &'static str, rows: &[Vec<f64>]) -> Result<Mat<f64>> {
+    let n = rows.len();
+    if n == 0 {
+        return Err(Error::InvalidParameter {
+            name: "model order",
+            reason: "A is empty; a model needs at least one state".into(),
         });
     }
-    for row in rows {
-        check_len(what, row, n)?;
+    for (i, row) in rows.iter().enumerate() {
+        if row.len() != n {
+            return Err(Error::InvalidParameter {
+                name: "A",
+                reason: format!(
+                    "must be square: it has {n} rows but row {i} has {} entries",
+                    row.len()
+                ),
+            });
+        }
         check_finite(what, row)?;
     }
     Ok(Mat::from_fn(n, n, |i, j| rows[i][j]))
 }
 
-fn check_vectors(b: &[f64], c: &[f64], d: f64) -> Result<usize> {
-    let n = b.len();
-    if n == 0 {
-        return Err(Error::InvalidParameter {
-            name: "model order",
-            reason: "B is empty; a model needs at least one state".into(),
-        });
-    }
+/// Checks `B`, `C`, `D` against the order `n` of `A`, each error naming the
+/// matrix that is wrong.
+fn check_vectors(n: usize, b: &[f64], c: &[f64], d: f64) -> Result<()> {
+    check_len("B", b, n)?;
     check_finite("B", b)?;
     check_len("C", c, n)?;
     check_finite("C", c)?;
     check_finite("D", &[d])?;
-    Ok(n)
+    Ok(())
 }
 
 /// A continuous-time SISO system `x' = A x + B u`, `y = C x + D u`.
@@ -64,8 +68,8 @@ impl ContinuousSs {
     ///
     /// Errors on non-square `A`, mismatched lengths or non-finite entries.
     pub fn new(a: &[Vec<f64>], b: Vec<f64>, c: Vec<f64>, d: f64) -> Result<Self> {
-        let n = check_vectors(&b, &c, d)?;
-        let a = mat_from_rows("A", a, n)?;
+        let a = mat_from_rows("A", a)?;
+        check_vectors(a.nrows(), &b, &c, d)?;
         Ok(Self { a, b, c, d })
     }
 
@@ -135,9 +139,9 @@ pub struct DiscreteSs {
 impl DiscreteSs {
     /// Builds a system from `A` given row by row, `B`, `C`, `D` and the sample time.
     pub fn new(a: &[Vec<f64>], b: Vec<f64>, c: Vec<f64>, d: f64, ts: f64) -> Result<Self> {
-        let n = check_vectors(&b, &c, d)?;
+        let a = mat_from_rows("A", a)?;
+        check_vectors(a.nrows(), &b, &c, d)?;
         check_ts(ts)?;
-        let a = mat_from_rows("A", a, n)?;
         Ok(Self { a, b, c, d, ts })
     }
 
@@ -283,11 +287,33 @@ fn expm(a: &Mat<f64>) -> Result<Mat<f64>> {
     let norm1 = (0..n)
         .map(|j| (0..n).map(|i| a[(i, j)].abs()).sum::<f64>())
         .fold(0.0, f64::max);
+    if !norm1.is_finite() {
+        return Err(Error::InvalidParameter {
+            name: "Ts A",
+            reason: format!(
+                "its 1-norm is {norm1}, so the matrix exponential of ZOH (Ts A) cannot be computed; \
+                 check the model's time scale and Ts"
+            ),
+        });
+    }
     let s = if norm1 > THETA13 {
         (norm1 / THETA13).log2().ceil() as i32
     } else {
         0
     };
+    // exp(Ts A) with ||Ts A||_1 > 2^MAX_SQUARINGS * theta13 (about 1.5e20) has
+    // entries like e^(1e20): no finite discretisation exists, and the loop
+    // below would square for ever.
+    const MAX_SQUARINGS: i32 = 64;
+    if s > MAX_SQUARINGS {
+        return Err(Error::InvalidParameter {
+            name: "Ts A",
+            reason: format!(
+                "its 1-norm is {norm1:.3e}: exp(Ts A) would need 2^{s} squarings and overflows; \
+                 the sample time is far too long for the model's dynamics (or A is mis-scaled)"
+            ),
+        });
+    }
     let scale = 0.5f64.powi(s);
     let a = Mat::from_fn(n, n, |i, j| a[(i, j)] * scale);
     let id = Mat::<f64>::identity(n, n);
@@ -478,7 +504,27 @@ mod tests {
     #[test]
     fn bad_models_are_errors() {
         let e = DiscreteSs::new(&[vec![1.0, 0.0]], vec![1.0], vec![1.0], 0.0, 0.01).unwrap_err();
-        assert_eq!(e.to_string(), "A: expected 1 entries, found 2");
+        assert_eq!(
+            e.to_string(),
+            "invalid A: must be square: it has 1 rows but row 0 has 2 entries"
+        );
+        // A B of the wrong length is blamed on B, not on C.
+        let e = DiscreteSs::new(&[vec![0.5]], vec![1.0, 2.0], vec![1.0], 0.0, 0.1).unwrap_err();
+        assert_eq!(e.to_string(), "B: expected 1 entries, found 2");
+        let e = DiscreteSs::new(&[vec![1e200]], vec![1.0], vec![1.0], 0.0, 0.1).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "A: entry 0 is 1e200, beyond the magnitude bound 1e150 that fbilc accepts (its square would overflow); check the units and scaling of the input"
+        );
+        // ZOH of a Ts A whose exponential overflows is refused, not squared for ever.
+        let c = ContinuousSs::new(&[vec![1e140]], vec![1.0], vec![1.0], 0.0).unwrap();
+        let e = c.c2d_zoh(1e5).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "invalid Ts A: its 1-norm is 1.000e145: exp(Ts A) would need 2^480 squarings"
+            ),
+            "{e}"
+        );
         let e = DiscreteSs::new(&[vec![1.0]], vec![1.0], vec![1.0], 0.0, -1.0).unwrap_err();
         assert_eq!(
             e.to_string(),

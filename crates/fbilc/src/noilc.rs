@@ -20,7 +20,9 @@
 //!   Control Theory Appl. 143(2), 1996 (norm-optimal ILC).
 //! - The paper, Theorem 3.1 and Theorem 4.1.
 
+use crate::closed_loop::ClosedLoop;
 use crate::error::{check_finite, check_len, Error, Result};
+use crate::learn::Learner;
 use crate::lifted::LiftedSystem;
 use crate::weights::Weight;
 use faer::linalg::solvers::{Llt, Solve};
@@ -55,27 +57,17 @@ impl NoilcWeights {
     }
 
     /// The cost (3.1) of a feedforward `u` that produced the lifted error `e`,
-    /// after the previous feedforward `u_prev`.
-    pub fn cost(&self, e: &[f64], u: &[f64], u_prev: &[f64]) -> f64 {
+    /// after the previous feedforward `u_prev`; errors unless the three have
+    /// one length that fits the weights and every entry is finite.
+    pub fn cost(&self, e: &[f64], u: &[f64], u_prev: &[f64]) -> Result<f64> {
+        check_len("feedforward u_ff", u, e.len())?;
+        check_len("previous feedforward u_prev", u_prev, e.len())?;
+        check_finite("lifted error e", e)?;
+        check_finite("feedforward u_ff", u)?;
+        check_finite("previous feedforward u_prev", u_prev)?;
         let du: Vec<f64> = u.iter().zip(u_prev).map(|(a, b)| a - b).collect();
-        self.q.quadratic(e) + self.r.quadratic(&du) + self.s.quadratic(u)
+        Ok(self.q.quadratic(e)? + self.r.quadratic(&du)? + self.s.quadratic(u)?)
     }
-}
-
-/// A trial-to-trial learning law: from the feedforward applied in trial `k`
-/// and the lifted error it produced, the feedforward for trial `k + 1`.
-///
-/// The expensive set-up (lifting, factorisation) happens when the learner is
-/// built; `update` is the per-trial step a person driving a real rig calls.
-pub trait Learner {
-    /// Lifted trial length `N`.
-    fn n(&self) -> usize;
-
-    /// `u_{k+1}^ff` from `u_k^ff(0..N-1)` and `e_k(1..N)`.
-    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>>;
-
-    /// The cost (3.1) of trial `k`, for observers.
-    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64;
 }
 
 /// NOILC on the dense lifted model: `M` factored once by Cholesky.
@@ -107,6 +99,15 @@ impl DenseNoilc {
         };
         weights.r.add_to(&mut m);
         weights.s.add_to(&mut m);
+        for j in 0..n {
+            for i in j..n {
+                if !m[(i, j)].is_finite() {
+                    return Err(Error::Numerical(
+                        "G_d^T Q G_d + R + S overflowed: the weights or the model are mis-scaled",
+                    ));
+                }
+            }
+        }
         let llt = m.llt(Side::Lower).map_err(|_| Error::NotPositiveDefinite)?;
         Ok(Self {
             lifted,
@@ -116,14 +117,16 @@ impl DenseNoilc {
         })
     }
 
+    /// The learner for `loop_` tracking `y_d(0..N)`: lifts the loop
+    /// ([`LiftedSystem::from_loop`]) and factors `M`. The same face as
+    /// [`crate::riccati::RiccatiNoilc::from_loop`].
+    pub fn from_loop(loop_: &ClosedLoop, y_d: &[f64], weights: NoilcWeights) -> Result<Self> {
+        Self::new(LiftedSystem::from_loop(loop_, y_d)?, weights)
+    }
+
     /// The lifted model the learner uses.
     pub fn lifted(&self) -> &LiftedSystem {
         &self.lifted
-    }
-
-    /// The weights.
-    pub fn weights(&self) -> &NoilcWeights {
-        &self.weights
     }
 
     /// `G_d^T Q G_d`, recovered from the stored `M` without a product.
@@ -221,8 +224,10 @@ impl Learner for DenseNoilc {
         check_len("lifted error e", e, n)?;
         check_finite("feedforward u_ff", u_ff)?;
         check_finite("lifted error e", e)?;
-        let gtqe = self.lifted.apply_transpose(&self.weights.q.apply(e));
-        let su = self.weights.s.apply(u_ff);
+        let gtqe = self
+            .lifted
+            .apply_transpose_unchecked(&self.weights.q.apply_unchecked(e));
+        let su = self.weights.s.apply_unchecked(u_ff);
         let rhs: Vec<f64> = gtqe.iter().zip(&su).map(|(a, b)| a - b).collect();
         let step = self.solve(&rhs);
         let next: Vec<f64> = u_ff.iter().zip(&step).map(|(u, du)| u + du).collect();
@@ -230,8 +235,8 @@ impl Learner for DenseNoilc {
         Ok(next)
     }
 
-    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64 {
-        self.weights.cost(e, u_ff, u_prev)
+    fn weights(&self) -> &NoilcWeights {
+        &self.weights
     }
 }
 

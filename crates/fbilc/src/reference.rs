@@ -11,7 +11,7 @@
 //! `[10, 20]`, and joins continuously (all three are 0 at `t = 10`). The
 //! "new part" of a varying task is the samples after 10 s.
 
-use crate::error::{check_ts, Error, Result};
+use crate::error::{check_finite, check_ts, Error, Result};
 
 /// One analytic piece of a reference.
 #[derive(Debug, Clone, PartialEq)]
@@ -190,7 +190,7 @@ impl Trajectory {
     /// `y_d(t * ts)` for `t = 0..=N`.
     pub fn sample(&self, ts: f64) -> Result<Vec<f64>> {
         let n = self.samples(ts)?;
-        Ok((0..=n)
+        let y: Vec<f64> = (0..=n)
             .map(|k| {
                 let t = k as f64 * ts;
                 let shape = &self
@@ -202,7 +202,9 @@ impl Trajectory {
                     .1;
                 shape.eval(t)
             })
-            .collect())
+            .collect();
+        check_finite("reference y_d", &y)?;
+        Ok(y)
     }
 }
 
@@ -211,7 +213,15 @@ pub fn samples_in(duration: f64, ts: f64) -> Result<usize> {
     check_ts(ts)?;
     let n = duration / ts;
     let rounded = n.round();
-    if rounded < 1.0 || (n - rounded).abs() > 1e-6 || rounded > 1e9 {
+    if rounded.is_finite() && rounded > crate::learn::MAX_SAMPLES as f64 {
+        return Err(Error::OverLimit {
+            name: "reference samples (duration / Ts)",
+            value: rounded.min(u64::MAX as f64) as u64,
+            max: crate::learn::MAX_SAMPLES as u64,
+            why: "the signals of one trial alone would need gigabytes",
+        });
+    }
+    if !rounded.is_finite() || rounded < 1.0 || (n - rounded).abs() > 1e-6 {
         return Err(Error::InvalidParameter {
             name: "reference duration",
             reason: format!("{duration} s is not a whole number (>= 1) of samples of Ts = {ts} s"),

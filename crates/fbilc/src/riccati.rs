@@ -46,7 +46,8 @@
 
 use crate::closed_loop::AugmentedLoop;
 use crate::error::{check_finite, check_len, Error, Result};
-use crate::noilc::{Learner, NoilcWeights};
+use crate::learn::Learner;
+use crate::noilc::NoilcWeights;
 
 /// Per-sample diagonal weights of the linear-time backend.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,6 +76,18 @@ pub struct RiccatiNoilc {
 }
 
 impl RiccatiNoilc {
+    /// The learner for `loop_` tracking `y_d(0..N)` (only its length is
+    /// used: the recursion depends on the model and the weights alone). The
+    /// same face as [`crate::noilc::DenseNoilc::from_loop`].
+    pub fn from_loop(
+        loop_: &crate::closed_loop::ClosedLoop,
+        y_d: &[f64],
+        weights: NoilcWeights,
+    ) -> Result<Self> {
+        crate::error::check_reference_len(y_d)?;
+        Self::new(&loop_.augmented(), y_d.len() - 1, weights)
+    }
+
     /// Runs the Riccati recursion for the loop `sys` over `n` lifted samples.
     ///
     /// Errors unless every weight is a scalar or a diagonal (use the dense
@@ -91,7 +104,7 @@ impl RiccatiNoilc {
             w.diagonal(n).ok_or(Error::InvalidWeight {
                 name,
                 requirement: "diagonal for the Riccati backend",
-                detail: "dense weights need backend = \"dense\"".into(),
+                detail: "dense weights need the dense backend".into(),
             })
         };
         let diag = Diagonals {
@@ -229,8 +242,8 @@ impl Learner for RiccatiNoilc {
         Ok(out)
     }
 
-    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> f64 {
-        self.weights.cost(e, u_ff, u_prev)
+    fn weights(&self) -> &NoilcWeights {
+        &self.weights
     }
 }
 
@@ -283,7 +296,7 @@ mod tests {
         let err = RiccatiNoilc::new(&cl.augmented(), 4, w).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "weight Q is not diagonal for the Riccati backend: dense weights need backend = \"dense\""
+            "weight Q is not diagonal for the Riccati backend: dense weights need the dense backend"
         );
     }
 

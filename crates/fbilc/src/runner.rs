@@ -10,7 +10,7 @@
 
 use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
 use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
-use crate::noilc::Learner;
+use crate::learn::Learner;
 
 /// Something that runs one trial for a given feedforward: a simulated loop or
 /// a driver for a real rig.
@@ -144,6 +144,7 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
     let mut u = u0;
     for k in 0..=kappa {
         let rec = plant.run_trial(k, &u)?;
+        rec.check(n)?;
         if let Some(t) = rec.diverged_at {
             return Err(Error::Diverged {
                 trial: k,
@@ -156,9 +157,15 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
             rmse: rec.rmse(),
             rmse_true: rec.rmse_true(),
             uff_norm: u.iter().map(|v| v * v).sum::<f64>().sqrt(),
-            cost: learner.cost(e, &u, &u_prev),
+            cost: learner.cost(e, &u, &u_prev).map_err(|err| match err {
+                Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
+                    trial: k,
+                    detail: format!("the cost (3.1) cannot be formed ({err})"),
+                },
+                other => other,
+            })?,
         };
-        if !(s.rmse.is_finite() && s.cost.is_finite()) {
+        if !(s.rmse.is_finite() && s.cost.is_finite() && s.rmse <= crate::error::MAX_MAGNITUDE) {
             return Err(Error::Diverged {
                 trial: k,
                 detail: format!("RMSE {} and cost {} are not finite", s.rmse, s.cost),
@@ -167,7 +174,7 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
         observer.observe(&s, &rec);
         stats.push(s);
         let next = learner.update(&u, e).map_err(|err| match err {
-            Error::NonFinite { .. } => Error::Diverged {
+            Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
                 trial: k,
                 detail: format!("the learning update is not finite ({err})"),
             },

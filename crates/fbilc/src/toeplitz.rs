@@ -1,7 +1,7 @@
 //! Lower-triangular Toeplitz operators: causal convolutions applied without
 //! forming the matrix.
 
-use crate::error::{Error, Result};
+use crate::error::{check_finite, check_len, Error, Result};
 use faer::Mat;
 
 /// `T = toeplitz(h)`, lower triangular: `(T u)_i = sum_{j <= i} h_{i-j} u_j`.
@@ -26,9 +26,24 @@ impl LowerToeplitz {
         &self.h
     }
 
-    /// `T u` (causal convolution, `O(N^2)`).
-    pub fn apply(&self, u: &[f64]) -> Vec<f64> {
-        assert_eq!(u.len(), self.n(), "LowerToeplitz::apply: length mismatch");
+    /// The operator whose first column is `h`, checked: every entry finite
+    /// and within [`crate::error::MAX_MAGNITUDE`].
+    pub fn checked(h: Vec<f64>) -> Result<Self> {
+        check_finite("Toeplitz first column", &h)?;
+        Ok(Self { h })
+    }
+
+    /// `T u` (causal convolution, `O(N^2)`); errors unless `u` has `N`
+    /// finite entries.
+    pub fn apply(&self, u: &[f64]) -> Result<Vec<f64>> {
+        check_len("operand of G_d", u, self.n())?;
+        check_finite("operand of G_d", u)?;
+        Ok(self.apply_unchecked(u))
+    }
+
+    /// `T u` for an operand the caller has checked.
+    pub(crate) fn apply_unchecked(&self, u: &[f64]) -> Vec<f64> {
+        debug_assert_eq!(u.len(), self.n());
         // y = sum_j u_j h[. - j]: axpys over contiguous slices vectorise well.
         let n = u.len();
         let mut y = vec![0.0; n];
@@ -42,13 +57,17 @@ impl LowerToeplitz {
         y
     }
 
-    /// `T^T y` (anti-causal convolution).
-    pub fn apply_transpose(&self, y: &[f64]) -> Vec<f64> {
-        assert_eq!(
-            y.len(),
-            self.n(),
-            "LowerToeplitz::apply_transpose: length mismatch"
-        );
+    /// `T^T y` (anti-causal convolution); errors unless `y` has `N` finite
+    /// entries.
+    pub fn apply_transpose(&self, y: &[f64]) -> Result<Vec<f64>> {
+        check_len("operand of G_d^T", y, self.n())?;
+        check_finite("operand of G_d^T", y)?;
+        Ok(self.apply_transpose_unchecked(y))
+    }
+
+    /// `T^T y` for an operand the caller has checked.
+    pub(crate) fn apply_transpose_unchecked(&self, y: &[f64]) -> Vec<f64> {
+        debug_assert_eq!(y.len(), self.n());
         let n = self.n();
         (0..n)
             .map(|j| {
@@ -112,7 +131,13 @@ mod tests {
         let t = LowerToeplitz::new(vec![1.0, 0.5, -0.25, 0.125]);
         let u = [1.0, -2.0, 3.0, 0.5];
         let d = t.dense();
-        for (i, (a, b)) in t.apply(&u).iter().zip(t.apply_transpose(&u)).enumerate() {
+        for (i, (a, b)) in t
+            .apply(&u)
+            .unwrap()
+            .iter()
+            .zip(t.apply_transpose(&u).unwrap())
+            .enumerate()
+        {
             let row: f64 = (0..4).map(|j| d[(i, j)] * u[j]).sum();
             let col: f64 = (0..4).map(|j| d[(j, i)] * u[j]).sum();
             assert_relative_eq!(*a, row, epsilon = 1e-15);

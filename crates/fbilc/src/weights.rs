@@ -7,6 +7,21 @@
 use crate::error::{check_finite, check_len, Error, Result};
 use faer::{Mat, Side};
 
+/// Refuses non-zero entries below `1 / MAX_MAGNITUDE` in magnitude: with
+/// them the products that form `M` underflow to subnormals, where the
+/// eigen/Cholesky problem is meaningless (zero is fine).
+fn check_tiny(name: &'static str, w: &[f64]) -> Result<()> {
+    let tiny = 1.0 / crate::error::MAX_MAGNITUDE;
+    match w.iter().position(|v| *v != 0.0 && v.abs() < tiny) {
+        Some(i) => Err(Error::InvalidWeight {
+            name,
+            requirement: "zero or of magnitude at least 1e-150",
+            detail: format!("entry {i} is {:e}", w[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// One weighting matrix over the `N` lifted samples.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Weight {
@@ -48,6 +63,7 @@ impl Weight {
                 if *w < 0.0 {
                     return Err(negative(format!("the scalar weight is {w}")));
                 }
+                check_tiny(name, &[*w])?;
             }
             Weight::Diagonal(w) => {
                 check_len(name, w, n)?;
@@ -55,6 +71,7 @@ impl Weight {
                 if let Some(i) = w.iter().position(|v| *v < 0.0) {
                     return Err(negative(format!("diagonal entry {i} is {}", w[i])));
                 }
+                check_tiny(name, w)?;
             }
             Weight::Dense(m) => {
                 if m.nrows() != n || m.ncols() != n {
@@ -122,8 +139,26 @@ impl Weight {
         }
     }
 
-    /// `W x`.
-    pub fn apply(&self, x: &[f64]) -> Vec<f64> {
+    /// Size of the weight: `Some(N)` for a diagonal or dense weight, `None`
+    /// for `w I` (any size).
+    pub fn size(&self) -> Option<usize> {
+        match self {
+            Weight::Scalar(_) => None,
+            Weight::Diagonal(w) => Some(w.len()),
+            Weight::Dense(m) => Some(m.nrows()),
+        }
+    }
+
+    /// `W x`; errors when `x` does not have the weight's size.
+    pub fn apply(&self, x: &[f64]) -> Result<Vec<f64>> {
+        if let Some(n) = self.size() {
+            check_len("operand of a weight", x, n)?;
+        }
+        Ok(self.apply_unchecked(x))
+    }
+
+    /// `W x` for an operand of the right size.
+    pub(crate) fn apply_unchecked(&self, x: &[f64]) -> Vec<f64> {
         match self {
             Weight::Scalar(w) => x.iter().map(|v| w * v).collect(),
             Weight::Diagonal(w) => x.iter().zip(w).map(|(v, w)| w * v).collect(),
@@ -133,9 +168,9 @@ impl Weight {
         }
     }
 
-    /// `x^T W x`.
-    pub fn quadratic(&self, x: &[f64]) -> f64 {
-        self.apply(x).iter().zip(x).map(|(a, b)| a * b).sum()
+    /// `x^T W x`; errors when `x` does not have the weight's size.
+    pub fn quadratic(&self, x: &[f64]) -> Result<f64> {
+        Ok(self.apply(x)?.iter().zip(x).map(|(a, b)| a * b).sum())
     }
 
     /// `m += W`.
@@ -218,7 +253,8 @@ mod tests {
             Weight::Dense(Weight::Scalar(0.3).to_dense(3)),
         ];
         for w in &forms {
-            assert!((w.quadratic(&x) - 0.3 * 5.25).abs() < 1e-15);
+            assert!((w.quadratic(&x).unwrap() - 0.3 * 5.25).abs() < 1e-15);
+            assert!(w.size().is_none() || w.quadratic(&x[..2]).is_err());
         }
     }
 }

@@ -1,0 +1,249 @@
+//! File-system rules for every file fbilc reads or writes.
+//!
+//! - **Reading**: only regular files (symlinks to them are followed), checked
+//!   before and after opening, so a FIFO, a device or a directory is refused
+//!   instead of blocking or streaming for ever; at most a documented number
+//!   of bytes is read ([`CONFIG_CAP`], [`STATE_CAP`], a trial's cap from its
+//!   `N`), and the text must be UTF-8.
+//! - **Writing**: a target must be absent or a regular file, never a
+//!   symlink, device, FIFO or directory. The bytes go to a temporary file
+//!   with a unique name, created exclusively (`O_CREAT | O_EXCL`, which never
+//!   follows a symlink) in the target's folder; it is fsynced, renamed over
+//!   the target and the folder is fsynced. On any failure the temporary file
+//!   is removed and the target is untouched.
+
+use anyhow::{bail, Context, Result};
+use std::fs::{self, File, Metadata, OpenOptions};
+use std::io::{Read, Write};
+use std::os::unix::fs::{FileTypeExt, MetadataExt, OpenOptionsExt};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The largest experiment file read: 16 MiB (a dense N x N weight of
+/// N = 1000 in TOML is about 10 MB).
+pub const CONFIG_CAP: u64 = 16 << 20;
+/// The largest state file read: 2 GiB (five signals of N = 10^7 samples).
+pub const STATE_CAP: u64 = 2 << 30;
+
+/// What a path is, in words, for errors.
+pub fn kind(meta: &Metadata) -> &'static str {
+    let t = meta.file_type();
+    if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a directory"
+    } else if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_char_device() || t.is_block_device() {
+        "a device"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_file() {
+        "a regular file"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Reads `path` as UTF-8 text of at most `cap` bytes; `what` names the file
+/// in errors ("trial file", "experiment file", ...).
+pub fn read_text(path: &Path, what: &str, cap: u64) -> Result<String> {
+    let shown = path.display();
+    let meta = fs::metadata(path).with_context(|| format!("cannot read {what} {shown}"))?;
+    if !meta.is_file() {
+        bail!(
+            "{what} {shown} is {}, not a regular file; give a regular file",
+            kind(&meta)
+        );
+    }
+    if meta.len() > cap {
+        bail!(
+            "{what} {shown} has {} bytes, over the cap of {cap} bytes for this file",
+            meta.len()
+        );
+    }
+    let file = File::open(path).with_context(|| format!("cannot read {what} {shown}"))?;
+    // The path may have been swapped between the check and the open.
+    let meta = file
+        .metadata()
+        .with_context(|| format!("cannot read {what} {shown}"))?;
+    if !meta.is_file() {
+        bail!(
+            "{what} {shown} is {}, not a regular file; give a regular file",
+            kind(&meta)
+        );
+    }
+    let mut bytes = Vec::with_capacity(meta.len().min(cap) as usize);
+    file.take(cap + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("cannot read {what} {shown}"))?;
+    if bytes.len() as u64 > cap {
+        bail!("{what} {shown} is over the cap of {cap} bytes for this file (it grew while read)");
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "{what} {shown} is not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// Errors unless `path` is absent or a regular file (not a symlink).
+pub fn check_write_target(path: &Path, what: &str) -> Result<()> {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_file() => Ok(()),
+        Ok(m) => bail!(
+            "{what} {} is {}: fbilc writes only regular files (remove it or choose another path)",
+            path.display(),
+            kind(&m)
+        ),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e).with_context(|| format!("cannot inspect {what} {}", path.display())),
+    }
+}
+
+/// True when `a` and `b` exist and are the same file (device and inode).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (fs::metadata(a), fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
+/// The folder a file path lives in (`.` for a bare name).
+pub fn parent_of(path: &Path) -> &Path {
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+}
+
+/// Test hook: `FBILC_FAIL_BEFORE_RENAME=1` makes every atomic write stop
+/// after the temporary file is written and synced, as a crash would.
+fn fail_before_rename() -> bool {
+    std::env::var_os("FBILC_FAIL_BEFORE_RENAME").is_some_and(|v| v == "1")
+}
+
+/// Removes the temporary file unless disarmed.
+struct TempGuard(Option<PathBuf>);
+
+impl Drop for TempGuard {
+    fn drop(&mut self) {
+        if let Some(p) = self.0.take() {
+            let _ = fs::remove_file(p);
+        }
+    }
+}
+
+/// The name prefix of fbilc's temporary files (`.NAME.fbilc-tmp.*`).
+pub fn temp_prefix(name: &str) -> String {
+    format!(".{name}.fbilc-tmp.")
+}
+
+fn create_temp(dir: &Path, name: &str) -> Result<(File, PathBuf)> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let pid = std::process::id();
+    for _ in 0..64 {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let k = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let tmp = dir.join(format!("{}{pid}.{k}.{nanos}", temp_prefix(name)));
+        match OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o644)
+            .open(&tmp)
+        {
+            Ok(f) => return Ok((f, tmp)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => {
+                return Err(e).with_context(|| format!("cannot create {}", tmp.display()));
+            }
+        }
+    }
+    bail!("cannot create a unique temporary file in {}", dir.display())
+}
+
+/// Writes `bytes` to `path` atomically (see the module docs).
+pub fn atomic_write(path: &Path, bytes: &[u8], what: &str) -> Result<()> {
+    check_write_target(path, what)?;
+    let dir = parent_of(path);
+    let name = path
+        .file_name()
+        .ok_or_else(|| anyhow::anyhow!("{what} {}: not a file path", path.display()))?
+        .to_string_lossy()
+        .into_owned();
+    let (mut f, tmp) = create_temp(dir, &name)?;
+    let mut guard = TempGuard(Some(tmp.clone()));
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    drop(f);
+    if fail_before_rename() {
+        bail!(
+            "injected failure before renaming {} (FBILC_FAIL_BEFORE_RENAME)",
+            tmp.display()
+        );
+    }
+    fs::rename(&tmp, path)
+        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+    guard.0 = None;
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .with_context(|| format!("cannot sync folder {}", dir.display()))?;
+    Ok(())
+}
+
+/// Removes fbilc's temporary files for `name` left in `dir` by a process
+/// that was killed mid-write. Call only while holding the folder's lock.
+pub fn remove_stale_temps(dir: &Path, name: &str) {
+    let prefix = temp_prefix(name);
+    if let Ok(entries) = fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let is_ours = e.file_name().to_string_lossy().starts_with(&prefix);
+            let is_file = e.file_type().is_ok_and(|t| t.is_file());
+            if is_ours && is_file {
+                let _ = fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// An exclusive OS lock (`flock`) on a folder's `lock` file. The kernel
+/// releases it when the process ends, however it ends, so a lock is never
+/// stale; the file itself stays (it holds nothing).
+pub struct Lock {
+    _file: File,
+}
+
+/// The lock file's name in a state folder.
+pub const LOCK_FILE: &str = "lock";
+
+impl Lock {
+    /// Takes the lock of `dir` without waiting; errors if another process
+    /// holds it.
+    pub fn acquire(dir: &Path) -> Result<Lock> {
+        let path = dir.join(LOCK_FILE);
+        check_write_target(&path, "lock file")?;
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .mode(0o644)
+            .custom_flags(libc::O_NOFOLLOW)
+            .open(&path)
+            .with_context(|| format!("cannot open lock file {}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Lock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => bail!(
+                "state {} is locked by another fbilc process (lock {}); wait for it to finish",
+                dir.display(),
+                path.display()
+            ),
+            Err(std::fs::TryLockError::Error(e)) => {
+                Err(e).with_context(|| format!("cannot lock {}", path.display()))
+            }
+        }
+    }
+}

@@ -1,0 +1,246 @@
+//! Learners: the trial-to-trial learning law behind one trait, its two NOILC
+//! backends, and the factory that picks one.
+//!
+//! [`Learner`] has the shape of an argmin solver: the expensive set-up
+//! (lifting and factoring, or the Riccati recursion) happens once when the
+//! learner is built; [`Learner::update`] is the per-trial step (3.5) a person
+//! driving a real rig calls; [`Learner::cost`] (3.1) is provided.
+//!
+//! Both backends are built the same way, from a closed loop, a reference and
+//! the weights: [`DenseNoilc::from_loop`] and [`RiccatiNoilc::from_loop`].
+//! [`build_learner`] picks one by [`Backend`] after checking that the problem
+//! is well posed and fits a memory budget.
+
+use crate::closed_loop::ClosedLoop;
+use crate::error::{check_finite, check_reference_len, Error, Result};
+use crate::noilc::{DenseNoilc, NoilcWeights};
+use crate::riccati::RiccatiNoilc;
+
+/// A trial-to-trial learning law: from the feedforward applied in trial `k`
+/// and the lifted error it produced, the feedforward for trial `k + 1`.
+///
+/// The expensive set-up (lifting, factorisation) happens when the learner is
+/// built; `update` is the per-trial step a person driving a real rig calls.
+pub trait Learner {
+    /// Lifted trial length `N`.
+    fn n(&self) -> usize;
+
+    /// `u_{k+1}^ff(0..N-1)` from `u_k^ff(0..N-1)` and `e_k(1..N)` (3.5).
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>>;
+
+    /// The weights `Q`, `R`, `S` of the cost (3.1).
+    fn weights(&self) -> &NoilcWeights;
+
+    /// The cost (3.1) of trial `k`: the lifted error `e_k(1..N)`, the
+    /// feedforward `u_k` it was produced with and the one before, `u_{k-1}`.
+    fn cost(&self, e: &[f64], u_ff: &[f64], u_prev: &[f64]) -> Result<f64> {
+        crate::error::check_len("lifted error e", e, self.n())?;
+        self.weights().cost(e, u_ff, u_prev)
+    }
+}
+
+/// Which NOILC implementation learns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// Dense lifted matrices, Cholesky of `M` ([`DenseNoilc`]); any weights.
+    Dense,
+    /// Linear-time Riccati recursion ([`RiccatiNoilc`]); diagonal weights.
+    Riccati,
+    /// Riccati when every weight is scalar or diagonal, dense otherwise.
+    #[default]
+    Auto,
+}
+
+impl Backend {
+    /// `dense`, `riccati` or `auto`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Dense => "dense",
+            Backend::Riccati => "riccati",
+            Backend::Auto => "auto",
+        }
+    }
+}
+
+/// A NOILC learner of either backend.
+#[derive(Debug)]
+pub enum NoilcLearner {
+    /// The dense backend.
+    Dense(DenseNoilc),
+    /// The linear-time backend.
+    Riccati(RiccatiNoilc),
+}
+
+impl Learner for NoilcLearner {
+    fn n(&self) -> usize {
+        match self {
+            NoilcLearner::Dense(l) => l.n(),
+            NoilcLearner::Riccati(l) => l.n(),
+        }
+    }
+
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        match self {
+            NoilcLearner::Dense(l) => l.update(u_ff, e),
+            NoilcLearner::Riccati(l) => l.update(u_ff, e),
+        }
+    }
+
+    fn weights(&self) -> &NoilcWeights {
+        match self {
+            NoilcLearner::Dense(l) => l.weights(),
+            NoilcLearner::Riccati(l) => l.weights(),
+        }
+    }
+}
+
+impl NoilcLearner {
+    /// The backend actually in use (never [`Backend::Auto`]).
+    pub fn backend(&self) -> Backend {
+        match self {
+            NoilcLearner::Dense(_) => Backend::Dense,
+            NoilcLearner::Riccati(_) => Backend::Riccati,
+        }
+    }
+}
+
+/// Bytes the dense backend needs for `N` lifted samples: `G_d`, `M` and its
+/// Cholesky factor, and one product temporary, `4 N^2` doubles (saturating).
+pub fn dense_bytes(n: usize) -> u64 {
+    (n as u64).saturating_mul(n as u64).saturating_mul(32)
+}
+
+/// Bytes the Riccati backend holds for `N` samples and a loop of `n_states`
+/// states: `K_t`, `P_{t+1} B`, `g_t` and the weights' diagonals (saturating).
+pub fn riccati_bytes(n: usize, n_states: usize) -> u64 {
+    (n as u64)
+        .saturating_mul(2 * n_states as u64 + 4)
+        .saturating_mul(8)
+}
+
+/// Bytes a learning run holds besides the learner: the trial records the
+/// runner keeps (first, last and the current one, seven signals of `N + 1`
+/// samples each), the feedforwards and the reference (saturating).
+pub fn run_bytes(n: usize) -> u64 {
+    (n as u64 + 1).saturating_mul(3 * 7 + 4).saturating_mul(8)
+}
+
+/// The most lifted samples fbilc accepts (a trial of 10^8 samples is over a
+/// day at 1 kHz; longer trials need a streaming formulation fbilc does not
+/// offer).
+pub const MAX_SAMPLES: usize = 100_000_000;
+
+/// The most learning trials a run accepts.
+pub const MAX_TRIALS: usize = 1_000_000;
+
+/// Errors unless `N <= MAX_SAMPLES`.
+pub fn check_samples(n: usize) -> Result<()> {
+    if n > MAX_SAMPLES {
+        return Err(Error::OverLimit {
+            name: "lifted samples N",
+            value: n as u64,
+            max: MAX_SAMPLES as u64,
+            why: "the signals of one trial alone would need gigabytes",
+        });
+    }
+    Ok(())
+}
+
+/// Errors unless `trials <= MAX_TRIALS`.
+pub fn check_trials(trials: usize) -> Result<()> {
+    if trials > MAX_TRIALS {
+        return Err(Error::OverLimit {
+            name: "trials",
+            value: trials as u64,
+            max: MAX_TRIALS as u64,
+            why: "each trial is a whole simulated run of the loop",
+        });
+    }
+    Ok(())
+}
+
+/// Markov parameters whose first is below this fraction of the largest make
+/// the lifted problem ill-posed.
+pub const ILL_POSED_RATIO: f64 = 1e-10;
+
+/// Refuses a loop whose `g_1` is zero, or tiny against the later Markov
+/// parameters (over the first `min(N, 400)`).
+pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<()> {
+    let m = n.clamp(1, 400);
+    let g = nominal.augmented().markov_uff(m);
+    check_finite("Markov parameters of G_d", &g)?;
+    let g1 = g[0];
+    if g1 == 0.0 {
+        return Err(Error::ZeroFirstMarkov { g1 });
+    }
+    let g_max = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if g1.abs() < ILL_POSED_RATIO * g_max {
+        let sv = crate::toeplitz::LowerToeplitz::new(g)
+            .dense()
+            .singular_values()
+            .map_err(|_| Error::Numerical("SVD of G_d did not converge"))?;
+        let cond = if sv[m - 1] > 0.0 {
+            sv[0] / sv[m - 1]
+        } else {
+            f64::INFINITY
+        };
+        return Err(Error::IllPosed { g1, g_max, m, cond });
+    }
+    Ok(())
+}
+
+/// Builds the learner of `backend` for the loop and reference.
+///
+/// Checks, in this order: the reference (at least two finite samples),
+/// `N <= MAX_SAMPLES`, well-posedness ([`check_well_posed`]), and that the
+/// chosen backend and the run's trial records fit `memory_budget` bytes
+/// (`None`: no limit).
+pub fn build_learner(
+    backend: Backend,
+    nominal: &ClosedLoop,
+    y_d: &[f64],
+    weights: &NoilcWeights,
+    memory_budget: Option<u64>,
+) -> Result<NoilcLearner> {
+    check_reference_len(y_d)?;
+    check_finite("reference y_d", y_d)?;
+    let n = y_d.len() - 1;
+    check_samples(n)?;
+    check_well_posed(nominal, n)?;
+    let all_diagonal = [&weights.q, &weights.r, &weights.s]
+        .iter()
+        .all(|w| w.diagonal(n).is_some());
+    let use_riccati = match backend {
+        Backend::Riccati => true,
+        Backend::Dense => false,
+        Backend::Auto => all_diagonal,
+    };
+    if use_riccati {
+        let bytes = riccati_bytes(n, nominal.augmented().b_ff.len()).saturating_add(run_bytes(n));
+        if let Some(budget) = memory_budget {
+            if bytes > budget {
+                return Err(Error::MemoryBudget {
+                    what: format!("the Riccati backend for N = {n} lifted samples"),
+                    bytes,
+                    budget,
+                });
+            }
+        }
+        return Ok(NoilcLearner::Riccati(RiccatiNoilc::from_loop(
+            nominal,
+            y_d,
+            weights.clone(),
+        )?));
+    }
+    let bytes = dense_bytes(n).saturating_add(run_bytes(n));
+    if let Some(budget) = memory_budget {
+        if bytes > budget {
+            return Err(Error::DenseTooLarge { n, bytes, budget });
+        }
+    }
+    Ok(NoilcLearner::Dense(DenseNoilc::from_loop(
+        nominal,
+        y_d,
+        weights.clone(),
+    )?))
+}

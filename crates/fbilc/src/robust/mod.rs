@@ -1,0 +1,238 @@
+//! Robustness studies of Sections 4.3 and 5.2: measurement noise (Fig. 7), a
+//! real-time step disturbance (Fig. 8) and model uncertainty (4.25)-(4.32)
+//! (Fig. 9), each repeatable over many seeds (Monte Carlo).
+//!
+//! ## Randomness and determinism
+//! Every random signal comes from a ChaCha8 generator seeded with the study's
+//! `seed`, on a stream chosen by what is drawn: Monte Carlo run `r` and trial
+//! `k` use stream `(r << 32) | k` for noise, run `r` uses stream `r` for its
+//! uncertainty draw. Runs are independent of each other and of the thread that
+//! computes them, so results are bit-identical for any thread count (runs
+//! execute in parallel with rayon and are collected in order).
+//!
+//! ## Model uncertainty
+//! The actual system is `G_Lambda = G_d (I + W Lambda)` (4.25) with `W = w I`
+//! and `||Lambda||_2 = lambda_norm <= 1`. Because `G_d` is the closed loop from
+//! `u_ff` to `y`, this is simulated exactly as the nominal closed loop driven
+//! by the perturbed feedforward `(I + w Lambda) u_ff`; the trial record keeps
+//! the commanded `u_ff`. Two structures are offered:
+//! - [`UncertaintyStructure::Diagonal`]: `Lambda = diag(l_i)` with `l_i`
+//!   uniform in `[-1, 1]`, scaled so `max |l_i| = lambda_norm` (a memoryless,
+//!   time-varying gain error).
+//! - [`UncertaintyStructure::Causal`]: `Lambda` lower-triangular Toeplitz of
+//!   the impulse response of a random stable second-order filter (pole radius
+//!   uniform in `[0.5, 0.95]`, angle in `[0, pi]`, random numerator), scaled
+//!   to spectral norm `lambda_norm` (largest singular value of the `N x N`
+//!   matrix), so the uncertain plant is still a causal LTI system.
+//!
+//! The learner always keeps the nominal model.
+//!
+//! ## References
+//! - The paper, Section 4.3, Theorem 4.2.
+//! - D. H. Owens, *Iterative Learning Control: An Optimization Paradigm*,
+//!   Springer 2016, Ch. 9 (robustness of NOILC to multiplicative uncertainty).
+
+mod noise;
+mod stats;
+mod step;
+mod uncertainty;
+
+pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
+pub use stats::Band;
+pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
+pub use uncertainty::{
+    draw_lambda, robust_conditions, run_uncertainty, Lambda, RobustConditions, UncertainPlant,
+    UncertaintyRun, UncertaintyStructure, UncertaintyStudy,
+};
+
+use crate::error::{Error, Result};
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The most Monte Carlo runs a study accepts: each run is a whole learning
+/// experiment, so more than this is a typo, not a study.
+pub const MAX_RUNS: usize = 100_000;
+
+pub(crate) fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+pub(crate) fn check_runs(runs: usize) -> Result<()> {
+    if runs == 0 {
+        return Err(Error::InvalidParameter {
+            name: "runs",
+            reason: "Monte Carlo needs at least one run".into(),
+        });
+    }
+    if runs > MAX_RUNS {
+        return Err(Error::OverLimit {
+            name: "runs",
+            value: runs as u64,
+            max: MAX_RUNS as u64,
+            why: "each Monte Carlo run is a whole learning experiment",
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::{paper_experiment, run_experiment};
+    use crate::lifted::LiftedSystem;
+    use crate::noilc::{DenseNoilc, NoilcWeights};
+    use crate::weights::Weight;
+    use approx::assert_relative_eq;
+    use faer::{Mat, Side};
+
+    #[test]
+    fn noise_is_seeded_and_has_the_requested_std() {
+        let a = gaussian_noise(0.2, 200_000, 7, 3).unwrap();
+        let b = gaussian_noise(0.2, 200_000, 7, 3).unwrap();
+        let c = gaussian_noise(0.2, 200_000, 8, 3).unwrap();
+        let d = gaussian_noise(0.2, 200_000, 7, 4).unwrap();
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        assert_ne!(a, d);
+        let mean = a.iter().sum::<f64>() / a.len() as f64;
+        let std = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (a.len() - 1) as f64).sqrt();
+        // Standard error of the sample std is 0.2 / sqrt(2 * 2e5) = 3.2e-4.
+        assert!((std - 0.2).abs() < 2e-3, "{std}");
+        assert!(mean.abs() < 3e-3, "{mean}");
+        assert_eq!(
+            gaussian_noise(-0.1, 3, 0, 0).unwrap_err().to_string(),
+            "invalid noise std: must be finite and >= 0, got -0.1"
+        );
+    }
+
+    #[test]
+    fn lambda_has_the_requested_norm_and_is_causal() {
+        for s in [UncertaintyStructure::Diagonal, UncertaintyStructure::Causal] {
+            let l = draw_lambda(s, 120, 0.67, 11, 0).unwrap();
+            assert_relative_eq!(l.norm().unwrap(), 0.67, max_relative = 1e-12);
+            let m = l.dense();
+            for i in 0..120 {
+                for j in i + 1..120 {
+                    assert_eq!(m[(i, j)], 0.0);
+                }
+            }
+        }
+        assert_eq!(
+            draw_lambda(UncertaintyStructure::Diagonal, 5, 1.5, 0, 0)
+                .unwrap_err()
+                .to_string(),
+            "invalid uncertainty norm ||Lambda||: must lie in [0, 1] (Section 4.3), got 1.5"
+        );
+    }
+
+    /// (4.26) by the formula equals ||L_u - L_e G_Lambda||_2 with explicitly
+    /// formed gains (3.6) and G_Lambda = G_d (I + W Lambda) (4.25).
+    #[test]
+    fn condition_4_26_two_ways() {
+        let n: usize = 60;
+        let markov: Vec<f64> = (0..n)
+            .map(|i| 0.2 * 0.93f64.powi(i as i32) + 0.02)
+            .collect();
+        let lifted = LiftedSystem::from_parts(markov, vec![0.0; n], 0.01).unwrap();
+        let learner = DenseNoilc::new(lifted, NoilcWeights::paper()).unwrap();
+        let lambda = draw_lambda(UncertaintyStructure::Causal, n, 0.67, 5, 0).unwrap();
+        let w = 0.53;
+        let got = robust_conditions(&learner, w, &lambda).unwrap();
+        let g = learner.lifted().dense();
+        let gtqg = g.transpose() * &g;
+        let mut lu = &gtqg + Weight::Scalar(0.1).to_dense(n);
+        learner.solve_in_place(lu.as_mut());
+        let mut le = g.transpose().to_owned();
+        learner.solve_in_place(le.as_mut());
+        let g_lambda = &g * (Mat::<f64>::identity(n, n) + lambda.dense() * faer::Scale(w));
+        let direct = (&lu - &le * &g_lambda).singular_values().unwrap()[0];
+        assert_relative_eq!(got.c426, direct, max_relative = 1e-9);
+        // (4.28) with S = 0.01 I: eigenvalues of (A + sI)^{-1} A W are w lambda / (lambda + s).
+        let ev = gtqg.self_adjoint_eigenvalues(Side::Lower).unwrap();
+        let lmax = ev[ev.len() - 1];
+        assert_relative_eq!(
+            got.c428.unwrap(),
+            w * lmax / (lmax + 0.01),
+            max_relative = 1e-9
+        );
+    }
+
+    #[test]
+    fn zero_uncertainty_reproduces_the_core_run_exactly() {
+        let mut exp = paper_experiment();
+        exp.trials = 4;
+        let core = run_experiment(&exp, &mut ()).unwrap();
+        let study = UncertaintyStudy {
+            lambda_norm: 0.0,
+            w_norm: 0.53,
+            structure: UncertaintyStructure::Causal,
+            seed: 1,
+            r_values: vec![0.1],
+            runs: 2,
+        };
+        let res = run_uncertainty(&exp, &study, &|| ()).unwrap();
+        assert_eq!(res[0].rmse[0], core.solution.rmse());
+        assert_eq!(res[0].rmse[1], core.solution.rmse());
+    }
+
+    #[test]
+    fn monte_carlo_is_deterministic_for_any_thread_count() {
+        let mut exp = paper_experiment();
+        exp.trials = 3;
+        let study = NoiseStudy {
+            std: 0.2,
+            seed: 42,
+            runs: 6,
+        };
+        let pool = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+        };
+        let one = pool(1).install(|| run_noise(&exp, &study, &|| ()).unwrap());
+        let two = pool(2).install(|| run_noise(&exp, &study, &|| ()).unwrap());
+        assert_eq!(one.rmse, two.rmse);
+        assert_ne!(
+            one.rmse[0], one.rmse[1],
+            "different runs draw different noise"
+        );
+        let other = run_noise(&exp, &NoiseStudy { seed: 43, ..study }, &|| ()).unwrap();
+        assert_ne!(one.rmse, other.rmse);
+        // The true error is below the measured one: the noise itself is not tracked.
+        assert!(one.rmse_true[0][3] < one.rmse[0][3]);
+    }
+
+    #[test]
+    fn step_rejected_within_trial_and_recovered_after() {
+        let exp = paper_experiment();
+        let study = StepStudy {
+            trial: 10,
+            start_time: 3.0,
+            amplitude: 1.0,
+            location: DisturbanceLocation::Output,
+        };
+        let res = run_step(&exp, &study).unwrap();
+        assert_eq!(res.start_sample, 300);
+        assert_eq!(
+            res.records.iter().map(|r| r.0).collect::<Vec<_>>(),
+            vec![10, 11, 12]
+        );
+        let rmse: Vec<f64> = res.stats.iter().map(|s| s.rmse).collect();
+        assert!(rmse[10] > 10.0 * rmse[9], "the step shows: {rmse:?}");
+        assert!(
+            rmse[12] < rmse[10] && rmse[20] < 2.0 * rmse[9],
+            "recovers: {rmse:?}"
+        );
+        let bad = StepStudy {
+            start_time: 12.0,
+            ..study
+        };
+        assert_eq!(
+            run_step(&exp, &bad).unwrap_err().to_string(),
+            "invalid start_time: must lie inside the trial [0, 10] s, got 12"
+        );
+    }
+}

@@ -1,0 +1,141 @@
+//! Measurement noise on every trial (Fig. 7).
+
+use super::{check_runs, rng, Band};
+use crate::closed_loop::Disturbances;
+use crate::error::{Error, Result};
+use crate::experiment::{prepare, run_task, Experiment, TaskOutcome};
+use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::runner::{run_ilc, IlcSolution, SimulatedPlant};
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+
+/// `len` samples of zero-mean Gaussian noise with standard deviation `std`.
+pub fn gaussian_noise(std: f64, len: usize, seed: u64, stream: u64) -> Result<Vec<f64>> {
+    if !(std.is_finite() && std >= 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "noise std",
+            reason: format!("must be finite and >= 0, got {std}"),
+        });
+    }
+    let normal = Normal::new(0.0, std).map_err(|e| Error::InvalidParameter {
+        name: "noise std",
+        reason: e.to_string(),
+    })?;
+    let mut r = rng(seed, stream);
+    Ok((0..len).map(|_| normal.sample(&mut r)).collect())
+}
+
+fn noise_stream(run: usize, trial: usize) -> u64 {
+    ((run as u64) << 32) | trial as u64
+}
+
+/// Measurement noise on every trial (Fig. 7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseStudy {
+    /// Standard deviation of the output noise (the paper: 0.2).
+    pub std: f64,
+    /// Base seed.
+    pub seed: u64,
+    /// Monte Carlo runs (run 0 is the one shown in plots).
+    pub runs: usize,
+}
+
+impl NoiseStudy {
+    /// Checks the settings: `std` finite and `>= 0`, `1 <= runs <= MAX_RUNS`.
+    pub fn check(&self) -> Result<()> {
+        if !(self.std.is_finite() && self.std >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "std",
+                reason: format!("must be finite and >= 0, got {}", self.std),
+            });
+        }
+        check_runs(self.runs)
+    }
+}
+
+/// Outcome of [`run_noise`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseResult {
+    /// RMSE of the measured error per trial, one series per run.
+    pub rmse: Vec<Vec<f64>>,
+    /// RMSE of the true (noise-free) error per trial, one series per run.
+    pub rmse_true: Vec<Vec<f64>>,
+    /// Mean, min and max of `rmse` per trial.
+    pub band: Band,
+    /// Mean, min and max of `rmse_true` per trial.
+    pub band_true: Band,
+    /// Learning run 0 in full.
+    pub run0: IlcSolution,
+    /// Algorithm 2 on run 0's noisy last trial.
+    pub learned: std::result::Result<LearnedPid, Error>,
+    /// The initial PID on the known task, with noise (stream of run 0, trial `kappa + 1`).
+    pub initial_pid: TaskOutcome,
+    /// The learned PID on the known task with the same noise, when the fit succeeded.
+    pub learned_pid: Option<TaskOutcome>,
+}
+
+/// Runs the learning experiment with Gaussian measurement noise on every trial.
+pub fn run_noise(
+    exp: &Experiment,
+    study: &NoiseStudy,
+    progress: &(dyn Fn() + Sync),
+) -> Result<NoiseResult> {
+    study.check()?;
+    let (learner, analysis, actual) = prepare(exp)?;
+    let ts = exp.nominal.ts();
+    let y_d = exp.reference.sample(ts)?;
+    let len = y_d.len();
+    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
+    let one = |run: usize| -> Result<IlcSolution> {
+        let mut plant =
+            SimulatedPlant::new(actual.clone(), y_d.clone())?.with_disturbances(|k| Disturbances {
+                noise: Some(
+                    gaussian_noise(study.std, len, study.seed, noise_stream(run, k))
+                        .expect("std validated"),
+                ),
+                ..Disturbances::none()
+            });
+        let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut ())?;
+        progress();
+        Ok(sol)
+    };
+    let sols: Vec<IlcSolution> = (0..study.runs)
+        .into_par_iter()
+        .map(one)
+        .collect::<Result<_>>()?;
+    let rmse: Vec<Vec<f64>> = sols.iter().map(|s| s.rmse()).collect();
+    let rmse_true: Vec<Vec<f64>> = sols
+        .iter()
+        .map(|s| s.stats.iter().map(|t| t.rmse_true).collect())
+        .collect();
+    let band = Band::of(&rmse)?;
+    let band_true = Band::of(&rmse_true)?;
+    let Some(run0) = sols.into_iter().next() else {
+        return Err(Error::Numerical("no Monte Carlo run was computed"));
+    };
+    let learned = learned_pid_literal(&exp.actual, &run0.last);
+    let task_noise = Disturbances {
+        noise: Some(gaussian_noise(
+            study.std,
+            len,
+            study.seed,
+            noise_stream(0, exp.trials + 1),
+        )?),
+        ..Disturbances::none()
+    };
+    let initial_pid = run_task(&exp.actual, exp.pid, &y_d, None, &task_noise)?;
+    let learned_pid = match &learned {
+        Ok(l) => Some(run_task(&exp.actual, l.fit.gains, &y_d, None, &task_noise)?),
+        Err(_) => None,
+    };
+    Ok(NoiseResult {
+        rmse,
+        rmse_true,
+        band,
+        band_true,
+        run0,
+        learned,
+        initial_pid,
+        learned_pid,
+    })
+}

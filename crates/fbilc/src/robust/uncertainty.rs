@@ -1,0 +1,387 @@
+//! Model uncertainty `G_d (I + W Lambda)` (4.25)-(4.32) (Fig. 9).
+
+use super::{check_runs, rng, Band};
+use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
+use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
+use crate::experiment::{prepare, Experiment};
+use crate::learn::Learner;
+use crate::learn::{build_learner, dense_bytes, NoilcLearner};
+use crate::lifted::LiftedSystem;
+use crate::noilc::{DenseNoilc, NoilcWeights};
+use crate::runner::{run_ilc, TrialPlant};
+use crate::toeplitz::LowerToeplitz;
+use crate::weights::Weight;
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+use rand_distr::{Distribution, Uniform};
+use rayon::prelude::*;
+
+/// How `Lambda` is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UncertaintyStructure {
+    /// Diagonal: a time-varying memoryless gain error.
+    Diagonal,
+    /// Causal lower-triangular Toeplitz: a random stable LTI filter.
+    Causal,
+}
+
+/// A drawn uncertainty factor `Lambda`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Lambda {
+    /// `diag(l)`.
+    Diagonal(Vec<f64>),
+    /// Lower-triangular Toeplitz of the impulse response `h_0..h_{N-1}`.
+    Toeplitz(LowerToeplitz),
+}
+
+impl Lambda {
+    /// Size `N`.
+    pub fn n(&self) -> usize {
+        match self {
+            Lambda::Diagonal(l) => l.len(),
+            Lambda::Toeplitz(t) => t.n(),
+        }
+    }
+
+    /// `Lambda u`; errors unless `u` has `N` finite entries.
+    pub fn apply(&self, u: &[f64]) -> Result<Vec<f64>> {
+        check_len("operand of Lambda", u, self.n())?;
+        check_finite("operand of Lambda", u)?;
+        Ok(match self {
+            Lambda::Diagonal(l) => u.iter().zip(l).map(|(a, b)| a * b).collect(),
+            Lambda::Toeplitz(t) => t.apply_unchecked(u),
+        })
+    }
+
+    /// The dense `N x N` matrix.
+    pub fn dense(&self) -> Mat<f64> {
+        match self {
+            Lambda::Diagonal(l) => {
+                Mat::from_fn(l.len(), l.len(), |i, j| if i == j { l[i] } else { 0.0 })
+            }
+            Lambda::Toeplitz(t) => t.dense(),
+        }
+    }
+
+    /// Spectral norm.
+    pub fn norm(&self) -> Result<f64> {
+        match self {
+            Lambda::Diagonal(l) => Ok(l.iter().fold(0.0, |m, v| m.max(v.abs()))),
+            Lambda::Toeplitz(t) => t.spectral_norm(),
+        }
+    }
+}
+
+/// Draws `Lambda` of size `n` with spectral norm `norm` (see the module docs).
+pub fn draw_lambda(
+    structure: UncertaintyStructure,
+    n: usize,
+    norm: f64,
+    seed: u64,
+    stream: u64,
+) -> Result<Lambda> {
+    if !(norm.is_finite() && (0.0..=1.0).contains(&norm)) {
+        return Err(Error::InvalidParameter {
+            name: "uncertainty norm ||Lambda||",
+            reason: format!("must lie in [0, 1] (Section 4.3), got {norm}"),
+        });
+    }
+    let mut r = rng(seed, stream);
+    let unit = Uniform::new_inclusive(-1.0, 1.0).expect("valid range");
+    let raw = match structure {
+        UncertaintyStructure::Diagonal => {
+            Lambda::Diagonal((0..n).map(|_| unit.sample(&mut r)).collect())
+        }
+        UncertaintyStructure::Causal => {
+            let radius = 0.5 + 0.45 * (unit.sample(&mut r) + 1.0) / 2.0;
+            let angle = std::f64::consts::PI * (unit.sample(&mut r) + 1.0) / 2.0;
+            let (b0, b1) = (unit.sample(&mut r), unit.sample(&mut r));
+            let (a1, a2) = (2.0 * radius * angle.cos(), -radius * radius);
+            // h = impulse response of (b0 + b1 z^-1) / (1 - a1 z^-1 - a2 z^-2).
+            let mut h = vec![0.0; n];
+            for t in 0..n {
+                let x = if t == 0 {
+                    b0
+                } else if t == 1 {
+                    b1
+                } else {
+                    0.0
+                };
+                let y1 = if t >= 1 { h[t - 1] } else { 0.0 };
+                let y2 = if t >= 2 { h[t - 2] } else { 0.0 };
+                h[t] = x + a1 * y1 + a2 * y2;
+            }
+            Lambda::Toeplitz(LowerToeplitz::new(h))
+        }
+    };
+    let raw_norm = raw.norm()?;
+    if raw_norm == 0.0 || norm == 0.0 {
+        return Ok(match raw {
+            Lambda::Diagonal(l) => Lambda::Diagonal(vec![0.0; l.len()]),
+            Lambda::Toeplitz(t) => Lambda::Toeplitz(LowerToeplitz::new(vec![0.0; t.n()])),
+        });
+    }
+    let k = norm / raw_norm;
+    Ok(match raw {
+        Lambda::Diagonal(l) => Lambda::Diagonal(l.iter().map(|v| v * k).collect()),
+        Lambda::Toeplitz(t) => Lambda::Toeplitz(LowerToeplitz::new(
+            t.first_column().iter().map(|v| v * k).collect(),
+        )),
+    })
+}
+
+/// The actual system `G_d (I + w Lambda)` of (4.25) as a trial plant.
+pub struct UncertainPlant {
+    loop_: ClosedLoop,
+    y_d: Vec<f64>,
+    w: f64,
+    lambda: Lambda,
+}
+
+impl UncertainPlant {
+    /// The `loop_` tracking `y_d(0..N)`, with input-multiplicative
+    /// uncertainty `w Lambda`; errors unless `Lambda` is `N x N` and `w`,
+    /// `y_d` are finite.
+    pub fn new(loop_: ClosedLoop, y_d: Vec<f64>, w: f64, lambda: Lambda) -> Result<Self> {
+        check_reference_len(&y_d)?;
+        check_finite("reference y_d", &y_d)?;
+        check_finite("uncertainty weight w", &[w])?;
+        let n = y_d.len() - 1;
+        if lambda.n() != n {
+            return Err(Error::DimensionMismatch {
+                what: "Lambda (N x N, N = reference samples - 1)",
+                expected: n,
+                found: lambda.n(),
+            });
+        }
+        Ok(Self {
+            loop_,
+            y_d,
+            w,
+            lambda,
+        })
+    }
+}
+
+impl TrialPlant for UncertainPlant {
+    fn n(&self) -> usize {
+        self.y_d.len() - 1
+    }
+
+    fn run_trial(&mut self, _trial: usize, u_ff: &[f64]) -> Result<TrialRecord> {
+        let perturbation = self.lambda.apply(u_ff)?;
+        let perturbed: Vec<f64> = u_ff
+            .iter()
+            .zip(&perturbation)
+            .map(|(u, p)| u + self.w * p)
+            .collect();
+        let mut rec = self
+            .loop_
+            .simulate(&self.y_d, &perturbed, &Disturbances::none())?;
+        for t in 0..rec.len() {
+            rec.u_ff[t] = u_ff[t.min(u_ff.len() - 1)];
+            rec.u[t] = rec.u_ff[t] + rec.u_fb[t];
+        }
+        Ok(rec)
+    }
+}
+
+/// Model-uncertainty study (Fig. 9).
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncertaintyStudy {
+    /// `||Lambda||` (the paper: 0.67).
+    pub lambda_norm: f64,
+    /// `||W||`, with `W = w I` (the paper: 0.53).
+    pub w_norm: f64,
+    /// Structure of `Lambda`.
+    pub structure: UncertaintyStructure,
+    /// Base seed.
+    pub seed: u64,
+    /// Values `r` of `R = r I` to run (the paper shows several).
+    pub r_values: Vec<f64>,
+    /// Monte Carlo runs (draws of `Lambda`); run 0's draw is the one the
+    /// conditions (4.26) and (4.28) are reported for.
+    pub runs: usize,
+}
+
+/// The robust-convergence quantities for one `R`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobustConditions {
+    /// `||L_u - L_e G_Lambda||_2` (4.26), for run 0's `Lambda`.
+    pub c426: f64,
+    /// `||(G_d^T Q G_d + S)^{-1} G_d^T Q G_d W||_2` (4.28); `None` when
+    /// `G_d^T Q G_d + S` is singular.
+    pub c428: Option<f64>,
+}
+
+/// Outcome for one `R`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncertaintyRun {
+    /// The `r` of `R = r I`.
+    pub r: f64,
+    /// RMSE per trial, one series per run.
+    pub rmse: Vec<Vec<f64>>,
+    /// Mean, min and max of `rmse` per trial.
+    pub band: Band,
+    /// Conditions for run 0's draw; `None` when the dense lifted matrices
+    /// are over the memory budget.
+    pub conditions: Option<RobustConditions>,
+    /// Nominal beta (4.27) for this R (`None` likewise).
+    pub beta: Option<f64>,
+}
+
+/// `||L_u - L_e G_Lambda||_2 = ||M^{-1} (R - G_d^T Q G_d Delta)||_2` with
+/// `Delta = w Lambda` ((4.29), first line), and (4.28).
+pub fn robust_conditions(
+    learner: &DenseNoilc,
+    w: f64,
+    lambda: &Lambda,
+) -> Result<RobustConditions> {
+    let n = learner.n();
+    let weights = learner.weights();
+    let gtqg = learner.gtqg();
+    let gtqg_delta = match lambda {
+        Lambda::Diagonal(l) => Mat::from_fn(n, n, |i, j| gtqg[(i, j)] * w * l[j]),
+        Lambda::Toeplitz(t) => &gtqg * (t.dense() * faer::Scale(w)),
+    };
+    let mut x = weights.r.to_dense(n) - gtqg_delta;
+    learner.solve_in_place(x.as_mut());
+    let c426 = x
+        .singular_values()
+        .map_err(|_| Error::Numerical("SVD for (4.26) did not converge"))?[0];
+    let a = &gtqg + weights.s.to_dense(n);
+    let c428 = match a.llt(Side::Lower) {
+        Ok(llt) => {
+            let mut y = gtqg.clone() * faer::Scale(w);
+            llt.solve_in_place(y.as_mut());
+            Some(
+                y.singular_values()
+                    .map_err(|_| Error::Numerical("SVD for (4.28) did not converge"))?[0],
+            )
+        }
+        Err(_) => None,
+    };
+    Ok(RobustConditions { c426, c428 })
+}
+
+impl UncertaintyStudy {
+    /// Checks the settings: `0 <= lambda_norm <= 1` (Section 4.3),
+    /// `w_norm` finite and `>= 0`, one or more finite `r >= 0`, and
+    /// `1 <= runs <= MAX_RUNS`.
+    pub fn check(&self) -> Result<()> {
+        if !(self.lambda_norm.is_finite() && (0.0..=1.0).contains(&self.lambda_norm)) {
+            return Err(Error::InvalidParameter {
+                name: "lambda_norm",
+                reason: format!(
+                    "must lie in [0, 1] (||Lambda|| <= 1, Section 4.3), got {}",
+                    self.lambda_norm
+                ),
+            });
+        }
+        if !(self.w_norm.is_finite() && self.w_norm >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "w_norm",
+                reason: format!("must be finite and >= 0, got {}", self.w_norm),
+            });
+        }
+        if self.r_values.is_empty() {
+            return Err(Error::InvalidParameter {
+                name: "r_values",
+                reason: "give at least one R".into(),
+            });
+        }
+        for (i, r) in self.r_values.iter().enumerate() {
+            crate::weights::Weight::Scalar(*r)
+                .validate("R", 1)
+                .map_err(|e| Error::InvalidParameter {
+                    name: "r_values",
+                    reason: format!("entry {i}: {e}"),
+                })?;
+        }
+        check_runs(self.runs)
+    }
+}
+
+/// Runs the uncertain plant for every `R` and every draw of `Lambda`.
+///
+/// The learner is built from the nominal model with the experiment's backend
+/// rules ([`build_learner`]: well-posedness, memory budget); the uncertain
+/// plant is the experiment's *actual* plant with the perturbation (4.25). The
+/// conditions (4.26)/(4.28) need the dense lifted matrices and are computed
+/// when the dense backend fits the memory budget (else `None`).
+pub fn run_uncertainty(
+    exp: &Experiment,
+    study: &UncertaintyStudy,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<UncertaintyRun>> {
+    study.check()?;
+    let (_, analysis, actual) = prepare(exp)?;
+    let ts = exp.nominal.ts();
+    let y_d = exp.reference.sample(ts)?;
+    let n = analysis.n;
+    let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
+    let dense_fits = exp.memory_budget.is_none_or(|b| dense_bytes(n) <= b);
+    let lifted = if dense_fits {
+        Some(LiftedSystem::from_loop(&nominal, &y_d)?)
+    } else {
+        None
+    };
+    let lambdas: Vec<Lambda> = (0..study.runs)
+        .into_par_iter()
+        .map(|run| {
+            draw_lambda(
+                study.structure,
+                n,
+                study.lambda_norm,
+                study.seed,
+                run as u64,
+            )
+        })
+        .collect::<Result<_>>()?;
+    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; n]);
+    study
+        .r_values
+        .par_iter()
+        .map(|&r| {
+            let weights = NoilcWeights {
+                r: Weight::Scalar(r),
+                ..exp.weights.clone()
+            };
+            let learner = build_learner(exp.backend, &nominal, &y_d, &weights, exp.memory_budget)?;
+            let dense = match (&learner, &lifted) {
+                (NoilcLearner::Dense(_), _) => None,
+                (_, Some(l)) => Some(DenseNoilc::new(l.clone(), weights.clone())?),
+                (_, None) => None,
+            };
+            let dense_ref = match &learner {
+                NoilcLearner::Dense(d) => Some(d),
+                _ => dense.as_ref(),
+            };
+            let conditions = dense_ref
+                .map(|d| robust_conditions(d, study.w_norm, &lambdas[0]))
+                .transpose()?;
+            let beta = dense_ref.map(|d| d.beta()).transpose()?;
+            let rmse = lambdas
+                .par_iter()
+                .map(|lambda| {
+                    let mut plant = UncertainPlant::new(
+                        actual.clone(),
+                        y_d.clone(),
+                        study.w_norm,
+                        lambda.clone(),
+                    )?;
+                    let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut ())?;
+                    progress();
+                    Ok(sol.rmse())
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(UncertaintyRun {
+                r,
+                band: Band::of(&rmse)?,
+                rmse,
+                conditions,
+                beta,
+            })
+        })
+        .collect()
+}
