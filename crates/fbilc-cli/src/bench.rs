@@ -89,6 +89,7 @@ fn run_one(backend: Backend, n: usize, trials: usize, budget: u64) -> Result<(Be
 
 pub fn bench(backend: &str, n: usize, trials: usize, json: bool, compare: bool) -> Result<()> {
     let budget = crate::config::default_dense_budget();
+    fbilc::learn::check_trials(trials).map_err(|e| anyhow::anyhow!("--trials: {e}"))?;
     if compare {
         let (d, ud) = run_one(Backend::Dense, n, trials, budget)?;
         let (r, ur) = run_one(Backend::Riccati, n, trials, budget)?;

@@ -554,15 +554,20 @@ pub enum BackendSpec {
     Auto,
 }
 
-/// Half of `MemTotal` from /proc/meminfo, or 8 GiB where that cannot be read.
-pub fn default_dense_budget() -> u64 {
+/// `MemTotal` from /proc/meminfo in bytes, or 16 GiB where that cannot be read.
+pub fn physical_memory() -> u64 {
     let total_kib = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
         t.lines()
             .find(|l| l.starts_with("MemTotal:"))
             .and_then(|l| l.split_whitespace().nth(1))
             .and_then(|v| v.parse::<u64>().ok())
     });
-    total_kib.map_or(8 << 30, |k| k * 1024 / 2)
+    total_kib.map_or(16 << 30, |k| k.saturating_mul(1024))
+}
+
+/// The memory budget when the experiment sets none: half the physical memory.
+pub fn default_dense_budget() -> u64 {
+    physical_memory() / 2
 }
 
 #[derive(Debug, Deserialize)]
@@ -648,9 +653,17 @@ impl ExperimentFile {
         let table = resolve(text, origin, dir)?;
         let resolved = toml::to_string(&table)
             .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
-        // Parse text, not the table, so errors keep their line and column.
-        let file = toml::from_str(&resolved)
-            .with_context(|| format!("{origin}: invalid experiment file"))?;
+        // Parse text, not the table, so errors keep their line and column:
+        // the file's own when it extends nothing.
+        let file = if text.contains("extends")
+            && toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("extends"))
+        {
+            toml::from_str(&resolved).with_context(|| {
+                format!("{origin}: invalid experiment file (lines of the experiment resolved from its `extends` chain)")
+            })?
+        } else {
+            toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?
+        };
         Ok((file, resolved))
     }
 
@@ -729,10 +742,12 @@ impl ExperimentFile {
             step.check(reference.duration(), self.learning.trials)
                 .map_err(|e| at("step_disturbance", e))?;
         }
+        // A budget above the machine's memory would let an allocation fail
+        // (an abort, not an error): the budget is at most the physical memory.
         let memory_budget = match self.learning.memory_budget_mib {
             None => default_dense_budget(),
             Some(m) => match m.checked_mul(1 << 20) {
-                Some(b) if m >= 1 => b,
+                Some(b) if m >= 1 => b.min(physical_memory()),
                 _ => bail!(
                     "learning.memory_budget_mib: must lie in [1, {}] MiB, got {m}",
                     u64::MAX >> 20

@@ -2,104 +2,12 @@
 //! driven from an external simulator, against `fbilc run`; bad inputs; crash
 //! and lock safety.
 
+mod common;
+
+use common::*;
 use fbilc::prelude::*;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn fbilc_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fbilc"));
-    c.args(args).current_dir(repo_root());
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("the binary runs")
-}
-
-fn fbilc(args: &[&str]) -> Output {
-    fbilc_env(args, &[])
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn paper_config() -> PathBuf {
-    repo_root().join("configs/paper-nominal.toml")
-}
-
-/// The rig: the paper's motor under the initial PID, simulated by the library.
-fn simulate(u_ff: &[f64]) -> TrialRecord {
-    let y_d = reference::paper_known_task().sample(0.01).unwrap();
-    let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-    cl.simulate(&y_d, u_ff, &Disturbances::none()).unwrap()
-}
-
-fn write_trial(path: &Path, rec: &TrialRecord, with_u_ff: bool, with_y_d: bool) {
-    let mut text = String::from("t,y");
-    if with_u_ff {
-        text.push_str(",u_ff");
-    }
-    if with_y_d {
-        text.push_str(",y_d");
-    }
-    text.push('\n');
-    for k in 0..rec.len() {
-        text.push_str(&format!("{},{}", k as f64 * 0.01, rec.y[k]));
-        if with_u_ff {
-            text.push_str(&format!(",{}", rec.u_ff[k]));
-        }
-        if with_y_d {
-            text.push_str(&format!(",{}", rec.y_d[k]));
-        }
-        text.push('\n');
-    }
-    std::fs::write(path, text).unwrap();
-}
-
-fn read_feedforward(path: &Path) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    assert!(lines
-        .next()
-        .unwrap()
-        .starts_with("# fbilc feedforward for trial "));
-    assert_eq!(lines.next(), Some("t,u_ff"));
-    lines
-        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
-        .collect()
-}
-
-fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        // The lock file holds nothing (the lock is the kernel's); it is
-        // created on first use.
-        .filter(|e| e.file_type().unwrap().is_file() && e.file_name() != "lock")
-        .map(|e| {
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
-}
-
-fn init_state(dir: &Path) {
-    let out = fbilc(&["init", "--config", s(&paper_config()), "--state", s(dir)]);
-    assert!(out.status.success(), "{}", stderr(&out));
-}
+use std::process::Command;
 
 #[test]
 fn rig_workflow_reproduces_the_in_process_run() {
