@@ -456,7 +456,7 @@ fn hostile_experiment_files() {
         ("r = 1e308", paper.replace("r = 0.1", "r = 1e308"), "beyond the magnitude bound"),
         ("s = 1e-300", paper.replace("s = 0.01", "s = 1e-300"), "zero or of magnitude at least 1e-150"),
         ("q negative diagonal", paper.replace("q = 1.0", "q = [-1.0]"), "weights: Q: expected 1000 entries"),
-        ("ZOH overflow", paper.replace(motor, "kind = \"continuous\"\na = [[1e10]]\nb = [1.0]\nc = [1.0]\nts = 1e12"), "exp(Ts A) would need"),
+        ("ZOH overflow", paper.replace(motor, "kind = \"continuous\"\na = [[1e15]]\nb = [1.0]\nc = [1.0]\nts = 1e6"), "exp(Ts A) would need"),
         ("model entry huge", paper.replace(motor, "kind = \"discrete\"\na = [[1e200]]\nb = [1.0]\nc = [1.0]\nts = 0.01"), "A: entry 0 is 1e200, beyond the magnitude bound"),
         ("B of the wrong length", paper.replace(motor, "kind = \"discrete\"\na = [[0.5, 0.0], [0.0, 0.5]]\nb = [1.0, 0.0, 0.0]\nc = [1.0, 0.0]\nts = 0.01"), "B: expected 2 entries, found 3"),
         ("A not square", paper.replace(motor, "kind = \"discrete\"\na = [[0.5, 0.0], [0.0]]\nb = [1.0, 0.0]\nc = [1.0, 0.0]\nts = 0.01"), "A: must be square"),

@@ -236,16 +236,26 @@ pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<
     }
 }
 
-/// Errors unless `ts` is a positive, finite sample time.
+/// The shortest and the longest sample times accepted, seconds.
+pub const TS_RANGE: (f64, f64) = (1e-9, 1e9);
+
+/// Errors unless `ts` is a positive, finite sample time within
+/// [`TS_RANGE`] (outside it the PID's `e / Ts` and `Ts e` terms leave the
+/// range where fbilc's magnitude bound keeps sums of squares finite).
 pub(crate) fn check_ts(ts: f64) -> Result<()> {
-    if ts.is_finite() && ts > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter {
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(Error::InvalidParameter {
             name: "sample time Ts",
             reason: format!("must be positive and finite, got {ts}"),
-        })
+        });
     }
+    if !(TS_RANGE.0..=TS_RANGE.1).contains(&ts) {
+        return Err(Error::InvalidParameter {
+            name: "sample time Ts",
+            reason: format!("must lie in [1e-9, 1e9] s, got {ts:e}"),
+        });
+    }
+    Ok(())
 }
 
 /// Errors unless a reference has the `N + 1 >= 2` samples of a trial.

@@ -84,6 +84,19 @@ pub fn fit_pid(u: &[f64], e: &[f64], ts: f64) -> Result<PidFit> {
     check_finite("input u", u)?;
     check_finite("error e", e)?;
     let phi = information_matrix(e, ts);
+    for r in 0..phi.nrows() {
+        for c in 0..3 {
+            if !phi[(r, c)].is_finite() {
+                return Err(Error::InvalidParameter {
+                    name: "fit data",
+                    reason: format!(
+                        "the information matrix (3.15) overflows at row {} (the error is too large for Ts = {ts})",
+                        r + 1
+                    ),
+                });
+            }
+        }
+    }
     let sv = phi
         .singular_values()
         .map_err(|_| Error::Numerical("SVD of phi did not converge"))?;

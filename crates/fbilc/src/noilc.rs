@@ -141,13 +141,29 @@ impl DenseNoilc {
         })
     }
 
-    /// `X <- M^{-1} X` for a block of right-hand sides.
-    pub fn solve_in_place(&self, x: faer::MatMut<'_, f64>) {
+    /// `X <- M^{-1} X` for a block of right-hand sides; errors unless `X`
+    /// has `N` rows.
+    pub fn solve_in_place(&self, x: faer::MatMut<'_, f64>) -> Result<()> {
+        if x.nrows() != self.n() {
+            return Err(Error::DimensionMismatch {
+                what: "right-hand sides of M^-1 X (rows)",
+                expected: self.n(),
+                found: x.nrows(),
+            });
+        }
         self.llt.solve_in_place(x);
+        Ok(())
     }
 
-    /// `M^{-1} x` using the stored factorisation.
-    pub fn solve(&self, x: &[f64]) -> Vec<f64> {
+    /// `M^{-1} x` using the stored factorisation; errors unless `x` has `N`
+    /// finite entries.
+    pub fn solve(&self, x: &[f64]) -> Result<Vec<f64>> {
+        check_len("right-hand side of M^-1 x", x, self.n())?;
+        check_finite("right-hand side of M^-1 x", x)?;
+        Ok(self.solve_unchecked(x))
+    }
+
+    fn solve_unchecked(&self, x: &[f64]) -> Vec<f64> {
         let mut col = Col::from_fn(x.len(), |i| x[i]);
         self.llt.solve_in_place(col.as_mat_mut());
         col.iter().copied().collect()
@@ -229,7 +245,7 @@ impl Learner for DenseNoilc {
             .apply_transpose_unchecked(&self.weights.q.apply_unchecked(e));
         let su = self.weights.s.apply_unchecked(u_ff);
         let rhs: Vec<f64> = gtqe.iter().zip(&su).map(|(a, b)| a - b).collect();
-        let step = self.solve(&rhs);
+        let step = self.solve_unchecked(&rhs);
         let next: Vec<f64> = u_ff.iter().zip(&step).map(|(u, du)| u + du).collect();
         check_finite("NOILC update", &next)?;
         Ok(next)

@@ -143,9 +143,9 @@ mod tests {
         let g = learner.lifted().dense();
         let gtqg = g.transpose() * &g;
         let mut lu = &gtqg + Weight::Scalar(0.1).to_dense(n);
-        learner.solve_in_place(lu.as_mut());
+        learner.solve_in_place(lu.as_mut()).unwrap();
         let mut le = g.transpose().to_owned();
-        learner.solve_in_place(le.as_mut());
+        learner.solve_in_place(le.as_mut()).unwrap();
         let g_lambda = &g * (Mat::<f64>::identity(n, n) + lambda.dense() * faer::Scale(w));
         let direct = (&lu - &le * &g_lambda).singular_values().unwrap()[0];
         assert_relative_eq!(got.c426, direct, max_relative = 1e-9);

@@ -245,7 +245,7 @@ pub fn robust_conditions(
         Lambda::Toeplitz(t) => &gtqg * (t.dense() * faer::Scale(w)),
     };
     let mut x = weights.r.to_dense(n) - gtqg_delta;
-    learner.solve_in_place(x.as_mut());
+    learner.solve_in_place(x.as_mut())?;
     let c426 = x
         .singular_values()
         .map_err(|_| Error::Numerical("SVD for (4.26) did not converge"))?[0];

@@ -1,0 +1,185 @@
+//! Every public function that takes data returns `Err` for bad data, never
+//! panics: random lengths, NaN, infinities and huge values (beyond the
+//! magnitude bound 1e150) given to each, as a rig driver could.
+
+use fbilc::baselines::{ift_gradient, run_ift, run_pid_ilc, IftSettings, PidIlcSettings};
+use fbilc::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
+use fbilc::constrained::{best_tracking_pid, fit_pid_constrained, FitConstraints, FitOptions};
+use fbilc::fit::{fit_pid, learned_pid_literal};
+use fbilc::learn::{build_learner, Backend, Learner};
+use fbilc::lifted::LiftedSystem;
+use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
+use fbilc::noilc::{DenseNoilc, NoilcWeights};
+use fbilc::pid::{Pid, PidGains};
+use fbilc::riccati::RiccatiNoilc;
+use fbilc::robust::{Band, Lambda, UncertainPlant};
+use fbilc::runner::{run_ilc, SimulatedPlant, TrialPlant};
+use fbilc::toeplitz::LowerToeplitz;
+use fbilc::weights::Weight;
+use proptest::prelude::*;
+
+/// A value that is ordinary most of the time and hostile otherwise.
+fn value() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        6 => -10.0..10.0f64,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(1e200),
+        1 => Just(-1e160),
+        1 => Just(0.0),
+    ]
+}
+
+fn vector(max: usize) -> impl Strategy<Value = Vec<f64>> {
+    proptest::collection::vec(value(), 0..max)
+}
+
+fn bad(v: &[f64]) -> bool {
+    v.iter().any(|x| !x.is_finite() || x.abs() > 1e150)
+}
+
+fn paper_loop() -> ClosedLoop {
+    ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap()
+}
+
+/// A short reference on the paper's loop, N = 30.
+fn y_d() -> Vec<f64> {
+    (0..=30).map(|k| (k as f64 * 0.1).sin()).collect()
+}
+
+/// A record of a user's TrialPlant, possibly malformed.
+struct Hostile(TrialRecord);
+
+impl TrialPlant for Hostile {
+    fn n(&self) -> usize {
+        30
+    }
+    fn run_trial(&mut self, _: usize, _: &[f64]) -> fbilc::Result<TrialRecord> {
+        Ok(self.0.clone())
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn models(a in vector(5), b in vector(4), c in vector(4), d in value(), ts in value()) {
+        let rows: Vec<Vec<f64>> = a.chunks(2).map(|r| r.to_vec()).collect();
+        let disc = DiscreteSs::new(&rows, b.clone(), c.clone(), d, ts);
+        let cont = ContinuousSs::new(&rows, b.clone(), c.clone(), d);
+        if bad(&a) || bad(&b) || bad(&c) || bad(&[d]) {
+            prop_assert!(disc.is_err() && cont.is_err());
+        }
+        if let Ok(cs) = cont {
+            let _ = cs.c2d_zoh(ts);
+        }
+        if let Ok(ds) = disc {
+            let _ = ds.markov(10);
+            let _ = ds.forced_response(&b);
+            let _ = ClosedLoop::new(ds.clone(), PidGains::paper_initial()).and_then(|cl| cl.poles());
+            let _ = fbilc::freq::margins(&ds, PidGains::paper_initial());
+            let _ = fbilc::baselines::ultimate_gain(&ds);
+        }
+    }
+
+    #[test]
+    fn pid_and_simulation(g in vector(4), u in vector(35), y in vector(35), ts in value()) {
+        if g.len() == 3 {
+            let gains = PidGains::new(g[0], g[1], g[2]);
+            let r = gains.check();
+            prop_assert_eq!(r.is_err(), bad(&g));
+            let _ = Pid::new(gains, ts);
+            let _ = ClosedLoop::new(dc_motor::printed_5_3(), gains);
+        }
+        let cl = paper_loop();
+        let dist = Disturbances { noise: Some(u.clone()), output: Some(y.clone()), input: None };
+        let r = cl.simulate(&y, &u, &dist);
+        if bad(&y) || bad(&u) || y.len() < 2 || u.len() + 1 != y.len() {
+            prop_assert!(r.is_err());
+        }
+        let _ = SimulatedPlant::new(cl.clone(), y.clone());
+        let _ = LiftedSystem::from_loop(&cl, &y);
+        let _ = fit_pid(&u, &y, ts);
+        let _ = fbilc::freq::bode(&dc_motor::printed_5_3(), PidGains::paper_initial(), &u);
+    }
+
+    #[test]
+    fn lifted_and_learners(u in vector(35), e in vector(35), w in vector(35), h in vector(35)) {
+        let cl = paper_loop();
+        let lifted = LiftedSystem::from_loop(&cl, &y_d()).unwrap();
+        for r in [lifted.apply(&u), lifted.apply_transpose(&u), lifted.output(&u)] {
+            if bad(&u) || u.len() != 30 { prop_assert!(r.is_err()); }
+        }
+        let _ = LiftedSystem::from_parts(h.clone(), u.clone(), 0.01);
+        let t = LowerToeplitz::new(vec![1.0; 30]);
+        if u.len() != 30 { prop_assert!(t.apply(&u).is_err() && t.apply_transpose(&u).is_err()); }
+        let _ = LowerToeplitz::checked(h.clone());
+        let dense = DenseNoilc::new(lifted.clone(), NoilcWeights::paper()).unwrap();
+        let ric = RiccatiNoilc::from_loop(&cl, &y_d(), NoilcWeights::paper()).unwrap();
+        for r in [dense.update(&u, &e), ric.update(&u, &e)] {
+            if bad(&u) || bad(&e) || u.len() != 30 || e.len() != 30 { prop_assert!(r.is_err()); }
+        }
+        let _ = dense.solve(&u);
+        let _ = dense.cost(&e, &u, &w);
+        let _ = ric.cost(&e, &u, &w);
+        for weight in [Weight::Diagonal(w.clone()), Weight::Scalar(w.first().copied().unwrap_or(1.0))] {
+            let _ = weight.validate("Q", 30);
+            let _ = weight.apply(&u);
+            let _ = weight.quadratic(&u);
+            let weights = NoilcWeights { q: weight.clone(), ..NoilcWeights::paper() };
+            for b in [Backend::Dense, Backend::Riccati, Backend::Auto] {
+                let _ = build_learner(b, &cl, &y_d(), &weights, Some(1 << 30));
+            }
+            let _ = DenseNoilc::new(lifted.clone(), weights);
+        }
+        let _ = build_learner(Backend::Auto, &cl, &u, &NoilcWeights::paper(), Some(1 << 30));
+    }
+
+    #[test]
+    fn runner_against_a_hostile_plant(y in vector(35), e in vector(35), u in vector(35), len_cut in 0usize..32) {
+        let cl = paper_loop();
+        let learner = DenseNoilc::from_loop(&cl, &y_d(), NoilcWeights::paper()).unwrap();
+        let mut good = cl.simulate(&y_d(), &[0.0; 30], &Disturbances::none()).unwrap();
+        good.y = y.clone();
+        good.e = e.clone();
+        good.u = u.clone();
+        good.e.truncate(len_cut.max(good.e.len().min(len_cut)));
+        let r = run_ilc(&learner, &mut Hostile(good.clone()), vec![0.0; 30], 2, &mut ());
+        let ok_shape = [&good.y, &good.e, &good.u].iter().all(|v| v.len() == 31 && !bad(v));
+        if !ok_shape { prop_assert!(r.is_err()); }
+        let _ = good.check(30);
+        let _ = good.lifted_error();
+        let _ = learned_pid_literal(&dc_motor::printed_5_3(), &good);
+        let _ = run_ilc(&learner, &mut Hostile(good), u.clone(), 1, &mut ());
+    }
+
+    #[test]
+    fn fits_and_baselines(u in vector(40), e in vector(40), y in vector(40), rho in value()) {
+        let plant = dc_motor::printed_5_3();
+        let c = FitConstraints { rho_max: rho, gain_margin_min: None, phase_margin_min_deg: None };
+        let opts = FitOptions { ridge: rho, sample_weights: Some(u.clone()) };
+        let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &c, &opts);
+        let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &FitConstraints::default(), &FitOptions::default());
+        let r = best_tracking_pid(&plant, &y, PidGains::paper_initial(), &FitConstraints::default(), &[]);
+        if bad(&y) || y.len() < 2 { prop_assert!(r.is_err()); }
+        let s = IftSettings { iterations: 1, gamma: rho, lambda: 0.0 };
+        let r = run_ift(&plant, PidGains::paper_initial(), &y, &s);
+        if bad(&y) || y.len() < 2 || !(rho.is_finite() && rho > 0.0) { prop_assert!(r.is_err()); }
+        let _ = ift_gradient(&plant, PidGains::paper_initial(), &y, rho);
+        let p = PidIlcSettings { q: rho, r: 1.0, r_theta: None, trials: 1 };
+        let _ = run_pid_ilc(&paper_loop(), &y, &p);
+    }
+
+    #[test]
+    fn robustness_helpers(series in proptest::collection::vec(vector(6), 0..4), w in value(), l in vector(35)) {
+        let _ = Band::of(&series);
+        let _ = UncertainPlant::new(paper_loop(), y_d(), w, Lambda::Diagonal(l.clone()));
+        if let Ok(mut p) = UncertainPlant::new(paper_loop(), y_d(), 0.5, Lambda::Diagonal(vec![0.1; 30])) {
+            let r = p.run_trial(0, &l);
+            if bad(&l) || l.len() != 30 { prop_assert!(r.is_err()); }
+        }
+        let _ = fbilc::robust::gaussian_noise(w, 5, 1, 2);
+        let _ = fbilc::robust::draw_lambda(fbilc::robust::UncertaintyStructure::Causal, 10, w, 1, 2);
+    }
+}
