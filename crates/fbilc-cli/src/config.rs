@@ -9,9 +9,11 @@
 //! A file may start with `extends = "other.toml"` (a path relative to the
 //! file; the shipped `paper-*.toml` names also resolve to the built-in
 //! copies when a file is not on disk). The other file is read first and this
-//! file's keys are laid over it: tables merge key by key, any other value
-//! (numbers, strings, arrays, arrays of tables such as `[[tasks]]`) replaces
-//! the base's. Chains are followed up to 8 deep; a cycle is an error.
+//! file's keys are laid over it: tables merge key by key, except a table
+//! with a `kind` key (a model or a shape), which replaces the base's whole;
+//! any other value (numbers, strings, arrays, arrays of tables such as
+//! `[[tasks]]`) replaces the base's. Chains are followed up to 8 deep; a
+//! cycle is an error.
 
 use anyhow::{anyhow, bail, Context, Result};
 use fbilc::constrained::{FitConstraints, FitOptions};
@@ -42,11 +44,14 @@ const BUILTIN_FILES: [(&str, &str); 5] = [
     ("paper-comparison.toml", PAPER_COMPARISON),
 ];
 
-/// Lays `over` onto `base`: tables merge recursively, other values replace.
+/// Lays `over` onto `base`: tables merge recursively, other values replace,
+/// and a table with a `kind` (a model, a shape) replaces the base's whole.
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if !o.contains_key("kind") => {
+                merge(b, o)
+            }
             (_, v) => {
                 base.insert(k, v);
             }
@@ -128,6 +133,10 @@ pub struct ExperimentFile {
     pub name: Option<String>,
     /// One-line description shown in reports.
     pub description: Option<String>,
+    /// True for the shipped configs that reproduce the paper: the report
+    /// then compares with the paper's claims.
+    #[serde(default)]
+    pub paper: bool,
     pub model: ModelSpec,
     /// The plant that is actually run, when it differs from `model`.
     pub actual_model: Option<ModelSpec>,
@@ -622,6 +631,8 @@ pub struct Loaded {
     /// Where the experiment came from (a path, or the built-in config's name).
     pub origin: String,
     pub name: String,
+    /// The experiment reproduces the paper (`paper = true`).
+    pub paper: bool,
     pub description: String,
     pub model_description: String,
     pub actual_description: Option<String>,
@@ -781,6 +792,7 @@ impl ExperimentFile {
         Ok(Loaded {
             origin: origin.to_string(),
             name: self.name.unwrap_or_else(|| default_name.to_string()),
+            paper: self.paper,
             description: self.description.unwrap_or_default(),
             model_description,
             actual_description,

@@ -1,7 +1,7 @@
 //! Figures 4-6: the data as CSV and the plot as SVG, numbered as in the paper.
 
 use anyhow::Result;
-use fbilc::experiment::{ExperimentResult, TaskResult};
+use fbilc::experiment::{ControllerId, ExperimentResult, TaskResult};
 use std::path::Path;
 
 use crate::plot::{self, Panel, Series};
@@ -133,22 +133,6 @@ pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
     })
 }
 
-pub fn controller_label(name: &str) -> String {
-    match name {
-        "initial_pid" => "initial PID".into(),
-        "learned_literal" => "learned PID (literal fit 3.17)".into(),
-        "learned_constrained" => "learned PID (constrained fit)".into(),
-        "model_based_best" => "model-based best PID (reference)".into(),
-        "zn_pid" => "Ziegler-Nichols PID".into(),
-        "ift_pid" => "IFT PID".into(),
-        "dl_ift_pid" => "DL-IFT PID (without its feedforward)".into(),
-        other => match other.strip_prefix("learned_constrained_") {
-            Some(r) => format!("learned PID (constrained, {r})"),
-            None => other.replace('_', " "),
-        },
-    }
-}
-
 /// The controllers' closed-loop poles (z-plane with the unit circle) and the
 /// Bode magnitude and phase of their loops `H C`.
 pub fn fig_controllers(
@@ -178,11 +162,7 @@ pub fn fig_controllers(
     let mut pole_series = vec![Series::line("|z| = 1", circle, plot::RED)];
     for (i, c) in res.controllers.iter().enumerate() {
         let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
-        let mut label = format!(
-            "{} (max |z| = {:.4})",
-            controller_label(&c.name),
-            c.max_pole_radius
-        );
+        let mut label = format!("{} (max |z| = {:.4})", c.id.label(), c.max_pole_radius);
         if outside > 0 {
             label.push_str(&format!(", {outside} off the plot"));
         }
@@ -200,8 +180,8 @@ pub fn fig_controllers(
         .collect();
     let mut header = vec!["omega".to_string()];
     for c in &res.controllers {
-        header.push(format!("mag_db_{}", c.name));
-        header.push(format!("phase_deg_{}", c.name));
+        header.push(format!("mag_db_{}", c.id.key()));
+        header.push(format!("phase_deg_{}", c.id.key()));
     }
     let href: Vec<&str> = header.iter().map(String::as_str).collect();
     write_csv(
@@ -223,7 +203,7 @@ pub fn fig_controllers(
         .enumerate()
         .map(|(i, (b, c))| {
             Series::line(
-                controller_label(&c.name),
+                c.id.label(),
                 lw.iter()
                     .zip(&b.magnitude)
                     .map(|(x, m)| (*x, 20.0 * m.log10()))
@@ -280,8 +260,8 @@ fn task_panel(task: &TaskResult) -> Panel {
     let pad = 0.3 * (hi - lo).max(1.0);
     let colors = plot::PALETTE;
     let mut series = vec![Series::line("y_d", series_of(&t, y_d), plot::RED)];
-    for (i, (name, o)) in task.controllers.iter().enumerate() {
-        let mut label = controller_label(name);
+    for (i, (id, o)) in task.controllers.iter().enumerate() {
+        let mut label = id.label();
         if o.diverged {
             label.push_str(&format!(" (diverged, max |z| = {:.3})", o.max_pole_radius));
         }
@@ -317,7 +297,11 @@ pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
         let rec0 = &task.controllers[0].1.record;
         let t = rec0.time();
         let mut header: Vec<String> = vec!["t".into(), "y_d".into()];
-        header.extend(task.controllers.iter().map(|(n, _)| format!("y_{n}")));
+        header.extend(
+            task.controllers
+                .iter()
+                .map(|(id, _)| format!("y_{}", id.key())),
+        );
         let header_ref: Vec<&str> = header.iter().map(String::as_str).collect();
         write_csv(
             &dir.join(&name),
@@ -466,28 +450,30 @@ pub fn fig11(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
     if res.comparison.is_none() {
         return Ok(None);
     }
+    // The paper's Fig. 11 is its last varying task (y_r2): take the last
+    // task with a new part, else the last task.
     let Some(task) = res
         .tasks
         .iter()
-        .find(|t| t.name == "varying_yr2")
+        .rev()
+        .find(|t| t.new_from.is_some())
         .or(res.tasks.last())
     else {
         return Ok(None);
     };
-    let keep = [
-        "learned_literal",
-        "learned_constrained",
-        "zn_pid",
-        "ift_pid",
-        "dl_ift_pid",
-    ];
+    let keep = |id: &ControllerId| {
+        matches!(
+            id,
+            ControllerId::LearnedLiteral | ControllerId::LearnedConstrained
+        ) || id.is_baseline()
+    };
     let filtered = fbilc::experiment::TaskResult {
         name: task.name.clone(),
         new_from: task.new_from,
         controllers: task
             .controllers
             .iter()
-            .filter(|(n, _)| keep.contains(&n.as_str()))
+            .filter(|(id, _)| keep(id))
             .cloned()
             .collect(),
     };

@@ -355,14 +355,14 @@ fn print_analysis(res: &ExperimentResult) {
         None => {}
     }
     for t in &res.tasks {
-        for (name, o) in &t.controllers {
+        for (id, o) in &t.controllers {
             let rmse = o
                 .rmse
                 .map_or("diverged".to_string(), |r| format!("RMSE {r:.6}"));
             let new = o
                 .rmse_new
                 .map_or(String::new(), |r| format!(", new part {r:.6}"));
-            say!("  task {:<14} {:<16} {rmse}{new}", t.name, name);
+            say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
         }
     }
 }

@@ -1,7 +1,7 @@
 //! `report.html`: one self-contained page (inline SVG, inline CSS) with the
 //! figures, the paper-vs-this-run table and the task table.
 
-use fbilc::experiment::ExperimentResult;
+use fbilc::experiment::{ControllerId, ExperimentResult};
 use fbilc::model::dc_motor;
 use std::fmt::Write;
 
@@ -224,29 +224,33 @@ pub fn paper_rows(
         ]);
     }
     if let Some(Ok(f)) = &res.constrained {
-        let rm = |task: &str| {
-            res.tasks
-                .iter()
-                .find(|t| t.name == task)
-                .and_then(|t| {
-                    t.controllers
-                        .iter()
-                        .find(|(n, _)| n == "learned_constrained")
-                })
-                .and_then(|(_, o)| o.rmse_new.or(o.rmse))
-        };
+        let per_task: Vec<String> = res
+            .tasks
+            .iter()
+            .map(|t| {
+                let v = t
+                    .controllers
+                    .iter()
+                    .find(|(id, _)| *id == ControllerId::LearnedConstrained)
+                    .and_then(|(_, o)| o.rmse_new.or(o.rmse));
+                let part = if t.new_from.is_some() {
+                    " new part"
+                } else {
+                    ""
+                };
+                format!("{}{part} {}", t.name, fmt_opt(v))
+            })
+            .collect();
         rows.push([
             "Stable learned PID (constrained fit, this project)".into(),
             "—".into(),
             format!(
-                "Kp = {:.4}, Ki = {:.4}, Kd = {:.4}; largest pole |z| = {:.4}; RMSE known {}, y_r1 new part {}, y_r2 new part {}",
+                "Kp = {:.4}, Ki = {:.4}, Kd = {:.4}; largest pole |z| = {:.4}; RMSE {}",
                 f.pid.gains.kp,
                 f.pid.gains.ki,
                 f.pid.gains.kd,
                 f.pid.max_pole_radius,
-                fmt_opt(rm("known")),
-                fmt_opt(rm("varying_yr1")),
-                fmt_opt(rm("varying_yr2"))
+                per_task.join(", ")
             ),
             "stable by construction; compare with the initial PID in the task table".into(),
         ]);
@@ -391,7 +395,7 @@ pub fn render(
     );
     h.push_str("</table>\n");
 
-    if loaded.name.starts_with("paper") {
+    if loaded.paper {
         h.push_str("<h2>Paper vs this run</h2>\n<table>\n<tr><th>quantity</th><th>paper</th><th>this run</th><th>verdict</th></tr>\n");
         for r in paper_rows(loaded, res, studies) {
             row(&mut h, &r);
@@ -410,7 +414,7 @@ pub fn render(
             row(
                 &mut h,
                 &[
-                    crate::figures::controller_label(&c.name),
+                    c.id.label(),
                     format!("{:.5}", c.gains.kp),
                     format!("{:.5}", c.gains.ki),
                     format!("{:.5}", c.gains.kd),
@@ -430,12 +434,12 @@ pub fn render(
     }
     h.push_str("<h2>Tasks (no feedforward, (3.21))</h2>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
     for t in &res.tasks {
-        for (name, o) in &t.controllers {
+        for (id, o) in &t.controllers {
             row(
                 &mut h,
                 &[
                     t.name.clone(),
-                    name.clone(),
+                    id.label(),
                     fmt_opt(o.rmse),
                     fmt_opt(o.rmse_new),
                     format!("{:.4}", o.max_pole_radius),

@@ -373,7 +373,7 @@ pub fn build(
             let per = t
                 .controllers
                 .iter()
-                .map(|(name, o)| (name.clone(), task_summary(o)))
+                .map(|(id, o)| (id.key(), task_summary(o)))
                 .collect();
             (t.name.clone(), per)
         })
@@ -422,7 +422,7 @@ pub fn build(
             .iter()
             .map(|c| {
                 (
-                    c.name.clone(),
+                    c.id.key(),
                     ControllerSummary {
                         kp: c.gains.kp,
                         ki: c.gains.ki,

@@ -370,12 +370,25 @@ fn missing_file_is_a_clear_error() {
     assert!(stderr(&out).contains("cannot read experiment file no/such/file.toml"));
 }
 
+/// Each shipped study config (paper-nominal.toml plus one section, by
+/// `extends`) run on its own gives the numbers `reproduce` gives for it.
 #[test]
-fn shipped_study_configs_run() {
+fn shipped_study_configs_run_as_reproduce_does() {
+    let all = tempfile::tempdir().unwrap();
+    let out = fbilc(&[
+        "reproduce",
+        "--runs",
+        "2",
+        "--out",
+        all.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let r = read_json(&all.path().join("summary.json"));
     for (cfg, key) in [
         ("configs/paper-step.toml", "step_disturbance"),
         ("configs/paper-noise.toml", "noise"),
         ("configs/paper-uncertainty.toml", "uncertainty"),
+        ("configs/paper-comparison.toml", "comparison"),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = fbilc(&[
@@ -389,6 +402,9 @@ fn shipped_study_configs_run() {
         assert!(out.status.success(), "{cfg}: {}", stderr(&out));
         let s = read_json(&dir.path().join("summary.json"));
         assert!(s.get(key).is_some(), "{cfg} has {key}");
+        assert_eq!(s[key], r[key], "{cfg}: {key} as in reproduce");
+        assert_eq!(s["nominal"], r["nominal"], "{cfg}: nominal as in reproduce");
+        assert_eq!(s["learned_pid"], r["learned_pid"], "{cfg}");
     }
 }
 

@@ -465,7 +465,7 @@ fn hostile_experiment_files() {
         ("extends a number", format!("extends = 3\n{paper}"), "extends: expected a file name"),
         ("runs 0", format!("{paper}\n[noise]\nstd = 0.1\nseed = 1\nruns = 0\n"), "noise.runs: Monte Carlo needs at least one run"),
         ("runs 10^12", format!("{paper}\n[noise]\nstd = 0.1\nseed = 1\nruns = 1000000000000\n"), "noise: runs = 1000000000000 is over the limit of 100000"),
-        ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "invalid experiment file: TOML parse error at line 14, column 1"),
+        ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "invalid experiment file: TOML parse error at line 15, column 1"),
     ];
     for (name, text, needle) in configs {
         let p = h.file("bad.toml", &text);

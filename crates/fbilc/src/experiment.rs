@@ -24,6 +24,82 @@ use crate::reference::Trajectory;
 use crate::runner::{run_ilc, IlcSolution, Observer, SimulatedPlant};
 use faer::c64;
 
+/// Which controller a result belongs to: one identity shared by the
+/// summary, the figures and the report (no names spelled alike in two
+/// places).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControllerId {
+    /// The initial PID of the experiment.
+    InitialPid,
+    /// Algorithm 2's literal least-squares fit (3.17).
+    LearnedLiteral,
+    /// The stability-constrained fit under the experiment's main constraints.
+    LearnedConstrained,
+    /// The constrained fit under one of the comparison constraint sets.
+    LearnedConstrainedVariant(FitConstraints),
+    /// The model-based reference PID ([`best_tracking_pid`]).
+    ModelBasedBest,
+    /// Ziegler-Nichols from the ultimate gain.
+    ZieglerNichols,
+    /// Iterative feedback tuning's PID.
+    Ift,
+    /// DL-IFT's PID (without its feedforward).
+    DlIft,
+}
+
+impl ControllerId {
+    /// The key in `summary.json` and CSV headers, e.g. `learned_literal` or
+    /// `learned_constrained_rho0.99`.
+    pub fn key(&self) -> String {
+        match self {
+            ControllerId::InitialPid => "initial_pid".into(),
+            ControllerId::LearnedLiteral => "learned_literal".into(),
+            ControllerId::LearnedConstrained => "learned_constrained".into(),
+            ControllerId::LearnedConstrainedVariant(c) => {
+                format!("learned_constrained_{}", c.label())
+            }
+            ControllerId::ModelBasedBest => "model_based_best".into(),
+            ControllerId::ZieglerNichols => "zn_pid".into(),
+            ControllerId::Ift => "ift_pid".into(),
+            ControllerId::DlIft => "dl_ift_pid".into(),
+        }
+    }
+
+    /// A name for people, e.g. `learned PID (literal fit 3.17)`.
+    pub fn label(&self) -> String {
+        match self {
+            ControllerId::InitialPid => "initial PID".into(),
+            ControllerId::LearnedLiteral => "learned PID (literal fit 3.17)".into(),
+            ControllerId::LearnedConstrained => "learned PID (constrained fit)".into(),
+            ControllerId::LearnedConstrainedVariant(c) => {
+                format!("learned PID (constrained, {})", c.label())
+            }
+            ControllerId::ModelBasedBest => "model-based best PID (reference)".into(),
+            ControllerId::ZieglerNichols => "Ziegler-Nichols PID".into(),
+            ControllerId::Ift => "IFT PID".into(),
+            ControllerId::DlIft => "DL-IFT PID (without its feedforward)".into(),
+        }
+    }
+
+    /// True for the PIDs learned by this method (literal and constrained fits).
+    pub fn is_learned(&self) -> bool {
+        matches!(
+            self,
+            ControllerId::LearnedLiteral
+                | ControllerId::LearnedConstrained
+                | ControllerId::LearnedConstrainedVariant(_)
+        )
+    }
+
+    /// True for the Section 5.3 baselines.
+    pub fn is_baseline(&self) -> bool {
+        matches!(
+            self,
+            ControllerId::ZieglerNichols | ControllerId::Ift | ControllerId::DlIft
+        )
+    }
+}
+
 /// A named reference to run controllers on without learning.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
@@ -120,8 +196,8 @@ pub struct ComparisonResult {
 /// One controller of the comparison: its loop and margins on the actual plant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerAnalysis {
-    /// Name used in reports and `summary.json`.
-    pub name: String,
+    /// Which controller.
+    pub id: ControllerId,
     /// The gains.
     pub gains: PidGains,
     /// Closed-loop poles, decreasing modulus.
@@ -134,10 +210,10 @@ pub struct ControllerAnalysis {
 
 impl ControllerAnalysis {
     /// Analyses `gains` on `plant`.
-    pub fn new(name: &str, plant: &DiscreteSs, gains: PidGains) -> Result<Self> {
+    pub fn new(id: ControllerId, plant: &DiscreteSs, gains: PidGains) -> Result<Self> {
         let poles = ClosedLoop::new(plant.clone(), gains)?.poles()?;
         Ok(Self {
-            name: name.to_string(),
+            id,
             gains,
             max_pole_radius: poles.first().map_or(0.0, |z| z.norm()),
             poles,
@@ -240,10 +316,10 @@ pub struct TaskResult {
     pub name: String,
     /// First sample of the new part, for varying tasks.
     pub new_from: Option<usize>,
-    /// `(controller name, outcome)`: `initial_pid`, then `learned_literal`
-    /// when the fit succeeded, then the constrained fits and the model-based
-    /// reference when asked for (names as in [`ExperimentResult::controllers`]).
-    pub controllers: Vec<(String, TaskOutcome)>,
+    /// `(controller, outcome)`: the initial PID, then the literal fit when
+    /// it succeeded, then the constrained fits, the model-based reference and
+    /// the baselines when asked for (as in [`ExperimentResult::controllers`]).
+    pub controllers: Vec<(ControllerId, TaskOutcome)>,
 }
 
 /// The outcome of [`run_experiment`].
@@ -358,9 +434,9 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     let mut plant = SimulatedPlant::new(actual, y_d)?;
     let solution = run_ilc(&learner, &mut plant, u0, exp.trials, observer)?;
     let literal = learned_pid_literal(&exp.actual, &solution.last);
-    let mut controllers = vec![("initial_pid".to_string(), exp.pid)];
+    let mut controllers = vec![(ControllerId::InitialPid, exp.pid)];
     if let Ok(l) = &literal {
-        controllers.push(("learned_literal".to_string(), l.fit.gains));
+        controllers.push((ControllerId::LearnedLiteral, l.fit.gains));
     }
     let last = &solution.last;
     let fit_with = |c: &FitConstraints| {
@@ -368,7 +444,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     };
     let constrained = exp.fit.constrained.as_ref().map(&fit_with);
     if let Some(Ok(f)) = &constrained {
-        controllers.push(("learned_constrained".to_string(), f.pid.gains));
+        controllers.push((ControllerId::LearnedConstrained, f.pid.gains));
     }
     let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> =
         match &exp.fit.constrained {
@@ -377,7 +453,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         };
     for (c, f) in &constrained_variants {
         if let Ok(f) = f {
-            controllers.push((format!("learned_constrained_{}", c.label()), f.pid.gains));
+            controllers.push((ControllerId::LearnedConstrainedVariant(*c), f.pid.gains));
         }
     }
     let learned_starts: Vec<PidGains> = controllers.iter().skip(1).map(|(_, g)| *g).collect();
@@ -392,7 +468,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         _ => None,
     };
     if let Some(Ok(m)) = &model_based {
-        controllers.push(("model_based_best".to_string(), m.gains));
+        controllers.push((ControllerId::ModelBasedBest, m.gains));
     }
     let comparison = exp.comparison.as_ref().map(|c| {
         let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
@@ -417,18 +493,18 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     });
     if let Some(c) = &comparison {
         if let Ok((_, g)) = &c.zn {
-            controllers.push(("zn_pid".to_string(), *g));
+            controllers.push((ControllerId::ZieglerNichols, *g));
         }
         if let Ok(t) = &c.ift {
-            controllers.push(("ift_pid".to_string(), t.gains));
+            controllers.push((ControllerId::Ift, t.gains));
         }
         if let Ok(t) = &c.dl_ift {
-            controllers.push(("dl_ift_pid".to_string(), t.gains));
+            controllers.push((ControllerId::DlIft, t.gains));
         }
     }
     let analyses = controllers
         .iter()
-        .map(|(name, g)| ControllerAnalysis::new(name, &exp.actual, *g))
+        .map(|(id, g)| ControllerAnalysis::new(*id, &exp.actual, *g))
         .collect::<Result<Vec<_>>>()?;
     let tasks = exp
         .tasks
@@ -439,9 +515,9 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
             let new_from = (start > 0.0).then(|| (start / ts).round() as usize + 1);
             let controllers = controllers
                 .iter()
-                .map(|(name, gains)| {
+                .map(|(id, gains)| {
                     Ok((
-                        name.clone(),
+                        *id,
                         run_task(&exp.actual, *gains, &y_d, new_from, &Disturbances::none())?,
                     ))
                 })
@@ -523,11 +599,11 @@ mod tests {
         assert!(!lit.stable);
         assert_eq!(res.tasks.len(), 3);
         for t in &res.tasks {
-            let (name, init) = &t.controllers[0];
-            assert_eq!(name, "initial_pid");
+            let (id, init) = &t.controllers[0];
+            assert_eq!(*id, ControllerId::InitialPid);
             assert!(!init.diverged && init.rmse.is_some());
-            let (name, learned) = &t.controllers[1];
-            assert_eq!(name, "learned_literal");
+            let (id, learned) = &t.controllers[1];
+            assert_eq!(*id, ControllerId::LearnedLiteral);
             assert!(learned.diverged && learned.rmse.is_none());
             assert!(learned.record.y.iter().all(|v| v.is_finite()));
         }

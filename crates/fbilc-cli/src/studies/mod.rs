@@ -1,0 +1,117 @@
+//! The robustness studies (Figures 7-9): running them (here), their figures
+//! ([`figures`]) and their `summary.json` sections ([`summary`]).
+
+mod figures;
+mod summary;
+
+pub use figures::figures;
+pub use summary::{summary, StudiesSummary};
+
+use anyhow::{Context, Result};
+use fbilc::experiment::Experiment;
+use fbilc::robust::{self, NoiseResult, StepResult, UncertaintyRun};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+
+use crate::config::Studies;
+
+/// A progress bar on stderr when it is a terminal, silent otherwise.
+fn progress(len: usize, what: &str) -> ProgressBar {
+    let pb = if std::io::stderr().is_terminal() {
+        ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template("  {msg:<28} [{bar:30}] {pos}/{len} runs ({elapsed})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+pub struct StudyResults {
+    pub noise: Option<(robust::NoiseStudy, NoiseResult)>,
+    pub step: Option<(robust::StepStudy, StepResult)>,
+    pub uncertainty: Option<(robust::UncertaintyStudy, Vec<UncertaintyRun>)>,
+}
+
+pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
+    let noise = match &studies.noise {
+        None => None,
+        Some(s) => {
+            let pb = progress(s.runs, "noise (Fig. 7)");
+            let r = robust::run_noise(exp, s, &|| pb.inc(1)).context("noise study")?;
+            pb.finish_and_clear();
+            Some((*s, r))
+        }
+    };
+    let step = match &studies.step {
+        None => None,
+        Some(s) => Some((
+            *s,
+            robust::run_step(exp, s).context("step-disturbance study")?,
+        )),
+    };
+    let uncertainty = match &studies.uncertainty {
+        None => None,
+        Some(s) => {
+            let pb = progress(s.runs * s.r_values.len(), "uncertainty (Fig. 9)");
+            let r = robust::run_uncertainty(exp, s, &|| pb.inc(1)).context("uncertainty study")?;
+            pb.finish_and_clear();
+            Some((s.clone(), r))
+        }
+    };
+    Ok(StudyResults {
+        noise,
+        step,
+        uncertainty,
+    })
+}
+
+pub fn print(res: &StudyResults) {
+    if let Some((s, r)) = &res.noise {
+        let b = r.band.clone();
+        let k = b.mean.len() - 1;
+        say!(
+            "  noise std {} over {} runs: final RMSE mean {:.5} (min {:.5}, max {:.5}); true error {:.5}",
+            s.std,
+            r.rmse.len(),
+            b.mean[k],
+            b.min[k],
+            b.max[k],
+            r.band_true.clone().mean[k]
+        );
+    }
+    if let Some((s, r)) = &res.step {
+        let rm: Vec<String> = r
+            .records
+            .iter()
+            .map(|(k, rec)| format!("trial {k}: {:.5}", rec.rmse()))
+            .collect();
+        say!(
+            "  step of {} at t = {} s in trial {}: RMSE {}",
+            s.amplitude,
+            s.start_time,
+            s.trial,
+            rm.join(", ")
+        );
+    }
+    if let Some((s, runs)) = &res.uncertainty {
+        for u in runs {
+            let b = u.band.clone();
+            say!(
+                "  uncertainty ||Lambda|| = {}, ||W|| = {}, R = {} I: (4.26) = {}, final RMSE mean {:.5} (max {:.5})",
+                s.lambda_norm,
+                s.w_norm,
+                u.r,
+                u.conditions
+                    .as_ref()
+                    .map_or("not computed".into(), |c| format!("{:.5}", c.c426)),
+                b.mean[b.mean.len() - 1],
+                b.max[b.max.len() - 1]
+            );
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! The `summary.json` sections of the robustness studies.
+
+use super::StudyResults;
+use fbilc::experiment::ControllerId;
+use fbilc::robust::{DisturbanceLocation, UncertaintyStructure};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+use crate::summary::{task_summary, TaskSummary};
+
+pub(super) fn structure_name(s: UncertaintyStructure) -> &'static str {
+    match s {
+        UncertaintyStructure::Diagonal => "diagonal",
+        UncertaintyStructure::Causal => "causal",
+    }
+}
+
+#[derive(Serialize)]
+pub struct NoiseSummary {
+    pub std: f64,
+    pub seed: u64,
+    pub runs: usize,
+    /// Mean over runs of the measured-error RMSE, per trial.
+    pub rmse: Vec<f64>,
+    pub rmse_min: Vec<f64>,
+    pub rmse_max: Vec<f64>,
+    /// Mean over runs of the true-error RMSE, per trial.
+    pub rmse_true: Vec<f64>,
+    pub learned_pid_literal: crate::summary::FitSummary,
+    /// The initial and learned PIDs on the known task with noise (run 0's generator).
+    pub known_task: BTreeMap<String, TaskSummary>,
+}
+
+#[derive(Serialize)]
+pub struct StepSummary {
+    pub trial: usize,
+    pub start_time: f64,
+    pub amplitude: f64,
+    pub location: &'static str,
+    pub rmse: Vec<f64>,
+    /// RMSE of the disturbed trial and the two after it, keyed by trial.
+    pub rmse_trials: BTreeMap<String, f64>,
+}
+
+#[derive(Serialize)]
+pub struct UncertaintySummary {
+    pub lambda_norm: f64,
+    pub w_norm: f64,
+    pub structure: &'static str,
+    pub seed: u64,
+    pub runs: usize,
+    /// ||L_u - L_e G_Lambda|| (4.26) for run 0's Lambda, keyed by R.
+    pub condition_4_26: BTreeMap<String, Option<f64>>,
+    pub holds_4_26: BTreeMap<String, Option<bool>>,
+    /// (4.28), independent of R; null if G^T Q G + S is singular.
+    pub condition_4_28: Option<f64>,
+    pub holds_4_28: Option<bool>,
+    pub beta_by_r: BTreeMap<String, Option<f64>>,
+    /// Mean RMSE per trial over the draws, keyed by R.
+    pub rmse_by_r: BTreeMap<String, Vec<f64>>,
+    pub rmse_min_by_r: BTreeMap<String, Vec<f64>>,
+    pub rmse_max_by_r: BTreeMap<String, Vec<f64>>,
+}
+
+#[derive(Serialize, Default)]
+pub struct StudiesSummary {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_disturbance: Option<StepSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintySummary>,
+}
+
+fn r_key(r: f64) -> String {
+    format!("{r}")
+}
+
+pub fn summary(res: &StudyResults) -> StudiesSummary {
+    let noise = res.noise.as_ref().map(|(s, r)| {
+        let b = r.band.clone();
+        let mut known_task = BTreeMap::new();
+        known_task.insert(ControllerId::InitialPid.key(), task_summary(&r.initial_pid));
+        if let Some(o) = &r.learned_pid {
+            known_task.insert(ControllerId::LearnedLiteral.key(), task_summary(o));
+        }
+        NoiseSummary {
+            std: s.std,
+            seed: s.seed,
+            runs: s.runs,
+            rmse: b.mean,
+            rmse_min: b.min,
+            rmse_max: b.max,
+            rmse_true: r.band_true.clone().mean,
+            learned_pid_literal: crate::summary::fit_summary(&r.learned),
+            known_task,
+        }
+    });
+    let step_disturbance = res.step.as_ref().map(|(s, r)| StepSummary {
+        trial: s.trial,
+        start_time: s.start_time,
+        amplitude: s.amplitude,
+        location: match s.location {
+            DisturbanceLocation::Output => "output",
+            DisturbanceLocation::Input => "input",
+        },
+        rmse: r.stats.iter().map(|st| st.rmse).collect(),
+        rmse_trials: r
+            .records
+            .iter()
+            .map(|(k, rec)| (k.to_string(), rec.rmse()))
+            .collect(),
+    });
+    let uncertainty = res.uncertainty.as_ref().map(|(s, runs)| {
+        let c428 = runs
+            .first()
+            .and_then(|u| u.conditions.as_ref())
+            .and_then(|c| c.c428);
+        UncertaintySummary {
+            lambda_norm: s.lambda_norm,
+            w_norm: s.w_norm,
+            structure: structure_name(s.structure),
+            seed: s.seed,
+            runs: s.runs,
+            condition_4_26: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426)))
+                .collect(),
+            holds_4_26: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426 < 1.0)))
+                .collect(),
+            condition_4_28: c428,
+            holds_4_28: c428.map(|c| c < 1.0),
+            beta_by_r: runs.iter().map(|u| (r_key(u.r), u.beta)).collect(),
+            rmse_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().mean))
+                .collect(),
+            rmse_min_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().min))
+                .collect(),
+            rmse_max_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().max))
+                .collect(),
+        }
+    });
+    StudiesSummary {
+        noise,
+        step_disturbance,
+        uncertainty,
+    }
+}
