@@ -94,6 +94,17 @@ impl Harness {
         d
     }
 
+    fn init_args(&self, config: &Path) -> Vec<String> {
+        vec![
+            "init".into(),
+            "--config".into(),
+            s(config).into(),
+            "--state".into(),
+            s(&self.state).into(),
+            "--force".into(),
+        ]
+    }
+
     fn learn_args(&self, trial: &Path) -> Vec<String> {
         vec![
             "learn".into(),
@@ -153,6 +164,22 @@ fn with_column(text: &str, col: usize, value: &str) -> String {
         *l = cells.join(",");
     }
     lines.join("\n") + "\n"
+}
+
+fn dev_full() -> fs::File {
+    fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap()
+}
+
+/// Runs `fbilc` with stdout sent to `/dev/full`.
+fn to_full_stdout(args: &[&str]) -> Output {
+    command(args)
+        .stdout(dev_full())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap()
 }
 
 fn mkfifo(p: &Path) {
@@ -469,14 +496,7 @@ fn hostile_experiment_files() {
     ];
     for (name, text, needle) in configs {
         let p = h.file("bad.toml", &text);
-        let a = vec![
-            "init".into(),
-            "--config".into(),
-            s(&p).into(),
-            "--state".into(),
-            s(&h.state).into(),
-            "--force".into(),
-        ];
+        let a = h.init_args(&p);
         h.case(&format!("{name} (init)"), a, needle, &[]);
     }
     // An extends cycle.
@@ -497,14 +517,7 @@ fn hostile_experiment_files() {
     ] {
         let a = vec!["analyze".into(), s(&p).into()];
         h.case(name, a, needle, &[]);
-        let a = vec![
-            "init".into(),
-            "--config".into(),
-            s(&p).into(),
-            "--state".into(),
-            s(&h.state).into(),
-            "--force".into(),
-        ];
+        let a = h.init_args(&p);
         h.case(&format!("{name} (init)"), a, needle, &[]);
     }
     let big = h.path("big.toml");
@@ -580,15 +593,7 @@ fn closed_and_full_outputs() {
         let out = child.wait_with_output().unwrap();
         assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
         assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
-        let full = fs::OpenOptions::new()
-            .write(true)
-            .open("/dev/full")
-            .unwrap();
-        let out = command(&a)
-            .stdout(full)
-            .stderr(Stdio::piped())
-            .output()
-            .unwrap();
+        let out = to_full_stdout(&a);
         assert_eq!(out.status.code(), Some(1));
         assert!(
             stderr(&out).starts_with("error: cannot write to standard output"),
@@ -597,39 +602,19 @@ fn closed_and_full_outputs() {
         );
     }
     let analyze = ["analyze", "configs/paper-nominal.toml", "--json"];
-    let full = fs::OpenOptions::new()
-        .write(true)
-        .open("/dev/full")
-        .unwrap();
-    let out = command(&analyze)
-        .stdout(full)
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap();
+    let out = to_full_stdout(&analyze);
     assert_eq!(out.status.code(), Some(1));
     // Errors to a full stderr: still exit 1, no panic (nothing to read).
-    let full = fs::OpenOptions::new()
-        .write(true)
-        .open("/dev/full")
-        .unwrap();
     let out = command(&["status", "--state", "no/such/state"])
-        .stderr(full)
+        .stderr(dev_full())
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     // learn to a full stdout: the state is saved and the exit code is 0, so
     // a retrying script does not apply the trial twice.
-    let full = fs::OpenOptions::new()
-        .write(true)
-        .open("/dev/full")
-        .unwrap();
     let args: Vec<String> = h.learn_args(&h.good);
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    let out = command(&a)
-        .stdout(full)
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap();
+    let out = to_full_stdout(&a);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let again = fbilc(&a);
     assert_eq!(again.status.code(), Some(1));

@@ -223,6 +223,20 @@ pub fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
     Ok(())
 }
 
+/// Errors unless `value <= max`: a count (samples, trials, runs) beyond a
+/// documented cap; `why` says why the cap exists.
+pub fn check_count(name: &'static str, value: usize, max: usize, why: &'static str) -> Result<()> {
+    if value > max {
+        return Err(Error::OverLimit {
+            name,
+            value: value as u64,
+            max: max as u64,
+            why,
+        });
+    }
+    Ok(())
+}
+
 /// Returns an error naming `what` unless `values.len() == expected`.
 pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
     if values.len() == expected {

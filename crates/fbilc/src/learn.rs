@@ -12,7 +12,7 @@
 //! is well posed and fits a memory budget.
 
 use crate::closed_loop::ClosedLoop;
-use crate::error::{check_finite, check_reference_len, Error, Result};
+use crate::error::{check_count, check_finite, check_reference_len, Error, Result};
 use crate::noilc::{DenseNoilc, NoilcWeights};
 use crate::riccati::RiccatiNoilc;
 
@@ -135,28 +135,22 @@ pub const MAX_TRIALS: usize = 1_000_000;
 
 /// Errors unless `N <= MAX_SAMPLES`.
 pub fn check_samples(n: usize) -> Result<()> {
-    if n > MAX_SAMPLES {
-        return Err(Error::OverLimit {
-            name: "lifted samples N",
-            value: n as u64,
-            max: MAX_SAMPLES as u64,
-            why: "the signals of one trial alone would need gigabytes",
-        });
-    }
-    Ok(())
+    check_count(
+        "lifted samples N",
+        n,
+        MAX_SAMPLES,
+        "the signals of one trial alone would need gigabytes",
+    )
 }
 
 /// Errors unless `trials <= MAX_TRIALS`.
 pub fn check_trials(trials: usize) -> Result<()> {
-    if trials > MAX_TRIALS {
-        return Err(Error::OverLimit {
-            name: "trials",
-            value: trials as u64,
-            max: MAX_TRIALS as u64,
-            why: "each trial is a whole simulated run of the loop",
-        });
-    }
-    Ok(())
+    check_count(
+        "trials",
+        trials,
+        MAX_TRIALS,
+        "each trial is a whole simulated run of the loop",
+    )
 }
 
 /// Markov parameters whose first is below this fraction of the largest make

@@ -298,15 +298,12 @@ impl IftSettings {
                 reason: format!("must be finite and >= 0, got {}", self.lambda),
             });
         }
-        if self.iterations > MAX_IFT_ITERATIONS {
-            return Err(Error::OverLimit {
-                name: "iterations",
-                value: self.iterations as u64,
-                max: MAX_IFT_ITERATIONS as u64,
-                why: "each iteration runs two or three plant experiments",
-            });
-        }
-        Ok(())
+        crate::error::check_count(
+            "iterations",
+            self.iterations,
+            MAX_IFT_ITERATIONS,
+            "each iteration runs two or three plant experiments",
+        )
     }
 }
 

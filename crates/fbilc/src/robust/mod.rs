@@ -66,15 +66,12 @@ pub(crate) fn check_runs(runs: usize) -> Result<()> {
             reason: "Monte Carlo needs at least one run".into(),
         });
     }
-    if runs > MAX_RUNS {
-        return Err(Error::OverLimit {
-            name: "runs",
-            value: runs as u64,
-            max: MAX_RUNS as u64,
-            why: "each Monte Carlo run is a whole learning experiment",
-        });
-    }
-    Ok(())
+    crate::error::check_count(
+        "runs",
+        runs,
+        MAX_RUNS,
+        "each Monte Carlo run is a whole learning experiment",
+    )
 }
 
 #[cfg(test)]
