@@ -290,9 +290,13 @@ pub fn learn(
     fbilc::error::check_finite("tracking error e = y_d - y", &e)
         .with_context(|| format!("{origin}: the error is out of range"))?;
     let learner = learner_for(&loaded, &state.y_d)?;
-    let next = learner.update(&u_applied, &e[1..])?;
+    let next = learner.update_trial(&u_applied, &e)?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
-    let cost = learner.cost(&e[1..], &u_applied, &u_prev)?;
+    let cost = learner.cost(
+        learner.window_error(&e)?,
+        learner.window_feedforward(&u_applied)?,
+        learner.window_feedforward(&u_prev)?,
+    )?;
     let mut pid = Pid::new(loaded.experiment.pid, state.ts)?;
     let last_u: Vec<f64> = (0..=n)
         .map(|t| u_applied[t.min(n - 1)] + pid.step(e[t]))

@@ -364,9 +364,9 @@ fn bad_inputs_are_clear_errors_and_leave_the_state_unchanged() {
         ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "unknown field `gain`"),
         ("dense too large", paper.replace("backend = \"dense\"", "backend = \"dense\"\nmemory_budget_mib = 1"), "use the Riccati backend"),
         (
-            "zero g1",
-            paper.replace("kind = \"builtin\"\nname = \"dc_motor_printed_5_3\"", "kind = \"discrete\"\na = [[0.5, 0.0], [0.1, 0.5]]\nb = [1.0, 0.0]\nc = [0.0, 1.0]\nts = 0.01"),
-            "first Markov parameter g_1 = 0e0",
+            "no response to the feedforward",
+            paper.replace("kind = \"builtin\"\nname = \"dc_motor_printed_5_3\"", "kind = \"discrete\"\na = [[0.5, 0.0], [0.0, 0.5]]\nb = [1.0, 0.0]\nc = [0.0, 1.0]\nts = 0.01"),
+            "does not respond to the feedforward within the trial's 1000 samples",
         ),
         (
             "tiny g1",

@@ -177,6 +177,28 @@ pub struct AugmentedLoop {
 }
 
 impl AugmentedLoop {
+    /// The loop seen `r - 1` samples later: output `c A^{r-1}`. When the
+    /// first `r - 1` Markov parameters are zero (relative degree `r`),
+    /// `y(t + r - 1) = c A^{r-1} xi(t)` exactly, so this system's Markov
+    /// parameters are `g_r, g_{r+1}, ...` and its relative degree is 1.
+    pub fn shifted(&self, r: usize) -> AugmentedLoop {
+        let mut c = self.c.clone();
+        let mut next = vec![0.0; c.len()];
+        for _ in 1..r {
+            // c <- c A, i.e. (A^T c^T)^T.
+            for (j, nj) in next.iter_mut().enumerate() {
+                *nj = (0..c.len()).map(|i| c[i] * self.a[(i, j)]).sum();
+            }
+            std::mem::swap(&mut c, &mut next);
+        }
+        AugmentedLoop {
+            a: self.a.clone(),
+            b_ff: self.b_ff.clone(),
+            b_r: self.b_r.clone(),
+            c,
+        }
+    }
+
     /// Markov parameters `g_i = c A^{i-1} b_ff`, `i = 1..=n` of `G_c` (2.7).
     pub fn markov_uff(&self, n: usize) -> Vec<f64> {
         let mut out = Vec::with_capacity(n);

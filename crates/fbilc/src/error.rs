@@ -105,6 +105,16 @@ pub enum Error {
         /// The first Markov parameter.
         g1: f64,
     },
+    /// The output does not respond to the feedforward within the trial.
+    #[error(
+        "the loop's output does not respond to the feedforward within the trial's {samples} \
+         samples (every Markov parameter g_1..g_{samples} is zero): the delay or relative degree \
+         is at least the trial length, so ILC has nothing to learn from"
+    )]
+    NoResponse {
+        /// Samples examined.
+        samples: usize,
+    },
     /// The first Markov parameter is tiny compared with the later ones.
     #[error(
         "the first Markov parameter g_1 = {g1:e} is tiny against max |g_i| = {g_max:e}: the \

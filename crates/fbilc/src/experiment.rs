@@ -16,7 +16,7 @@ use crate::constrained::{
 use crate::error::{Error, Result};
 use crate::fit::{learned_pid_literal, LearnedPid};
 use crate::freq::{margins, Margins};
-use crate::learn::{build_learner, Backend, NoilcLearner};
+use crate::learn::{build_learner, Backend, Learner, NoilcLearner};
 use crate::model::DiscreteSs;
 use crate::noilc::NoilcWeights;
 use crate::pid::PidGains;
@@ -234,8 +234,12 @@ pub struct LoopAnalysis {
     pub poles: Vec<c64>,
     /// Their largest modulus.
     pub max_pole_radius: f64,
-    /// First Markov parameter of `G_c`.
+    /// The leading Markov parameter `g_r` of `G_c` (`g_1` for relative
+    /// degree 1), the diagonal of the lifted `G_d`.
     pub g1: f64,
+    /// The relative degree `r` the lifted window is shifted by (1 for the
+    /// paper's motor; see [`crate::lifted`]).
+    pub relative_degree: usize,
     /// 2-norm condition number of `G_d` (an SVD): computed on the dense path
     /// for `N <= COND_GD_MAX_N`, else `None`.
     pub cond_gd: Option<f64>,
@@ -388,9 +392,10 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
-    let g1 = nominal.augmented().markov_uff(1)[0];
     let n = y_d.len() - 1;
     let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?;
+    let relative_degree = learner.relative_degree();
+    let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
     let (backend, cond_gd, beta) = match &learner {
         NoilcLearner::Dense(l) => (
             Backend::Dense,
@@ -414,6 +419,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             poles,
             max_pole_radius,
             g1,
+            relative_degree,
             cond_gd,
             beta,
             n,

@@ -37,6 +37,49 @@ pub trait Learner {
         crate::error::check_len("lifted error e", e, self.n())?;
         self.weights().cost(e, u_ff, u_prev)
     }
+
+    /// The relative degree `r` the lifted window is shifted by (1 unless
+    /// the plant has a delay or a relative degree above 1; see
+    /// [`crate::lifted`]). `n()` is then `N - r + 1`.
+    fn relative_degree(&self) -> usize {
+        1
+    }
+
+    /// The trial length `N` (samples `t = 0..N`) the learner was built for.
+    fn trial_len(&self) -> usize {
+        self.n() + self.relative_degree() - 1
+    }
+
+    /// The lifted error `e(r..N)` of a trial's error `e(0..N)`.
+    fn window_error<'a>(&self, e: &'a [f64]) -> Result<&'a [f64]> {
+        crate::error::check_len("trial error e(0..N)", e, self.trial_len() + 1)?;
+        Ok(&e[self.relative_degree()..])
+    }
+
+    /// The learned part `u_ff(0..N-r)` of a trial's feedforward `u_ff(0..N-1)`.
+    fn window_feedforward<'a>(&self, u_ff: &'a [f64]) -> Result<&'a [f64]> {
+        crate::error::check_len("trial feedforward u_ff(0..N-1)", u_ff, self.trial_len())?;
+        Ok(&u_ff[..self.n()])
+    }
+
+    /// The trial's feedforward `u_ff(0..N-1)` from the learned `u_ff(0..N-r)`:
+    /// the last `r - 1` samples, which do not reach the output within the
+    /// trial, hold the last learned value.
+    fn full_feedforward(&self, learned: &[f64]) -> Result<Vec<f64>> {
+        crate::error::check_len("learned feedforward u_ff(0..N-r)", learned, self.n())?;
+        let mut u = learned.to_vec();
+        let last = learned.last().copied().unwrap_or(0.0);
+        u.resize(self.trial_len(), last);
+        Ok(u)
+    }
+
+    /// One learning step on whole-trial signals: the next `u_ff(0..N-1)`
+    /// from the applied `u_ff(0..N-1)` and the trial's error `e(0..N)`
+    /// (3.5) on the shifted window.
+    fn update_trial(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let next = self.update(self.window_feedforward(u_ff)?, self.window_error(e)?)?;
+        self.full_feedforward(&next)
+    }
 }
 
 /// Which NOILC implementation learns.
@@ -90,6 +133,13 @@ impl Learner for NoilcLearner {
         match self {
             NoilcLearner::Dense(l) => l.weights(),
             NoilcLearner::Riccati(l) => l.weights(),
+        }
+    }
+
+    fn relative_degree(&self) -> usize {
+        match self {
+            NoilcLearner::Dense(l) => l.relative_degree(),
+            NoilcLearner::Riccati(l) => l.relative_degree(),
         }
     }
 }
@@ -157,16 +207,16 @@ pub fn check_trials(trials: usize) -> Result<()> {
 /// the lifted problem ill-posed.
 pub const ILL_POSED_RATIO: f64 = 1e-10;
 
-/// Refuses a loop whose `g_1` is zero, or tiny against the later Markov
-/// parameters (over the first `min(N, 400)`).
-pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<()> {
-    let m = n.clamp(1, 400);
-    let g = nominal.augmented().markov_uff(m);
+/// The relative degree `r` of the loop over a trial of `n` samples
+/// ([`crate::lifted::relative_degree`]), after refusing a loop whose leading
+/// Markov parameter `g_r` is tiny against the later ones (over the first
+/// `min(N - r + 1, 400)`): numerically zero for another reason than a delay.
+pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<usize> {
+    let r = crate::lifted::relative_degree(nominal, n.max(1))?;
+    let m = (n + 1).saturating_sub(r).clamp(1, 400);
+    let g = nominal.augmented().shifted(r).markov_uff(m);
     check_finite("Markov parameters of G_d", &g)?;
     let g1 = g[0];
-    if g1 == 0.0 {
-        return Err(Error::ZeroFirstMarkov { g1 });
-    }
     let g_max = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     if g1.abs() < ILL_POSED_RATIO * g_max {
         let sv = crate::toeplitz::LowerToeplitz::new(g)
@@ -180,7 +230,22 @@ pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<()> {
         };
         return Err(Error::IllPosed { g1, g_max, m, cond });
     }
-    Ok(())
+    Ok(r)
+}
+
+/// The weights of the lifted window of a loop with relative degree `r`
+/// over `n` samples: `Q` (on `e(1..N)`) from sample `r`, `R` and `S` (on
+/// `u_ff(0..N-1)`) from 0, `N - r + 1` samples each.
+pub fn window_weights(weights: &NoilcWeights, n: usize, r: usize) -> Result<NoilcWeights> {
+    if r == 1 {
+        return Ok(weights.clone());
+    }
+    let m = n + 1 - r;
+    Ok(NoilcWeights {
+        q: weights.q.window(r - 1, m)?,
+        r: weights.r.window(0, m)?,
+        s: weights.s.window(0, m)?,
+    })
 }
 
 /// Builds the learner of `backend` for the loop and reference.
@@ -200,7 +265,9 @@ pub fn build_learner(
     check_finite("reference y_d", y_d)?;
     let n = y_d.len() - 1;
     check_samples(n)?;
-    check_well_posed(nominal, n)?;
+    weights.validate(n)?;
+    let r = check_well_posed(nominal, n)?;
+    let weights = &window_weights(weights, n, r)?;
     let all_diagonal = [&weights.q, &weights.r, &weights.s]
         .iter()
         .all(|w| w.diagonal(n).is_some());

@@ -16,11 +16,55 @@ use crate::toeplitz::LowerToeplitz;
 use faer::Mat;
 
 /// `y = G_d u + d` over one trial of `N` lifted samples.
+///
+/// ## Relative degree
+/// When the loop's first `r - 1` Markov parameters are zero (an input
+/// delay, or a discrete plant of relative degree `r`), `G_d` of (2.12) is
+/// singular: `u_ff(t)` first shows in `y(t + r)`. As the ILC literature does
+/// (e.g. Owens 2016, Sec. 4.4; Bristow, Tharayil, Alleyne 2006), the lifted
+/// window is shifted by the relative degree: the learner acts on
+/// `u_ff(0..N-r)` against `y(r..N)`, `m = N - r + 1` samples, through the
+/// Toeplitz matrix of `g_r, g_{r+1}, ..`, which is invertible again. The
+/// last `r - 1` feedforward samples do not reach the output within the
+/// trial; [`crate::learn::Learner::full_feedforward`] holds the last learned
+/// value over them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LiftedSystem {
     g: LowerToeplitz,
     d: Vec<f64>,
     ts: f64,
+    r: usize,
+}
+
+/// The relative degree of `loop_` over a trial of `n` samples: the index
+/// `r` of its first Markov parameter that is not exactly zero (structural
+/// zeros of a delay or of a discrete transfer function are exact in floating
+/// point). Errors when all of `g_1..g_n` are zero.
+pub fn relative_degree(loop_: &ClosedLoop, n: usize) -> Result<usize> {
+    let aug = loop_.augmented();
+    // Look in blocks so a long trial with r = 1 costs one block.
+    let mut seen = 0;
+    let mut x = aug.b_ff.clone();
+    let mut next = vec![0.0; x.len()];
+    while seen < n {
+        let g: f64 = aug.c.iter().zip(&x).map(|(a, b)| a * b).sum();
+        if !g.is_finite() {
+            return Err(Error::NonFinite {
+                what: "Markov parameters of G_d",
+                index: seen,
+                value: g,
+            });
+        }
+        seen += 1;
+        if g != 0.0 {
+            return Ok(seen);
+        }
+        for (i, ni) in next.iter_mut().enumerate() {
+            *ni = (0..x.len()).map(|j| aug.a[(i, j)] * x[j]).sum();
+        }
+        std::mem::swap(&mut x, &mut next);
+    }
+    Err(Error::NoResponse { samples: n })
 }
 
 impl LiftedSystem {
@@ -30,10 +74,8 @@ impl LiftedSystem {
     pub fn from_loop(loop_: &ClosedLoop, y_d: &[f64]) -> Result<Self> {
         check_reference_len(y_d)?;
         let n = y_d.len() - 1;
-        let markov = loop_.augmented().markov_uff(n);
-        if markov[0] == 0.0 {
-            return Err(Error::ZeroFirstMarkov { g1: markov[0] });
-        }
+        let r = relative_degree(loop_, n)?;
+        let markov = loop_.augmented().shifted(r).markov_uff(n - r + 1);
         let free = loop_.simulate(y_d, &vec![0.0; n], &Disturbances::none())?;
         if let Some(t) = free.diverged_at {
             return Err(Error::Diverged {
@@ -45,8 +87,9 @@ impl LiftedSystem {
         check_finite("free response d", &free.y)?;
         Ok(Self {
             g: LowerToeplitz::new(markov),
-            d: free.y[1..].to_vec(),
+            d: free.y[r..].to_vec(),
             ts: loop_.ts(),
+            r,
         })
     }
 
@@ -65,12 +108,18 @@ impl LiftedSystem {
             g: LowerToeplitz::new(markov),
             d,
             ts,
+            r: 1,
         })
     }
 
-    /// Trial length `N` (lifted samples).
+    /// Lifted samples `m = N - r + 1` (`N` when the relative degree is 1).
     pub fn n(&self) -> usize {
         self.g.n()
+    }
+
+    /// The relative degree `r` the window is shifted by (see the type docs).
+    pub fn relative_degree(&self) -> usize {
+        self.r
     }
 
     /// Sample time.
@@ -78,17 +127,18 @@ impl LiftedSystem {
         self.ts
     }
 
-    /// `g_1`, the diagonal of `G_d`.
+    /// The leading Markov parameter `g_r`, the diagonal of `G_d` (`g_1` for
+    /// relative degree 1).
     pub fn g1(&self) -> f64 {
         self.markov()[0]
     }
 
-    /// Markov parameters `g_1..g_N`.
+    /// Markov parameters `g_r..g_N`.
     pub fn markov(&self) -> &[f64] {
         self.g.first_column()
     }
 
-    /// Exogenous term `d(1..N)` (2.13).
+    /// Exogenous term `d(r..N)` (2.13).
     pub fn d(&self) -> &[f64] {
         &self.d
     }
@@ -239,5 +289,73 @@ mod tests {
                 prop_assert!((p - y).abs() <= 1e-10 * scale, "{p} vs {y}");
             }
         }
+    }
+
+    /// With an input delay the window shifts by the relative degree, and
+    /// the shifted lifted model still equals the time-domain simulation;
+    /// the Riccati backend equals the dense one on it.
+    #[test]
+    fn delayed_plant_lifts_on_the_shifted_window() {
+        use crate::learn::Learner;
+        use crate::noilc::{DenseNoilc, NoilcWeights};
+        use crate::riccati::RiccatiNoilc;
+        let plant = dc_motor::printed_5_3().with_input_delay(3).unwrap();
+        let cl = ClosedLoop::new(plant, PidGains::paper_initial()).unwrap();
+        let n = 200;
+        let y_d: Vec<f64> = (0..=n).map(|t| (t as f64 * 0.03).sin()).collect();
+        assert_eq!(relative_degree(&cl, n).unwrap(), 4);
+        let lifted = LiftedSystem::from_loop(&cl, &y_d).unwrap();
+        assert_eq!((lifted.relative_degree(), lifted.n()), (4, n - 3));
+        let u: Vec<f64> = (0..n).map(|t| (t as f64 * 0.1).cos()).collect();
+        let rec = cl.simulate(&y_d, &u, &Disturbances::none()).unwrap();
+        let pred = lifted.output(&u[..n - 3]).unwrap();
+        for (a, b) in pred.iter().zip(&rec.y[4..]) {
+            assert_relative_eq!(*a, *b, max_relative = 1e-9, epsilon = 1e-12);
+        }
+        let dense = DenseNoilc::from_loop(&cl, &y_d, NoilcWeights::paper()).unwrap();
+        let ric = RiccatiNoilc::from_loop(&cl, &y_d, NoilcWeights::paper()).unwrap();
+        assert_eq!((dense.relative_degree(), ric.relative_degree()), (4, 4));
+        let (a, b) = (
+            dense.update_trial(&u, &rec.e).unwrap(),
+            ric.update_trial(&u, &rec.e).unwrap(),
+        );
+        assert_eq!(a.len(), n);
+        for (x, y) in a.iter().zip(&b) {
+            assert_relative_eq!(*x, *y, max_relative = 1e-9, epsilon = 1e-12);
+        }
+        // The last r - 1 samples hold the last learned value.
+        assert_eq!(a[n - 1], a[n - 4]);
+    }
+
+    /// NOILC with S = 0 decreases the windowed error norm on every trial
+    /// (Theorem 3.1, monotone convergence), on a plant of relative degree 2.
+    #[test]
+    fn relative_degree_two_learns_monotonically() {
+        use crate::learn::Learner;
+        use crate::noilc::{DenseNoilc, NoilcWeights};
+        use crate::weights::Weight;
+        let plant = DiscreteSs::from_tf(&[0.4], &[1.0, -1.5, 0.7], 0.01).unwrap();
+        let cl = ClosedLoop::new(plant, PidGains::new(0.3, 0.5, 0.0)).unwrap();
+        cl.require_stable().unwrap();
+        let n = 300;
+        let y_d: Vec<f64> = (0..=n).map(|t| 1.0 - (-(t as f64) * 0.02).exp()).collect();
+        let w = NoilcWeights {
+            q: Weight::Scalar(1.0),
+            r: Weight::Scalar(0.01),
+            s: Weight::Scalar(0.0),
+        };
+        let learner = DenseNoilc::from_loop(&cl, &y_d, w).unwrap();
+        assert_eq!(learner.relative_degree(), 2);
+        let mut u = vec![0.0; n];
+        let mut last = f64::INFINITY;
+        for _ in 0..15 {
+            let rec = cl.simulate(&y_d, &u, &Disturbances::none()).unwrap();
+            let e = learner.window_error(&rec.e).unwrap();
+            let norm = e.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!(norm <= last * (1.0 + 1e-12), "{norm} after {last}");
+            last = norm;
+            u = learner.update_trial(&u, &rec.e).unwrap();
+        }
+        assert!(last < 1e-3, "{last}");
     }
 }

@@ -54,6 +54,72 @@ fn check_vectors(n: usize, b: &[f64], c: &[f64], d: f64) -> Result<()> {
     Ok(())
 }
 
+/// A strictly proper transfer function `num(x) / den(x)` (coefficients,
+/// highest power first, as python-control's `tf` and MATLAB) realised in
+/// controllable canonical form, the form `scipy.signal.tf2ss` returns:
+/// with `den` made monic, `den = [1, a_1, ..., a_n]` and `num` padded to
+/// `[0, b_1, ..., b_n]`, `A` has first row `[-a_1, ..., -a_n]` and ones on
+/// the subdiagonal, `B = e_1`, `C = [b_1, ..., b_n]`, `D = 0`. The form is
+/// exact in the coefficients (no factorisation); its Markov parameters are
+/// those of any realisation. `x` is `s` or `z` by the caller.
+///
+/// Errors on empty or non-finite coefficients, a zero denominator, a
+/// denominator of degree 0, or a numerator whose degree is not below the
+/// denominator's (not strictly proper: the loop of (2.5) needs `D = 0`).
+fn controllable_canonical(num: &[f64], den: &[f64]) -> Result<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>)> {
+    check_finite("num", num)?;
+    check_finite("den", den)?;
+    let strip = |v: &[f64]| -> Vec<f64> { v.iter().copied().skip_while(|x| *x == 0.0).collect() };
+    let (num, den) = (strip(num), strip(den));
+    if den.is_empty() {
+        return Err(Error::InvalidParameter {
+            name: "den",
+            reason: "the denominator is zero".into(),
+        });
+    }
+    let n = den.len() - 1;
+    if n == 0 {
+        return Err(Error::InvalidParameter {
+            name: "den",
+            reason:
+                "the denominator has degree 0: a static gain has no state and no dynamics to learn"
+                    .into(),
+        });
+    }
+    if num.len() > n {
+        return Err(Error::InvalidParameter {
+            name: "num",
+            reason: format!(
+                "the numerator has degree {} and the denominator {n}: the plant is not strictly proper, \
+                 but the PID loop (2.5) and the lifted model (2.7)-(2.12) need D = 0 (degree of num < degree of den)",
+                num.len() - 1
+            ),
+        });
+    }
+    let lead = den[0];
+    let a_coef: Vec<f64> = den[1..].iter().map(|v| v / lead).collect();
+    let mut b_coef = vec![0.0; n - num.len()];
+    b_coef.extend(num.iter().map(|v| v / lead));
+    let a: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == 0 {
+                        -a_coef[j]
+                    } else if j + 1 == i {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let mut b = vec![0.0; n];
+    b[0] = 1.0;
+    Ok((a, b, b_coef))
+}
+
 /// A continuous-time SISO system `x' = A x + B u`, `y = C x + D u`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContinuousSs {
@@ -71,6 +137,14 @@ impl ContinuousSs {
         let a = mat_from_rows("A", a)?;
         check_vectors(a.nrows(), &b, &c, d)?;
         Ok(Self { a, b, c, d })
+    }
+
+    /// The strictly proper transfer function `num(s) / den(s)`
+    /// (coefficients highest power first), in controllable canonical form
+    /// (see [`DiscreteSs::from_tf`] for the realisation).
+    pub fn from_tf(num: &[f64], den: &[f64]) -> Result<Self> {
+        let (a, b, c) = controllable_canonical(num, den)?;
+        Self::new(&a, b, c, 0.0)
     }
 
     /// Number of states.
@@ -143,6 +217,60 @@ impl DiscreteSs {
         check_vectors(a.nrows(), &b, &c, d)?;
         check_ts(ts)?;
         Ok(Self { a, b, c, d, ts })
+    }
+
+    /// The strictly proper transfer function `num(z) / den(z)` at sample
+    /// time `ts` (coefficients highest power first, as python-control's
+    /// `tf(num, den, dt)`), realised in controllable canonical form: with
+    /// `den` monic, `A` has first row `-den[1..]`, ones on the subdiagonal,
+    /// `B = e_1`, `C` the padded numerator, `D = 0` (scipy's `tf2ss`). A
+    /// relative degree `r` (degree of den minus degree of num) gives
+    /// `r - 1` leading zero Markov parameters, handled by the lifted window
+    /// shift of [`crate::lifted`].
+    pub fn from_tf(num: &[f64], den: &[f64], ts: f64) -> Result<Self> {
+        let (a, b, c) = controllable_canonical(num, den)?;
+        Self::new(&a, b, c, 0.0, ts)
+    }
+
+    /// The same plant behind an input delay of `k` samples: `k` states are
+    /// appended that carry `u(t - k)` into the plant input, so the Markov
+    /// parameters are those of the plant shifted by `k`.
+    pub fn with_input_delay(&self, k: usize) -> Result<Self> {
+        if k == 0 {
+            return Ok(self.clone());
+        }
+        crate::error::check_count(
+            "input delay (samples)",
+            k,
+            10_000,
+            "each delay sample is a state of the plant",
+        )?;
+        let n = self.order();
+        let m = n + k;
+        // States [x; w_1..w_k], w_1(t+1) = u(t), w_{i+1}(t+1) = w_i(t),
+        // x(t+1) = A x(t) + B w_k(t).
+        let a = Mat::from_fn(m, m, |i, j| {
+            if i < n && j < n {
+                self.a[(i, j)]
+            } else if i < n && j == m - 1 {
+                self.b[i]
+            } else if i > n && j + 1 == i {
+                1.0
+            } else {
+                0.0
+            }
+        });
+        let mut b = vec![0.0; m];
+        b[n] = 1.0;
+        let mut c = self.c.clone();
+        c.extend(std::iter::repeat_n(0.0, k));
+        Ok(Self {
+            a,
+            b,
+            c,
+            d: self.d,
+            ts: self.ts,
+        })
     }
 
     pub(crate) fn from_parts(a: Mat<f64>, b: Vec<f64>, c: Vec<f64>, d: f64, ts: f64) -> Self {
@@ -534,5 +662,135 @@ mod tests {
         assert_eq!(e.to_string(), "A: entry 0 is NaN, values must be finite");
         let e = DiscreteSs::new(&[vec![0.5]], vec![1.0], vec![1.0, 2.0], 0.0, 0.1).unwrap_err();
         assert_eq!(e.to_string(), "C: expected 1 entries, found 2");
+    }
+
+    /// Reference: python-control 0.10.2 `tf` -> `c2d(zoh)` -> `tf2ss`,
+    /// Markov parameters h_1..h_12 (tools/tf_reference.py).
+    #[test]
+    #[allow(clippy::excessive_precision)]
+    fn tf_markov_matches_python_control() {
+        let cases: [(&[f64], &[f64], bool, [f64; 12]); 4] = [
+            (
+                &[1.0],
+                &[1.0, 2.0, 1.0],
+                true,
+                [
+                    4.966791334037879e-05,
+                    0.00014768531376950272,
+                    0.00024374721792722555,
+                    0.00033788283654758534,
+                    0.00043012099266678924,
+                    0.0005204901264464972,
+                    0.0006090182999395047,
+                    0.0006957332017984932,
+                    0.0007806621519285111,
+                    0.0008638321060838363,
+                    0.0009452696604098685,
+                    0.0010250010559306891,
+                ],
+            ),
+            (
+                &[2.0, 1.0],
+                &[1.0, 3.0, 3.5, 1.2],
+                true,
+                [
+                    9.91699925898537e-05,
+                    0.00029421643716327685,
+                    0.00048438177278818596,
+                    0.0006697442297692553,
+                    0.0008503811604008247,
+                    0.0010263690438773163,
+                    0.0011977834912686427,
+                    0.0013646992505579924,
+                    0.0015271902117394503,
+                    0.0016853294119729264,
+                    0.0018391890407939483,
+                    0.001988840445375896,
+                ],
+            ),
+            (
+                &[5.0],
+                &[0.5, 1.0, 0.0],
+                true,
+                [
+                    0.0004966832668886756,
+                    0.001476914613920199,
+                    0.002437736079814192,
+                    0.003379532005968136,
+                    0.004302679123309939,
+                    0.005207546702995331,
+                    0.006094496704121247,
+                    0.006963883918514295,
+                    0.007816056112652216,
+                    0.008651354166775115,
+                    0.009470112211242096,
+                    0.010272657760187865,
+                ],
+            ),
+            (
+                &[0.4],
+                &[1.0, -1.5, 0.7],
+                false,
+                [
+                    0.0,
+                    0.4,
+                    0.6000000000000001,
+                    0.6200000000000001,
+                    0.5100000000000001,
+                    0.33100000000000024,
+                    0.13950000000000026,
+                    -0.022449999999999748,
+                    -0.1313249999999998,
+                    -0.1812724999999999,
+                    -0.17998124999999998,
+                    -0.14308112500000006,
+                ],
+            ),
+        ];
+        for (num, den, continuous, want) in cases {
+            let d = if continuous {
+                ContinuousSs::from_tf(num, den)
+                    .unwrap()
+                    .c2d_zoh(0.01)
+                    .unwrap()
+            } else {
+                DiscreteSs::from_tf(num, den, 0.01).unwrap()
+            };
+            let h = d.markov(13);
+            for (a, b) in h[1..].iter().zip(want) {
+                assert!(
+                    (a - b).abs() <= 1e-10 * b.abs().max(1e-6),
+                    "{num:?}/{den:?}: {a} vs {b}"
+                );
+            }
+            if !continuous {
+                assert_eq!(h[1], 0.0, "a structural zero is exact");
+            }
+        }
+    }
+
+    #[test]
+    fn tf_errors_say_why() {
+        let e = ContinuousSs::from_tf(&[1.0, 0.0], &[1.0, 1.0]).unwrap_err();
+        assert!(e.to_string().starts_with("invalid num: the numerator has degree 1 and the denominator 1: the plant is not strictly proper"), "{e}");
+        let e = ContinuousSs::from_tf(&[1.0], &[0.0, 0.0]).unwrap_err();
+        assert_eq!(e.to_string(), "invalid den: the denominator is zero");
+        let e = ContinuousSs::from_tf(&[1.0], &[3.0]).unwrap_err();
+        assert!(e.to_string().contains("degree 0"), "{e}");
+        // Leading zeros are not degrees.
+        let a = ContinuousSs::from_tf(&[0.0, 1.0], &[0.0, 1.0, 2.0, 1.0]).unwrap();
+        assert_eq!(a.order(), 2);
+    }
+
+    #[test]
+    fn input_delay_shifts_the_markov_parameters() {
+        let p = dc_motor::printed_5_3();
+        let d = p.with_input_delay(3).unwrap();
+        assert_eq!(d.order(), p.order() + 3);
+        let (h, hd) = (p.markov(20), d.markov(23));
+        assert_eq!(&hd[..4], &[0.0; 4]);
+        for i in 0..20 {
+            assert_eq!(hd[i + 3], h[i]);
+        }
     }
 }

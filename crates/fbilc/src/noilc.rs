@@ -118,7 +118,9 @@ impl DenseNoilc {
     }
 
     /// The learner for `loop_` tracking `y_d(0..N)`: lifts the loop
-    /// ([`LiftedSystem::from_loop`]) and factors `M`. The same face as
+    /// ([`LiftedSystem::from_loop`], shifted by the relative degree `r`) and
+    /// factors `M`; the weights are those of the lifted window (`N - r + 1`
+    /// samples, see [`crate::learn::window_weights`]). The same face as
     /// [`crate::riccati::RiccatiNoilc::from_loop`].
     pub fn from_loop(loop_: &ClosedLoop, y_d: &[f64], weights: NoilcWeights) -> Result<Self> {
         Self::new(LiftedSystem::from_loop(loop_, y_d)?, weights)
@@ -253,6 +255,10 @@ impl Learner for DenseNoilc {
 
     fn weights(&self) -> &NoilcWeights {
         &self.weights
+    }
+
+    fn relative_degree(&self) -> usize {
+        self.lifted.relative_degree()
     }
 }
 

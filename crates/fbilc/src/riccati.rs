@@ -65,6 +65,8 @@ pub struct RiccatiNoilc {
     c: Vec<f64>,
     n_states: usize,
     horizon: usize,
+    /// The relative degree the window is shifted by.
+    shift: usize,
     weights: NoilcWeights,
     diag: Diagonals,
     /// `K_t`, `t = 0..N-1`, rows of length n.
@@ -79,13 +81,22 @@ impl RiccatiNoilc {
     /// The learner for `loop_` tracking `y_d(0..N)` (only its length is
     /// used: the recursion depends on the model and the weights alone). The
     /// same face as [`crate::noilc::DenseNoilc::from_loop`].
+    ///
+    /// With relative degree `r > 1` the recursion runs on the shifted loop
+    /// (output `C A^{r-1}`, [`crate::closed_loop::AugmentedLoop::shifted`])
+    /// over `N - r + 1` samples, the window of [`crate::lifted`]; the weights
+    /// are those of that window.
     pub fn from_loop(
         loop_: &crate::closed_loop::ClosedLoop,
         y_d: &[f64],
         weights: NoilcWeights,
     ) -> Result<Self> {
         crate::error::check_reference_len(y_d)?;
-        Self::new(&loop_.augmented(), y_d.len() - 1, weights)
+        let n = y_d.len() - 1;
+        let r = crate::lifted::relative_degree(loop_, n)?;
+        let mut l = Self::new(&loop_.augmented().shifted(r), n + 1 - r, weights)?;
+        l.shift = r;
+        Ok(l)
     }
 
     /// Runs the Riccati recursion for the loop `sys` over `n` lifted samples.
@@ -174,6 +185,7 @@ impl RiccatiNoilc {
             c,
             n_states: ns,
             horizon: n,
+            shift: 1,
             weights,
             diag,
             k_gain,
@@ -244,6 +256,10 @@ impl Learner for RiccatiNoilc {
 
     fn weights(&self) -> &NoilcWeights {
         &self.weights
+    }
+
+    fn relative_degree(&self) -> usize {
+        self.shift
     }
 }
 

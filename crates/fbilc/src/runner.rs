@@ -128,7 +128,9 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
     kappa: usize,
     observer: &mut O,
 ) -> Result<IlcSolution> {
-    let n = learner.n();
+    // The plant runs whole trials of N samples; the learner acts on the
+    // lifted window (N - r + 1 samples for relative degree r).
+    let n = learner.trial_len();
     if plant.n() != n {
         return Err(Error::DimensionMismatch {
             what: "plant trial length vs learner",
@@ -151,13 +153,17 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
                 detail: format!("the output left its bound at sample {t}"),
             });
         }
-        let e = rec.lifted_error();
+        let e = learner.window_error(&rec.e)?;
+        let (u_l, u_prev_l) = (
+            learner.window_feedforward(&u)?,
+            learner.window_feedforward(&u_prev)?,
+        );
         let s = TrialStats {
             trial: k,
             rmse: rec.rmse(),
             rmse_true: rec.rmse_true(),
             uff_norm: u.iter().map(|v| v * v).sum::<f64>().sqrt(),
-            cost: learner.cost(e, &u, &u_prev).map_err(|err| match err {
+            cost: learner.cost(e, u_l, u_prev_l).map_err(|err| match err {
                 Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
                     trial: k,
                     detail: format!("the cost (3.1) cannot be formed ({err})"),
@@ -173,13 +179,16 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
         }
         observer.observe(&s, &rec);
         stats.push(s);
-        let next = learner.update(&u, e).map_err(|err| match err {
-            Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
-                trial: k,
-                detail: format!("the learning update is not finite ({err})"),
-            },
-            other => other,
-        })?;
+        let next = learner
+            .update(u_l, e)
+            .and_then(|next| learner.full_feedforward(&next))
+            .map_err(|err| match err {
+                Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
+                    trial: k,
+                    detail: format!("the learning update is not finite ({err})"),
+                },
+                other => other,
+            })?;
         u_prev = std::mem::replace(&mut u, next);
         if k == 0 {
             first = Some(rec);

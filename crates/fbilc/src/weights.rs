@@ -189,6 +189,29 @@ impl Weight {
         }
     }
 
+    /// The weight on the `len` samples from `start` (the lifted window of a
+    /// plant with relative degree `r > 1`, see [`crate::lifted`]): a scalar
+    /// is unchanged, a diagonal or dense weight is cut to that window.
+    /// Errors when the window does not fit.
+    pub fn window(&self, start: usize, len: usize) -> Result<Weight> {
+        if let Some(n) = self.size() {
+            if start + len > n {
+                return Err(Error::DimensionMismatch {
+                    what: "weight window (start + length)",
+                    expected: n,
+                    found: start + len,
+                });
+            }
+        }
+        Ok(match self {
+            Weight::Scalar(w) => Weight::Scalar(*w),
+            Weight::Diagonal(w) => Weight::Diagonal(w[start..start + len].to_vec()),
+            Weight::Dense(m) => {
+                Weight::Dense(Mat::from_fn(len, len, |i, j| m[(start + i, start + j)]))
+            }
+        })
+    }
+
     /// `W` as a dense matrix.
     pub fn to_dense(&self, n: usize) -> Mat<f64> {
         let mut m = Mat::zeros(n, n);

@@ -56,6 +56,15 @@ pub fn run_pid_ilc(
     settings.check()?;
     loop_.require_stable()?;
     let lifted = LiftedSystem::from_loop(loop_, y_d)?;
+    if lifted.relative_degree() != 1 {
+        return Err(Error::InvalidParameter {
+            name: "PID-type ILC",
+            reason: format!(
+                "the baseline is defined for relative degree 1; this loop has {}",
+                lifted.relative_degree()
+            ),
+        });
+    }
     let n = lifted.n();
     let ts = loop_.ts();
     let mut u = vec![0.0; n];

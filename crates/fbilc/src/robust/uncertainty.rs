@@ -316,6 +316,15 @@ pub fn run_uncertainty(
 ) -> Result<Vec<UncertaintyRun>> {
     study.check()?;
     let (_, analysis, actual) = prepare(exp)?;
+    if analysis.relative_degree != 1 {
+        return Err(Error::InvalidParameter {
+            name: "uncertainty study",
+            reason: format!(
+                "(4.25)-(4.32) are stated for relative degree 1; this loop has {}",
+                analysis.relative_degree
+            ),
+        });
+    }
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     let n = analysis.n;
