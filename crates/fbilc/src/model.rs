@@ -66,7 +66,10 @@ fn check_vectors(n: usize, b: &[f64], c: &[f64], d: f64) -> Result<()> {
 /// Errors on empty or non-finite coefficients, a zero denominator, a
 /// denominator of degree 0, or a numerator whose degree is not below the
 /// denominator's (not strictly proper: the loop of (2.5) needs `D = 0`).
-fn controllable_canonical(num: &[f64], den: &[f64]) -> Result<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>)> {
+/// `(A rows, B, C)` of a SISO realisation.
+type Realisation = (Vec<Vec<f64>>, Vec<f64>, Vec<f64>);
+
+fn controllable_canonical(num: &[f64], den: &[f64]) -> Result<Realisation> {
     check_finite("num", num)?;
     check_finite("den", den)?;
     let strip = |v: &[f64]| -> Vec<f64> { v.iter().copied().skip_while(|x| *x == 0.0).collect() };
@@ -669,7 +672,8 @@ mod tests {
     #[test]
     #[allow(clippy::excessive_precision)]
     fn tf_markov_matches_python_control() {
-        let cases: [(&[f64], &[f64], bool, [f64; 12]); 4] = [
+        type Case<'a> = (&'a [f64], &'a [f64], bool, [f64; 12]);
+        let cases: [Case; 4] = [
             (
                 &[1.0],
                 &[1.0, 2.0, 1.0],
