@@ -25,7 +25,7 @@ use fbilc::reference::{Shape, Trajectory};
 use fbilc::robust;
 use fbilc::weights::Weight;
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The built-in Section 5.2 experiment, exactly as shipped in `configs/`.
 pub const PAPER_NOMINAL: &str = include_str!("../../../configs/paper-nominal.toml");
@@ -73,6 +73,7 @@ fn resolve_depth(
 ) -> Result<toml::Table> {
     let mut table: toml::Table =
         toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?;
+    inline_files(&mut table, dir).with_context(|| format!("{origin}: a reference file"))?;
     let Some(ext) = table.remove("extends") else {
         return Ok(table);
     };
@@ -156,6 +157,63 @@ pub struct ExperimentFile {
     pub fit: Option<FitSpec>,
     /// The Section 5.3 baselines.
     pub comparison: Option<ComparisonSpec>,
+    /// Units of the output, the input and time, used in every printout,
+    /// CSV header comment and figure label.
+    pub units: Option<Units>,
+}
+
+/// `[units]`: names of the output's, the input's and time's units.
+#[derive(Debug, Deserialize, Clone, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Units {
+    #[serde(default = "default_output_unit")]
+    pub output: String,
+    #[serde(default = "default_input_unit")]
+    pub input: String,
+    #[serde(default = "default_time_unit")]
+    pub time: String,
+}
+
+fn default_output_unit() -> String {
+    "output".into()
+}
+fn default_input_unit() -> String {
+    "input".into()
+}
+fn default_time_unit() -> String {
+    "s".into()
+}
+
+impl Default for Units {
+    fn default() -> Self {
+        Units {
+            output: default_output_unit(),
+            input: default_input_unit(),
+            time: default_time_unit(),
+        }
+    }
+}
+
+impl Units {
+    /// `y [rad]`-style axis label of the output.
+    pub fn y(&self) -> String {
+        format!("y [{}]", self.output)
+    }
+    /// `RMSE [rad]`.
+    pub fn rmse(&self) -> String {
+        format!("RMSE [{}]", self.output)
+    }
+    /// `t [s]`.
+    pub fn t(&self) -> String {
+        format!("t [{}]", self.time)
+    }
+    /// One CSV comment line naming the units of every column.
+    pub fn csv_comment(&self) -> String {
+        format!(
+            "# units: t in {}; y_d, y, e in {}; u_ff, u_fb, u in {}",
+            self.time, self.output, self.input
+        )
+    }
 }
 
 #[derive(Debug, Deserialize, Clone, Copy)]
@@ -408,31 +466,187 @@ impl Studies {
 pub enum ModelSpec {
     /// `name = "dc_motor_printed_5_3" | "dc_motor_table1_zoh"`.
     Builtin { name: String },
-    /// Discrete matrices and their sample time.
+    /// Discrete matrices and their sample time. `b` a flat vector or a
+    /// column (`[[b1], [b2]]`), `c` flat or a row (`[[c1, c2]]`), `d` a
+    /// number or `[[d]]`: the shapes python-control and MATLAB use.
     Discrete {
-        a: Vec<Vec<f64>>,
-        b: Vec<f64>,
-        c: Vec<f64>,
-        #[serde(default)]
-        d: f64,
+        a: toml::Value,
+        b: toml::Value,
+        c: toml::Value,
+        d: Option<toml::Value>,
         ts: f64,
+        /// An input delay of whole samples.
+        #[serde(default)]
+        delay_samples: usize,
     },
     /// Continuous matrices, discretised by ZOH at `ts`.
     Continuous {
-        a: Vec<Vec<f64>>,
-        b: Vec<f64>,
-        c: Vec<f64>,
-        #[serde(default)]
-        d: f64,
+        a: toml::Value,
+        b: toml::Value,
+        c: toml::Value,
+        d: Option<toml::Value>,
         ts: f64,
+        /// An input delay in seconds: a whole number of samples.
+        #[serde(default)]
+        input_delay: f64,
     },
+    /// A strictly proper transfer function, coefficients highest power
+    /// first (python-control `tf`, MATLAB `tf`).
+    TransferFunction {
+        num: Vec<f64>,
+        den: Vec<f64>,
+        ts: f64,
+        /// `continuous` (default: s, discretised by ZOH at `ts`) or `discrete` (z).
+        #[serde(default)]
+        domain: Domain,
+        /// Input delay in seconds (continuous): a whole number of samples.
+        #[serde(default)]
+        input_delay: f64,
+        /// Input delay in samples (discrete).
+        #[serde(default)]
+        delay_samples: usize,
+    },
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Domain {
+    #[default]
+    Continuous,
+    Discrete,
 }
 
 /// Names of the built-in models.
 pub const BUILTIN_MODELS: [&str; 2] = ["dc_motor_printed_5_3", "dc_motor_table1_zoh"];
 
+/// The library's model error with the config key it concerns:
+/// `[model].b: expected 2 entries, found 3`.
+fn model_at(section: &str, e: fbilc::Error) -> anyhow::Error {
+    let key = |what: &str| match what {
+        "A" | "B" | "C" | "D" => Some(what.to_lowercase()),
+        "num" | "den" => Some(what.to_string()),
+        _ => None,
+    };
+    match &e {
+        fbilc::Error::DimensionMismatch { what, .. }
+        | fbilc::Error::NonFinite { what, .. }
+        | fbilc::Error::TooLarge { what, .. } => match key(what) {
+            Some(k) => anyhow!(
+                "{section}.{k}: {}",
+                e.to_string()
+                    .split_once(": ")
+                    .map_or(e.to_string(), |x| x.1.to_string())
+            ),
+            None => anyhow!("{section}: {e}"),
+        },
+        fbilc::Error::InvalidParameter { name, reason } => match key(name) {
+            Some(k) => anyhow!("{section}.{k}: {reason}"),
+            None => anyhow!("{section}: {e}"),
+        },
+        _ => anyhow!("{section}: {e}"),
+    }
+}
+
+fn number_in(key: &str, v: &toml::Value) -> Result<f64> {
+    number(v).ok_or_else(|| anyhow!("{key}: expected a number, found {v}"))
+}
+
+/// A SISO matrix argument: `a` (square, rows), `b` (column), `c` (row), `d` (scalar).
+fn matrix_rows(key: &str, v: &toml::Value) -> Result<Vec<Vec<f64>>> {
+    let toml::Value::Array(rows) = v else {
+        bail!("{key}: expected an array of rows, found {v}");
+    };
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| match r {
+            toml::Value::Array(cells) => numbers(&format!("{key}[{i}]"), cells),
+            other => match number(other) {
+                // A 1 x 1 A may be written [x].
+                Some(x) if rows.len() == 1 => Ok(vec![x]),
+                _ => bail!("{key}[{i}]: expected a row (an array of numbers), found {other}"),
+            },
+        })
+        .collect()
+}
+
+fn column(key: &str, v: &toml::Value) -> Result<Vec<f64>> {
+    let toml::Value::Array(items) = v else {
+        return Ok(vec![number_in(key, v)?]);
+    };
+    if items.iter().all(|x| matches!(x, toml::Value::Array(_))) && !items.is_empty() {
+        let rows = matrix_rows(key, v)?;
+        if let Some(r) = rows.iter().find(|r| r.len() != 1) {
+            bail!(
+                "fbilc is SISO: `{key}` must have one column (found {})",
+                r.len()
+            );
+        }
+        return Ok(rows.into_iter().map(|r| r[0]).collect());
+    }
+    numbers(key, items)
+}
+
+fn row(key: &str, v: &toml::Value) -> Result<Vec<f64>> {
+    let toml::Value::Array(items) = v else {
+        return Ok(vec![number_in(key, v)?]);
+    };
+    if items.iter().all(|x| matches!(x, toml::Value::Array(_))) && !items.is_empty() {
+        let rows = matrix_rows(key, v)?;
+        if rows.len() != 1 {
+            bail!(
+                "fbilc is SISO: `{key}` must have one row (found {})",
+                rows.len()
+            );
+        }
+        return Ok(rows.into_iter().next().unwrap_or_default());
+    }
+    numbers(key, items)
+}
+
+fn scalar_d(key: &str, v: Option<&toml::Value>) -> Result<f64> {
+    let Some(v) = v else { return Ok(0.0) };
+    if let Some(x) = number(v) {
+        return Ok(x);
+    }
+    let rows = matrix_rows(key, v)?;
+    match rows.as_slice() {
+        [r] if r.len() == 1 => Ok(r[0]),
+        _ => bail!(
+            "fbilc is SISO: `{key}` must be a number or 1 x 1 (found {} x {})",
+            rows.len(),
+            rows.first().map_or(0, Vec::len)
+        ),
+    }
+}
+
+/// Samples of an input delay of `seconds` at `ts`: a whole number.
+fn delay_in_samples(key: &str, seconds: f64, ts: f64) -> Result<usize> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        bail!("{key}: must be finite and >= 0 seconds, got {seconds}");
+    }
+    let k = seconds / ts;
+    if (k - k.round()).abs() > 1e-6 || k > 1e4 {
+        bail!("{key}: {seconds} s is not a whole number (<= 10000) of samples of Ts = {ts} s");
+    }
+    Ok(k.round() as usize)
+}
+
 impl ModelSpec {
-    pub fn build(&self) -> Result<(DiscreteSs, String)> {
+    /// The discrete plant and a description; `section` (`[model]`) names
+    /// the keys in errors.
+    pub fn build(&self, section: &str) -> Result<(DiscreteSs, String)> {
+        let key = |k: &str| format!("{section}.{k}");
+        let delayed = |p: DiscreteSs, k: usize| -> Result<(DiscreteSs, String)> {
+            let note = if k > 0 {
+                format!(", input delay {k} samples")
+            } else {
+                String::new()
+            };
+            Ok((
+                p.with_input_delay(k).map_err(|e| model_at(section, e))?,
+                note,
+            ))
+        };
         Ok(match self {
             ModelSpec::Builtin { name } => match name.as_str() {
                 "dc_motor_printed_5_3" => (
@@ -444,21 +658,101 @@ impl ModelSpec {
                     "DC motor (5.1) with Table 1 values, ZOH at Ts = 0.01 s".into(),
                 ),
                 other => bail!(
-                    "unknown built-in model `{other}`; expected one of {}",
+                    "{section}.name: unknown built-in model `{other}`; expected one of {}",
                     BUILTIN_MODELS.join(", ")
                 ),
             },
-            ModelSpec::Discrete { a, b, c, d, ts } => (
-                DiscreteSs::new(a, b.clone(), c.clone(), *d, *ts)?,
-                format!("user discrete model, order {}, Ts = {ts} s", b.len()),
-            ),
-            ModelSpec::Continuous { a, b, c, d, ts } => (
-                ContinuousSs::new(a, b.clone(), c.clone(), *d)?.c2d_zoh(*ts)?,
-                format!(
-                    "user continuous model, order {}, ZOH at Ts = {ts} s",
-                    b.len()
-                ),
-            ),
+            ModelSpec::Discrete {
+                a,
+                b,
+                c,
+                d,
+                ts,
+                delay_samples,
+            } => {
+                let (a, b, c, d) = (
+                    matrix_rows(&key("a"), a)?,
+                    column(&key("b"), b)?,
+                    row(&key("c"), c)?,
+                    scalar_d(&key("d"), d.as_ref())?,
+                );
+                let p = DiscreteSs::new(&a, b, c, d, *ts).map_err(|e| model_at(section, e))?;
+                let order = p.order();
+                let (p, note) = delayed(p, *delay_samples)?;
+                (
+                    p,
+                    format!("user discrete model, order {order}, Ts = {ts} s{note}"),
+                )
+            }
+            ModelSpec::Continuous {
+                a,
+                b,
+                c,
+                d,
+                ts,
+                input_delay,
+            } => {
+                let (a, b, c, d) = (
+                    matrix_rows(&key("a"), a)?,
+                    column(&key("b"), b)?,
+                    row(&key("c"), c)?,
+                    scalar_d(&key("d"), d.as_ref())?,
+                );
+                let p = ContinuousSs::new(&a, b, c, d)
+                    .and_then(|p| p.c2d_zoh(*ts))
+                    .map_err(|e| model_at(section, e))?;
+                let order = p.order();
+                let (p, note) =
+                    delayed(p, delay_in_samples(&key("input_delay"), *input_delay, *ts)?)?;
+                (
+                    p,
+                    format!("user continuous model, order {order}, ZOH at Ts = {ts} s{note}"),
+                )
+            }
+            ModelSpec::TransferFunction {
+                num,
+                den,
+                ts,
+                domain,
+                input_delay,
+                delay_samples,
+            } => {
+                let (p, what) = match domain {
+                    Domain::Continuous => {
+                        if *delay_samples != 0 {
+                            bail!(
+                                "{}: give a continuous plant's delay as input_delay (seconds)",
+                                key("delay_samples")
+                            );
+                        }
+                        (
+                            ContinuousSs::from_tf(num, den)
+                                .and_then(|p| p.c2d_zoh(*ts))
+                                .map_err(|e| model_at(section, e))?,
+                            "continuous, ZOH",
+                        )
+                    }
+                    Domain::Discrete => {
+                        if *input_delay != 0.0 {
+                            bail!(
+                                "{}: give a discrete plant's delay as delay_samples",
+                                key("input_delay")
+                            );
+                        }
+                        (
+                            DiscreteSs::from_tf(num, den, *ts).map_err(|e| model_at(section, e))?,
+                            "discrete",
+                        )
+                    }
+                };
+                let k = match domain {
+                    Domain::Continuous => delay_in_samples(&key("input_delay"), *input_delay, *ts)?,
+                    Domain::Discrete => *delay_samples,
+                };
+                let order = p.order();
+                let (p, note) = delayed(p, k)?;
+                (p, format!("transfer function {num:?} / {den:?} ({what}), order {order}, Ts = {ts} s{note}"))
+            }
         })
     }
 }
@@ -474,9 +768,16 @@ pub struct PidSpec {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrajectorySpec {
-    /// Seconds; `duration / Ts` must be a whole number.
-    pub duration: f64,
-    pub segments: Vec<SegmentSpec>,
+    /// Seconds; `duration / Ts` must be a whole number (with `segments`).
+    pub duration: Option<f64>,
+    pub segments: Option<Vec<SegmentSpec>>,
+    /// A CSV file `t,y_d` (relative to the experiment file), rows t = 0..N;
+    /// replaced by `values` and `sample_time` when the file is resolved.
+    pub file: Option<String>,
+    /// `y_d(0..N)`, one value per sample.
+    pub values: Option<Vec<f64>>,
+    /// The spacing of `values` in seconds (default: the model's Ts).
+    pub sample_time: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -498,9 +799,92 @@ pub enum ShapeSpec {
 }
 
 impl TrajectorySpec {
-    pub fn build(&self) -> Result<Trajectory> {
-        build_trajectory(self.duration, &self.segments)
+    /// The trajectory; `ts` is the model's sample time (the default spacing
+    /// of `values`).
+    pub fn build(&self, ts: f64) -> Result<Trajectory> {
+        self.build_with(self.segments.as_deref(), ts)
     }
+
+    fn build_with(&self, segments: Option<&[SegmentSpec]>, ts: f64) -> Result<Trajectory> {
+        match (segments, &self.values, &self.file) {
+            (Some(segments), None, None) => {
+                let Some(duration) = self.duration else {
+                    bail!("duration: required with segments");
+                };
+                if self.sample_time.is_some() {
+                    bail!("sample_time: only used with values");
+                }
+                build_trajectory(duration, segments)
+            }
+            (None, Some(values), None) => {
+                let spacing = self.sample_time.unwrap_or(ts);
+                let t = Trajectory::from_samples(spacing, values.clone())
+                    .map_err(|e| anyhow!("values: {e}"))?;
+                if let Some(d) = self.duration {
+                    if (d - t.duration()).abs() > 1e-9 * d.max(1.0) {
+                        bail!(
+                            "duration: {d} s, but the {} values span {} s",
+                            values.len(),
+                            t.duration()
+                        );
+                    }
+                }
+                Ok(t)
+            }
+            (None, None, Some(f)) => bail!("file: `{f}` was not resolved (internal)"),
+            _ => bail!("give exactly one of segments (with duration), values or file"),
+        }
+    }
+}
+
+/// Replaces `file = "ref.csv"` in a reference table by `values` and
+/// `sample_time` read from the CSV (header `t,y_d`, rows t = 0..N, evenly
+/// spaced), so a resolved experiment (what a rig state stores) needs no file.
+fn inline_reference_file(table: &mut toml::Table, key: &str, dir: Option<&Path>) -> Result<()> {
+    let Some(toml::Value::String(name)) = table.get("file").cloned() else {
+        return Ok(());
+    };
+    let path = match dir {
+        Some(d) => d.join(&name),
+        None => PathBuf::from(&name),
+    };
+    let cap = crate::trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
+    let text = crate::fsio::read_text(&path, "reference file", cap)
+        .with_context(|| format!("{key}.file"))?;
+    let origin = path.display().to_string();
+    let csv = crate::trialcsv::parse(&text, &origin, &["t", "y_d"], &[], None)?;
+    let (t, y) = (csv.column("t")?, csv.column("y_d")?);
+    if t.len() < 2 {
+        bail!("{origin}: a reference needs at least 2 rows (t = 0..N)");
+    }
+    let spacing = t[1] - t[0];
+    if spacing.is_nan() || spacing <= 0.0 {
+        bail!("{origin}: line {}: t must increase", csv.lines[1]);
+    }
+    csv.check_time(spacing, &origin)?;
+    table.remove("file");
+    table.insert(
+        "values".into(),
+        toml::Value::Array(y.iter().map(|v| toml::Value::Float(*v)).collect()),
+    );
+    table.insert("sample_time".into(), toml::Value::Float(spacing));
+    Ok(())
+}
+
+/// Inlines the reference files of one file's tables (see
+/// [`inline_reference_file`]), relative to that file's folder.
+fn inline_files(table: &mut toml::Table, dir: Option<&Path>) -> Result<()> {
+    if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
+        inline_reference_file(r, "reference", dir)?;
+    }
+    if let Some(toml::Value::Array(tasks)) = table.get_mut("tasks") {
+        for (i, t) in tasks.iter_mut().enumerate() {
+            if let toml::Value::Table(t) = t {
+                inline_reference_file(t, &format!("tasks[{i}]"), dir)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn build_trajectory(duration: f64, segments: &[SegmentSpec]) -> Result<Trajectory> {
@@ -583,8 +967,24 @@ pub fn default_dense_budget() -> u64 {
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
     pub name: String,
-    pub duration: f64,
-    pub segments: Vec<SegmentSpec>,
+    pub duration: Option<f64>,
+    pub segments: Option<Vec<SegmentSpec>>,
+    pub file: Option<String>,
+    pub values: Option<Vec<f64>>,
+    pub sample_time: Option<f64>,
+}
+
+impl TaskSpec {
+    fn trajectory(&self, ts: f64) -> Result<Trajectory> {
+        TrajectorySpec {
+            duration: self.duration,
+            segments: None,
+            file: self.file.clone(),
+            values: self.values.clone(),
+            sample_time: self.sample_time,
+        }
+        .build_with(self.segments.as_deref(), ts)
+    }
 }
 
 fn number(v: &toml::Value) -> Option<f64> {
@@ -633,6 +1033,8 @@ pub struct Loaded {
     pub name: String,
     /// The experiment reproduces the paper (`paper = true`).
     pub paper: bool,
+    /// `[units]` (defaults: output, input, s).
+    pub units: Units,
     pub description: String,
     pub model_description: String,
     pub actual_description: Option<String>,
@@ -664,16 +1066,15 @@ impl ExperimentFile {
         let table = resolve(text, origin, dir)?;
         let resolved = toml::to_string(&table)
             .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
-        // Parse text, not the table, so errors keep their line and column:
-        // the file's own when it extends nothing.
-        let file = if text.contains("extends")
-            && toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("extends"))
-        {
-            toml::from_str(&resolved).with_context(|| {
-                format!("{origin}: invalid experiment file (lines of the experiment resolved from its `extends` chain)")
-            })?
-        } else {
+        // Parse the file's own text when resolving changed nothing, so
+        // errors keep its line and column.
+        let unchanged = toml::from_str::<toml::Table>(text).is_ok_and(|t| t == table);
+        let file = if unchanged {
             toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?
+        } else {
+            toml::from_str(&resolved).with_context(|| {
+                format!("{origin}: invalid experiment file (lines of the experiment resolved from its `extends` chain and reference files)")
+            })?
         };
         Ok((file, resolved))
     }
@@ -702,14 +1103,16 @@ impl ExperimentFile {
             self.uncertainty.as_ref(),
         )?;
         let comparison = self.comparison.as_ref().map(|c| c.build()).transpose()?;
+        // Without [fit], the constrained fit with margins (a learned PID
+        // that is safe by default); the literal fit (3.17) is always computed.
         let fit = match &self.fit {
             Some(f) => f.build()?,
-            None => FitSettings::default(),
+            None => FitSettings::recommended(),
         };
-        let (nominal, model_description) = self.model.build().context("[model]")?;
+        let (nominal, model_description) = self.model.build("[model]")?;
         let (actual, actual_description) = match &self.actual_model {
             Some(m) => {
-                let (a, d) = m.build().context("[actual_model]")?;
+                let (a, d) = m.build("[actual_model]")?;
                 (a, Some(d))
             }
             None => (nominal.clone(), None),
@@ -717,7 +1120,7 @@ impl ExperimentFile {
         let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd)
             .check()
             .context("[pid]")?;
-        let reference = self.reference.build().context("[reference]")?;
+        let reference = self.reference.build(nominal.ts()).context("[reference]")?;
         let n = reference.samples(nominal.ts()).context("[reference]")?;
         let weights = NoilcWeights {
             q: weight("weights.q", &self.weights.q)?,
@@ -769,7 +1172,8 @@ impl ExperimentFile {
             .tasks
             .iter()
             .map(|t| {
-                let trajectory = build_trajectory(t.duration, &t.segments)
+                let trajectory = t
+                    .trajectory(nominal.ts())
                     .with_context(|| format!("task `{}`", t.name))?;
                 trajectory
                     .samples(nominal.ts())
@@ -793,6 +1197,7 @@ impl ExperimentFile {
             origin: origin.to_string(),
             name: self.name.unwrap_or_else(|| default_name.to_string()),
             paper: self.paper,
+            units: self.units.clone().unwrap_or_default(),
             description: self.description.unwrap_or_default(),
             model_description,
             actual_description,

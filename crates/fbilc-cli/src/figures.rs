@@ -2,6 +2,8 @@
 
 use anyhow::Result;
 use fbilc::experiment::{ControllerId, ExperimentResult, TaskResult};
+
+use crate::config::Units;
 use std::path::Path;
 
 use crate::plot::{self, Panel, Series};
@@ -45,7 +47,7 @@ fn series_of(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
 }
 
 /// Fig. 4: desired trajectory and the output before and after learning.
-pub fn fig4(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
+pub fn fig4(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure> {
     let (first, last) = (&res.solution.first, &res.solution.last);
     let t = first.time();
     let kappa = res.solution.stats.len() - 1;
@@ -64,8 +66,8 @@ pub fn fig4(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
     let svg = plot::render(
         &[Panel {
             title: "Fig. 4: tracking before and after learning".into(),
-            x_label: "t [s]".into(),
-            y_label: "angle".into(),
+            x_label: units.t(),
+            y_label: units.y(),
             series: vec![
                 Series::line("y_d", series_of(&t, &first.y_d), plot::RED),
                 Series::line("initial PID (trial 0)", series_of(&t, &first.y), plot::GREY).dashed(),
@@ -95,7 +97,7 @@ pub fn fig4(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
 }
 
 /// Fig. 5: RMSE per trial.
-pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
+pub fn fig5(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure> {
     let st = &res.solution.stats;
     write_csv(
         &dir.join("fig5.csv"),
@@ -115,7 +117,7 @@ pub fn fig5(dir: &Path, res: &ExperimentResult) -> Result<Figure> {
         &[Panel {
             title: "Fig. 5: RMSE per trial".into(),
             x_label: "trial k".into(),
-            y_label: "RMSE".into(),
+            y_label: units.rmse(),
             series: vec![Series::line("feedback-based ILC", pts, plot::BLUE).with_markers()],
             log_y: true,
             y_range: None,
@@ -248,7 +250,7 @@ pub fn fig_controllers(
     }))
 }
 
-fn task_panel(task: &TaskResult) -> Panel {
+fn task_panel(task: &TaskResult, units: &Units) -> Panel {
     let rec0 = &task.controllers[0].1.record;
     let y_d = &rec0.y_d;
     let t = rec0.time();
@@ -276,8 +278,8 @@ fn task_panel(task: &TaskResult) -> Panel {
     }
     Panel {
         title: format!("task `{}`", task.name),
-        x_label: "t [s]".into(),
-        y_label: "angle".into(),
+        x_label: units.t(),
+        y_label: units.y(),
         series,
         log_y: false,
         y_range: Some((lo - pad, hi + pad)),
@@ -286,7 +288,7 @@ fn task_panel(task: &TaskResult) -> Panel {
 }
 
 /// Fig. 6: every controller on every task (the learned PID beside the initial one).
-pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+pub fn fig6(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<Figure>> {
     if res.tasks.is_empty() {
         return Ok(None);
     }
@@ -318,7 +320,7 @@ pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
         )?;
         files.push(name);
     }
-    let panels: Vec<Panel> = res.tasks.iter().map(task_panel).collect();
+    let panels: Vec<Panel> = res.tasks.iter().map(|t| task_panel(t, units)).collect();
     let svg = plot::render(&panels, panels.len().min(3), (620, 460))?;
     write_svg(dir, "fig6.svg", &svg)?;
     files.push("fig6.svg".into());
@@ -335,7 +337,7 @@ pub fn fig6(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
 
 /// Fig. 10: RMSE per trial (iteration) of the proposed method and the
 /// learning baselines, and RMSE against plant experiments.
-pub fn fig10(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<Figure>> {
     let Some(c) = &res.comparison else {
         return Ok(None);
     };
@@ -413,7 +415,7 @@ pub fn fig10(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
             Panel {
                 title: "Fig. 10a: RMSE per trial / iteration".into(),
                 x_label: "trial or iteration".into(),
-                y_label: "RMSE".into(),
+                y_label: units.rmse(),
                 series: per_trial,
                 log_y: true,
                 y_range: None,
@@ -422,7 +424,7 @@ pub fn fig10(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
             Panel {
                 title: "Fig. 10b: RMSE against plant experiments".into(),
                 x_label: "experiments on the plant".into(),
-                y_label: "RMSE".into(),
+                y_label: units.rmse(),
                 series: per_exp,
                 log_y: true,
                 y_range: None,
@@ -446,7 +448,7 @@ pub fn fig10(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
 
 /// Fig. 11: the PIDs of the proposed method and of the baselines on the
 /// varying task with y_r2 (5.4) (data in `fig6_varying_yr2.csv`).
-pub fn fig11(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<Figure>> {
     if res.comparison.is_none() {
         return Ok(None);
     }
@@ -480,7 +482,7 @@ pub fn fig11(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
     if filtered.controllers.is_empty() {
         return Ok(None);
     }
-    let mut panel = task_panel(&filtered);
+    let mut panel = task_panel(&filtered, units);
     panel.title = format!(
         "Fig. 11: PIDs of the compared methods, task `{}`",
         task.name

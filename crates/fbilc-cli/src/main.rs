@@ -12,6 +12,7 @@ mod fsio;
 mod plot;
 mod report;
 mod rig;
+mod signals;
 mod state;
 mod studies;
 mod summary;
@@ -23,7 +24,7 @@ use fbilc::closed_loop::ClosedLoop;
 use fbilc::experiment::{prepare, run_experiment, ExperimentResult};
 use fbilc::runner::TrialStats;
 use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use config::{ExperimentFile, Loaded};
@@ -51,6 +52,9 @@ struct RunArgs {
     /// Override the Monte Carlo runs of the noise and uncertainty studies.
     #[arg(long)]
     runs: Option<usize>,
+    /// Write every trial's signals to signals.csv (default: trial 0 and the last).
+    #[arg(long)]
+    all_trials: bool,
 }
 
 #[derive(Subcommand)]
@@ -142,6 +146,10 @@ enum Command {
         /// experiment has a constrained [fit] section, with its constraints).
         #[arg(long)]
         method: Option<String>,
+        /// Print one JSON object: the literal fit and the recommended PID
+        /// (the `recommended_pid` object of summary.json).
+        #[arg(long)]
+        json: bool,
     },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
@@ -156,10 +164,12 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { run } => paper_reproduction()
-            .and_then(|loaded| run_and_write(loaded, run.trials, run.runs, &run.out)),
-        Command::Run { config, run } => ExperimentFile::load(&config)
-            .and_then(|loaded| run_and_write(loaded, run.trials, run.runs, &run.out)),
+        Command::Reproduce { run } => {
+            paper_reproduction().and_then(|loaded| run_and_write(loaded, &run))
+        }
+        Command::Run { config, run } => {
+            ExperimentFile::load(&config).and_then(|loaded| run_and_write(loaded, &run))
+        }
         Command::Bench {
             backend,
             n,
@@ -190,12 +200,14 @@ fn main() -> ExitCode {
             ts,
             config,
             method,
+            json,
         } => rig::fit_pid_cmd(
             state.as_deref(),
             trial.as_deref(),
             ts,
             config.as_deref(),
             method.as_deref(),
+            json,
         ),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
@@ -235,12 +247,8 @@ fn paper_reproduction() -> Result<Loaded> {
     Ok(loaded)
 }
 
-fn run_and_write(
-    mut loaded: Loaded,
-    trials: Option<usize>,
-    runs: Option<usize>,
-    out: &Path,
-) -> Result<()> {
+fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
+    let (trials, runs, out) = (args.trials, args.runs, args.out.as_path());
     if let Some(k) = trials {
         loaded.experiment.trials = k;
     }
@@ -248,10 +256,20 @@ fn run_and_write(
         anyhow::ensure!(r >= 1, "--runs must be at least 1");
         if let Some(n) = &mut loaded.studies.noise {
             n.runs = r;
+            n.check().map_err(|e| config::at("--runs (noise)", e))?;
         }
         if let Some(u) = &mut loaded.studies.uncertainty {
             u.runs = r;
+            u.check()
+                .map_err(|e| config::at("--runs (uncertainty)", e))?;
         }
+    }
+    // An override is checked before any work, so a bad one fails at once.
+    if trials.is_some() {
+        loaded
+            .experiment
+            .check()
+            .map_err(|e| config::at("--trials", e))?;
     }
     let exp = &loaded.experiment;
     say!("fbilc: {}", loaded.name);
@@ -265,14 +283,19 @@ fn run_and_write(
         exp.pid.ki,
         exp.pid.kd
     );
-    let mut progress = |s: &TrialStats, _: &fbilc::closed_loop::TrialRecord| {
+    let mut all_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
+    let unit = loaded.units.output.clone();
+    let mut progress = |s: &TrialStats, r: &fbilc::closed_loop::TrialRecord| {
         say!(
-            "  trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}",
+            "  trial {:>3}: RMSE = {:.6e} {unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
             s.trial,
             s.rmse,
             s.uff_norm,
             s.cost
         );
+        if args.all_trials {
+            all_records.push((s.trial, r.clone()));
+        }
     };
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
@@ -282,16 +305,39 @@ fn run_and_write(
     studies::print(&study_results);
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let mut figs = vec![figures::fig4(out, &res)?, figures::fig5(out, &res)?];
-    if let Some(f) = figures::fig6(out, &res)? {
+    let units = &loaded.units;
+    let records: Vec<(usize, &fbilc::closed_loop::TrialRecord)> = if args.all_trials {
+        all_records.iter().map(|(k, r)| (*k, r)).collect()
+    } else {
+        let last = res.solution.stats.len() - 1;
+        let mut v = vec![(0, &res.solution.first)];
+        if last > 0 {
+            v.push((last, &res.solution.last));
+        }
+        v
+    };
+    signals::write_signals(&out.join("signals.csv"), &records, units)?;
+    signals::write_feedforward(
+        &out.join("feedforward.csv"),
+        &res.solution.next_u_ff,
+        exp.nominal.ts(),
+        res.solution.stats.len(),
+        &fbilc_fingerprint(&loaded),
+        units,
+    )?;
+    let mut figs = vec![
+        figures::fig4(out, &res, units)?,
+        figures::fig5(out, &res, units)?,
+    ];
+    if let Some(f) = figures::fig6(out, &res, units)? {
         figs.push(f);
     }
     if let Some(f) = figures::fig_controllers(out, &res, &exp.actual)? {
         figs.push(f);
     }
-    figs.extend(figures::fig10(out, &res)?);
-    figs.extend(figures::fig11(out, &res)?);
-    figs.extend(studies::figures(out, &study_results)?);
+    figs.extend(figures::fig10(out, &res, units)?);
+    figs.extend(figures::fig11(out, &res, units)?);
+    figs.extend(studies::figures(out, &study_results, units)?);
     let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
     fsio::atomic_write(
@@ -306,18 +352,32 @@ fn run_and_write(
     )?;
     let ids: Vec<&str> = figs.iter().map(|f| f.id.as_str()).collect();
     say!(
-        "  wrote {}/summary.json, report.html and {} (.csv, .svg)",
+        "  wrote {}/summary.json, report.html, signals.csv, feedforward.csv and {} (.csv, .svg)",
         out.display(),
         ids.join(", ")
     );
     Ok(())
 }
 
+fn fbilc_fingerprint(loaded: &Loaded) -> String {
+    state::fingerprint(&loaded.resolved)
+}
+
 fn print_analysis(res: &ExperimentResult) {
     let a = &res.analysis;
+    if a.relative_degree > 1 {
+        say!(
+            "  relative degree r = {}: g_1..g_{} are zero (a delay or a discrete relative degree); the learner acts on u_ff(0..N-{}) against y({}..N)",
+            a.relative_degree,
+            a.relative_degree - 1,
+            a.relative_degree,
+            a.relative_degree
+        );
+    }
     say!(
-        "  initial loop: largest pole |z| = {:.6} (stable); g1 = {:.6e}; cond(G_d) = {}; backend {}",
+        "  initial loop: largest pole |z| = {:.6} (stable); leading Markov parameter g_{} = {:.6e}; cond(G_d) = {}; backend {}",
         a.max_pole_radius,
+        a.relative_degree,
         a.g1,
         a.cond_gd.map_or("not computed".into(), |c| format!("{c:.4e}")),
         a.backend.name()
@@ -353,6 +413,21 @@ fn print_analysis(res: &ExperimentResult) {
         ),
         Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
         None => {}
+    }
+    let r = &res.recommended;
+    say!(
+        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} (initial PID {}, ILC final trial {:.4e})",
+        r.id.label(),
+        r.gains.kp,
+        r.gains.ki,
+        r.gains.kd,
+        r.analysis.max_pole_radius,
+        r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+        r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+        r.ilc_final_rmse
+    );
+    for w in &r.warnings {
+        warn!("warning: {w}");
     }
     for t in &res.tasks {
         for (id, o) in &t.controllers {

@@ -492,13 +492,82 @@ fn fit_settings(loaded: Option<&Loaded>) -> (FitConstraints, FitOptions) {
         .unwrap_or_default()
 }
 
+#[derive(Serialize)]
+struct LiteralJson {
+    kp: f64,
+    ki: f64,
+    kd: f64,
+    relative_residual: f64,
+    cond_phi: f64,
+    /// null without the plant (`--trial` without `--config`).
+    max_pole_radius: Option<f64>,
+    stable: Option<bool>,
+}
+
+#[derive(Serialize)]
+struct FitPidJson {
+    literal: LiteralJson,
+    /// null without the experiment (`--trial` without `--config`).
+    recommended_pid: Option<crate::summary::RecommendedPid>,
+    fit_warnings: std::collections::BTreeMap<String, Vec<String>>,
+}
+
+/// `fit-pid --json`: the literal fit and, with the experiment, the
+/// `recommended_pid` object of `summary.json`.
+fn fit_pid_json(
+    u: &[f64],
+    e: &[f64],
+    ts: f64,
+    loaded: Option<&Loaded>,
+    ilc_final: f64,
+) -> Result<()> {
+    let fit = fit_pid(u, e, ts)?;
+    let analysed = loaded
+        .map(|l| analyse_fit(&l.experiment.actual, fit.clone()))
+        .transpose()?;
+    let learned = match loaded {
+        Some(l) => {
+            let exp = &l.experiment;
+            let y_d = exp.reference.sample(exp.nominal.ts())?;
+            Some(fbilc::experiment::learn_pids(exp, &y_d, u, e, ilc_final)?)
+        }
+        None => None,
+    };
+    let out = FitPidJson {
+        literal: LiteralJson {
+            kp: fit.gains.kp,
+            ki: fit.gains.ki,
+            kd: fit.gains.kd,
+            relative_residual: fit.relative_residual,
+            cond_phi: fit.cond_phi,
+            max_pole_radius: analysed.as_ref().map(|a| a.max_pole_radius),
+            stable: analysed.as_ref().map(|a| a.stable),
+        },
+        recommended_pid: learned
+            .as_ref()
+            .map(|p| crate::summary::recommended_pid(&p.recommended, ts)),
+        fit_warnings: learned
+            .map(|p| {
+                p.fit_warnings
+                    .into_iter()
+                    .map(|(id, w)| (id.key(), w))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    };
+    say!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
 pub fn fit_pid_cmd(
     dir: Option<&Path>,
     trial: Option<&Path>,
     ts: Option<f64>,
     config: Option<&Path>,
     method: Option<&str>,
+    json: bool,
 ) -> Result<()> {
+    let ilc_final;
     let (u, e, ts, loaded) = match (dir, trial) {
         (Some(d), None) => {
             check_state_dir(d)?;
@@ -511,6 +580,7 @@ pub fn fit_pid_cmd(
                     d.display()
                 );
             };
+            ilc_final = state.history.last().map_or(f64::NAN, |h| h.rmse);
             (u, e, state.ts, Some(loaded))
         }
         (None, Some(t)) => {
@@ -532,15 +602,15 @@ pub fn fit_pid_cmd(
             if table.get("t").is_some() {
                 table.check_time(ts, &origin)?;
             }
-            (
-                table.column("u")?.to_vec(),
-                table.column("e")?.to_vec(),
-                ts,
-                loaded,
-            )
+            let e = table.column("e")?.to_vec();
+            ilc_final = rms(&e);
+            (table.column("u")?.to_vec(), e, ts, loaded)
         }
         _ => bail!("give either --state DIR or --trial TRIAL.csv (with --ts)"),
     };
+    if json {
+        return fit_pid_json(&u, &e, ts, loaded.as_ref(), ilc_final);
+    }
     let plant = loaded.as_ref().map(|l| l.experiment.actual.clone());
     let initial = loaded
         .as_ref()

@@ -24,9 +24,70 @@ pub struct Summary {
     pub comparison: Option<BTreeMap<String, MethodSummary>>,
     /// Every controller run on the tasks: gains, poles, margins.
     pub controllers: BTreeMap<String, ControllerSummary>,
+    /// The PID to deploy (see the README, "Reading the outputs").
+    pub recommended_pid: RecommendedPid,
+    /// Warnings per learned PID, by controller key.
+    pub fit_warnings: BTreeMap<String, Vec<String>>,
     /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
     #[serde(flatten)]
     pub studies: crate::studies::StudiesSummary,
+}
+
+#[derive(Serialize)]
+pub struct DiscreteTf {
+    /// `[b0, b1, b2]` of `C(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 - z^-1)`.
+    pub num: [f64; 3],
+    /// `[1, -1]`.
+    pub den: [f64; 2],
+}
+
+#[derive(Serialize)]
+pub struct RecommendedPid {
+    pub label: String,
+    pub key: String,
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// `kp / ki` (null when `ki = 0`).
+    pub ti: Option<f64>,
+    /// `kd / kp` (null when `kp = 0`).
+    pub td: Option<f64>,
+    pub max_pole_radius: f64,
+    pub gain_margin: Option<f64>,
+    pub phase_margin_deg: Option<f64>,
+    pub sensitivity_peak: f64,
+    pub known_task_rmse: Option<f64>,
+    pub initial_pid_known_task_rmse: Option<f64>,
+    pub ilc_final_rmse: f64,
+    pub discrete_tf: DiscreteTf,
+    pub difference_equation: String,
+    pub warnings: Vec<String>,
+}
+
+/// The `recommended_pid` object (also printed by `fit-pid --json`).
+pub fn recommended_pid(r: &fbilc::experiment::Recommendation, ts: f64) -> RecommendedPid {
+    let g = r.gains;
+    let (num, den) = g.discrete_tf(ts);
+    let stable = r.analysis.stable();
+    RecommendedPid {
+        label: r.id.label(),
+        key: r.id.key(),
+        kp: g.kp,
+        ki: g.ki,
+        kd: g.kd,
+        ti: (g.ki != 0.0).then(|| g.kp / g.ki),
+        td: (g.kp != 0.0).then(|| g.kd / g.kp),
+        max_pole_radius: r.analysis.max_pole_radius,
+        gain_margin: r.analysis.margins.gain_margin.filter(|_| stable),
+        phase_margin_deg: r.analysis.margins.phase_margin_deg.filter(|_| stable),
+        sensitivity_peak: r.analysis.margins.sensitivity_peak,
+        known_task_rmse: r.known_task_rmse,
+        initial_pid_known_task_rmse: r.initial_pid_known_task_rmse,
+        ilc_final_rmse: r.ilc_final_rmse,
+        discrete_tf: DiscreteTf { num, den },
+        difference_equation: g.difference_equation(ts),
+        warnings: r.warnings.clone(),
+    }
 }
 
 #[derive(Serialize)]
@@ -61,6 +122,8 @@ pub struct Nominal {
     pub initial_max_pole_radius: f64,
     pub initial_poles: Vec<[f64; 2]>,
     pub g1: f64,
+    /// The relative degree the lifted window is shifted by (1: no shift).
+    pub relative_degree: usize,
     pub cond_gd: Option<f64>,
     /// `dense` or `riccati`.
     pub backend: &'static str,
@@ -350,6 +413,7 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
         initial_max_pole_radius: a.max_pole_radius,
         initial_poles: poles(&a.poles),
         g1: a.g1,
+        relative_degree: a.relative_degree,
         cond_gd: a.cond_gd,
         backend: a.backend.name(),
     }
@@ -396,6 +460,12 @@ pub fn build(
             weights,
         },
         nominal: nominal(&res.analysis, res),
+        recommended_pid: recommended_pid(&res.recommended, exp.nominal.ts()),
+        fit_warnings: res
+            .fit_warnings
+            .iter()
+            .map(|(id, w)| (id.key(), w.clone()))
+            .collect(),
         learned_pid: LearnedPids {
             literal: fit_summary(&res.literal),
             constrained: exp

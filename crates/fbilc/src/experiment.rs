@@ -14,7 +14,7 @@ use crate::constrained::{
     FitOptions,
 };
 use crate::error::{Error, Result};
-use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::fit::LearnedPid;
 use crate::freq::{margins, Margins};
 use crate::learn::{build_learner, Backend, Learner, NoilcLearner};
 use crate::model::DiscreteSs;
@@ -151,6 +151,97 @@ pub struct FitSettings {
     /// Also compute the model-based reference PID that minimises the known
     /// task's tracking RMSE directly under the same constraints.
     pub model_based_reference: bool,
+}
+
+impl FitSettings {
+    /// The constraints fbilc recommends when an experiment names none:
+    /// closed-loop spectral radius `<= 0.995`, gain margin `>= 2`, phase
+    /// margin `>= 30` deg (a robust loop, not only a stable one: a radius
+    /// bound alone can leave GM 1.01 and PM 1 deg, see the README).
+    pub fn recommended() -> Self {
+        Self {
+            constrained: Some(FitConstraints {
+                rho_max: 0.995,
+                gain_margin_min: Some(2.0),
+                phase_margin_min_deg: Some(30.0),
+            }),
+            ..Self::default()
+        }
+    }
+}
+
+/// The learned PID fbilc recommends deploying, with the evidence for it.
+///
+/// Candidates are the feasible constrained fits (the main one and the
+/// comparison sets); each is run through the *nominal* model on the known
+/// task with no feedforward (3.21). The recommendation is the candidate with
+/// the smallest RMSE there; if there is none, or none tracks better than the
+/// initial PID, it is the initial PID, and a warning says why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recommendation {
+    /// Which controller.
+    pub id: ControllerId,
+    /// Its gains.
+    pub gains: PidGains,
+    /// Its loop on the nominal model: poles and margins.
+    pub analysis: ControllerAnalysis,
+    /// RMSE on the known task through the nominal model, no feedforward.
+    pub known_task_rmse: Option<f64>,
+    /// The initial PID's RMSE there.
+    pub initial_pid_known_task_rmse: Option<f64>,
+    /// The ILC's RMSE in its last trial (with its learned feedforward).
+    pub ilc_final_rmse: f64,
+    /// Plain-language warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Warnings about one learned PID: instability, negative gains, tracking
+/// worse than the initial PID, margins below the recommended thresholds.
+pub fn pid_warnings(
+    id: ControllerId,
+    analysis: &ControllerAnalysis,
+    known_task_rmse: Option<f64>,
+    initial_rmse: Option<f64>,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    let name = id.label();
+    if !analysis.stable() {
+        w.push(format!(
+            "{name} is unstable on the model (largest pole |z| = {:.4}); do not deploy it",
+            analysis.max_pole_radius
+        ));
+    }
+    for (g, v) in [
+        ("Kp", analysis.gains.kp),
+        ("Ki", analysis.gains.ki),
+        ("Kd", analysis.gains.kd),
+    ] {
+        if v < 0.0 {
+            w.push(format!("{name} has a negative gain {g} = {v:.4}"));
+        }
+    }
+    if let (Some(a), Some(b)) = (known_task_rmse, initial_rmse) {
+        if a > b {
+            w.push(format!(
+                "{name} tracks the known task worse than the initial PID (RMSE {a:.4} vs {b:.4})"
+            ));
+        }
+    }
+    if analysis.stable() {
+        if let Some(gm) = analysis.margins.gain_margin {
+            if gm.ln().abs() < 2f64.ln() {
+                w.push(format!("{name} has a gain margin of {gm:.3}, below 2"));
+            }
+        }
+        if let Some(pm) = analysis.margins.phase_margin_deg {
+            if pm < 30.0 {
+                w.push(format!(
+                    "{name} has a phase margin of {pm:.1} deg, below 30 deg"
+                ));
+            }
+        }
+    }
+    w
 }
 
 /// Settings of the Section 5.3 baselines ([`crate::baselines`]).
@@ -347,6 +438,10 @@ pub struct ExperimentResult {
     pub comparison: Option<ComparisonResult>,
     /// Every controller on every task.
     pub tasks: Vec<TaskResult>,
+    /// The PID to deploy, with its evidence and warnings.
+    pub recommended: Recommendation,
+    /// Warnings about each learned PID (the literal fit included).
+    pub fit_warnings: Vec<(ControllerId, Vec<String>)>,
 }
 
 impl Experiment {
@@ -439,24 +534,22 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
     let mut plant = SimulatedPlant::new(actual, y_d)?;
     let solution = run_ilc(&learner, &mut plant, u0, exp.trials, observer)?;
-    let literal = learned_pid_literal(&exp.actual, &solution.last);
+    let last = &solution.last;
+    let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
+    let LearnedPids {
+        literal,
+        constrained,
+        constrained_variants,
+        recommended,
+        fit_warnings,
+    } = learn_pids(exp, &y_d_known, &last.u, &last.e, ilc_final)?;
     let mut controllers = vec![(ControllerId::InitialPid, exp.pid)];
     if let Ok(l) = &literal {
         controllers.push((ControllerId::LearnedLiteral, l.fit.gains));
     }
-    let last = &solution.last;
-    let fit_with = |c: &FitConstraints| {
-        fit_pid_constrained(&exp.actual, &last.u, &last.e, exp.pid, c, &exp.fit.options)
-    };
-    let constrained = exp.fit.constrained.as_ref().map(&fit_with);
     if let Some(Ok(f)) = &constrained {
         controllers.push((ControllerId::LearnedConstrained, f.pid.gains));
     }
-    let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> =
-        match &exp.fit.constrained {
-            Some(_) => exp.fit.compare.iter().map(|c| (*c, fit_with(c))).collect(),
-            None => Vec::new(),
-        };
     for (c, f) in &constrained_variants {
         if let Ok(f) = f {
             controllers.push((ControllerId::LearnedConstrainedVariant(*c), f.pid.gains));
@@ -545,7 +638,179 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         controllers: analyses,
         comparison,
         tasks,
+        recommended,
+        fit_warnings,
     })
+}
+
+/// Algorithm 2 on a learned trial, every way the experiment asks for, and
+/// the recommendation: what [`run_experiment`] reports and what the rig's
+/// `fit-pid` prints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnedPids {
+    /// The literal fit (3.17) on the actual plant, or why it failed.
+    pub literal: Result<LearnedPid>,
+    /// The constrained fit under the main constraints, when asked for.
+    pub constrained: Option<Result<ConstrainedFit>>,
+    /// The constrained fits under the comparison constraint sets.
+    pub constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)>,
+    /// The PID to deploy.
+    pub recommended: Recommendation,
+    /// Warnings per learned PID.
+    pub fit_warnings: FitWarnings,
+}
+
+/// Fits the learned PIDs to a trial's total input `u(0..N)` and error
+/// `e(0..N)` and recommends one (see [`Recommendation`]); `y_d` is the known
+/// task the candidates are judged on, `ilc_final_rmse` the ILC's last RMSE.
+pub fn learn_pids(
+    exp: &Experiment,
+    y_d: &[f64],
+    u: &[f64],
+    e: &[f64],
+    ilc_final_rmse: f64,
+) -> Result<LearnedPids> {
+    let ts = exp.nominal.ts();
+    let literal =
+        crate::fit::fit_pid(u, e, ts).and_then(|f| crate::fit::analyse_fit(&exp.actual, f));
+    let fit_with =
+        |c: &FitConstraints| fit_pid_constrained(&exp.actual, u, e, exp.pid, c, &exp.fit.options);
+    let constrained = exp.fit.constrained.as_ref().map(&fit_with);
+    let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> =
+        match &exp.fit.constrained {
+            Some(_) => exp.fit.compare.iter().map(|c| (*c, fit_with(c))).collect(),
+            None => Vec::new(),
+        };
+    let (recommended, fit_warnings) = recommend(
+        exp,
+        y_d,
+        ilc_final_rmse,
+        &literal,
+        &constrained,
+        &constrained_variants,
+    )?;
+    Ok(LearnedPids {
+        literal,
+        constrained,
+        constrained_variants,
+        recommended,
+        fit_warnings,
+    })
+}
+
+/// Warnings per learned PID.
+pub type FitWarnings = Vec<(ControllerId, Vec<String>)>;
+
+/// The recommendation and the per-fit warnings (see [`Recommendation`]).
+fn recommend(
+    exp: &Experiment,
+    y_d: &[f64],
+    ilc_final_rmse: f64,
+    literal: &Result<LearnedPid>,
+    constrained: &Option<Result<ConstrainedFit>>,
+    variants: &[(FitConstraints, Result<ConstrainedFit>)],
+) -> Result<(Recommendation, FitWarnings)> {
+    let on_nominal = |g: PidGains| -> Result<Option<f64>> {
+        Ok(run_task(&exp.nominal, g, y_d, None, &Disturbances::none())?.rmse)
+    };
+    let initial_rmse = on_nominal(exp.pid)?;
+    let mut fit_warnings = Vec::new();
+    let mut candidates: Vec<(ControllerId, PidGains, ControllerAnalysis, Option<f64>)> = Vec::new();
+    let mut none_feasible = Vec::new();
+    if let Ok(l) = literal {
+        let a = ControllerAnalysis::new(ControllerId::LearnedLiteral, &exp.nominal, l.fit.gains)?;
+        let rmse = on_nominal(l.fit.gains)?;
+        fit_warnings.push((
+            ControllerId::LearnedLiteral,
+            pid_warnings(ControllerId::LearnedLiteral, &a, rmse, initial_rmse),
+        ));
+    }
+    let fits = constrained
+        .iter()
+        .map(|f| (ControllerId::LearnedConstrained, f))
+        .chain(
+            variants
+                .iter()
+                .map(|(c, f)| (ControllerId::LearnedConstrainedVariant(*c), f)),
+        );
+    for (id, f) in fits {
+        match f {
+            Ok(f) => {
+                let a = ControllerAnalysis::new(id, &exp.nominal, f.pid.gains)?;
+                let rmse = on_nominal(f.pid.gains)?;
+                fit_warnings.push((id, pid_warnings(id, &a, rmse, initial_rmse)));
+                candidates.push((id, f.pid.gains, a, rmse));
+            }
+            Err(e) => {
+                fit_warnings.push((id, vec![format!("{}: {e}", id.label())]));
+                none_feasible.push(id.label());
+            }
+        }
+    }
+    let best = candidates
+        .iter()
+        .filter(|(_, _, a, r)| a.stable() && r.is_some())
+        .min_by(|x, y| x.3.partial_cmp(&y.3).unwrap_or(std::cmp::Ordering::Equal));
+    let mut warnings = Vec::new();
+    if constrained.is_none() {
+        warnings.push(
+            "no constrained fit was asked for ([fit] method = \"literal\"): the recommendation is the initial PID".to_string(),
+        );
+    }
+    for n in &none_feasible {
+        warnings.push(format!("{n}: no PID met the constraints"));
+    }
+    let choice = match best {
+        Some((id, g, a, r)) if r.zip(initial_rmse).is_some_and(|(r, i)| r < i) => {
+            Some((*id, *g, a.clone(), *r))
+        }
+        Some((id, _, _, r)) => {
+            warnings.push(format!(
+                "the best learned PID ({}) does not track the known task better than the initial PID (RMSE {} vs {}): the recommendation is the initial PID",
+                id.label(),
+                r.map_or("—".into(), |v| format!("{v:.4}")),
+                initial_rmse.map_or("—".into(), |v| format!("{v:.4}"))
+            ));
+            None
+        }
+        None if constrained.is_some() => {
+            warnings.push(
+                "no learned PID met the constraints: the recommendation is the initial PID".into(),
+            );
+            None
+        }
+        None => None,
+    };
+    let (id, gains, analysis, known_task_rmse) = match choice {
+        Some(c) => c,
+        None => (
+            ControllerId::InitialPid,
+            exp.pid,
+            ControllerAnalysis::new(ControllerId::InitialPid, &exp.nominal, exp.pid)?,
+            initial_rmse,
+        ),
+    };
+    warnings.extend(pid_warnings(id, &analysis, known_task_rmse, initial_rmse));
+    if let Ok(l) = literal {
+        if !l.stable {
+            warnings.push(format!(
+                "the paper's literal fit (3.17) is unstable (largest pole |z| = {:.4}); it is reported, not recommended",
+                l.max_pole_radius
+            ));
+        }
+    }
+    Ok((
+        Recommendation {
+            id,
+            gains,
+            analysis,
+            known_task_rmse,
+            initial_pid_known_task_rmse: initial_rmse,
+            ilc_final_rmse,
+            warnings,
+        },
+        fit_warnings,
+    ))
 }
 
 /// The experiment of Section 5.2 with the paper's settings: model (5.3),

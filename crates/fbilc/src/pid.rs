@@ -42,6 +42,33 @@ impl PidGains {
         [self.kp, self.ki, self.kd]
     }
 
+    /// `C(z)` of (2.2) in powers of `z^-1` exactly as [`Pid::step`]
+    /// implements it: `(b0 + b1 z^-1 + b2 z^-2) / (1 - z^-1)` with
+    /// `b0 = Kp + Ki Ts + Kd / Ts`, `b1 = -Kp - 2 Kd / Ts`, `b2 = Kd / Ts`.
+    /// Returns `([b0, b1, b2], [1, -1])`.
+    pub fn discrete_tf(self, ts: f64) -> ([f64; 3], [f64; 2]) {
+        let d = self.kd / ts;
+        (
+            [self.kp + self.ki * ts + d, -self.kp - 2.0 * d, d],
+            [1.0, -1.0],
+        )
+    }
+
+    /// The difference equation a drive implements, in words and numbers:
+    /// the positional form of (2.5) and the equivalent velocity form of
+    /// [`PidGains::discrete_tf`], both from rest.
+    pub fn difference_equation(self, ts: f64) -> String {
+        let ([b0, b1, b2], _) = self.discrete_tf(ts);
+        format!(
+            "u_fb(t) = {kp} e(t) + {ki} * {ts} * sum_{{j=0..t}} e(j) + ({kd} / {ts}) (e(t) - e(t-1)), \
+             with e(-1) = 0; equivalently u_fb(t) = u_fb(t-1) + {b0} e(t) + {b1} e(t-1) + {b2} e(t-2), \
+             with u_fb(-1) = e(-1) = e(-2) = 0 (Ts = {ts} s)",
+            kp = self.kp,
+            ki = self.ki,
+            kd = self.kd,
+        )
+    }
+
     /// Errors unless all three gains are finite.
     pub fn check(self) -> Result<Self> {
         check_finite("PID gains [kp, ki, kd]", &self.to_array())?;
@@ -113,6 +140,26 @@ impl Pid {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    /// The velocity form of `discrete_tf` reproduces the stateful PID.
+    #[test]
+    fn discrete_tf_is_the_pid_of_2_5() {
+        let g = PidGains::new(0.7, 1.3, 0.02);
+        let ts = 0.05;
+        let ([b0, b1, b2], den) = g.discrete_tf(ts);
+        assert_eq!(den, [1.0, -1.0]);
+        let e: Vec<f64> = (0..40).map(|t| (0.4 * t as f64).cos()).collect();
+        let mut pid = Pid::new(g, ts).unwrap();
+        let (mut u1, mut e1, mut e2) = (0.0, 0.0, 0.0);
+        for &x in &e {
+            let u = u1 + b0 * x + b1 * e1 + b2 * e2;
+            assert_relative_eq!(u, pid.step(x), epsilon = 1e-12);
+            (u1, e2, e1) = (u, e1, x);
+        }
+        assert!(g
+            .difference_equation(ts)
+            .starts_with("u_fb(t) = 0.7 e(t) + 1.3 * 0.05"));
+    }
 
     #[test]
     fn stateful_pid_equals_its_state_space_and_the_difference_equation() {

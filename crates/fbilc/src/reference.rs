@@ -39,6 +39,15 @@ pub enum Shape {
     PiecewiseLinear(Vec<(f64, f64)>),
     /// A constant.
     Constant(f64),
+    /// Samples `y_d(k ts)`, `k = 0..`, of a reference the user measured or
+    /// generated (a CSV file or an array): evaluated at the sample times of
+    /// the same `ts` only (sampling at another `ts` is an error).
+    Sampled {
+        /// The samples' spacing, seconds.
+        ts: f64,
+        /// `y_d(0), y_d(ts), ...`.
+        values: Vec<f64>,
+    },
 }
 
 impl Shape {
@@ -78,6 +87,13 @@ impl Shape {
                 points[points.len() - 1].1
             }
             Shape::Constant(c) => *c,
+            Shape::Sampled { ts, values } => {
+                let k = (t / ts).round().max(0.0) as usize;
+                values
+                    .get(k.min(values.len().saturating_sub(1)))
+                    .copied()
+                    .unwrap_or(0.0)
+            }
         }
     }
 
@@ -117,6 +133,16 @@ impl Shape {
             }
             Shape::Constant(c) if !c.is_finite() => {
                 bad(format!("constant must be finite, got {c}"))
+            }
+            Shape::Sampled { ts, values } => {
+                check_ts(*ts)?;
+                if values.len() < 2 {
+                    return bad(format!(
+                        "a sampled reference needs at least 2 samples (t = 0..N), got {}",
+                        values.len()
+                    ));
+                }
+                check_finite("reference samples", values)
             }
             _ => Ok(()),
         }
@@ -177,6 +203,16 @@ impl Trajectory {
         self.duration
     }
 
+    /// A reference given by its samples `y_d(0..N)` at spacing `ts`
+    /// ([`Shape::Sampled`]); its duration is `N ts`.
+    pub fn from_samples(ts: f64, values: Vec<f64>) -> Result<Self> {
+        check_ts(ts)?;
+        let duration = (values.len().saturating_sub(1)) as f64 * ts;
+        let shape = Shape::Sampled { ts, values };
+        shape.check()?;
+        Self::single(duration, shape)
+    }
+
     /// The start time of the last segment: where a varying task's new part begins.
     pub fn last_segment_start(&self) -> f64 {
         self.segments.last().map_or(0.0, |s| s.0)
@@ -189,6 +225,19 @@ impl Trajectory {
 
     /// `y_d(t * ts)` for `t = 0..=N`.
     pub fn sample(&self, ts: f64) -> Result<Vec<f64>> {
+        for (_, shape) in &self.segments {
+            if let Shape::Sampled { ts: own, .. } = shape {
+                if (own - ts).abs() > 1e-9 * ts {
+                    return Err(Error::InvalidParameter {
+                        name: "reference samples",
+                        reason: format!(
+                            "they are spaced by {own} s, but the model's sample time is {ts} s; \
+                             give one sample per Ts"
+                        ),
+                    });
+                }
+            }
+        }
         let n = self.samples(ts)?;
         let y: Vec<f64> = (0..=n)
             .map(|k| {

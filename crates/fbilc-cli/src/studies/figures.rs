@@ -2,6 +2,7 @@
 
 use super::summary::structure_name;
 use super::StudyResults;
+use crate::config::Units;
 use anyhow::Result;
 use fbilc::robust::{Band, DisturbanceLocation};
 use std::path::Path;
@@ -46,7 +47,7 @@ fn write(dir: &Path, name: &str, svg: &str) -> Result<()> {
     crate::figures::write_svg(dir, name, svg)
 }
 
-pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
+pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figure>> {
     let mut out = Vec::new();
     if let Some((s, r)) = &res.noise {
         let (m, t) = (r.band.clone(), r.band_true.clone());
@@ -131,7 +132,7 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
                         r.rmse.len()
                     ),
                     x_label: "trial k".into(),
-                    y_label: "RMSE".into(),
+                    y_label: units.rmse(),
                     series: vec![
                         band_series("measured error", &m, plot::GREY),
                         band_series("true error", &t, plot::BLUE),
@@ -142,8 +143,8 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
                 },
                 Panel {
                     title: "Fig. 7b: outputs under noise (run 0)".into(),
-                    x_label: "t [s]".into(),
-                    y_label: "angle".into(),
+                    x_label: units.t(),
+                    y_label: units.y(),
                     series: outputs,
                     log_y: false,
                     y_range: Some(y_range(&last.y_d)),
@@ -212,8 +213,8 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
                         s.trial,
                         s.trial + r.records.len() - 1
                     ),
-                    x_label: "t [s]".into(),
-                    y_label: "angle".into(),
+                    x_label: units.t(),
+                    y_label: units.y(),
                     series,
                     log_y: false,
                     y_range: None,
@@ -222,7 +223,7 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
                 Panel {
                     title: "Fig. 8b: RMSE per trial".into(),
                     x_label: "trial k".into(),
-                    y_label: "RMSE".into(),
+                    y_label: units.rmse(),
                     series: vec![
                         Series::line("step in one trial", rmse_pts, plot::BLUE).with_markers()
                     ],
@@ -292,7 +293,7 @@ pub fn figures(dir: &Path, res: &StudyResults) -> Result<Vec<Figure>> {
                     s.runs
                 ),
                 x_label: "trial k".into(),
-                y_label: "RMSE".into(),
+                y_label: units.rmse(),
                 series,
                 log_y: true,
                 y_range: None,

@@ -1,0 +1,61 @@
+//! The signals of a run as CSV, for plotting elsewhere and for a drive:
+//! `signals.csv` (every signal of the chosen trials) and `feedforward.csv`
+//! (the learned feedforward, in the format of the rig's `next_u_ff.csv`).
+
+use anyhow::Result;
+use fbilc::closed_loop::TrialRecord;
+use std::fmt::Write;
+use std::path::Path;
+
+use crate::config::Units;
+use crate::fsio;
+
+/// `signals.csv`: a units comment, then `trial,t,y_d,y,e,u_ff,u_fb,u` with
+/// one row per sample `t = 0..N` of each trial, `u = u_ff + u_fb` exactly
+/// as the loop applied it. Numbers in Rust's shortest round-trip form.
+pub fn write_signals(path: &Path, trials: &[(usize, &TrialRecord)], units: &Units) -> Result<()> {
+    let mut s = String::new();
+    writeln!(s, "{}", units.csv_comment())?;
+    s.push_str("trial,t,y_d,y,e,u_ff,u_fb,u\n");
+    for (k, r) in trials {
+        for i in 0..r.len() {
+            writeln!(
+                s,
+                "{k},{},{},{},{},{},{},{}",
+                i as f64 * r.ts,
+                r.y_d[i],
+                r.y[i],
+                r.e[i],
+                r.u_ff[i],
+                r.u_fb[i],
+                r.u[i]
+            )?;
+        }
+    }
+    fsio::atomic_write(path, s.as_bytes(), "output file")
+}
+
+/// `feedforward.csv`: `# fbilc feedforward for trial K; experiment FP`, a
+/// units comment, then `t,u_ff` for `t = 0..N-1`: what the learner proposes
+/// for the trial after the run (`trial` = the run's trial count), to load on
+/// a drive as the rig's `next_u_ff.csv` is.
+pub fn write_feedforward(
+    path: &Path,
+    u_ff: &[f64],
+    ts: f64,
+    trial: usize,
+    fingerprint: &str,
+    units: &Units,
+) -> Result<()> {
+    let mut s = String::new();
+    writeln!(
+        s,
+        "# fbilc feedforward for trial {trial}; experiment {fingerprint}"
+    )?;
+    writeln!(s, "# units: t in {}; u_ff in {}", units.time, units.input)?;
+    s.push_str("t,u_ff\n");
+    for (k, v) in u_ff.iter().enumerate() {
+        writeln!(s, "{},{v}", k as f64 * ts)?;
+    }
+    fsio::atomic_write(path, s.as_bytes(), "output file")
+}

@@ -1,0 +1,224 @@
+//! A user's own loop: transfer-function and python-control-shaped plants,
+//! delays, references from CSV files and arrays, units, the signals and the
+//! feedforward written for a drive, and the recommended PID.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::fs;
+use std::path::Path;
+
+fn run(config: &Path, out: &Path) -> Value {
+    let o = fbilc(&["run", s(config), "--out", s(out)]);
+    assert!(o.status.success(), "{}: {}", config.display(), stderr(&o));
+    serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The README's worked example, exactly the shipped file.
+#[test]
+fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
+    let out = tempfile::tempdir().unwrap();
+    let s_ = run(
+        &repo_root().join("configs/examples/tf-s-curve.toml"),
+        out.path(),
+    );
+    let r = &s_["recommended_pid"];
+    assert!(r["max_pole_radius"].as_f64().unwrap() < 1.0, "{r}");
+    let gm = r["gain_margin"].as_f64().unwrap();
+    assert!(gm.ln().abs() >= 2f64.ln() - 1e-9, "{r}");
+    assert!(
+        r["phase_margin_deg"].as_f64().unwrap() >= 30.0 - 1e-9,
+        "{r}"
+    );
+    assert!(
+        r["known_task_rmse"].as_f64().unwrap() < r["initial_pid_known_task_rmse"].as_f64().unwrap()
+    );
+    assert_eq!(r["key"], "learned_constrained");
+    // The literal fit is still reported, and its instability is a warning.
+    assert_eq!(s_["learned_pid"]["literal"]["stable"], false);
+    assert!(r["warnings"]
+        .to_string()
+        .contains("literal fit (3.17) is unstable"));
+    // C(z) in z^-1 as the PID (2.5) implements it.
+    let (kp, ki, kd) = (
+        r["kp"].as_f64().unwrap(),
+        r["ki"].as_f64().unwrap(),
+        r["kd"].as_f64().unwrap(),
+    );
+    let num = &r["discrete_tf"]["num"];
+    assert!((num[0].as_f64().unwrap() - (kp + ki * 0.01 + kd / 0.01)).abs() < 1e-9);
+    assert!((num[2].as_f64().unwrap() - kd / 0.01).abs() < 1e-9);
+    // signals.csv: u = u_ff + u_fb exactly, trials 0 and 10, N + 1 rows each.
+    let text = fs::read_to_string(out.path().join("signals.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("# units: t in s; y_d, y, e in m; u_ff, u_fb, u in N")
+    );
+    assert_eq!(lines.next(), Some("trial,t,y_d,y,e,u_ff,u_fb,u"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2 * 401);
+    for r in &rows {
+        assert_eq!(r[7], r[5] + r[6], "u = u_ff + u_fb");
+        assert_eq!(r[4], r[2] - r[3], "e = y_d - y");
+    }
+    assert_eq!(rows[401][0], 10.0);
+    // feedforward.csv loads like the rig's next_u_ff.csv: N rows t = 0..N-1.
+    let ff = fs::read_to_string(out.path().join("feedforward.csv")).unwrap();
+    assert!(ff.starts_with("# fbilc feedforward for trial 11; experiment "));
+    assert_eq!(ff.lines().filter(|l| !l.starts_with('#')).count(), 1 + 400);
+    // The units reach the figures.
+    let svg = fs::read_to_string(out.path().join("fig4.svg")).unwrap();
+    assert!(svg.contains("y [m]"), "units in the figure labels");
+}
+
+#[test]
+fn shipped_examples_run() {
+    for (f, r) in [("delay.toml", 6), ("state-space-python-control.toml", 1)] {
+        let out = tempfile::tempdir().unwrap();
+        let v = run(&repo_root().join("configs/examples").join(f), out.path());
+        assert_eq!(v["nominal"]["relative_degree"], r, "{f}");
+        let rmse = v["nominal"]["rmse"].as_array().unwrap();
+        let (first, last) = (
+            rmse[0].as_f64().unwrap(),
+            rmse[rmse.len() - 1].as_f64().unwrap(),
+        );
+        assert!(last < 0.1 * first, "{f}: {first} -> {last}");
+        assert!(v["recommended_pid"]["max_pole_radius"].as_f64().unwrap() < 1.0);
+    }
+}
+
+/// Each bad model or reference is an error naming its key, file, line or
+/// column, with exit code 1.
+#[test]
+fn bad_models_and_references_name_their_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let base =
+        fs::read_to_string(repo_root().join("configs/examples/state-space-python-control.toml"))
+            .unwrap();
+    let tf = fs::read_to_string(repo_root().join("configs/examples/tf-s-curve.toml")).unwrap();
+    fs::copy(
+        repo_root().join("configs/examples/s-curve.csv"),
+        dir.path().join("s-curve.csv"),
+    )
+    .unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("MIMO b", base.replace("b = [[0.0], [1.0]]", "b = [[0.0, 1.0], [1.0, 0.0]]"), "fbilc is SISO: `[model].b` must have one column (found 2)"),
+        ("MIMO c", base.replace("c = [[1.0, 0.0]]", "c = [[1.0, 0.0], [0.0, 1.0]]"), "fbilc is SISO: `[model].c` must have one row (found 2)"),
+        ("MIMO d", base.replace("d = [[0.0]]", "d = [[0.0, 0.0]]"), "fbilc is SISO: `[model].d` must be a number or 1 x 1 (found 1 x 2)"),
+        ("b too long", base.replace("b = [[0.0], [1.0]]", "b = [0.0, 1.0, 2.0]"), "[model].b: expected 2 entries, found 3"),
+        ("c too short", base.replace("c = [[1.0, 0.0]]", "c = [1.0]"), "[model].c: expected 2 entries, found 1"),
+        ("A not square", base.replace("a = [[0.0, 1.0], [-4.0, -0.8]]", "a = [[0.0, 1.0], [-4.0]]"), "[model].a: must be square"),
+        ("D not zero", base.replace("d = [[0.0]]", "d = [[0.5]]"), "direct feedthrough D = 0.5"),
+        ("not strictly proper", tf.replace("num = [1.0]", "num = [1.0, 0.0, 0.0]"), "[model].num: the numerator has degree 2 and the denominator 2: the plant is not strictly proper"),
+        ("zero denominator", tf.replace("den = [1.0, 2.0, 1.0]", "den = [0.0]"), "[model].den: the denominator is zero"),
+        ("NaN coefficient", tf.replace("num = [1.0]", "num = [nan]"), "[model].num: entry 0 is NaN"),
+        ("fractional delay", tf.replace("domain = \"continuous\"", "domain = \"continuous\"\ninput_delay = 0.015"), "[model].input_delay: 0.015 s is not a whole number"),
+        ("delay_samples on a continuous tf", tf.replace("domain = \"continuous\"", "domain = \"continuous\"\ndelay_samples = 2"), "give a continuous plant's delay as input_delay"),
+        ("missing reference file", tf.replace("file = \"s-curve.csv\"\n\n[weights]", "file = \"nope.csv\"\n\n[weights]"), "cannot read reference file"),
+        ("values and segments", base.replace("values = [", "duration = 2.0\nsegments = []\nvalues = ["), "give exactly one of segments (with duration), values or file"),
+        ("values of NaN", base.replace("values = [0.0, 0.0,", "values = [0.0, nan,"), "values: reference samples: entry 1 is NaN"),
+        ("values one sample", base.replace("values = [0.0, 0.0, 0.01", "values = [0.0]\nignored = [0.0, 0.01"), "unknown field `ignored`"),
+        ("duration disagrees", base.replace("values = [", "duration = 5.0\nvalues = ["), "duration: 5 s, but the 41 values span 2 s"),
+        ("unknown unit key", tf.replace("input = \"N\"", "input = \"N\"\nforce = \"N\""), "unknown field `force`"),
+    ];
+    for (name, text, needle) in cases {
+        let p = dir.path().join("exp.toml");
+        fs::write(&p, &text).unwrap();
+        let o = fbilc(&["analyze", s(&p)]);
+        assert_eq!(o.status.code(), Some(1), "{name}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(needle), "{name}: expected `{needle}` in {err}");
+        assert!(!err.contains("panicked"), "{name}");
+    }
+    // A reference CSV with a bad cell: the file, line and column are named.
+    fs::write(dir.path().join("bad.csv"), "t,y_d\n0,0\n0.01,x\n").unwrap();
+    let p = dir.path().join("exp.toml");
+    fs::write(
+        &p,
+        tf.replace(
+            "file = \"s-curve.csv\"\n\n[weights]",
+            "file = \"bad.csv\"\n\n[weights]",
+        ),
+    )
+    .unwrap();
+    let o = fbilc(&["analyze", s(&p)]);
+    assert!(
+        stderr(&o).contains("bad.csv: line 3, column `y_d`: `x` is not a number"),
+        "{}",
+        stderr(&o)
+    );
+    // Samples spaced unlike the model's Ts.
+    fs::write(dir.path().join("slow.csv"), "t,y_d\n0,0\n0.02,1\n0.04,1\n").unwrap();
+    fs::write(
+        &p,
+        tf.replace(
+            "file = \"s-curve.csv\"\n\n[weights]",
+            "file = \"slow.csv\"\n\n[weights]",
+        ),
+    )
+    .unwrap();
+    let o = fbilc(&["analyze", s(&p)]);
+    assert!(
+        stderr(&o).contains("they are spaced by 0.02 s, but the model's sample time is 0.01 s"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// A rig state stores the reference file's samples, so the state does not
+/// depend on the file afterwards; fit-pid --json prints recommended_pid.
+#[test]
+fn rig_state_inlines_the_reference_file_and_fit_pid_recommends() {
+    let dir = tempfile::tempdir().unwrap();
+    for f in ["tf-s-curve.toml", "s-curve.csv"] {
+        fs::copy(
+            repo_root().join("configs/examples").join(f),
+            dir.path().join(f),
+        )
+        .unwrap();
+    }
+    let state = dir.path().join("state");
+    let o = fbilc(&[
+        "init",
+        "--config",
+        s(&dir.path().join("tf-s-curve.toml")),
+        "--state",
+        s(&state),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    fs::remove_file(dir.path().join("s-curve.csv")).unwrap();
+    let reference = fs::read_to_string(state.join("reference.csv")).unwrap();
+    assert_eq!(reference.lines().count(), 402);
+    // One trial from the loop with zero feedforward, from signals of `run`.
+    let out = dir.path().join("o");
+    fs::copy(
+        repo_root().join("configs/examples/s-curve.csv"),
+        dir.path().join("s-curve.csv"),
+    )
+    .unwrap();
+    run(&dir.path().join("tf-s-curve.toml"), &out);
+    let sig = fs::read_to_string(out.join("signals.csv")).unwrap();
+    let mut trial = String::from("t,y\n");
+    for l in sig.lines().skip(2).take(401) {
+        let c: Vec<&str> = l.split(',').collect();
+        trial.push_str(&format!("{},{}\n", c[1], c[3]));
+    }
+    let tp = dir.path().join("trial0.csv");
+    fs::write(&tp, trial).unwrap();
+    fs::remove_file(dir.path().join("s-curve.csv")).unwrap();
+    let o = fbilc(&["learn", "--state", s(&state), "--trial", s(&tp)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fbilc(&["fit-pid", "--state", s(&state), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["recommended_pid"]["kp"].is_number(), "{v}");
+    assert!(v["recommended_pid"]["difference_equation"]
+        .as_str()
+        .unwrap()
+        .starts_with("u_fb(t) = "));
+    assert!(v["literal"]["kp"].is_number());
+}
