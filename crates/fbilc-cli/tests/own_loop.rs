@@ -222,3 +222,14 @@ fn rig_state_inlines_the_reference_file_and_fit_pid_recommends() {
         .starts_with("u_fb(t) = "));
     assert!(v["literal"]["kp"].is_number());
 }
+
+/// The README shows the example file exactly as shipped.
+#[test]
+fn readme_shows_the_example_file_verbatim() {
+    let readme = fs::read_to_string(repo_root().join("README.md")).unwrap();
+    let file = fs::read_to_string(repo_root().join("configs/examples/tf-s-curve.toml")).unwrap();
+    assert!(
+        readme.contains(&format!("```toml\n{file}```")),
+        "README.md must show configs/examples/tf-s-curve.toml verbatim"
+    );
+}

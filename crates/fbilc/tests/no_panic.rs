@@ -183,3 +183,73 @@ proptest! {
         let _ = fbilc::robust::draw_lambda(fbilc::robust::UncertaintyStructure::Causal, 10, w, 1, 2);
     }
 }
+
+mod recommendation {
+    use fbilc::experiment::{learn_pids, ControllerId, Experiment, FitSettings, Task};
+    use fbilc::learn::Backend;
+    use fbilc::model::ContinuousSs;
+    use fbilc::noilc::NoilcWeights;
+    use fbilc::pid::PidGains;
+    use fbilc::reference::{Shape, Trajectory};
+    use fbilc::runner::{run_ilc, SimulatedPlant};
+    use fbilc::weights::Weight;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(6))]
+
+        /// On random stable second-order plants and PIs: the recommended PID
+        /// is stable; it meets GM >= 2 and PM >= 30 deg or says it does not;
+        /// it never tracks the known task worse than the initial PID unless
+        /// a warning says so.
+        #[test]
+        fn recommended_pid_is_safe_or_says_why(
+            wn in 0.5..4.0f64, zeta in 0.2..1.5f64, kp in 0.2..2.0f64, ki in 0.1..1.0f64,
+        ) {
+            let plant = ContinuousSs::from_tf(&[wn * wn], &[1.0, 2.0 * zeta * wn, wn * wn])
+                .unwrap()
+                .c2d_zoh(0.02)
+                .unwrap();
+            let pid = PidGains::new(kp, ki, 0.0);
+            let cl = fbilc::closed_loop::ClosedLoop::new(plant.clone(), pid).unwrap();
+            prop_assume!(cl.max_pole_radius().unwrap() < 0.999);
+            let reference = Trajectory::single(
+                3.0,
+                Shape::PiecewiseLinear(vec![(0.0, 0.0), (1.5, 1.0), (3.0, 1.0)]),
+            )
+            .unwrap();
+            let exp = Experiment {
+                nominal: plant.clone(),
+                actual: plant,
+                pid,
+                reference: reference.clone(),
+                weights: NoilcWeights { q: Weight::Scalar(1.0), r: Weight::Scalar(0.01), s: Weight::Scalar(0.0) },
+                trials: 8,
+                u0: None,
+                tasks: vec![Task { name: "known".into(), trajectory: reference.clone() }],
+                fit: FitSettings::recommended(),
+                comparison: None,
+                backend: Backend::Auto,
+                memory_budget: None,
+            };
+            let y_d = reference.sample(0.02).unwrap();
+            let (learner, _, actual) = fbilc::experiment::prepare(&exp).unwrap();
+            let mut rig = SimulatedPlant::new(actual, y_d.clone()).unwrap();
+            let sol = run_ilc(&learner, &mut rig, vec![0.0; 150], exp.trials, &mut ()).unwrap();
+            let p = learn_pids(&exp, &y_d, &sol.last.u, &sol.last.e, sol.stats[8].rmse).unwrap();
+            let r = &p.recommended;
+            let said = |s: &str| r.warnings.iter().any(|w| w.contains(s));
+            prop_assert!(r.analysis.stable(), "{r:?}");
+            let gm_ok = r.analysis.margins.gain_margin.is_none_or(|g| g.ln().abs() >= 2f64.ln() - 1e-9);
+            let pm_ok = r.analysis.margins.phase_margin_deg.is_none_or(|p| p >= 30.0 - 1e-6);
+            prop_assert!(gm_ok || said("gain margin"), "{r:?}");
+            prop_assert!(pm_ok || said("phase margin"), "{r:?}");
+            if let (Some(a), Some(b)) = (r.known_task_rmse, r.initial_pid_known_task_rmse) {
+                prop_assert!(a <= b || said("worse than the initial PID"), "{r:?}");
+            }
+            if r.id == ControllerId::InitialPid {
+                prop_assert!(!r.warnings.is_empty(), "falling back says why: {r:?}");
+            }
+        }
+    }
+}
