@@ -299,7 +299,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
     };
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
-    print_analysis(&res);
+    print_analysis(&res, &loaded.units);
     let study_results = studies::run(exp, &loaded.studies)
         .with_context(|| format!("{}: a robustness study failed", loaded.origin))?;
     studies::print(&study_results);
@@ -363,7 +363,8 @@ fn fbilc_fingerprint(loaded: &Loaded) -> String {
     state::fingerprint(&loaded.resolved)
 }
 
-fn print_analysis(res: &ExperimentResult) {
+fn print_analysis(res: &ExperimentResult, units: &config::Units) {
+    let unit = &units.output;
     let a = &res.analysis;
     if a.relative_degree > 1 {
         say!(
@@ -416,7 +417,7 @@ fn print_analysis(res: &ExperimentResult) {
     }
     let r = &res.recommended;
     say!(
-        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} (initial PID {}, ILC final trial {:.4e})",
+        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} {unit} (initial PID {}, ILC final trial {:.4e})",
         r.id.label(),
         r.gains.kp,
         r.gains.ki,
@@ -433,10 +434,10 @@ fn print_analysis(res: &ExperimentResult) {
         for (id, o) in &t.controllers {
             let rmse = o
                 .rmse
-                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6}"));
+                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6} {unit}"));
             let new = o
                 .rmse_new
-                .map_or(String::new(), |r| format!(", new part {r:.6}"));
+                .map_or(String::new(), |r| format!(", new part {r:.6} {unit}"));
             say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
         }
     }
