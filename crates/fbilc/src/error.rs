@@ -201,6 +201,21 @@ pub enum Error {
         /// The best radius the search reached.
         best_radius: f64,
     },
+    /// An iterative eigenvalue solver stopped before its tolerance.
+    #[error(
+        "{what}: Lanczos did not converge in {iterations} steps (largest Ritz value {value:e}, \
+         residual {bound:e})"
+    )]
+    NotConverged {
+        /// What was computed.
+        what: &'static str,
+        /// Steps taken.
+        iterations: usize,
+        /// The last Ritz value.
+        value: f64,
+        /// Its residual bound.
+        bound: f64,
+    },
     /// A decomposition failed to converge.
     #[error("numerical failure: {0}")]
     Numerical(&'static str),

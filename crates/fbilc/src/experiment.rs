@@ -318,6 +318,13 @@ impl ControllerAnalysis {
     }
 }
 
+/// Largest `N` for which [`LoopAnalysis::cond_gd`] is computed (a dense SVD).
+pub const COND_GD_MAX_N: usize = 2000;
+
+/// Largest `N` for which [`LoopAnalysis::beta`] is computed (an `O(N^3)`
+/// eigensolve).
+pub const BETA_MAX_N: usize = 4000;
+
 /// The initial loop and the lifted problem, before any trial.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoopAnalysis {
@@ -332,7 +339,7 @@ pub struct LoopAnalysis {
     /// paper's motor; see [`crate::lifted`]).
     pub relative_degree: usize,
     /// 2-norm condition number of `G_d` (an SVD): computed on the dense path
-    /// for `N <= COND_GD_MAX_N`, else `None`.
+    /// for `N <= COND_GD_MAX_N` (a dense SVD), else `None`.
     pub cond_gd: Option<f64>,
     /// Convergence factor (4.6)/(4.27) (a symmetric eigensolve of `M`):
     /// computed on the dense path for `N <= BETA_MAX_N`, else `None`.
@@ -342,11 +349,6 @@ pub struct LoopAnalysis {
     /// The NOILC backend in use.
     pub backend: Backend,
 }
-
-/// Largest `N` for which [`LoopAnalysis::cond_gd`] is computed.
-pub const COND_GD_MAX_N: usize = 2000;
-/// Largest `N` for which [`LoopAnalysis::beta`] is computed.
-pub const BETA_MAX_N: usize = 4000;
 
 impl LoopAnalysis {
     /// Whether Theorem 4.1's condition `beta < 1` holds (`None` when beta

@@ -64,6 +64,7 @@ pub mod reference;
 pub mod riccati;
 pub mod robust;
 pub mod runner;
+pub mod spectral;
 pub mod toeplitz;
 pub mod weights;
 

@@ -176,7 +176,11 @@ impl DenseNoilc {
     ///
     /// For `R = r I` this is `r / lambda_min(M)` (M is symmetric), from a
     /// symmetric eigenvalue solve; otherwise the largest singular value of
-    /// `M^{-1} R`.
+    /// `M^{-1} R`. Both are `O(N^3)`. Shift-invert Lanczos
+    /// ([`crate::spectral`]) was measured as the replacement and stalls on
+    /// the paper's loop: the top of `M^{-1}` is clustered near `1 / (r + s)`
+    /// (the weakly observable low frequencies), and after 400 steps the
+    /// residual is still 9e-7 relative; it needs a restarted or block variant.
     pub fn beta(&self) -> Result<f64> {
         let n = self.n();
         if let Some(r) = self.weights.r.as_scalar() {

@@ -80,6 +80,39 @@ impl LowerToeplitz {
             .collect()
     }
 
+    /// `T^{-1} y` by forward substitution (`O(N^2)`); errors when the
+    /// diagonal `h_0` is zero.
+    pub fn solve(&self, y: &[f64]) -> Result<Vec<f64>> {
+        check_len("right-hand side of T^-1 y", y, self.n())?;
+        let h0 = self.h.first().copied().unwrap_or(0.0);
+        if h0 == 0.0 {
+            return Err(Error::ZeroFirstMarkov { g1: h0 });
+        }
+        let n = self.n();
+        let mut x = vec![0.0; n];
+        for i in 0..n {
+            let acc: f64 = (0..i).map(|j| self.h[i - j] * x[j]).sum();
+            x[i] = (y[i] - acc) / h0;
+        }
+        Ok(x)
+    }
+
+    /// `T^{-T} y` by back substitution (`O(N^2)`).
+    pub fn solve_transpose(&self, y: &[f64]) -> Result<Vec<f64>> {
+        check_len("right-hand side of T^-T y", y, self.n())?;
+        let h0 = self.h.first().copied().unwrap_or(0.0);
+        if h0 == 0.0 {
+            return Err(Error::ZeroFirstMarkov { g1: h0 });
+        }
+        let n = self.n();
+        let mut x = vec![0.0; n];
+        for j in (0..n).rev() {
+            let acc: f64 = (j + 1..n).map(|i| self.h[i - j] * x[i]).sum();
+            x[j] = (y[j] - acc) / h0;
+        }
+        Ok(x)
+    }
+
     /// The dense matrix.
     pub fn dense(&self) -> Mat<f64> {
         let h = &self.h;
@@ -123,6 +156,19 @@ mod tests {
                 .collect();
             let t = LowerToeplitz::new(h);
             assert_relative_eq!(t.spectral_norm().unwrap(), want, max_relative = 1e-12);
+        }
+    }
+
+    #[test]
+    fn triangular_solves_invert_the_operator() {
+        let t = LowerToeplitz::new(vec![0.5, 0.2, -0.1, 0.05, 0.3]);
+        let x = [1.0, -2.0, 0.5, 3.0, -1.0];
+        for (a, b) in t.solve(&t.apply(&x).unwrap()).unwrap().iter().zip(&x) {
+            assert_relative_eq!(*a, *b, epsilon = 1e-12);
+        }
+        let xt = t.solve_transpose(&t.apply_transpose(&x).unwrap()).unwrap();
+        for (a, b) in xt.iter().zip(&x) {
+            assert_relative_eq!(*a, *b, epsilon = 1e-12);
         }
     }
 
