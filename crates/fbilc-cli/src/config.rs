@@ -619,6 +619,25 @@ fn scalar_d(key: &str, v: Option<&toml::Value>) -> Result<f64> {
     }
 }
 
+/// `(A rows, B, C, D)`.
+type SsParts = (Vec<Vec<f64>>, Vec<f64>, Vec<f64>, f64);
+
+/// `A` rows, `B`, `C`, `D` of a SISO state space in any of the accepted shapes.
+fn ss_parts(
+    section: &str,
+    a: &toml::Value,
+    b: &toml::Value,
+    c: &toml::Value,
+    d: Option<&toml::Value>,
+) -> Result<SsParts> {
+    Ok((
+        matrix_rows(&format!("{section}.a"), a)?,
+        column(&format!("{section}.b"), b)?,
+        row(&format!("{section}.c"), c)?,
+        scalar_d(&format!("{section}.d"), d)?,
+    ))
+}
+
 /// Samples of an input delay of `seconds` at `ts`: a whole number.
 fn delay_in_samples(key: &str, seconds: f64, ts: f64) -> Result<usize> {
     if !(seconds.is_finite() && seconds >= 0.0) {
@@ -670,12 +689,7 @@ impl ModelSpec {
                 ts,
                 delay_samples,
             } => {
-                let (a, b, c, d) = (
-                    matrix_rows(&key("a"), a)?,
-                    column(&key("b"), b)?,
-                    row(&key("c"), c)?,
-                    scalar_d(&key("d"), d.as_ref())?,
-                );
+                let (a, b, c, d) = ss_parts(section, a, b, c, d.as_ref())?;
                 let p = DiscreteSs::new(&a, b, c, d, *ts).map_err(|e| model_at(section, e))?;
                 let order = p.order();
                 let (p, note) = delayed(p, *delay_samples)?;
@@ -692,12 +706,7 @@ impl ModelSpec {
                 ts,
                 input_delay,
             } => {
-                let (a, b, c, d) = (
-                    matrix_rows(&key("a"), a)?,
-                    column(&key("b"), b)?,
-                    row(&key("c"), c)?,
-                    scalar_d(&key("d"), d.as_ref())?,
-                );
+                let (a, b, c, d) = ss_parts(section, a, b, c, d.as_ref())?;
                 let p = ContinuousSs::new(&a, b, c, d)
                     .and_then(|p| p.c2d_zoh(*ts))
                     .map_err(|e| model_at(section, e))?;
