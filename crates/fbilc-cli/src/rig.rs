@@ -271,7 +271,12 @@ pub fn learn(
             }
         }
     }
-    let hash = trial_hash(&table);
+    let u_applied: Vec<f64> = match table.get("u_ff") {
+        Some(u) => u[..n].to_vec(),
+        None => state.u_ff.clone(),
+    };
+    let y = table.column("y")?;
+    let hash = trial_hash(y, &u_applied);
     if let Some(h) = state.history.iter().find(|h| h.trial_hash == hash) {
         if !again {
             bail!(
@@ -281,11 +286,6 @@ pub fn learn(
             );
         }
     }
-    let u_applied: Vec<f64> = match table.get("u_ff") {
-        Some(u) => u[..n].to_vec(),
-        None => state.u_ff.clone(),
-    };
-    let y = table.column("y")?;
     let e: Vec<f64> = state.y_d.iter().zip(y).map(|(r, y)| r - y).collect();
     fbilc::error::check_finite("tracking error e = y_d - y", &e)
         .with_context(|| format!("{origin}: the error is out of range"))?;

@@ -264,12 +264,13 @@ fn short(h: &str) -> String {
     h.chars().take(16).collect()
 }
 
-/// The content hash of a trial: SHA-256 over its column names and the bits
-/// of every value, in column order (so the same numbers hash alike whatever
-/// the file's formatting, line ends or comments).
-pub fn trial_hash(table: &crate::trialcsv::Table) -> String {
+/// The content hash of a trial: SHA-256 over the bits of what the learner
+/// learns from, the measured output `y(0..N)` and the feedforward
+/// `u_ff(0..N-1)` it was applied with (so the same trial hashes alike
+/// whatever the file's formatting, line ends, comments or optional columns).
+pub fn trial_hash(y: &[f64], u_ff: &[f64]) -> String {
     let mut h = Sha256::new();
-    for (name, values) in &table.columns {
+    for (name, values) in [("y", y), ("u_ff", u_ff)] {
         h.update(name.as_bytes());
         h.update([0u8]);
         for v in values {

@@ -651,6 +651,17 @@ fn accepted_variants_and_leftovers() {
         "{}",
         stderr(&out)
     );
+    // Without the optional y_d column it is still the same trial.
+    let lean = h.file(
+        "lean.csv",
+        &trial_text(&simulate(&vec![0.0; 1000]), true, false),
+    );
+    let out = fbilc(&["learn", "--state", s(&h.state), "--trial", s(&lean)]);
+    assert!(
+        stderr(&out).contains("was already learned from as trial 0"),
+        "{}",
+        stderr(&out)
+    );
     let out = fbilc(&[
         "learn",
         "--state",
