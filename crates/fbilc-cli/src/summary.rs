@@ -28,9 +28,20 @@ pub struct Summary {
     pub recommended_pid: RecommendedPid,
     /// Warnings per learned PID, by controller key.
     pub fit_warnings: BTreeMap<String, Vec<String>>,
+    /// Every learned PID judged on the known task through the nominal
+    /// model (no feedforward) beside the initial PID and the ILC.
+    pub learned_pid_evaluation: BTreeMap<String, Evaluation>,
     /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
     #[serde(flatten)]
     pub studies: crate::studies::StudiesSummary,
+}
+
+#[derive(Serialize)]
+pub struct Evaluation {
+    /// null when the loop diverged.
+    pub known_task_rmse: Option<f64>,
+    pub initial_pid_known_task_rmse: Option<f64>,
+    pub ilc_final_rmse: f64,
 }
 
 #[derive(Serialize)]
@@ -461,6 +472,21 @@ pub fn build(
         },
         nominal: nominal(&res.analysis, res),
         recommended_pid: recommended_pid(&res.recommended, exp.nominal.ts()),
+        learned_pid_evaluation: res
+            .recommended
+            .evaluations
+            .iter()
+            .map(|(id, r)| {
+                (
+                    id.key(),
+                    Evaluation {
+                        known_task_rmse: *r,
+                        initial_pid_known_task_rmse: res.recommended.initial_pid_known_task_rmse,
+                        ilc_final_rmse: res.recommended.ilc_final_rmse,
+                    },
+                )
+            })
+            .collect(),
         fit_warnings: res
             .fit_warnings
             .iter()

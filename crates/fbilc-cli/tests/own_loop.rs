@@ -35,6 +35,15 @@ fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
         r["known_task_rmse"].as_f64().unwrap() < r["initial_pid_known_task_rmse"].as_f64().unwrap()
     );
     assert_eq!(r["key"], "learned_constrained");
+    let ev = &s_["learned_pid_evaluation"];
+    assert!(
+        ev["learned_literal"]["known_task_rmse"].is_null(),
+        "the literal fit diverges: {ev}"
+    );
+    assert_eq!(
+        ev["learned_constrained"]["known_task_rmse"],
+        r["known_task_rmse"]
+    );
     // The literal fit is still reported, and its instability is a warning.
     assert_eq!(s_["learned_pid"]["literal"]["stable"], false);
     assert!(r["warnings"]

@@ -193,6 +193,9 @@ pub struct Recommendation {
     pub ilc_final_rmse: f64,
     /// Plain-language warnings.
     pub warnings: Vec<String>,
+    /// Every learned PID's RMSE on the known task through the nominal
+    /// model, no feedforward (`None`: diverged), by controller.
+    pub evaluations: Vec<(ControllerId, Option<f64>)>,
 }
 
 /// Warnings about one learned PID: instability, negative gains, tracking
@@ -717,11 +720,13 @@ fn recommend(
     };
     let initial_rmse = on_nominal(exp.pid)?;
     let mut fit_warnings = Vec::new();
+    let mut evaluations = Vec::new();
     let mut candidates: Vec<(ControllerId, PidGains, ControllerAnalysis, Option<f64>)> = Vec::new();
     let mut none_feasible = Vec::new();
     if let Ok(l) = literal {
         let a = ControllerAnalysis::new(ControllerId::LearnedLiteral, &exp.nominal, l.fit.gains)?;
         let rmse = on_nominal(l.fit.gains)?;
+        evaluations.push((ControllerId::LearnedLiteral, rmse));
         fit_warnings.push((
             ControllerId::LearnedLiteral,
             pid_warnings(ControllerId::LearnedLiteral, &a, rmse, initial_rmse),
@@ -740,6 +745,7 @@ fn recommend(
             Ok(f) => {
                 let a = ControllerAnalysis::new(id, &exp.nominal, f.pid.gains)?;
                 let rmse = on_nominal(f.pid.gains)?;
+                evaluations.push((id, rmse));
                 fit_warnings.push((id, pid_warnings(id, &a, rmse, initial_rmse)));
                 candidates.push((id, f.pid.gains, a, rmse));
             }
@@ -810,6 +816,7 @@ fn recommend(
             initial_pid_known_task_rmse: initial_rmse,
             ilc_final_rmse,
             warnings,
+            evaluations,
         },
         fit_warnings,
     ))
