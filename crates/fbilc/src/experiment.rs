@@ -81,16 +81,6 @@ impl ControllerId {
         }
     }
 
-    /// True for the PIDs learned by this method (literal and constrained fits).
-    pub fn is_learned(&self) -> bool {
-        matches!(
-            self,
-            ControllerId::LearnedLiteral
-                | ControllerId::LearnedConstrained
-                | ControllerId::LearnedConstrainedVariant(_)
-        )
-    }
-
     /// True for the Section 5.3 baselines.
     pub fn is_baseline(&self) -> bool {
         matches!(

@@ -144,16 +144,6 @@ impl Learner for NoilcLearner {
     }
 }
 
-impl NoilcLearner {
-    /// The backend actually in use (never [`Backend::Auto`]).
-    pub fn backend(&self) -> Backend {
-        match self {
-            NoilcLearner::Dense(_) => Backend::Dense,
-            NoilcLearner::Riccati(_) => Backend::Riccati,
-        }
-    }
-}
-
 /// Bytes the dense backend needs for `N` lifted samples: `G_d`, `M` and its
 /// Cholesky factor, and one product temporary, `4 N^2` doubles (saturating).
 pub fn dense_bytes(n: usize) -> u64 {
