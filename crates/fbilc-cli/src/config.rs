@@ -18,6 +18,7 @@
 use anyhow::{anyhow, bail, Context, Result};
 use fbilc::constrained::{FitConstraints, FitOptions};
 use fbilc::experiment::{Experiment, FitSettings, Task};
+use fbilc::feedforward::{FeedforwardSettings, FitData, Structure};
 use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
 use fbilc::noilc::NoilcWeights;
 use fbilc::pid::PidGains;
@@ -157,6 +158,8 @@ pub struct ExperimentFile {
     pub fit: Option<FitSpec>,
     /// The Section 5.3 baselines.
     pub comparison: Option<ComparisonSpec>,
+    /// The learned feedforward F and the 2-DOF controller (on by default).
+    pub feedforward: Option<FeedforwardSpec>,
     /// Units of the output, the input and time, used in every printout,
     /// CSV header comment and figure label.
     pub units: Option<Units>,
@@ -293,6 +296,153 @@ pub struct FitSpec {
     pub compare: Vec<ConstraintSpec>,
     #[serde(default)]
     pub model_based_reference: bool,
+}
+
+/// `[feedforward]`: the learned feedforward F ([`fbilc::feedforward`]).
+#[derive(Debug, Deserialize, Clone, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FeedforwardSpec {
+    /// false: no F and no 2-DOF controller.
+    pub enabled: Option<bool>,
+    /// `auto` (default: both, the better 2-DOF on the known task), `measured`
+    /// (y to u) or `reference` (y_d to u_ff).
+    pub data: Option<FfDataSpec>,
+    /// `auto` (default), `fir`, `iir` or `derivatives`.
+    pub structure: Option<FfStructureSpec>,
+    pub poles: Option<usize>,
+    pub past: Option<usize>,
+    pub preview: Option<usize>,
+    pub order: Option<usize>,
+    pub max_preview: Option<usize>,
+    pub ridge: Option<f64>,
+    pub rho_max: Option<f64>,
+    pub trim_start: Option<usize>,
+    pub trim_end: Option<usize>,
+    pub max_cond: Option<f64>,
+    /// Also run NOILC on every varying task itself (default true).
+    pub relearn_tasks: Option<bool>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum FfDataSpec {
+    Auto,
+    Measured,
+    Reference,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum FfStructureSpec {
+    Auto,
+    Fir,
+    Iir,
+    Derivatives,
+}
+
+impl FeedforwardSpec {
+    /// The library settings (`None` when disabled) and whether to relearn
+    /// the tasks.
+    pub fn build(&self) -> Result<(Option<FeedforwardSettings>, bool)> {
+        let relearn = self.relearn_tasks.unwrap_or(true);
+        if self.enabled == Some(false) {
+            let set = [
+                ("data", self.data.is_some()),
+                ("structure", self.structure.is_some()),
+                ("poles", self.poles.is_some()),
+                ("past", self.past.is_some()),
+                ("preview", self.preview.is_some()),
+                ("order", self.order.is_some()),
+                ("max_preview", self.max_preview.is_some()),
+                ("ridge", self.ridge.is_some()),
+                ("rho_max", self.rho_max.is_some()),
+                ("trim_start", self.trim_start.is_some()),
+                ("trim_end", self.trim_end.is_some()),
+                ("max_cond", self.max_cond.is_some()),
+            ];
+            if let Some((k, _)) = set.iter().find(|(_, s)| *s) {
+                bail!("feedforward.{k} is set but feedforward.enabled = false");
+            }
+            return Ok((None, relearn));
+        }
+        let d = FeedforwardSettings::default();
+        let kind = self.structure.unwrap_or(FfStructureSpec::Auto);
+        let unused = |keys: &[(&str, bool)]| -> Result<()> {
+            if let Some((k, _)) = keys.iter().find(|(_, s)| *s) {
+                bail!(
+                    "feedforward.{k} does not apply to structure = \"{}\"",
+                    match kind {
+                        FfStructureSpec::Auto => "auto",
+                        FfStructureSpec::Fir => "fir",
+                        FfStructureSpec::Iir => "iir",
+                        FfStructureSpec::Derivatives => "derivatives",
+                    }
+                );
+            }
+            Ok(())
+        };
+        let need = |k: &str, v: Option<usize>| -> Result<usize> {
+            v.ok_or_else(|| anyhow!("feedforward.{k} is required with this structure"))
+        };
+        let structure = match kind {
+            FfStructureSpec::Auto => {
+                unused(&[
+                    ("poles", self.poles.is_some()),
+                    ("past", self.past.is_some()),
+                    ("preview", self.preview.is_some()),
+                    ("order", self.order.is_some()),
+                ])?;
+                None
+            }
+            FfStructureSpec::Fir => {
+                unused(&[
+                    ("poles", self.poles.is_some()),
+                    ("order", self.order.is_some()),
+                ])?;
+                Some(Structure::Fir {
+                    past: self.past.unwrap_or(0),
+                    preview: need("preview", self.preview)?,
+                })
+            }
+            FfStructureSpec::Iir => {
+                unused(&[("order", self.order.is_some())])?;
+                Some(Structure::Iir {
+                    poles: need("poles", self.poles)?,
+                    past: self.past.unwrap_or(0),
+                    preview: need("preview", self.preview)?,
+                })
+            }
+            FfStructureSpec::Derivatives => {
+                unused(&[
+                    ("poles", self.poles.is_some()),
+                    ("past", self.past.is_some()),
+                ])?;
+                Some(Structure::Derivatives {
+                    order: need("order", self.order)?,
+                    preview: need("preview", self.preview)?,
+                })
+            }
+        };
+        if structure.is_some() && self.max_preview.is_some() {
+            bail!("feedforward.max_preview is only used with structure = \"auto\"");
+        }
+        let s = FeedforwardSettings {
+            data: match self.data.unwrap_or(FfDataSpec::Auto) {
+                FfDataSpec::Auto => None,
+                FfDataSpec::Measured => Some(FitData::Measured),
+                FfDataSpec::Reference => Some(FitData::Reference),
+            },
+            structure,
+            max_preview: self.max_preview,
+            ridge: self.ridge.unwrap_or(d.ridge),
+            rho_max: self.rho_max.unwrap_or(d.rho_max),
+            trim_start: self.trim_start.unwrap_or(d.trim_start),
+            trim_end: self.trim_end,
+            max_cond: self.max_cond.unwrap_or(d.max_cond),
+        };
+        s.check().map_err(|e| at("feedforward", e))?;
+        Ok((Some(s), relearn))
+    }
 }
 
 #[derive(Debug, Deserialize, Clone)]
@@ -1193,6 +1343,7 @@ impl ExperimentFile {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        let (feedforward, relearn_tasks) = self.feedforward.clone().unwrap_or_default().build()?;
         let mut seen = std::collections::BTreeSet::new();
         for t in &tasks {
             if !seen.insert(t.name.as_str()) {
@@ -1228,6 +1379,8 @@ impl ExperimentFile {
                     BackendSpec::Auto => fbilc::learn::Backend::Auto,
                 },
                 memory_budget: Some(memory_budget),
+                feedforward,
+                relearn_tasks,
             },
             resolved,
         })

@@ -466,7 +466,9 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
     let keep = |id: &ControllerId| {
         matches!(
             id,
-            ControllerId::LearnedLiteral | ControllerId::LearnedConstrained
+            ControllerId::LearnedLiteral
+                | ControllerId::LearnedConstrained
+                | ControllerId::Learned2Dof
         ) || id.is_baseline()
     };
     let filtered = fbilc::experiment::TaskResult {
@@ -478,6 +480,7 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
             .filter(|(id, _)| keep(id))
             .cloned()
             .collect(),
+        relearned: None,
     };
     if filtered.controllers.is_empty() {
         return Ok(None);
@@ -492,8 +495,8 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
     Ok(Some(Figure {
         id: "fig11".into(),
         caption: format!(
-            "Fig. 11. The learned PIDs (literal and constrained fits), Ziegler-Nichols (where defined), IFT and the PID \
-             part of DL-IFT on the varying task `{}` (known parabola, then y_r2 of (5.4)). Data in fig6_{}.csv; \
+            "Fig. 11. The learned PIDs (literal and constrained fits), the learned 2-DOF controller (recommended PID + \
+             learned feedforward F), Ziegler-Nichols (where defined), IFT, and DL-IFT with and without its feedforward on the varying task `{}` (known parabola, then y_r2 of (5.4)). Data in fig6_{}.csv; \
              RMSE over the whole run and the new part in the task table.",
             task.name, task.name
         ),

@@ -151,6 +151,25 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The learned feedforward F of a state's last trial applied to a new
+    /// reference: writes u_ff = F(y_d) (header t,u_ff, rows 0..M-1) and
+    /// prints the PID to run beside it (the learned 2-DOF controller).
+    Feedforward {
+        #[arg(long)]
+        state: PathBuf,
+        /// CSV with a column y_d (and optionally t), rows t = 0..M, any M >= 1.
+        #[arg(long)]
+        reference: PathBuf,
+        /// Where to write u_ff (not inside the state folder).
+        #[arg(long)]
+        out: PathBuf,
+        /// Check that the state was created from this experiment file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print one JSON object {pid, feedforward, rows, ...}.
+        #[arg(long)]
+        json: bool,
+    },
     /// Analyse the initial loop and the lifted problem without running trials.
     Analyze {
         /// The experiment file (TOML).
@@ -209,6 +228,13 @@ fn main() -> ExitCode {
             method.as_deref(),
             json,
         ),
+        Command::Feedforward {
+            state,
+            reference,
+            out,
+            config,
+            json,
+        } => rig::feedforward_cmd(&state, &reference, &out, config.as_deref(), json),
         Command::Analyze { config, json } => {
             ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
         }
@@ -430,6 +456,28 @@ fn print_analysis(res: &ExperimentResult, units: &config::Units) {
     for w in &r.warnings {
         warn!("warning: {w}");
     }
+    match (&res.feedforward, &res.two_dof) {
+        (Some(Ok(f)), Some(two)) => {
+            let ff = &f.feedforward;
+            say!(
+                "  learned feedforward F: {} from {} data, largest pole |z| = {:.6}, relative residual {:.3e}; 2-DOF (PID {} + F) known-task RMSE {} {unit}",
+                ff.structure.describe(),
+                ff.data.key(),
+                ff.max_pole_radius,
+                ff.fit_relative_residual,
+                two.pid_id.key(),
+                two.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}"))
+            );
+            for w in &f.warnings {
+                warn!("warning: {w}");
+            }
+        }
+        (Some(Err(e)), _) => say!("  learned feedforward F failed: {e}"),
+        _ => {}
+    }
+    for w in &res.transfer_warnings {
+        warn!("warning: {w}");
+    }
     for t in &res.tasks {
         for (id, o) in &t.controllers {
             let rmse = o
@@ -439,6 +487,21 @@ fn print_analysis(res: &ExperimentResult, units: &config::Units) {
                 .rmse_new
                 .map_or(String::new(), |r| format!(", new part {r:.6} {unit}"));
             say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
+        }
+        match &t.relearned {
+            Some(Ok(r)) => {
+                let new = r
+                    .rmse_new
+                    .map_or(String::new(), |v| format!(", new part {v:.6} {unit}"));
+                say!(
+                    "  task {:<14} {:<16} RMSE {:.6} {unit}{new} (NOILC run on this task itself)",
+                    t.name,
+                    "relearned_ilc",
+                    r.rmse
+                );
+            }
+            Some(Err(e)) => say!("  task {:<14} relearned_ilc     failed: {e}", t.name),
+            None => {}
         }
     }
 }

@@ -23,8 +23,16 @@ pub fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// Four decimals, or four significant digits below 1e-3 (an RMSE of 1e-12
+/// is not "0.0000").
 fn fmt_opt(v: Option<f64>) -> String {
-    v.map_or("—".into(), |x| format!("{x:.4}"))
+    v.map_or("—".into(), |x| {
+        if x != 0.0 && x.abs() < 1e-3 {
+            format!("{x:.3e}")
+        } else {
+            format!("{x:.4}")
+        }
+    })
 }
 
 /// One table row; every cell is plain text and is escaped here.
@@ -432,8 +440,97 @@ pub fn render(
         }
         h.push_str("</table>\n");
     }
-    h.push_str("<h2>Tasks (no feedforward, (3.21))</h2>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
+    match (&res.feedforward, &res.two_dof) {
+        (Some(Ok(f)), Some(two)) => {
+            let ff = &f.feedforward;
+            let _ = write!(
+                h,
+                "<h2>Learned 2-DOF controller</h2>\n<p>The recommended PID <code>{}</code> with a reference \
+                 feedforward F fitted to the learned trial's own data (no model; docs/transfer.md): \
+                 <code>u = F(y_d) + C (y_d − y)</code>.</p>\n<table>\n",
+                esc(&two.pid_id.key())
+            );
+            let poles = ff
+                .poles
+                .iter()
+                .map(|z| format!("{:.6}{:+.6}i", z.re, z.im))
+                .collect::<Vec<_>>()
+                .join(", ");
+            for (k, v) in [
+                ("structure".to_string(), ff.structure.describe()),
+                ("data".into(), ff.data.key().into()),
+                ("a (denominator)".into(), format!("{:?}", ff.a)),
+                (
+                    format!("b (taps on y_d(t{:+}..))", ff.taps_from),
+                    format!("{:?}", ff.b),
+                ),
+                (
+                    "poles of F".into(),
+                    if poles.is_empty() {
+                        "none (FIR)".into()
+                    } else {
+                        poles
+                    },
+                ),
+                (
+                    "largest pole |z|".into(),
+                    format!("{:.6}", ff.max_pole_radius),
+                ),
+                (
+                    "stability bound active".into(),
+                    if ff.constrained {
+                        "yes".into()
+                    } else {
+                        "no".into()
+                    },
+                ),
+                (
+                    "relative residual on the trial".into(),
+                    format!("{:.3e}", ff.fit_relative_residual),
+                ),
+                ("conditioning".into(), format!("{:.3e}", ff.conditioning)),
+                (
+                    "known-task RMSE (model)".into(),
+                    fmt_opt(two.known_task_rmse),
+                ),
+            ] {
+                row(&mut h, &[k, v]);
+            }
+            h.push_str("</table>\n");
+            for w in f.warnings.iter().chain(&res.transfer_warnings) {
+                let _ = writeln!(h, "<p><b>warning:</b> {}</p>", esc(w));
+            }
+        }
+        (Some(Err(e)), _) => {
+            let _ = writeln!(
+                h,
+                "<h2>Learned 2-DOF controller</h2>\n<p>No learned feedforward: {}</p>",
+                esc(&e.to_string())
+            );
+        }
+        _ => {}
+    }
+    h.push_str("<h2>Tasks</h2>\n<p>Every controller run on every task: a PID alone with no feedforward (3.21), \
+        the 2-DOF controllers with their feedforward on the task's reference, and NOILC relearned on the task itself \
+        (what relearning would reach).</p>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
     for t in &res.tasks {
+        if let Some(r) = &t.relearned {
+            let (rmse, new, div) = match r {
+                Ok(r) => (Some(r.rmse), r.rmse_new, "no"),
+                Err(_) => (None, None, "yes"),
+            };
+            row(
+                &mut h,
+                &[
+                    t.name.clone(),
+                    "NOILC relearned on this task".into(),
+                    fmt_opt(rmse),
+                    fmt_opt(new),
+                    format!("{:.4}", a.max_pole_radius),
+                    div.into(),
+                ],
+            );
+        }
         for (id, o) in &t.controllers {
             row(
                 &mut h,

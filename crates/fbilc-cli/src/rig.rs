@@ -14,6 +14,7 @@
 use anyhow::{bail, Context, Result};
 use fbilc::closed_loop::{rms, ClosedLoop};
 use fbilc::constrained::{fit_pid_constrained, FitConstraints, FitOptions};
+use fbilc::experiment::LearnedPids;
 use fbilc::fit::{analyse_fit, fit_pid};
 use fbilc::learn::{build_learner, Learner, NoilcLearner};
 use fbilc::pid::Pid;
@@ -211,25 +212,42 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 
 /// Where `learn` may write the next feedforward (see `fbilc learn --help`).
 fn check_out_path(out: &Path, dir: &Path, trial: &Path) -> Result<PathBuf> {
+    check_output(out, dir, trial, "trial file", Some(FEEDFORWARD_FILE))
+}
+
+/// An output path that is not `input` (named `what`) and not inside the state
+/// folder, except the state's own file `allowed` there.
+fn check_output(
+    out: &Path,
+    dir: &Path,
+    input: &Path,
+    what: &str,
+    allowed: Option<&str>,
+) -> Result<PathBuf> {
     let abs = absolute(out)?;
     fsio::check_write_target(&abs, "--out")?;
-    if fsio::same_file(&abs, trial) {
+    if fsio::same_file(&abs, input) {
         bail!(
-            "--out {} is the trial file itself; write the feedforward elsewhere",
+            "--out {} is the {what} itself; write the feedforward elsewhere",
             out.display()
         );
     }
     let state_dir = dir
         .canonicalize()
         .with_context(|| format!("cannot resolve state folder {}", dir.display()))?;
-    let default = state_dir.join(FEEDFORWARD_FILE);
-    if fsio::parent_of(&abs) == state_dir && abs != default {
-        bail!(
-            "--out {} is inside the state folder {}; only the default {} may be written there",
-            out.display(),
-            dir.display(),
-            FEEDFORWARD_FILE
-        );
+    if fsio::parent_of(&abs) == state_dir && allowed.is_none_or(|f| abs != state_dir.join(f)) {
+        match allowed {
+            Some(f) => bail!(
+                "--out {} is inside the state folder {}; only the default {f} may be written there",
+                out.display(),
+                dir.display()
+            ),
+            None => bail!(
+                "--out {} is inside the state folder {}; write the feedforward for a new reference elsewhere",
+                out.display(),
+                dir.display()
+            ),
+        }
     }
     Ok(abs)
 }
@@ -510,6 +528,12 @@ struct FitPidJson {
     /// null without the experiment (`--trial` without `--config`).
     recommended_pid: Option<crate::summary::RecommendedPid>,
     fit_warnings: std::collections::BTreeMap<String, Vec<String>>,
+    /// The learned feedforward F (with the experiment, when enabled).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    learned_feedforward: Option<crate::summary::FeedforwardSummary>,
+    /// The recommended PID with F.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    learned_2dof: Option<crate::summary::TwoDofSummary>,
 }
 
 /// `fit-pid --json`: the literal fit and, with the experiment, the
@@ -517,6 +541,7 @@ struct FitPidJson {
 fn fit_pid_json(
     u: &[f64],
     e: &[f64],
+    u_ff: &[f64],
     ts: f64,
     loaded: Option<&Loaded>,
     ilc_final: f64,
@@ -529,7 +554,16 @@ fn fit_pid_json(
         Some(l) => {
             let exp = &l.experiment;
             let y_d = exp.reference.sample(exp.nominal.ts())?;
-            Some(fbilc::experiment::learn_pids(exp, &y_d, u, e, ilc_final)?)
+            Some(fbilc::experiment::learn_pids(
+                exp,
+                &fbilc::experiment::LearnedTrial {
+                    y_d: &y_d,
+                    u,
+                    e,
+                    u_ff,
+                    ilc_final_rmse: ilc_final,
+                },
+            )?)
         }
         None => None,
     };
@@ -546,6 +580,14 @@ fn fit_pid_json(
         recommended_pid: learned
             .as_ref()
             .map(|p| crate::summary::recommended_pid(&p.recommended, ts)),
+        learned_feedforward: learned
+            .as_ref()
+            .and_then(|p| p.feedforward.as_ref())
+            .map(crate::summary::feedforward_summary),
+        learned_2dof: learned
+            .as_ref()
+            .and_then(|p| p.two_dof.as_ref())
+            .map(crate::summary::two_dof_summary),
         fit_warnings: learned
             .map(|p| {
                 p.fit_warnings
@@ -568,7 +610,7 @@ pub fn fit_pid_cmd(
     json: bool,
 ) -> Result<()> {
     let ilc_final;
-    let (u, e, ts, loaded) = match (dir, trial) {
+    let (u, e, u_ff, ts, loaded) = match (dir, trial) {
         (Some(d), None) => {
             check_state_dir(d)?;
             let state = State::load(d)?;
@@ -581,7 +623,8 @@ pub fn fit_pid_cmd(
                 );
             };
             ilc_final = state.history.last().map_or(f64::NAN, |h| h.rmse);
-            (u, e, state.ts, Some(loaded))
+            let u_ff = state.u_prev.clone().unwrap_or_default();
+            (u, e, u_ff, state.ts, Some(loaded))
         }
         (None, Some(t)) => {
             let origin = t.display().to_string();
@@ -598,18 +641,22 @@ pub fn fit_pid_cmd(
             // A logged trial of a rig: at most 10^8 samples.
             let cap = trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
             let text = fsio::read_text(t, "trial file", cap)?;
-            let table = trialcsv::parse(&text, &origin, &["e", "u"], &["t"], None)?;
+            let table = trialcsv::parse(&text, &origin, &["e", "u"], &["t", "u_ff"], None)?;
             if table.get("t").is_some() {
                 table.check_time(ts, &origin)?;
             }
             let e = table.column("e")?.to_vec();
             ilc_final = rms(&e);
-            (table.column("u")?.to_vec(), e, ts, loaded)
+            let u_ff = match table.get("u_ff") {
+                Some(_) => table.column("u_ff")?.to_vec(),
+                None => Vec::new(),
+            };
+            (table.column("u")?.to_vec(), e, u_ff, ts, loaded)
         }
         _ => bail!("give either --state DIR or --trial TRIAL.csv (with --ts)"),
     };
     if json {
-        return fit_pid_json(&u, &e, ts, loaded.as_ref(), ilc_final);
+        return fit_pid_json(&u, &e, &u_ff, ts, loaded.as_ref(), ilc_final);
     }
     let plant = loaded.as_ref().map(|l| l.experiment.actual.clone());
     let initial = loaded
@@ -674,6 +721,154 @@ pub fn fit_pid_cmd(
             }
         }
         None => say!("poles: give --config (the plant) to close the loop and check stability"),
+    }
+    Ok(())
+}
+
+/// The learned PIDs and F from a state's last trial (what `fit-pid` and
+/// `feedforward` print).
+fn learned_from_state(dir: &Path, config: Option<&Path>) -> Result<(State, Loaded, LearnedPids)> {
+    check_state_dir(dir)?;
+    let state = State::load(dir)?;
+    check_config(&state, config)?;
+    let loaded = loaded_from(&state, dir)?;
+    let (Some(u), Some(e), Some(u_ff)) = (
+        state.last_u.as_deref(),
+        state.last_e.as_deref(),
+        state.u_prev.as_deref(),
+    ) else {
+        bail!(
+            "state {} has no trial yet: run `fbilc learn` first",
+            dir.display()
+        );
+    };
+    let ilc_final = state.history.last().map_or(f64::NAN, |h| h.rmse);
+    let learned = fbilc::experiment::learn_pids(
+        &loaded.experiment,
+        &fbilc::experiment::LearnedTrial {
+            y_d: &state.y_d,
+            u,
+            e,
+            u_ff,
+            ilc_final_rmse: ilc_final,
+        },
+    )?;
+    Ok((state, loaded, learned))
+}
+
+#[derive(Serialize)]
+struct FeedforwardCmdJson {
+    /// The PID to run beside the feedforward (the recommended one).
+    pid: crate::summary::Gains,
+    pid_key: String,
+    feedforward: crate::summary::FeedforwardJson,
+    /// Data rows written (`u_ff(0..M-1)`).
+    rows: usize,
+    out: String,
+    warnings: Vec<String>,
+}
+
+/// `fbilc feedforward`: the learned F applied to a new reference.
+pub fn feedforward_cmd(
+    dir: &Path,
+    reference: &Path,
+    out: &Path,
+    config: Option<&Path>,
+    json: bool,
+) -> Result<()> {
+    let (state, loaded, learned) = learned_from_state(dir, config)?;
+    let fit = match learned.feedforward {
+        None => {
+            bail!("the stored experiment has [feedforward] enabled = false: no learned feedforward")
+        }
+        Some(Err(e)) => bail!("no learned feedforward could be fitted to the last trial: {e}"),
+        Some(Ok(f)) => f,
+    };
+    let two = learned
+        .two_dof
+        .as_ref()
+        .expect("a fitted F gives a 2-DOF controller");
+    let origin = reference.display().to_string();
+    let cap = trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
+    let text = fsio::read_text(reference, "reference file", cap)?;
+    let table = trialcsv::parse(
+        &text,
+        &origin,
+        &["y_d"],
+        &["t"],
+        Some(fbilc::learn::MAX_SAMPLES + 1),
+    )?;
+    if table.get("t").is_some() {
+        table.check_time(state.ts, &origin)?;
+    }
+    let y_d = table.column("y_d")?;
+    if y_d.len() < 2 {
+        bail!(
+            "{origin}: the reference needs at least 2 rows (t = 0 and one more), found {}",
+            y_d.len()
+        );
+    }
+    let abs = check_output(out, dir, reference, "reference file", None)?;
+    let u_ff = fit
+        .feedforward
+        .apply(y_d)
+        .with_context(|| format!("{origin}: column y_d"))?;
+    crate::signals::write_reference_feedforward(
+        &abs,
+        &u_ff,
+        state.ts,
+        &origin,
+        &state.checksums.all,
+        &loaded.units,
+    )?;
+    let mut warnings = fit.warnings.clone();
+    warnings.extend(
+        learned
+            .recommended
+            .warnings
+            .iter()
+            .filter(|w| w.contains("2-DOF") || w.contains("feedforward"))
+            .cloned(),
+    );
+    if json {
+        let out = FeedforwardCmdJson {
+            pid: crate::summary::Gains {
+                kp: two.gains.kp,
+                ki: two.gains.ki,
+                kd: two.gains.kd,
+            },
+            pid_key: two.pid_id.key(),
+            feedforward: crate::summary::feedforward_json(&fit),
+            rows: u_ff.len(),
+            out: abs.display().to_string(),
+            warnings,
+        };
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    let ff = &fit.feedforward;
+    say!(
+        "learned feedforward F: {} from {} data (largest pole |z| = {:.6}, relative residual {:.3e})",
+        ff.structure.describe(),
+        ff.data.key(),
+        ff.max_pole_radius,
+        ff.fit_relative_residual
+    );
+    say!(
+        "wrote {} rows of u_ff = F(y_d) to {}",
+        u_ff.len(),
+        abs.display()
+    );
+    say!(
+        "run it with the PID {} ({}): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}",
+        two.pid_id.key(),
+        two.pid_id.label(),
+        two.gains.kp,
+        two.gains.ki,
+        two.gains.kd
+    );
+    for w in &warnings {
+        warn!("warning: {w}");
     }
     Ok(())
 }

@@ -47,11 +47,30 @@ pub fn write_feedforward(
     fingerprint: &str,
     units: &Units,
 ) -> Result<()> {
+    let tag = format!("# fbilc feedforward for trial {trial}; experiment {fingerprint}");
+    write_uff(path, &tag, u_ff, ts, units)
+}
+
+/// `fbilc feedforward`'s output: `F(y_d)` for a new reference, in the
+/// format of the next-trial feedforward file (header `t,u_ff`, rows
+/// `0..M-1`).
+pub fn write_reference_feedforward(
+    path: &Path,
+    u_ff: &[f64],
+    ts: f64,
+    reference: &str,
+    checksum: &str,
+    units: &Units,
+) -> Result<()> {
+    let tag =
+        format!("# fbilc learned feedforward F(y_d) for reference {reference}; state {checksum}");
+    write_uff(path, &tag, u_ff, ts, units)
+}
+
+/// A feedforward file: the first line `tag`, the units, `t,u_ff` and rows.
+fn write_uff(path: &Path, tag: &str, u_ff: &[f64], ts: f64, units: &Units) -> Result<()> {
     let mut s = String::new();
-    writeln!(
-        s,
-        "# fbilc feedforward for trial {trial}; experiment {fingerprint}"
-    )?;
+    writeln!(s, "{tag}")?;
     writeln!(s, "# units: t in {}; u_ff in {}", units.time, units.input)?;
     s.push_str("t,u_ff\n");
     for (k, v) in u_ff.iter().enumerate() {

@@ -130,10 +130,35 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         .as_f64()
         .unwrap();
     for (name, o) in s["tasks"]["known"].as_object().unwrap() {
+        // Every PID alone (the 2-DOF controllers carry a feedforward).
+        if name.ends_with("_2dof") {
+            continue;
+        }
         if let Some(r) = o["rmse"].as_f64() {
             assert!(best <= r + 1e-12, "{name}: {r} < model-based {best}");
         }
     }
+    // Issue 12: the learned 2-DOF controller (recommended PID + F) transfers.
+    let ff = &s["learned_feedforward"];
+    assert!(ff["max_pole_radius"].as_f64().unwrap() <= 0.995);
+    assert!(ff["candidates"].as_array().unwrap().len() > 10);
+    let two = &s["learned_2dof"];
+    for g in ["kp", "ki", "kd"] {
+        assert_eq!(two["pid"][g], s["recommended_pid"][g]);
+    }
+    assert_eq!(two["feedforward"]["coefficients"], ff["coefficients"]);
+    for task in ["varying_yr1", "varying_yr2"] {
+        let t = &s["tasks"][task];
+        let new = t["learned_2dof"]["rmse_new"].as_f64().unwrap();
+        assert!(new <= 0.01, "{task}: {new}");
+        let relearned = &t["relearned_ilc"];
+        assert_eq!(relearned["diverged"], Value::Bool(false));
+        assert!(relearned["rmse_new"].as_f64().unwrap() > 0.0);
+        assert!(
+            t["dl_ift_2dof"]["rmse"].is_f64() || t["dl_ift_2dof"]["diverged"] == Value::Bool(true)
+        );
+    }
+    assert!(s["tasks"]["known"].get("relearned_ilc").is_none());
     // Section 5.2's robustness studies, from the shipped configs.
     let noise = &s["noise"];
     assert_eq!(noise["runs"], 100);
@@ -345,6 +370,12 @@ fn bad_experiment_files_are_clear_errors() {
             format!("{}\n[step_disturbance]\ntrial = 30\nstart_time = 3.0\namplitude = 1.0\nlocation = \"output\"\n", paper_config()),
             "step_disturbance.trial: the run has trials 0..=20, got 30",
         ),
+        (format!("{}\n[feedforward]\nrho_max = 1.0\n", paper_config()), "feedforward.rho_max: must be in (0, 1) (the feedforward F must be stable), got 1"),
+        (format!("{}\n[feedforward]\nstructure = \"iir\"\npreview = 1\n", paper_config()), "feedforward.poles is required with this structure"),
+        (format!("{}\n[feedforward]\nstructure = \"fir\"\npreview = 1\norder = 2\n", paper_config()), "feedforward.order does not apply to structure = \"fir\""),
+        (format!("{}\n[feedforward]\nstructure = \"derivatives\"\norder = 7\npreview = 1\n", paper_config()), "feedforward.order: must be 1 (velocity) to 4 (snap) for the derivative basis, got 7"),
+        (format!("{}\n[feedforward]\nenabled = false\ndata = \"measured\"\n", paper_config()), "feedforward.data is set but feedforward.enabled = false"),
+        (format!("{}\n[feedforward]\ndata = \"guess\"\n", paper_config()), "unknown variant `guess`"),
     ];
     let dir = tempfile::tempdir().unwrap();
     for (text, needle) in cases {

@@ -77,6 +77,130 @@ fn rig_workflow_reproduces_the_in_process_run() {
         .as_f64()
         .unwrap();
     assert!(text.contains(&format!("Kp = {kp:.9}")), "{text} vs {kp}");
+    learned_feedforward_on_new_references(work.path(), &state, &summary);
+}
+
+/// `fbilc feedforward`: F of the state's last trial on references longer
+/// and shorter than the known task equals F as `run` reports it, applied
+/// in the library; `fit-pid --json` carries F.
+fn learned_feedforward_on_new_references(
+    work: &std::path::Path,
+    state: &std::path::Path,
+    summary: &Value,
+) {
+    let two = &summary["learned_2dof"];
+    let coef = &two["feedforward"]["coefficients"];
+    let nums = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let f = fbilc::feedforward::LearnedFeedforward {
+        structure: fbilc::feedforward::Structure::Fir {
+            past: 0,
+            preview: 0,
+        },
+        data: fbilc::feedforward::FitData::Measured,
+        ts: 0.01,
+        a: nums(&coef["a"]),
+        b: nums(&coef["b"]),
+        taps_from: coef["taps_from"].as_i64().unwrap(),
+        derivative_coefficients: Vec::new(),
+        poles: Vec::new(),
+        max_pole_radius: 0.0,
+        constrained: false,
+        fit_relative_residual: 0.0,
+        conditioning: 1.0,
+        rows: 0,
+    };
+    for (name, y_d) in [
+        ("long", reference::paper_varying_yr2().sample(0.01).unwrap()),
+        (
+            "short",
+            (0..50)
+                .map(|t| (t as f64 * 0.01).powi(2))
+                .collect::<Vec<_>>(),
+        ),
+    ] {
+        let r = work.join(format!("{name}.csv"));
+        let mut text = String::from("t,y_d\n");
+        for (k, v) in y_d.iter().enumerate() {
+            text.push_str(&format!("{},{v}\n", k as f64 * 0.01));
+        }
+        std::fs::write(&r, text).unwrap();
+        let out_csv = work.join(format!("{name}_uff.csv"));
+        let out = fbilc(&[
+            "feedforward",
+            "--state",
+            s(state),
+            "--reference",
+            s(&r),
+            "--out",
+            s(&out_csv),
+            "--json",
+        ]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(j["rows"], y_d.len() - 1);
+        for g in ["kp", "ki", "kd"] {
+            let (a, b) = (
+                j["pid"][g].as_f64().unwrap(),
+                two["pid"][g].as_f64().unwrap(),
+            );
+            assert!((a - b).abs() <= 1e-6 * b.abs(), "{g}: {a} vs {b}");
+        }
+        let text = std::fs::read_to_string(&out_csv).unwrap();
+        let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+        assert_eq!(lines.next(), Some("t,u_ff"));
+        let got: Vec<f64> = lines
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        let want = f.apply(&y_d).unwrap();
+        assert_eq!(got.len(), want.len());
+        let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!((g - w).abs() <= 1e-6 * scale, "{name} row {k}: {g} vs {w}");
+        }
+        assert!(
+            text.starts_with("# fbilc learned feedforward F(y_d) for reference "),
+            "{text}"
+        );
+    }
+    // Bad uses name what is wrong.
+    let refuse = |reference: &std::path::Path, out: &std::path::Path, needle: &str| {
+        let o = fbilc(&[
+            "feedforward",
+            "--state",
+            s(state),
+            "--reference",
+            s(reference),
+            "--out",
+            s(out),
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{needle}");
+        assert!(stderr(&o).contains(needle), "{needle}: {}", stderr(&o));
+    };
+    let r = work.join("long.csv");
+    refuse(&r, &state.join("x.csv"), "is inside the state folder");
+    refuse(&r, &r, "is the reference file itself");
+    let one = work.join("one.csv");
+    std::fs::write(&one, "t,y_d\n0,1\n").unwrap();
+    refuse(&one, &work.join("o.csv"), "at least 2 rows");
+    let nan = work.join("nan.csv");
+    std::fs::write(&nan, "t,y_d\n0,1\n0.01,nan\n").unwrap();
+    refuse(&nan, &work.join("o.csv"), "nan.csv");
+    let out = fbilc(&["fit-pid", "--state", s(state), "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        j["learned_feedforward"]["max_pole_radius"]
+            .as_f64()
+            .unwrap()
+            < 0.995
+    );
+    assert_eq!(j["learned_2dof"]["pid_key"], two["pid_key"]);
 }
 
 #[test]

@@ -14,6 +14,9 @@ use crate::constrained::{
     FitOptions,
 };
 use crate::error::{Error, Result};
+use crate::feedforward::{
+    fit_feedforward, FeedforwardFit, FeedforwardSettings, FitData, LearnedFeedforward, TrialData,
+};
 use crate::fit::LearnedPid;
 use crate::freq::{margins, Margins};
 use crate::learn::{build_learner, Backend, Learner, NoilcLearner};
@@ -45,6 +48,11 @@ pub enum ControllerId {
     Ift,
     /// DL-IFT's PID (without its feedforward).
     DlIft,
+    /// DL-IFT's PID with its feedforward `f_v ∇ + f_a ∇²` on the reference.
+    DlIftWithFeedforward,
+    /// The recommended PID with the learned feedforward `F`
+    /// ([`crate::feedforward`]): the learned 2-DOF controller.
+    Learned2Dof,
 }
 
 impl ControllerId {
@@ -62,6 +70,8 @@ impl ControllerId {
             ControllerId::ZieglerNichols => "zn_pid".into(),
             ControllerId::Ift => "ift_pid".into(),
             ControllerId::DlIft => "dl_ift_pid".into(),
+            ControllerId::DlIftWithFeedforward => "dl_ift_2dof".into(),
+            ControllerId::Learned2Dof => "learned_2dof".into(),
         }
     }
 
@@ -78,6 +88,8 @@ impl ControllerId {
             ControllerId::ZieglerNichols => "Ziegler-Nichols PID".into(),
             ControllerId::Ift => "IFT PID".into(),
             ControllerId::DlIft => "DL-IFT PID (without its feedforward)".into(),
+            ControllerId::DlIftWithFeedforward => "DL-IFT PID with its feedforward".into(),
+            ControllerId::Learned2Dof => "learned 2-DOF (recommended PID + learned F)".into(),
         }
     }
 
@@ -85,7 +97,10 @@ impl ControllerId {
     pub fn is_baseline(&self) -> bool {
         matches!(
             self,
-            ControllerId::ZieglerNichols | ControllerId::Ift | ControllerId::DlIft
+            ControllerId::ZieglerNichols
+                | ControllerId::Ift
+                | ControllerId::DlIft
+                | ControllerId::DlIftWithFeedforward
         )
     }
 }
@@ -126,6 +141,11 @@ pub struct Experiment {
     pub backend: Backend,
     /// Refuse the dense backend above this many bytes (`None`: no limit).
     pub memory_budget: Option<u64>,
+    /// The learned feedforward `F` and the 2-DOF controller, if wanted.
+    pub feedforward: Option<FeedforwardSettings>,
+    /// Also run NOILC on every task with a new part for `trials` trials
+    /// (what relearning would reach; the upper reference for transfer).
+    pub relearn_tasks: bool,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -380,10 +400,29 @@ pub fn run_task(
     new_from: Option<usize>,
     dist: &Disturbances,
 ) -> Result<TaskOutcome> {
+    run_task_with(
+        plant,
+        gains,
+        &ReferenceFeedforward::None,
+        y_d,
+        new_from,
+        dist,
+    )
+}
+
+/// [`run_task`] for a 2-DOF controller: `u = F(y_d) + C (y_d − y)`.
+pub fn run_task_with(
+    plant: &DiscreteSs,
+    gains: PidGains,
+    feedforward: &ReferenceFeedforward,
+    y_d: &[f64],
+    new_from: Option<usize>,
+    dist: &Disturbances,
+) -> Result<TaskOutcome> {
     let cl = ClosedLoop::new(plant.clone(), gains)?;
     let max_pole_radius = cl.max_pole_radius()?;
-    let n = y_d.len().saturating_sub(1);
-    let record = cl.simulate(y_d, &vec![0.0; n], dist)?;
+    let u_ff = feedforward.apply(y_d, plant.ts())?;
+    let record = cl.simulate(y_d, &u_ff, dist)?;
     let diverged = max_pole_radius >= 1.0 || record.diverged_at.is_some();
     let rmse = (!diverged).then(|| record.rmse());
     let rmse_new = match new_from {
@@ -399,6 +438,43 @@ pub fn run_task(
     })
 }
 
+/// The feedforward a controller puts on the reference (none for a 1-DOF PID).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReferenceFeedforward {
+    /// `u_ff = 0` (3.21).
+    None,
+    /// The learned `F` ([`crate::feedforward`]).
+    Learned(LearnedFeedforward),
+    /// DL-IFT's `f_v ∇/Ts + f_a ∇²/Ts²` ([`crate::baselines::dl_ift_feedforward`]).
+    DlIft([f64; 2]),
+}
+
+impl ReferenceFeedforward {
+    /// `u_ff(0..N−1)` for the reference `y_d(0..N)`.
+    pub fn apply(&self, y_d: &[f64], ts: f64) -> Result<Vec<f64>> {
+        let n = y_d.len().saturating_sub(1);
+        match self {
+            ReferenceFeedforward::None => Ok(vec![0.0; n]),
+            ReferenceFeedforward::Learned(f) => f.apply(y_d),
+            ReferenceFeedforward::DlIft(ff) => {
+                Ok(crate::baselines::dl_ift_feedforward(*ff, ts, y_d))
+            }
+        }
+    }
+}
+
+/// What relearning on a task itself reaches: NOILC run on the task's own
+/// reference for the experiment's number of trials, from `u_ff = 0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relearned {
+    /// RMSE of the last trial.
+    pub rmse: f64,
+    /// RMSE of the last trial over the new part.
+    pub rmse_new: Option<f64>,
+    /// RMSE per trial.
+    pub rmse_per_trial: Vec<f64>,
+}
+
 /// One task with every controller's outcome, in a fixed order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskResult {
@@ -410,6 +486,9 @@ pub struct TaskResult {
     /// it succeeded, then the constrained fits, the model-based reference and
     /// the baselines when asked for (as in [`ExperimentResult::controllers`]).
     pub controllers: Vec<(ControllerId, TaskOutcome)>,
+    /// NOILC relearned on this task, when asked for (every task whose
+    /// reference differs from the known one), or why it could not run.
+    pub relearned: Option<std::result::Result<Relearned, Error>>,
 }
 
 /// The outcome of [`run_experiment`].
@@ -437,6 +516,12 @@ pub struct ExperimentResult {
     pub recommended: Recommendation,
     /// Warnings about each learned PID (the literal fit included).
     pub fit_warnings: Vec<(ControllerId, Vec<String>)>,
+    /// The learned feedforward `F`, when asked for, or why it failed.
+    pub feedforward: Option<std::result::Result<FeedforwardFit, Error>>,
+    /// The learned 2-DOF controller (recommended PID + `F`).
+    pub two_dof: Option<TwoDof>,
+    /// Tasks on which the 2-DOF controller tracks worse than its PID alone.
+    pub transfer_warnings: Vec<String>,
 }
 
 impl Experiment {
@@ -469,6 +554,9 @@ impl Experiment {
         }
         if let Some(c) = &self.comparison {
             c.check()?;
+        }
+        if let Some(f) = &self.feedforward {
+            f.check()?;
         }
         Ok(())
     }
@@ -537,20 +625,43 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         constrained_variants,
         recommended,
         fit_warnings,
-    } = learn_pids(exp, &y_d_known, &last.u, &last.e, ilc_final)?;
-    let mut controllers = vec![(ControllerId::InitialPid, exp.pid)];
+        feedforward,
+        two_dof,
+    } = learn_pids(
+        exp,
+        &LearnedTrial {
+            y_d: &y_d_known,
+            u: &last.u,
+            e: &last.e,
+            u_ff: &last.u_ff,
+            ilc_final_rmse: ilc_final,
+        },
+    )?;
+    let none = ReferenceFeedforward::None;
+    let mut controllers = vec![(ControllerId::InitialPid, exp.pid, none.clone())];
     if let Ok(l) = &literal {
-        controllers.push((ControllerId::LearnedLiteral, l.fit.gains));
+        controllers.push((ControllerId::LearnedLiteral, l.fit.gains, none.clone()));
     }
     if let Some(Ok(f)) = &constrained {
-        controllers.push((ControllerId::LearnedConstrained, f.pid.gains));
+        controllers.push((ControllerId::LearnedConstrained, f.pid.gains, none.clone()));
     }
     for (c, f) in &constrained_variants {
         if let Ok(f) = f {
-            controllers.push((ControllerId::LearnedConstrainedVariant(*c), f.pid.gains));
+            controllers.push((
+                ControllerId::LearnedConstrainedVariant(*c),
+                f.pid.gains,
+                none.clone(),
+            ));
         }
     }
-    let learned_starts: Vec<PidGains> = controllers.iter().skip(1).map(|(_, g)| *g).collect();
+    let learned_starts: Vec<PidGains> = controllers.iter().skip(1).map(|(_, g, _)| *g).collect();
+    if let Some(t) = &two_dof {
+        controllers.push((
+            ControllerId::Learned2Dof,
+            t.gains,
+            ReferenceFeedforward::Learned(t.feedforward.clone()),
+        ));
+    }
     let model_based = match (&exp.fit.constrained, exp.fit.model_based_reference) {
         (Some(c), true) => Some(best_tracking_pid(
             &exp.actual,
@@ -562,7 +673,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         _ => None,
     };
     if let Some(Ok(m)) = &model_based {
-        controllers.push((ControllerId::ModelBasedBest, m.gains));
+        controllers.push((ControllerId::ModelBasedBest, m.gains, none.clone()));
     }
     let comparison = exp.comparison.as_ref().map(|c| {
         let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
@@ -587,18 +698,25 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     });
     if let Some(c) = &comparison {
         if let Ok((_, g)) = &c.zn {
-            controllers.push((ControllerId::ZieglerNichols, *g));
+            controllers.push((ControllerId::ZieglerNichols, *g, none.clone()));
         }
         if let Ok(t) = &c.ift {
-            controllers.push((ControllerId::Ift, t.gains));
+            controllers.push((ControllerId::Ift, t.gains, none.clone()));
         }
         if let Ok(t) = &c.dl_ift {
-            controllers.push((ControllerId::DlIft, t.gains));
+            controllers.push((ControllerId::DlIft, t.gains, none.clone()));
+            if let Some(ff) = t.feedforward {
+                controllers.push((
+                    ControllerId::DlIftWithFeedforward,
+                    t.gains,
+                    ReferenceFeedforward::DlIft(ff),
+                ));
+            }
         }
     }
     let analyses = controllers
         .iter()
-        .map(|(id, g)| ControllerAnalysis::new(*id, &exp.actual, *g))
+        .map(|(id, g, _)| ControllerAnalysis::new(*id, &exp.actual, *g))
         .collect::<Result<Vec<_>>>()?;
     let tasks = exp
         .tasks
@@ -607,23 +725,40 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
             let y_d = task.trajectory.sample(ts)?;
             let start = task.trajectory.last_segment_start();
             let new_from = (start > 0.0).then(|| (start / ts).round() as usize + 1);
-            let controllers = controllers
+            let outcomes = controllers
                 .iter()
-                .map(|(id, gains)| {
+                .map(|(id, gains, ff)| {
                     Ok((
                         *id,
-                        run_task(&exp.actual, *gains, &y_d, new_from, &Disturbances::none())?,
+                        run_task_with(
+                            &exp.actual,
+                            *gains,
+                            ff,
+                            &y_d,
+                            new_from,
+                            &Disturbances::none(),
+                        )?,
                     ))
                 })
                 .collect::<Result<Vec<_>>>()?;
+            // Relearning is the reference for transfer: every task other
+            // than the known one.
+            let relearned =
+                (exp.relearn_tasks && y_d != y_d_known).then(|| relearn(exp, &y_d, new_from));
             Ok(TaskResult {
                 name: task.name.clone(),
                 new_from,
-                controllers,
+                controllers: outcomes,
+                relearned,
             })
         })
         .collect::<Result<Vec<_>>>()?;
+    let transfer_warnings = two_dof
+        .as_ref()
+        .map(|two| transfer_warnings(&tasks, two.pid_id))
+        .unwrap_or_default();
     Ok(ExperimentResult {
+        transfer_warnings,
         analysis,
         solution,
         literal,
@@ -635,12 +770,63 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         tasks,
         recommended,
         fit_warnings,
+        feedforward,
+        two_dof,
     })
 }
 
-/// Algorithm 2 on a learned trial, every way the experiment asks for, and
-/// the recommendation: what [`run_experiment`] reports and what the rig's
-/// `fit-pid` prints.
+/// A warning for every task on which the 2-DOF controller is worse than its
+/// PID alone (whole run, or the new part where there is one).
+fn transfer_warnings(tasks: &[TaskResult], pid: ControllerId) -> Vec<String> {
+    let mut w = Vec::new();
+    for t in tasks {
+        let find = |id: ControllerId| t.controllers.iter().find(|(i, _)| *i == id).map(|(_, o)| o);
+        let (Some(two), Some(alone)) = (find(ControllerId::Learned2Dof), find(pid)) else {
+            continue;
+        };
+        let pick = |o: &TaskOutcome| o.rmse_new.or(o.rmse);
+        match (pick(two), pick(alone)) {
+            (None, Some(_)) => w.push(format!(
+                "task `{}`: the learned 2-DOF controller diverges while its PID alone does not",
+                t.name
+            )),
+            (Some(a), Some(b)) if a > b => w.push(format!(
+                "task `{}`: the learned 2-DOF controller tracks worse than its PID alone (RMSE {a:.4} vs {b:.4})",
+                t.name
+            )),
+            _ => {}
+        }
+    }
+    w
+}
+
+/// NOILC on a task's own reference, from `u_ff = 0`, for `exp.trials` trials
+/// with the experiment's loop, weights and backend.
+fn relearn(exp: &Experiment, y_d: &[f64], new_from: Option<usize>) -> Result<Relearned> {
+    let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
+    let learner = build_learner(exp.backend, &nominal, y_d, &exp.weights, exp.memory_budget)?;
+    let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
+    let mut plant = SimulatedPlant::new(actual, y_d.to_vec())?;
+    let sol = run_ilc(
+        &learner,
+        &mut plant,
+        vec![0.0; y_d.len() - 1],
+        exp.trials,
+        &mut (),
+    )?;
+    let rmse_new = new_from
+        .filter(|s| *s > 0 && *s < sol.last.len())
+        .map(|s| rms(&sol.last.e[s..]));
+    Ok(Relearned {
+        rmse: sol.last.rmse(),
+        rmse_new,
+        rmse_per_trial: sol.rmse(),
+    })
+}
+
+/// Algorithm 2 on a learned trial, every way the experiment asks for, the
+/// recommendation, and the learned feedforward: what [`run_experiment`]
+/// reports and what the rig's `fit-pid` prints.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LearnedPids {
     /// The literal fit (3.17) on the actual plant, or why it failed.
@@ -653,19 +839,53 @@ pub struct LearnedPids {
     pub recommended: Recommendation,
     /// Warnings per learned PID.
     pub fit_warnings: FitWarnings,
+    /// The learned feedforward `F`, when asked for, or why it failed.
+    pub feedforward: Option<Result<FeedforwardFit>>,
+    /// The learned 2-DOF controller: the recommended PID with `F`.
+    pub two_dof: Option<TwoDof>,
+}
+
+/// The learned two-degree-of-freedom controller `u = F(y_d) + C (y_d − y)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoDof {
+    /// The PID `C` (the recommended one).
+    pub gains: PidGains,
+    /// Which PID that is.
+    pub pid_id: ControllerId,
+    /// The feedforward `F`.
+    pub feedforward: LearnedFeedforward,
+    /// RMSE on the known task through the nominal model (`None`: diverged).
+    pub known_task_rmse: Option<f64>,
+}
+
+/// One learned trial: what Algorithm 2 and the feedforward fit read.
+#[derive(Debug, Clone, Copy)]
+pub struct LearnedTrial<'a> {
+    /// The known task `y_d(0..N)`.
+    pub y_d: &'a [f64],
+    /// Total input `u(0..N)` (at least `0..N−1` for the feedforward).
+    pub u: &'a [f64],
+    /// Measured error `e(0..N)`.
+    pub e: &'a [f64],
+    /// Applied feedforward `u_ff(0..N−1)`.
+    pub u_ff: &'a [f64],
+    /// The ILC's RMSE in that trial.
+    pub ilc_final_rmse: f64,
 }
 
 /// Fits the learned PIDs to a trial's total input `u(0..N)` and error
 /// `e(0..N)` and recommends one (see [`Recommendation`]); `y_d` is the known
-/// task the candidates are judged on, `ilc_final_rmse` the ILC's last RMSE.
-pub fn learn_pids(
-    exp: &Experiment,
-    y_d: &[f64],
-    u: &[f64],
-    e: &[f64],
-    ilc_final_rmse: f64,
-) -> Result<LearnedPids> {
+/// task the candidates are judged on. With `exp.feedforward`, also fits `F`
+/// ([`crate::feedforward`]) and forms the 2-DOF controller.
+pub fn learn_pids(exp: &Experiment, trial: &LearnedTrial<'_>) -> Result<LearnedPids> {
     let ts = exp.nominal.ts();
+    let LearnedTrial {
+        y_d,
+        u,
+        e,
+        u_ff: _,
+        ilc_final_rmse,
+    } = *trial;
     let literal =
         crate::fit::fit_pid(u, e, ts).and_then(|f| crate::fit::analyse_fit(&exp.actual, f));
     let fit_with =
@@ -676,7 +896,7 @@ pub fn learn_pids(
             Some(_) => exp.fit.compare.iter().map(|c| (*c, fit_with(c))).collect(),
             None => Vec::new(),
         };
-    let (recommended, fit_warnings) = recommend(
+    let (mut recommended, fit_warnings) = recommend(
         exp,
         y_d,
         ilc_final_rmse,
@@ -684,13 +904,121 @@ pub fn learn_pids(
         &constrained,
         &constrained_variants,
     )?;
+    let (feedforward, two_dof) = match &exp.feedforward {
+        Some(settings) => learn_feedforward(exp, trial, settings, &mut recommended)?,
+        None => (None, None),
+    };
     Ok(LearnedPids {
         literal,
         constrained,
         constrained_variants,
         recommended,
         fit_warnings,
+        feedforward,
+        two_dof,
     })
+}
+
+/// Fits `F` (both data sources when `settings.data` is `None`, keeping the
+/// one whose 2-DOF controller tracks the known task better through the
+/// nominal model) and forms the 2-DOF controller with the recommended PID;
+/// warnings go to the recommendation.
+fn learn_feedforward(
+    exp: &Experiment,
+    trial: &LearnedTrial<'_>,
+    settings: &FeedforwardSettings,
+    recommended: &mut Recommendation,
+) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
+    let ts = exp.nominal.ts();
+    let y_d = trial.y_d;
+    crate::error::check_len("error e", trial.e, y_d.len())?;
+    let y: Vec<f64> = y_d.iter().zip(trial.e).map(|(r, e)| r - e).collect();
+    let r = crate::lifted::relative_degree(
+        &ClosedLoop::new(exp.nominal.clone(), exp.pid)?,
+        y_d.len() - 1,
+    )?;
+    let data = TrialData {
+        y_d,
+        y: &y,
+        u: trial.u,
+        u_ff: trial.u_ff,
+        ts,
+    };
+    let sources: Vec<FitData> = match settings.data {
+        Some(d) => vec![d],
+        None => vec![FitData::Measured, FitData::Reference],
+    };
+    let mut best: Option<(Option<f64>, FeedforwardFit)> = None;
+    let mut first_err = None;
+    for d in sources {
+        let fit = fit_feedforward(
+            &data,
+            r,
+            &FeedforwardSettings {
+                data: Some(d),
+                ..*settings
+            },
+        );
+        match fit {
+            Ok(f) => {
+                let ff = ReferenceFeedforward::Learned(f.feedforward.clone());
+                let out = run_task_with(
+                    &exp.nominal,
+                    recommended.gains,
+                    &ff,
+                    y_d,
+                    None,
+                    &Disturbances::none(),
+                )?;
+                let better = match &best {
+                    None => true,
+                    Some((b, _)) => match (out.rmse, b) {
+                        (Some(x), Some(y)) => x < *y,
+                        (Some(_), None) => true,
+                        _ => false,
+                    },
+                };
+                if better {
+                    best = Some((out.rmse, f));
+                }
+            }
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    let Some((rmse, mut fit)) = best else {
+        let e = first_err.expect("one source was tried");
+        recommended
+            .warnings
+            .push(format!("no learned feedforward F: {e}"));
+        return Ok((Some(Err(e)), None));
+    };
+    if settings.data.is_none() {
+        if let Some(e) = first_err {
+            fit.warnings
+                .push(format!("the other data source could not be fitted: {e}"));
+        }
+    }
+    if let (Some(a), Some(b)) = (rmse, recommended.known_task_rmse) {
+        if a > b {
+            recommended.warnings.push(format!(
+                "the learned 2-DOF controller tracks the known task worse than its PID alone (RMSE {a:.4} vs {b:.4}): deploy the PID without F"
+            ));
+        }
+    }
+    if rmse.is_none() {
+        recommended.warnings.push(
+            "the learned 2-DOF controller diverges on the known task through the model: deploy the PID without F".into(),
+        );
+    }
+    let two_dof = TwoDof {
+        gains: recommended.gains,
+        pid_id: recommended.id,
+        feedforward: fit.feedforward.clone(),
+        known_task_rmse: rmse,
+    };
+    Ok((Some(Ok(fit)), Some(two_dof)))
 }
 
 /// Warnings per learned PID.
@@ -832,6 +1160,8 @@ pub fn paper_experiment() -> Experiment {
         comparison: None,
         backend: Backend::Dense,
         memory_budget: None,
+        feedforward: Some(FeedforwardSettings::default()),
+        relearn_tasks: true,
         tasks: vec![
             Task {
                 name: "known".into(),

@@ -53,6 +53,7 @@ pub mod closed_loop;
 pub mod constrained;
 pub mod error;
 pub mod experiment;
+pub mod feedforward;
 pub mod fit;
 pub mod freq;
 pub mod learn;

@@ -185,7 +185,10 @@ proptest! {
 }
 
 mod recommendation {
-    use fbilc::experiment::{learn_pids, ControllerId, Experiment, FitSettings, Task};
+    use fbilc::experiment::{
+        learn_pids, ControllerId, Experiment, FitSettings, LearnedTrial, Task,
+    };
+    use fbilc::feedforward::FeedforwardSettings;
     use fbilc::learn::Backend;
     use fbilc::model::ContinuousSs;
     use fbilc::noilc::NoilcWeights;
@@ -231,12 +234,15 @@ mod recommendation {
                 comparison: None,
                 backend: Backend::Auto,
                 memory_budget: None,
+                feedforward: Some(FeedforwardSettings::default()),
+                relearn_tasks: false,
             };
             let y_d = reference.sample(0.02).unwrap();
             let (learner, _, actual) = fbilc::experiment::prepare(&exp).unwrap();
             let mut rig = SimulatedPlant::new(actual, y_d.clone()).unwrap();
             let sol = run_ilc(&learner, &mut rig, vec![0.0; 150], exp.trials, &mut ()).unwrap();
-            let p = learn_pids(&exp, &y_d, &sol.last.u, &sol.last.e, sol.stats[8].rmse).unwrap();
+            let trial = LearnedTrial { y_d: &y_d, u: &sol.last.u, e: &sol.last.e, u_ff: &sol.last.u_ff, ilc_final_rmse: sol.stats[8].rmse };
+            let p = learn_pids(&exp, &trial).unwrap();
             let r = &p.recommended;
             let said = |s: &str| r.warnings.iter().any(|w| w.contains(s));
             prop_assert!(r.analysis.stable(), "{r:?}");

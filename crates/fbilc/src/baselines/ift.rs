@@ -43,6 +43,13 @@ pub(super) fn feedforward(rho: &Rho, ts: f64, r: &[f64]) -> Vec<f64> {
     f
 }
 
+/// DL-IFT's feedforward `f_v ∇ r / Ts + f_a ∇² r / Ts²` (`ff = [f_v, f_a]`,
+/// [`TuningResult::feedforward`](super::TuningResult)) on a reference
+/// `r(0..N)`: `u_ff(0..N−1)`.
+pub fn dl_ift_feedforward(ff: [f64; 2], ts: f64, r: &[f64]) -> Vec<f64> {
+    feedforward(&[0.0, 0.0, 0.0, ff[0], ff[1]], ts, r)
+}
+
 /// One run of the 2-DOF loop `u = F r + C (r - y)`: `(y, u)` over `t = 0..N`.
 pub(super) fn experiment(plant: &DiscreteSs, rho: &Rho, r: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
     let cl = ClosedLoop::new(plant.clone(), PidGains::new(rho[0], rho[1], rho[2]))?;

@@ -49,7 +49,7 @@ mod pid_ilc;
 mod signals;
 mod zn;
 
-pub use ift::{ift_gradient, run_dl_ift, run_ift, IftGradient, IftSettings};
+pub use ift::{dl_ift_feedforward, ift_gradient, run_dl_ift, run_ift, IftGradient, IftSettings};
 pub use pid_ilc::{run_pid_ilc, PidIlcSettings};
 pub use zn::{ultimate_gain, zn_gains, UltimateGain, ZnRule};
 
