@@ -3,20 +3,10 @@
 //! Owns configs, CSV/JSON/SVG/HTML output, the terminal summary and exit
 //! codes (0 success, 1 any error, 2 bad command-line usage).
 
-#[macro_use]
-mod out;
-mod bench;
-mod config;
-mod figures;
-mod fsio;
-mod plot;
-mod report;
-mod rig;
-mod signals;
-mod state;
-mod studies;
-mod summary;
-mod trialcsv;
+use fbilc_cli::out;
+use fbilc_cli::{
+    bench, config, figures, fsio, report, rig, say, signals, state, studies, summary, warn,
+};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};

@@ -386,7 +386,7 @@ pub(crate) fn mat_vec(a: &Mat<f64>, x: &[f64], out: &mut [f64]) {
 }
 
 /// Eigenvalues of a small real matrix, sorted by decreasing modulus.
-pub(crate) fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
+pub fn eigenvalues(a: &Mat<f64>) -> Result<Vec<c64>> {
     let mut ev = a
         .eigenvalues()
         .map_err(|_| Error::Numerical("eigenvalues did not converge"))?;

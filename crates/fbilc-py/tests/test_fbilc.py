@@ -1,0 +1,219 @@
+"""The Python binding against the CLI's numbers and python-control.
+
+Run by .ci/run in a virtual environment it creates:
+    pip install ./crates/fbilc-py pytest control scipy && pytest crates/fbilc-py/tests
+"""
+
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import fbilc
+
+ROOT = Path(__file__).resolve().parents[3]
+PAPER = ROOT / "configs" / "paper-nominal.toml"
+
+MOTOR_A = [[0.8187, 0.0, 0.0], [0.4526, 0.9975, 0.0], [0.0023, 0.0100, 1.0]]
+MOTOR_B = [0.0, 0.0197, 0.0211]
+MOTOR_C = [0.0, 0.0, 1.0]
+
+
+def motor():
+    return fbilc.ss(MOTOR_A, MOTOR_B, MOTOR_C, 0.0, dt=0.01)
+
+
+def paper_reference():
+    t = np.arange(1001) * 0.01
+    return 1.25 * t * (10.0 - t)
+
+
+@pytest.fixture(scope="module")
+def summary():
+    return fbilc.run_experiment(str(PAPER))
+
+
+def test_paper_rmse_per_trial_equals_the_cli(summary):
+    loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
+    learner = fbilc.Noilc(loop, paper_reference(), Q=1.0, R=0.1, S=0.01, backend="dense")
+    res = fbilc.run_ilc(learner, loop, 20)
+    cli = np.array(summary["nominal"]["rmse"])
+    assert res["rmse"].shape == (21,)
+    np.testing.assert_allclose(res["rmse"], cli, rtol=1e-12, atol=0)
+    assert learner.beta() == pytest.approx(summary["nominal"]["beta"], rel=1e-12)
+    lit = fbilc.fit_pid(res["last"].u, res["last"].e, 0.01)
+    for g in ("kp", "ki", "kd"):
+        assert lit[g] == pytest.approx(summary["learned_pid"]["literal"][g], rel=1e-9)
+
+
+def test_summary_is_the_documented_contract(summary):
+    assert summary["recommended_pid"]["max_pole_radius"] < 1.0
+    assert summary["learned_feedforward"]["max_pole_radius"] <= 0.995
+    assert summary["tasks"]["varying_yr2"]["learned_2dof"]["rmse_new"] <= 0.01
+
+
+PLANTS = [
+    ([1.0], [1.0, 2.0, 1.0], 0.01),
+    ([1.0, 2.0], [1.0, 3.0, 2.0, 0.0], 0.05),
+    ([-1.0, 1.0], [1.0, 2.0, 1.0], 0.02),
+    ([4.0], [1.0, 0.8, 4.0], 0.05),
+]
+
+
+@pytest.mark.parametrize("num,den,ts", PLANTS)
+def test_c2d_markov_poles_margins_equal_python_control(num, den, ts):
+    ours = fbilc.c2d(fbilc.tf(num, den), ts)
+    ref = control.c2d(control.tf(num, den), ts, method="zoh")
+    # Markov parameters (the realisation differs, the impulse response not).
+    refss = control.ss(ref)
+    a, b, c, d = (np.asarray(m) for m in (refss.A, refss.B, refss.C, refss.D))
+    want = [d[0, 0]] + [(c @ np.linalg.matrix_power(a, i - 1) @ b)[0, 0] for i in range(1, 40)]
+    np.testing.assert_allclose(ours.markov(40), want, rtol=1e-9, atol=1e-13)
+    # A double pole (1/(s+1)^2) is only defined to sqrt(eps) by any solver.
+    np.testing.assert_allclose(np.sort_complex(ours.poles()), np.sort_complex(control.poles(ref)),
+                               rtol=0, atol=1e-7)
+    # Margins of the loop H C with a PI(D), in python-control's order.
+    pid = fbilc.Pid(0.5, 0.2, 0.01, ts)
+    cn, cd = pid.tf()
+    c_z = control.tf(list(cn), [1.0, -1.0, 0.0], ts)
+    L = ref * c_z
+    gm, pm, sm, wpc, wgc, wms = control.stability_margins(L)
+    loop = fbilc.ClosedLoop(ours, pid)
+    m = loop.margins()
+    # Gain margin and its crossover: python-control to 1e-6.
+    if np.isfinite(gm):
+        assert m[0] == pytest.approx(gm, rel=1e-6)
+        assert m[3] == pytest.approx(wpc, rel=1e-6)
+    # Phase margin: python-control's own crossover search is only good to
+    # ~1e-4 on some loops (81.4505 vs 81.4383 deg on the third plant), so the
+    # reference is an independent root of |L(e^{jwTs})| = 1 (scipy brentq).
+    f = lambda w: abs(L(np.exp(1j * w * ts))) - 1.0
+    ws = np.logspace(-4, np.log10(np.pi / ts), 4000)
+    v = np.array([f(w) for w in ws])
+    roots = [brentq(f, ws[i], ws[i + 1], xtol=1e-15) for i in np.nonzero(v[:-1] * v[1:] < 0)[0]]
+    pms = [180.0 + np.degrees(np.angle(L(np.exp(1j * w * ts)))) for w in roots]
+    k = int(np.argmin(np.abs(pms)))
+    assert m[1] == pytest.approx(pms[k], rel=1e-8)
+    assert m[4] == pytest.approx(roots[k], rel=1e-8)
+    assert m[1] == pytest.approx(pm, rel=1e-3)
+    assert m[2] == pytest.approx(sm, rel=1e-3)
+    np.testing.assert_allclose(np.sort_complex(loop.poles()),
+                               np.sort_complex(control.poles(control.feedback(ref * c_z))),
+                               rtol=1e-7, atol=1e-9)
+
+
+def test_c2d_of_state_space_equals_python_control():
+    A = [[0.0, 1.0], [-4.0, -0.8]]
+    ours = fbilc.c2d(fbilc.ss(A, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]), 0.05)
+    ref = control.c2d(control.ss(A, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]), 0.05, method="zoh")
+    np.testing.assert_allclose(ours.A, ref.A, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(ours.B, ref.B, rtol=1e-12, atol=1e-14)
+    assert ours.dt == 0.05
+
+
+def test_from_control_duck_types_both_kinds():
+    g = control.tf([1.0], [1.0, 2.0, 1.0])
+    a = fbilc.c2d(fbilc.from_control(g), 0.01)
+    b = fbilc.from_control(control.c2d(control.ss(g), 0.01))
+    np.testing.assert_allclose(a.markov(30), b.markov(30), rtol=1e-9, atol=1e-14)
+    assert fbilc.from_control(control.tf([1.0], [1.0, -0.5], 0.1)).dt == 0.1
+    with pytest.raises(ValueError, match="SISO"):
+        fbilc.from_control(control.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+
+
+def test_a_python_callable_rig_matches_the_simulated_plant():
+    plant, pid = motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01)
+    loop = fbilc.ClosedLoop(plant, pid)
+    y_d = paper_reference()
+    A, B, C = np.array(MOTOR_A), np.array(MOTOR_B), np.array(MOTOR_C)
+    b0, b1, b2 = pid.tf()[0]
+
+    calls = []
+
+    def rig(u_ff):
+        # A drive: the same PID (its difference equation) around the plant.
+        calls.append(len(u_ff))
+        n = len(u_ff)
+        x, y = np.zeros(3), np.zeros(n + 1)
+        e1 = e2 = ufb = 0.0
+        for t in range(n + 1):
+            y[t] = C @ x
+            e = y_d[t] - y[t]
+            ufb = ufb + b0 * e + b1 * e1 + b2 * e2
+            e2, e1 = e1, e
+            x = A @ x + B * (u_ff[min(t, n - 1)] + ufb)
+        return y
+
+    learner = fbilc.Noilc(loop, y_d, backend="dense")
+    sim = fbilc.run_ilc(learner, loop, 20)
+    real = fbilc.run_ilc(learner, rig, 20)
+    assert calls == [1000] * 21
+    np.testing.assert_allclose(real["rmse"], sim["rmse"], rtol=1e-9)
+    np.testing.assert_allclose(real["next_u_ff"], sim["next_u_ff"], rtol=1e-9, atol=1e-9)
+
+
+def test_learned_feedforward_transfers_to_a_longer_reference():
+    plant, pid = motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01)
+    loop = fbilc.ClosedLoop(plant, pid)
+    res = fbilc.run_ilc(fbilc.Noilc(loop, paper_reference()), loop, 20)
+    F = fbilc.fit_feedforward(res["last"])
+    assert F.max_pole_radius <= 0.995
+    t = np.arange(2001) * 0.01
+    new = np.where(t <= 10, 1.25 * t * (10 - t), np.abs(10 * np.sin(0.2 * np.pi * t)))
+    alone = loop.simulate(new)
+    both = loop.simulate(new, F.apply(new))
+    assert both.rmse < 0.01 * alone.rmse
+
+
+def test_bad_inputs_raise_with_the_library_message():
+    with pytest.raises(ValueError, match="SISO"):
+        fbilc.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), dt=0.1)
+    loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
+    y_d = paper_reference()
+    y_d[3] = np.nan
+    with pytest.raises(ValueError, match="reference y_d: entry 3 is NaN"):
+        loop.simulate(y_d)
+    with pytest.raises(ValueError, match="feedforward u_ff: expected 1000 entries, found 5"):
+        loop.simulate(paper_reference(), np.zeros(5))
+    with pytest.raises(fbilc.UnstableLoopError):
+        bad = fbilc.ClosedLoop(motor(), fbilc.Pid(-5.0, 0.0, 0.0, 0.01))
+        fbilc.Noilc(bad, paper_reference())
+    with pytest.raises(ValueError, match="sample times differ"):
+        fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.02))
+    with pytest.raises(ValueError, match="discretise it"):
+        fbilc.ClosedLoop(fbilc.tf([1.0], [1.0, 1.0]), fbilc.Pid(1, 0, 0, 0.01))
+    learner = fbilc.Noilc(loop, paper_reference())
+    with pytest.raises(ValueError, match="rig output y: expected 1001 entries, found 3"):
+        fbilc.run_ilc(learner, lambda u: np.zeros(3), 2)
+
+    def broken(u):
+        raise RuntimeError("the drive tripped")
+
+    with pytest.raises(RuntimeError, match="the drive tripped"):
+        fbilc.run_ilc(learner, broken, 2)
+    with pytest.raises(ValueError, match="backend"):
+        fbilc.Noilc(loop, paper_reference(), backend="gpu")
+    with pytest.raises(fbilc.FbilcError, match="no-such.toml"):
+        fbilc.run_experiment("no-such.toml")
+
+
+def test_pid_faces():
+    pid = fbilc.Pid(0.2, 0.1, 0.05, 0.01)
+    num, den = pid.tf()
+    np.testing.assert_allclose(num, [0.2 + 0.1 * 0.01 + 5.0, -0.2 - 10.0, 5.0])
+    np.testing.assert_allclose(den, [1.0, -1.0])
+    assert "u_fb(t)" in pid.difference_equation()
+
+
+def test_the_readme_python_example_runs(monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## From Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(ROOT)
+    env = {}
+    exec(compile(block, "README.md", "exec"), env)
+    assert env["loop"].stable
+    assert env["res"]["rmse"][10] < env["res"]["rmse"][0]
+    assert env["u_ff_new"].shape == (600,)
+    assert env["summary"]["nominal"]["rmse"][20] == pytest.approx(0.012617527045510037, rel=1e-9)
