@@ -6,7 +6,7 @@ use fbilc::experiment::{ControllerId, ExperimentResult, TaskResult};
 use crate::config::Units;
 use std::path::Path;
 
-use crate::plot::{self, Panel, Series};
+use crate::plot::{self, Dash, Panel, Series};
 
 /// A figure: its SVG text and the files written for it.
 pub struct Figure {
@@ -69,14 +69,13 @@ pub fn fig4(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure>
             x_label: units.t(),
             y_label: units.y(),
             series: vec![
-                Series::line("y_d", series_of(&t, &first.y_d), plot::RED),
                 Series::line("initial PID (trial 0)", series_of(&t, &first.y), plot::GREY).dashed(),
                 Series::line(
                     format!("PID + ILC (trial {kappa})"),
                     series_of(&t, &last.y),
                     plot::BLUE,
-                )
-                .dashed(),
+                ),
+                Series::reference("y_d", series_of(&t, &first.y_d)),
             ],
             log_y: false,
             y_range: None,
@@ -145,7 +144,6 @@ pub fn fig_controllers(
     if res.controllers.is_empty() {
         return Ok(None);
     }
-    let colors = plot::PALETTE;
     write_csv(
         &dir.join("poles.csv"),
         &["controller_index", "re", "im", "modulus"],
@@ -161,8 +159,19 @@ pub fn fig_controllers(
             (a.cos(), a.sin())
         })
         .collect();
-    let mut pole_series = vec![Series::line("|z| = 1", circle, plot::RED)];
-    for (i, c) in res.controllers.iter().enumerate() {
+    let mut pole_series = vec![Series::line("|z| = 1", circle, plot::GREY).dashed()];
+    // A 2-DOF controller closes the same loop as its PID: drawn once.
+    let loops: Vec<&fbilc::experiment::ControllerAnalysis> = res
+        .controllers
+        .iter()
+        .filter(|c| {
+            !matches!(
+                c.id,
+                ControllerId::Learned2Dof | ControllerId::DlIftWithFeedforward
+            )
+        })
+        .collect();
+    for c in &loops {
         let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
         let mut label = format!("{} (max |z| = {:.4})", c.id.label(), c.max_pole_radius);
         if outside > 0 {
@@ -171,7 +180,7 @@ pub fn fig_controllers(
         pole_series.push(Series::points(
             label,
             c.poles.iter().map(|z| (z.re, z.im)).collect(),
-            colors[i % colors.len()],
+            style_of(&c.id, res).0,
         ));
     }
     let omega = fbilc::freq::grid(plant.ts(), 600);
@@ -202,29 +211,33 @@ pub fn fig_controllers(
     let mag = bodes
         .iter()
         .zip(&res.controllers)
-        .enumerate()
-        .map(|(i, (b, c))| {
+        .filter(|(_, c)| loops.iter().any(|l| l.id == c.id))
+        .map(|(b, c)| {
+            let (color, dash) = style_of(&c.id, res);
             Series::line(
                 c.id.label(),
                 lw.iter()
                     .zip(&b.magnitude)
                     .map(|(x, m)| (*x, 20.0 * m.log10()))
                     .collect(),
-                colors[i % colors.len()],
+                color,
             )
+            .styled(dash)
         })
         .collect();
+    let mut poles_panel = Panel {
+        title: "closed-loop poles (z-plane)".into(),
+        x_label: "Re z".into(),
+        y_label: "Im z".into(),
+        series: pole_series,
+        log_y: false,
+        y_range: Some((-1.5, 1.5)),
+        x_range: Some((-1.5, 1.5)),
+    };
+    make_distinct(&mut poles_panel);
     let svg = plot::render(
         &[
-            Panel {
-                title: "closed-loop poles (z-plane)".into(),
-                x_label: "Re z".into(),
-                y_label: "Im z".into(),
-                series: pole_series,
-                log_y: false,
-                y_range: Some((-1.5, 1.5)),
-                x_range: Some((-1.5, 1.5)),
-            },
+            poles_panel,
             Panel {
                 title: "loop gain |H C| on the unit circle".into(),
                 x_label: "log10 omega [rad/s]".into(),
@@ -235,8 +248,8 @@ pub fn fig_controllers(
                 x_range: None,
             },
         ],
-        2,
-        (760, 700),
+        1,
+        (1200, 640),
     )?;
     write_svg(dir, "controllers.svg", &svg)?;
     Ok(Some(Figure {
@@ -250,41 +263,98 @@ pub fn fig_controllers(
     }))
 }
 
-fn task_panel(task: &TaskResult, units: &Units) -> Panel {
-    let rec0 = &task.controllers[0].1.record;
-    let y_d = &rec0.y_d;
-    let t = rec0.time();
-    let (lo, hi) = y_d
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
-    let pad = 0.3 * (hi - lo).max(1.0);
-    let colors = plot::PALETTE;
-    let mut series = vec![Series::line("y_d", series_of(&t, y_d), plot::RED)];
-    for (i, (id, o)) in task.controllers.iter().enumerate() {
-        let mut label = id.label();
-        if o.diverged {
-            label.push_str(&format!(" (diverged, max |z| = {:.3})", o.max_pole_radius));
+/// One look per controller, the same in every figure: a colour of the
+/// Okabe-Ito palette and a line style. The constrained-fit variants take
+/// the looks of `VARIANTS` in the order the experiment lists them.
+pub fn style_of(id: &ControllerId, res: &ExperimentResult) -> (plotters::style::RGBColor, Dash) {
+    use ControllerId as C;
+    const VARIANTS: [(plotters::style::RGBColor, Dash); 5] = [
+        (plot::SKY, Dash::Dashed),
+        (plot::OLIVE, Dash::Dashed),
+        (plot::SKY, Dash::Dotted),
+        (plot::OLIVE, Dash::Dotted),
+        (plot::BROWN, Dash::Dotted),
+    ];
+    match id {
+        C::InitialPid => (plot::GREY, Dash::Solid),
+        C::LearnedLiteral => (plot::RED, Dash::Dotted),
+        C::LearnedConstrained => (plot::BLUE, Dash::Solid),
+        C::LearnedConstrainedVariant(c) => {
+            let i = res
+                .constrained_variants
+                .iter()
+                .position(|(v, _)| v == c)
+                .unwrap_or(0);
+            VARIANTS[i % VARIANTS.len()]
         }
-        series.push(
-            Series::line(
-                label,
-                series_of(&o.record.time(), &o.record.y),
-                colors[i % colors.len()],
-            )
-            .dashed(),
-        );
+        C::ModelBasedBest => (plot::GREEN, Dash::Dashed),
+        C::ZieglerNichols => (plot::ORANGE, Dash::Dotted),
+        C::Ift => (plot::BROWN, Dash::Dashed),
+        C::DlIft => (plot::PURPLE, Dash::Solid),
+        C::DlIftWithFeedforward => (plot::PURPLE, Dash::Dashed),
+        C::Learned2Dof => (plot::ORANGE, Dash::Solid),
     }
-    Panel {
-        title: format!("task `{}`", task.name),
+}
+
+/// Gives every series of `panel` a distinct look: a series whose look is
+/// taken already gets the first free one of [`plot::nth_style`].
+fn make_distinct(panel: &mut Panel) {
+    let mut used: Vec<(plotters::style::RGBColor, Dash)> = Vec::new();
+    for s in &mut panel.series {
+        let mut k = 0;
+        while used.contains(&(s.color, s.dash)) && k < 30 {
+            (s.color, s.dash) = plot::nth_style(k);
+            k += 1;
+        }
+        used.push((s.color, s.dash));
+    }
+}
+
+fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel {
+    // The reference from the longest record (a diverged run's is truncated).
+    let rec0 = task
+        .controllers
+        .iter()
+        .map(|(_, o)| &o.record)
+        .max_by_key(|r| r.len())
+        .expect("a task has controllers");
+    let t = rec0.time();
+    let mut series = Vec::new();
+    for (id, o) in &task.controllers {
+        let mut label = id.label();
+        let (color, dash) = style_of(id, res);
+        let mut s = Series::line(
+            String::new(),
+            series_of(&o.record.time(), &o.record.y),
+            color,
+        )
+        .styled(dash);
+        if o.diverged {
+            match o.record.diverged_at {
+                Some(k) => label.push_str(&format!(
+                    " — diverged at t = {:.2} {}",
+                    k as f64 * o.record.ts,
+                    units.time
+                )),
+                None => label.push_str(&format!(" — unstable, max |z| = {:.3}", o.max_pole_radius)),
+            }
+            s = s.diverged();
+        }
+        s.name = label;
+        series.push(s);
+    }
+    series.push(Series::reference("y_d", series_of(&t, &rec0.y_d)));
+    let mut panel = Panel {
+        title: format!("task {}", task.name),
         x_label: units.t(),
         y_label: units.y(),
         series,
         log_y: false,
-        y_range: Some((lo - pad, hi + pad)),
+        y_range: None,
         x_range: None,
-    }
+    };
+    make_distinct(&mut panel);
+    panel
 }
 
 /// Fig. 6: every controller on every task (the learned PID beside the initial one).
@@ -320,8 +390,12 @@ pub fn fig6(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<
         )?;
         files.push(name);
     }
-    let panels: Vec<Panel> = res.tasks.iter().map(|t| task_panel(t, units)).collect();
-    let svg = plot::render(&panels, panels.len().min(3), (620, 460))?;
+    let panels: Vec<Panel> = res
+        .tasks
+        .iter()
+        .map(|t| task_panel(t, res, units))
+        .collect();
+    let svg = plot::render(&panels, 1, (1100, 430))?;
     write_svg(dir, "fig6.svg", &svg)?;
     files.push("fig6.svg".into());
     Ok(Some(Figure {
@@ -377,7 +451,6 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
             row
         }),
     )?;
-    let colors = plot::PALETTE;
     let per_trial = methods
         .iter()
         .enumerate()
@@ -389,8 +462,9 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
                     .enumerate()
                     .map(|(k, r)| (k as f64, *r))
                     .collect(),
-                colors[(i + 1) % colors.len()],
+                plot::nth_style(i + 1).0,
             )
+            .styled(plot::nth_style(i + 1).1)
             .with_markers()
         })
         .collect();
@@ -405,8 +479,9 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
                     .zip(&m.rmse)
                     .map(|(e, r)| (*e as f64, *r))
                     .collect(),
-                colors[(i + 1) % colors.len()],
+                plot::nth_style(i + 1).0,
             )
+            .styled(plot::nth_style(i + 1).1)
             .with_markers()
         })
         .collect();
@@ -485,12 +560,9 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
     if filtered.controllers.is_empty() {
         return Ok(None);
     }
-    let mut panel = task_panel(&filtered, units);
-    panel.title = format!(
-        "Fig. 11: PIDs of the compared methods, task `{}`",
-        task.name
-    );
-    let svg = plot::render(&[panel], 1, (900, 520))?;
+    let mut panel = task_panel(&filtered, res, units);
+    panel.title = format!("Fig. 11: PIDs of the compared methods, task {}", task.name);
+    let svg = plot::render(&[panel], 1, (1100, 560))?;
     write_svg(dir, "fig11.svg", &svg)?;
     Ok(Some(Figure {
         id: "fig11".into(),

@@ -4,12 +4,25 @@ use anyhow::{anyhow, Result};
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
 
+/// How a line is stroked; with the colour it identifies a series.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dash {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
 /// One line on a panel.
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
     pub color: RGBColor,
-    pub dashed: bool,
+    pub dash: Dash,
+    /// Drawn up to its divergence: never sets the axes, marked with a cross
+    /// at its last point.
+    pub diverged: bool,
+    /// Stroke width (the reference is drawn thicker, on top).
+    pub width: u32,
     pub markers: bool,
     /// A shaded min-max band `(x, lo, hi)` drawn under the line.
     pub band: Option<Vec<(f64, f64, f64)>>,
@@ -40,7 +53,9 @@ impl Series {
             name: name.into(),
             points: decimate(points),
             color,
-            dashed: false,
+            dash: Dash::Solid,
+            diverged: false,
+            width: 2,
             markers: false,
             band: None,
             points_only: false,
@@ -60,8 +75,27 @@ impl Series {
     }
 
     pub fn dashed(mut self) -> Self {
-        self.dashed = true;
+        self.dash = Dash::Dashed;
         self
+    }
+
+    pub fn styled(mut self, dash: Dash) -> Self {
+        self.dash = dash;
+        self
+    }
+
+    /// A series that diverged: drawn up to its last finite sample, marked,
+    /// and left out of the axis range.
+    pub fn diverged(mut self) -> Self {
+        self.diverged = true;
+        self
+    }
+
+    /// The reference: black, solid, thicker (draw it last, on top).
+    pub fn reference(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        let mut s = Self::line(name, points, BLACK);
+        s.width = 3;
+        s
     }
 
     pub fn with_markers(mut self) -> Self {
@@ -83,26 +117,36 @@ pub struct Panel {
     pub x_range: Option<(f64, f64)>,
 }
 
-pub const RED: RGBColor = RGBColor(214, 39, 40);
-pub const BLUE: RGBColor = RGBColor(31, 119, 180);
-pub const GREEN: RGBColor = RGBColor(44, 160, 44);
-pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
-pub const GREY: RGBColor = RGBColor(90, 90, 90);
-pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
-
-/// Colours for one line per controller or method, in order.
-pub const PALETTE: [RGBColor; 6] = [GREY, BLUE, GREEN, ORANGE, PURPLE, BROWN];
+// Okabe & Ito's colour-blind-safe qualitative palette (black is kept for
+// the reference), extended by three Tableau colours.
+pub const ORANGE: RGBColor = RGBColor(230, 159, 0);
+pub const SKY: RGBColor = RGBColor(86, 180, 233);
+pub const GREEN: RGBColor = RGBColor(0, 158, 115);
+pub const YELLOW: RGBColor = RGBColor(240, 228, 66);
+pub const BLUE: RGBColor = RGBColor(0, 114, 178);
+pub const RED: RGBColor = RGBColor(213, 94, 0);
+pub const PURPLE: RGBColor = RGBColor(204, 121, 167);
+pub const GREY: RGBColor = RGBColor(120, 120, 120);
 pub const BROWN: RGBColor = RGBColor(140, 86, 75);
+pub const OLIVE: RGBColor = RGBColor(188, 189, 34);
 
-fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
-    let pts = panel.series.iter().flat_map(|s| s.points.iter());
+/// Ten distinct colours for one line per method, in order.
+pub const PALETTE: [RGBColor; 10] = [
+    GREY, BLUE, ORANGE, GREEN, PURPLE, SKY, RED, BROWN, OLIVE, YELLOW,
+];
+
+/// The axes: every point of every series that did not diverge (a diverged
+/// one is drawn up to the edge, never allowed to set the range), 5 % margin.
+pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+    let kept = || panel.series.iter().filter(|s| !s.diverged);
+    let pts = kept().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    let band_pts = panel.series.iter().flat_map(|s| {
+    let band_pts = kept().flat_map(|s| {
         s.band
             .iter()
             .flatten()
@@ -137,8 +181,36 @@ fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     ((x0, x1), (y0 - pad, y1 + pad))
 }
 
-/// Renders panels side by side (`cols` per row) into one SVG document.
+/// Two series of one panel that look alike (same colour and line style).
+pub fn indistinct(panel: &Panel) -> Option<(&str, &str)> {
+    for (i, a) in panel.series.iter().enumerate() {
+        for b in &panel.series[i + 1..] {
+            // Markers differ by colour only; lines by colour and style.
+            let alike = if a.points_only || b.points_only {
+                a.points_only == b.points_only && a.color == b.color
+            } else {
+                a.color == b.color && a.dash == b.dash
+            };
+            if alike {
+                return Some((&a.name, &b.name));
+            }
+        }
+    }
+    None
+}
+
+/// Renders panels side by side (`cols` per row) into one SVG document; each
+/// panel's legend sits to the right of its plotting area. Refuses a panel
+/// with two series that look alike.
 pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<String> {
+    for p in panels {
+        if let Some((a, b)) = indistinct(p) {
+            return Err(anyhow!(
+                "plot `{}`: series `{a}` and `{b}` share colour and line style",
+                p.title
+            ));
+        }
+    }
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols);
     let size = (panel_size.0 * cols as u32, panel_size.1 * rows as u32);
@@ -157,8 +229,39 @@ pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<S
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
 
-fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
+/// Series in drawing order: the reference (black, thick) last, on top.
+fn drawing_order(panel: &Panel) -> impl Iterator<Item = &Series> {
+    let is_ref = |s: &&Series| s.color == BLACK && s.width >= 3;
+    panel
+        .series
+        .iter()
+        .filter(move |s| !is_ref(s))
+        .chain(panel.series.iter().filter(is_ref))
+}
+
+/// The `i`-th of 30 distinct looks (10 colours x 3 line styles).
+pub fn nth_style(i: usize) -> (RGBColor, Dash) {
+    let dash = [Dash::Solid, Dash::Dashed, Dash::Dotted][(i / PALETTE.len()) % 3];
+    (PALETTE[i % PALETTE.len()], dash)
+}
+
+/// Width of the legend column for `panel` (about 7 px per character).
+fn legend_width(panel: &Panel, total: u32) -> u32 {
+    let chars = panel
+        .series
+        .iter()
+        .map(|s| s.name.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    (chars * 7 + 44).clamp(120, total * 2 / 5)
+}
+
+fn draw_panel(panel: &Panel, whole: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
     let ((x0, x1), (y0, y1)) = data_range(panel);
+    let (w, _) = whole.dim_in_pixel();
+    let (area, legend_area) = whole.split_horizontally(w - legend_width(panel, w));
+    let area = &area;
+    draw_legend(panel, &legend_area)?;
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(&panel.title, ("sans-serif", 18))
@@ -176,7 +279,7 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
             .y_desc(&panel.y_label)
             .y_label_formatter(&|v| format!("{v:.0e}"))
             .draw()?;
-        for s in &panel.series {
+        for s in drawing_order(panel) {
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()
@@ -185,7 +288,6 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
                 .collect();
             draw_series(&mut chart, s, pts)?;
         }
-        legend(&mut chart)?;
     } else {
         let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
         chart
@@ -193,7 +295,7 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
             .draw()?;
-        for s in &panel.series {
+        for s in drawing_order(panel) {
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()
@@ -202,7 +304,6 @@ fn draw_panel(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::
                 .collect();
             draw_series(&mut chart, s, pts)?;
         }
-        legend(&mut chart)?;
     }
     Ok(())
 }
@@ -225,40 +326,122 @@ where
             color.mix(0.18).filled(),
         )))?;
     }
-    let style = color.stroke_width(2);
+    let style = color.stroke_width(s.width);
     if s.points_only {
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?
-            .label(s.name.clone())
-            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
         return Ok(());
     }
     // Dashes along a long, dense curve would emit one SVG element per dash.
-    let anno = if s.dashed && pts.len() <= 1500 {
-        chart.draw_series(DashedLineSeries::new(pts.clone(), 6, 4, style))?
-    } else {
-        chart.draw_series(LineSeries::new(pts.clone(), style))?
-    };
-    anno.label(s.name.clone())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    match s.dash {
+        Dash::Dashed if pts.len() <= 1500 => {
+            chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))?;
+        }
+        Dash::Dotted if pts.len() <= 1500 => {
+            chart.draw_series(DashedLineSeries::new(pts.clone(), 2, 4, style))?;
+        }
+        _ => {
+            chart.draw_series(LineSeries::new(pts.clone(), style))?;
+        }
+    }
     if s.markers {
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
+    }
+    if s.diverged {
+        if let Some(&p) = pts.last() {
+            chart.draw_series(std::iter::once(Cross::new(p, 7, color.stroke_width(3))))?;
+        }
     }
     Ok(())
 }
 
-fn legend<'a, X, Y>(
-    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
-) -> Result<(), Box<dyn std::error::Error>>
-where
-    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
-    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
-{
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+/// The legend, outside the plotting area: one swatch per series in its own
+/// colour and line style (a cross for a diverged one), then its name.
+fn draw_legend(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
+    let font = ("sans-serif", 13).into_font();
+    let row = 20;
+    let top = 40;
+    for (i, s) in panel.series.iter().enumerate() {
+        let y = top + row * i as i32;
+        let c = s.color;
+        let st = c.stroke_width(s.width.min(3));
+        if s.points_only {
+            area.draw(&Circle::new((14, y), 4, c.filled()))?;
+        } else {
+            match s.dash {
+                Dash::Solid => area.draw(&PathElement::new(vec![(2, y), (28, y)], st))?,
+                Dash::Dashed => {
+                    for x in [2, 15] {
+                        area.draw(&PathElement::new(vec![(x, y), (x + 8, y)], st))?;
+                    }
+                }
+                Dash::Dotted => {
+                    for x in [2, 8, 14, 20, 26] {
+                        area.draw(&PathElement::new(vec![(x, y), (x + 2, y)], st))?;
+                    }
+                }
+            }
+            if s.diverged {
+                area.draw(&Cross::new((30, y), 5, c.stroke_width(2)))?;
+            }
+        }
+        area.draw(&Text::new(s.name.clone(), (38, y - 7), font.clone()))?;
+    }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn panel(series: Vec<Series>) -> Panel {
+        Panel {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series,
+            log_y: false,
+            y_range: None,
+            x_range: None,
+        }
+    }
+
+    #[test]
+    fn a_diverged_series_never_sets_the_range() {
+        let p = panel(vec![
+            Series::line("a", vec![(0.0, 0.0), (10.0, 40.0)], BLUE),
+            Series::line("bad", vec![(0.0, 0.0), (0.1, 1e9)], RED).diverged(),
+            Series::reference("y_d", vec![(0.0, -1.0), (10.0, 41.0)]),
+        ]);
+        let ((x0, x1), (y0, y1)) = data_range(&p);
+        assert_eq!((x0, x1), (0.0, 10.0));
+        // The reference and `a` are covered, with 5 % margin, not the 1e9.
+        assert!((y0 - (-1.0 - 2.1)).abs() < 1e-12 && (y1 - (41.0 + 2.1)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn look_alike_series_are_refused() {
+        let p = panel(vec![
+            Series::line("a", vec![(0.0, 0.0)], BLUE),
+            Series::line("b", vec![(0.0, 1.0)], BLUE),
+        ]);
+        let e = render(&[p], 1, (400, 300)).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "plot `t`: series `a` and `b` share colour and line style"
+        );
+        let ok = panel(vec![
+            Series::line("a", vec![(0.0, 0.0)], BLUE),
+            Series::line("b", vec![(0.0, 1.0)], BLUE).dashed(),
+        ]);
+        assert!(render(&[ok], 1, (400, 300)).is_ok());
+    }
+
+    #[test]
+    fn palette_has_ten_distinct_colours() {
+        for (i, a) in PALETTE.iter().enumerate() {
+            for b in &PALETTE[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+    }
 }

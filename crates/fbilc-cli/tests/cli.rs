@@ -57,6 +57,20 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     ] {
         assert!(dir.path().join(f).is_file(), "{f} missing");
     }
+    // Issue 14: the y-axis of every task figure covers its reference (0 to
+    // 60 on y_r2), whatever a diverged controller does: the tick labels of
+    // fig11 and fig6 span it.
+    for (f, lo, hi) in [("fig11.svg", 0.0, 60.0), ("fig6.svg", 0.0, 60.0)] {
+        let svg = std::fs::read_to_string(dir.path().join(f)).unwrap();
+        let ticks: Vec<f64> = svg
+            .split("</text>")
+            .filter_map(|t| t.rsplit('>').next()?.trim().parse().ok())
+            .collect();
+        let (min, max) = ticks
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+        assert!(min <= lo && max >= hi, "{f}: ticks {min}..{max}");
+    }
     let s = read_json(&dir.path().join("summary.json"));
     let rmse = s["nominal"]["rmse"].as_array().unwrap();
     assert_eq!(rmse.len(), 21, "trials 0..=20");

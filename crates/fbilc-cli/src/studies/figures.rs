@@ -99,7 +99,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
             }),
         )?;
         let mut outputs = vec![
-            Series::line("y_d", pts(&time, &last.y_d), plot::RED),
+            Series::reference("y_d", pts(&time, &last.y_d)),
             Series::line(
                 "PID + ILC, measured (last trial)",
                 pts(&time, &last.y_measured),
@@ -114,14 +114,25 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
             .dashed(),
         ];
         if let Some(o) = learned {
-            let label = if o.diverged {
-                "learned PID (literal), diverged"
+            let s = Series::line(
+                "learned PID (literal)",
+                pts(&o.record.time(), &o.record.y),
+                plot::GREEN,
+            )
+            .dashed();
+            outputs.push(if o.diverged {
+                let mut s = s.diverged();
+                s.name = match o.record.diverged_at {
+                    Some(k) => format!(
+                        "learned PID (literal) — diverged at t = {:.2} s",
+                        k as f64 * o.record.ts
+                    ),
+                    None => "learned PID (literal) — unstable".into(),
+                };
+                s
             } else {
-                "learned PID (literal)"
-            };
-            outputs.push(
-                Series::line(label, pts(&o.record.time(), &o.record.y), plot::GREEN).dashed(),
-            );
+                s
+            });
         }
         let svg = plot::render(
             &[
@@ -190,11 +201,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                 .map(|st| vec![Some(st.trial as f64), Some(st.rmse)]),
         )?;
         let colors = [plot::ORANGE, plot::GREEN, plot::BLUE];
-        let mut series = vec![Series::line(
-            "y_d",
-            pts(&time, &r.records[0].1.y_d),
-            plot::RED,
-        )];
+        let mut series = vec![Series::reference("y_d", pts(&time, &r.records[0].1.y_d))];
         for (i, (k, rec)) in r.records.iter().enumerate() {
             series.push(
                 Series::line(format!("trial {k}"), pts(&time, &rec.y), colors[i % 3]).dashed(),
@@ -273,18 +280,14 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                 row
             }),
         )?;
-        let colors = [
-            plot::BLUE,
-            plot::ORANGE,
-            plot::GREEN,
-            plot::PURPLE,
-            plot::GREY,
-        ];
         let series = runs
             .iter()
             .zip(&bands)
             .enumerate()
-            .map(|(i, (u, b))| band_series(&format!("R = {} I", u.r), b, colors[i % colors.len()]))
+            .map(|(i, (u, b))| {
+                let (c, d) = plot::nth_style(i + 1);
+                band_series(&format!("R = {} I", u.r), b, c).styled(d)
+            })
             .collect();
         let svg = plot::render(
             &[Panel {
