@@ -357,6 +357,33 @@ fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel
     panel
 }
 
+/// The tasks of a run in words, from its own settings: names, durations and
+/// where each new part starts.
+fn describe_tasks(res: &ExperimentResult, units: &Units) -> String {
+    res.tasks
+        .iter()
+        .map(|t| {
+            let rec = t
+                .controllers
+                .iter()
+                .map(|(_, o)| &o.record)
+                .max_by_key(|r| r.len())
+                .expect("a task has controllers");
+            let end = (rec.len().saturating_sub(1)) as f64 * rec.ts;
+            match t.new_from {
+                Some(k) => format!(
+                    "{} over [0, {end}] {u}, new part from t = {} {u}",
+                    t.name,
+                    k.saturating_sub(1) as f64 * rec.ts,
+                    u = units.time
+                ),
+                None => format!("{} over [0, {end}] {}", t.name, units.time),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 /// Fig. 6: every controller on every task (the learned PID beside the initial one).
 pub fn fig6(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<Figure>> {
     if res.tasks.is_empty() {
@@ -400,10 +427,11 @@ pub fn fig6(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<
     files.push("fig6.svg".into());
     Ok(Some(Figure {
         id: "fig6".into(),
-        caption: "Fig. 6. The learned PID beside the initial PID on the known task and the varying tasks \
-                  (known parabola over [0, 10] s, then the new trajectory). A diverged run is drawn up to \
-                  where it left the plot; its CSV column is empty after the sample where it left its bound."
-            .into(),
+        caption: format!(
+            "Fig. 6. Every controller on every task, with no learning: {}. A diverged run is drawn up to \
+             where it left its bound, marked with a cross; its CSV column is empty after that sample.",
+            describe_tasks(res, units)
+        ),
         svg,
         files,
     }))
@@ -568,9 +596,15 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
         id: "fig11".into(),
         caption: format!(
             "Fig. 11. The learned PIDs (literal and constrained fits), the learned 2-DOF controller (recommended PID + \
-             learned feedforward F), Ziegler-Nichols (where defined), IFT, and DL-IFT with and without its feedforward on the varying task `{}` (known parabola, then y_r2 of (5.4)). Data in fig6_{}.csv; \
-             RMSE over the whole run and the new part in the task table.",
-            task.name, task.name
+             learned feedforward F), Ziegler-Nichols (where defined), IFT, and DL-IFT with and without its feedforward on \
+             the task {}{}. Data in fig6_{}.csv; RMSE over the whole run and the new part in the task table.",
+            task.name,
+            task.new_from.map_or(String::new(), |k| format!(
+                " (its new part starts at t = {} {})",
+                k.saturating_sub(1) as f64 * task.controllers[0].1.record.ts,
+                units.time
+            )),
+            task.name
         ),
         svg,
         files: vec!["fig11.svg".into(), format!("fig6_{}.csv", task.name)],

@@ -245,6 +245,77 @@ pub fn nth_style(i: usize) -> (RGBColor, Dash) {
     (PALETTE[i % PALETTE.len()], dash)
 }
 
+/// `10⁻²`-style label at a decade, nothing between (those are minor ticks).
+pub fn decade_label(v: f64) -> String {
+    let e = v.log10();
+    if !(e.is_finite() && (e - e.round()).abs() < 1e-9) {
+        return String::new();
+    }
+    let e = e.round() as i64;
+    if e == 0 {
+        return "1".into();
+    }
+    let sup = |c: char| match c {
+        '-' => '⁻',
+        '0' => '⁰',
+        '1' => '¹',
+        '2' => '²',
+        '3' => '³',
+        '4' => '⁴',
+        '5' => '⁵',
+        '6' => '⁶',
+        '7' => '⁷',
+        '8' => '⁸',
+        _ => '⁹',
+    };
+    format!("10{}", e.to_string().chars().map(sup).collect::<String>())
+}
+
+/// True when every x of every series is a whole number (a trial axis).
+fn integer_x(panel: &Panel) -> bool {
+    let mut any = false;
+    for s in &panel.series {
+        for &(x, _) in &s.points {
+            any = true;
+            if (x - x.round()).abs() > 1e-12 || x.abs() > 1e6 {
+                return false;
+            }
+        }
+    }
+    any
+}
+
+/// The number of x labels and their formatter: whole numbers only on an
+/// integer (trial) axis, at most 11 of them.
+fn x_axis(panel: &Panel, x0: f64, x1: f64) -> (usize, impl Fn(&f64) -> String) {
+    let int = integer_x(panel);
+    let n = if int {
+        ((x1 - x0).round() as usize + 1).clamp(2, 11)
+    } else {
+        10
+    };
+    (n, move |v: &f64| {
+        if !int {
+            let a = v.abs();
+            if a != 0.0 && !(1e-3..1e5).contains(&a) {
+                format!("{v:.1e}")
+            } else {
+                let s = format!("{v:.3}");
+                let s = s.trim_end_matches('0').trim_end_matches('.');
+                if s == "-0" {
+                    "0".into()
+                } else {
+                    s.to_string()
+                }
+            }
+        } else if (v - v.round()).abs() < 1e-9 {
+            format!("{}", v.round() as i64)
+        } else {
+            String::new()
+        }
+    })
+}
+
 /// Width of the legend column for `panel` (about 7 px per character).
 fn legend_width(panel: &Panel, total: u32) -> u32 {
     let chars = panel
@@ -273,11 +344,23 @@ fn draw_panel(panel: &Panel, whole: &Area<'_>) -> Result<(), Box<dyn std::error:
         |s: &Series, x: f64, y: f64| !s.points_only || (x >= x0 && x <= x1 && y >= y0 && y <= y1);
     if panel.log_y {
         let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+        let decades = (y1 / y0).log10();
+        let ylab = |v: &f64| {
+            if decades >= 1.0 {
+                decade_label(*v)
+            } else {
+                format!("{v:.3}")
+            }
+        };
+        let (xn, xlab) = x_axis(panel, x0, x1);
         chart
             .configure_mesh()
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&ylab)
+            .x_labels(xn)
+            .x_label_formatter(&xlab)
+            .x_max_light_lines(if integer_x(panel) { 0 } else { 4 })
             .draw()?;
         for s in drawing_order(panel) {
             let pts: Vec<(f64, f64)> = s
@@ -290,10 +373,14 @@ fn draw_panel(panel: &Panel, whole: &Area<'_>) -> Result<(), Box<dyn std::error:
         }
     } else {
         let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
+        let (xn, xlab) = x_axis(panel, x0, x1);
         chart
             .configure_mesh()
             .x_desc(&panel.x_label)
             .y_desc(&panel.y_label)
+            .x_labels(xn)
+            .x_label_formatter(&xlab)
+            .x_max_light_lines(if integer_x(panel) { 0 } else { 4 })
             .draw()?;
         for s in drawing_order(panel) {
             let pts: Vec<(f64, f64)> = s
@@ -434,6 +521,14 @@ mod tests {
             Series::line("b", vec![(0.0, 1.0)], BLUE).dashed(),
         ]);
         assert!(render(&[ok], 1, (400, 300)).is_ok());
+    }
+
+    #[test]
+    fn decade_labels() {
+        assert_eq!(decade_label(0.01), "10⁻²");
+        assert_eq!(decade_label(1.0), "1");
+        assert_eq!(decade_label(1000.0), "10³");
+        assert_eq!(decade_label(0.02), "");
     }
 
     #[test]
