@@ -610,3 +610,89 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
         files: vec!["fig11.svg".into(), format!("fig6_{}.csv", task.name)],
     }))
 }
+
+/// The trials whose inputs the inputs figure shows: 0, 1, 5 and the last.
+pub fn input_trials(trials: usize) -> Vec<usize> {
+    let mut v: Vec<usize> = [0, 1, 5, trials]
+        .into_iter()
+        .filter(|k| *k <= trials)
+        .collect();
+    v.dedup();
+    v
+}
+
+/// The inputs an ILC user looks at first: the feedforward `u_ff`, the
+/// feedback `u_fb` and the total `u = u_ff + u_fb` of trials 0, 1, 5 and the
+/// last, one panel each.
+pub fn fig_inputs(
+    dir: &Path,
+    records: &[(usize, fbilc::closed_loop::TrialRecord)],
+    units: &Units,
+) -> Result<Option<Figure>> {
+    if records.is_empty() {
+        return Ok(None);
+    }
+    let len = records.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
+    let mut header = vec!["t".to_string()];
+    for (k, _) in records {
+        for s in ["u_ff", "u_fb", "u"] {
+            header.push(format!("{s}_trial{k}"));
+        }
+    }
+    let href: Vec<&str> = header.iter().map(String::as_str).collect();
+    let ts = records[0].1.ts;
+    write_csv(
+        &dir.join("inputs.csv"),
+        &href,
+        (0..len).map(|i| {
+            let mut row = vec![Some(i as f64 * ts)];
+            for (_, r) in records {
+                for v in [&r.u_ff, &r.u_fb, &r.u] {
+                    row.push(v.get(i).copied());
+                }
+            }
+            row
+        }),
+    )?;
+    let panel = |title: &str, pick: fn(&fbilc::closed_loop::TrialRecord) -> &Vec<f64>| {
+        let series = records
+            .iter()
+            .enumerate()
+            .map(|(i, (k, r))| {
+                let (c, d) = plot::nth_style(i + 1);
+                Series::line(format!("trial {k}"), series_of(&r.time(), pick(r)), c).styled(d)
+            })
+            .collect();
+        Panel {
+            title: title.into(),
+            x_label: units.t(),
+            y_label: format!("{title} [{}]", units.input),
+            series,
+            log_y: false,
+            y_range: None,
+            x_range: None,
+        }
+    };
+    let svg = plot::render(
+        &[
+            panel("u_ff", |r| &r.u_ff),
+            panel("u_fb", |r| &r.u_fb),
+            panel("u", |r| &r.u),
+        ],
+        1,
+        (1000, 340),
+    )?;
+    write_svg(dir, "inputs.svg", &svg)?;
+    let which: Vec<String> = records.iter().map(|(k, _)| k.to_string()).collect();
+    Ok(Some(Figure {
+        id: "inputs".into(),
+        caption: format!(
+            "Inputs of trials {}: the learned feedforward u_ff, the PID's feedback u_fb and the total input \
+             u = u_ff + u_fb the drive applies. As learning converges the feedback fades and the feedforward \
+             carries the task.",
+            which.join(", ")
+        ),
+        svg,
+        files: vec!["inputs.csv".into(), "inputs.svg".into()],
+    }))
+}

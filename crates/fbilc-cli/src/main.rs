@@ -300,6 +300,8 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         exp.pid.kd
     );
     let mut all_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
+    let shown = figures::input_trials(exp.trials);
+    let mut input_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
     let unit = loaded.units.output.clone();
     let mut progress = |s: &TrialStats, r: &fbilc::closed_loop::TrialRecord| {
         say!(
@@ -311,6 +313,9 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         );
         if args.all_trials {
             all_records.push((s.trial, r.clone()));
+        }
+        if shown.contains(&s.trial) {
+            input_records.push((s.trial, r.clone()));
         }
     };
     let res = run_experiment(exp, &mut progress)
@@ -345,6 +350,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         figures::fig4(out, &res, units)?,
         figures::fig5(out, &res, units)?,
     ];
+    figs.extend(figures::fig_inputs(out, &input_records, units)?);
     if let Some(f) = figures::fig6(out, &res, units)? {
         figs.push(f);
     }

@@ -50,6 +50,8 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         "fig10.svg",
         "fig10.csv",
         "fig11.svg",
+        "inputs.svg",
+        "inputs.csv",
         "poles.csv",
         "bode.csv",
         "summary.json",
@@ -98,7 +100,11 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(report.contains("Paper vs this run"));
-    assert_eq!(report.matches("<svg").count(), 9);
+    assert_eq!(
+        report.matches("<svg").count(),
+        10,
+        "nine figures and the inputs"
+    );
     // Section 5.3: every method's course, ZN not defined on (5.3) (critical pole at z = -1).
     let cmp = &s["comparison"];
     for m in ["proposed", "pid_type_ilc", "ift", "dl_ift"] {
