@@ -313,39 +313,36 @@ pub struct Record {
     rec: TrialRecord,
 }
 
-#[pymethods]
-impl Record {
+/// The `#[pymethods]` of `Record`: read-only numpy getters for its
+/// `Vec<f64>` fields, then `rest`.
+macro_rules! record_methods {
+    ($($name:ident: $doc:literal),* $(,)?; $($rest:tt)*) => {
+        #[pymethods]
+        impl Record {
+            $(
+                #[doc = $doc]
+                #[getter]
+                fn $name<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+                    self.rec.$name.to_pyarray(py)
+                }
+            )*
+            $($rest)*
+        }
+    };
+}
+
+record_methods!(
+    y_d: "Reference `y_d(0..N)`.",
+    y: "True output.",
+    y_measured: "Measured output (what the controller and the learner see).",
+    e: "Measured error `y_d - y_measured`.",
+    u_ff: "Feedforward as applied.",
+    u_fb: "PID feedback.",
+    u: "Total input `u_ff + u_fb`.";
+    /// Sample times `0, Ts, .., N Ts`.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.rec.time().to_pyarray(py)
-    }
-    #[getter]
-    fn y_d<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.y_d.to_pyarray(py)
-    }
-    #[getter]
-    fn y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.y.to_pyarray(py)
-    }
-    #[getter]
-    fn y_measured<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.y_measured.to_pyarray(py)
-    }
-    #[getter]
-    fn e<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.e.to_pyarray(py)
-    }
-    #[getter]
-    fn u_ff<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.u_ff.to_pyarray(py)
-    }
-    #[getter]
-    fn u_fb<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.u_fb.to_pyarray(py)
-    }
-    #[getter]
-    fn u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.rec.u.to_pyarray(py)
     }
     /// First sample at which the output left its bound, if it did.
     #[getter]
@@ -364,7 +361,7 @@ impl Record {
     fn __len__(&self) -> usize {
         self.rec.len()
     }
-}
+);
 
 /// The PID loop around a discrete plant (Fig. 1/2).
 #[pyclass(module = "fbilc", name = "ClosedLoop", frozen)]
