@@ -35,6 +35,28 @@ fn fmt_opt(v: Option<f64>) -> String {
     })
 }
 
+/// A pole radius with the precision that matters: `1 − 4.1e-9` near the
+/// unit circle, eight decimals elsewhere.
+pub fn fmt_radius(r: f64) -> String {
+    let d = 1.0 - r;
+    if d != 0.0 && d.abs() < 1e-4 {
+        format!("1 {} {:.1e}", if d > 0.0 { "−" } else { "+" }, d.abs())
+    } else {
+        format!("{r:.8}")
+    }
+}
+
+/// `yes`, `marginal` (within 1e-6 of the unit circle) or `no`.
+pub fn stability(r: f64) -> &'static str {
+    if (1.0 - r).abs() <= 1e-6 {
+        "marginal"
+    } else if r < 1.0 {
+        "yes"
+    } else {
+        "no"
+    }
+}
+
 /// One table row; every cell is plain text and is escaped here.
 fn row(out: &mut String, cells: &[String]) {
     out.push_str("<tr>");
@@ -426,15 +448,24 @@ pub fn render(
                     format!("{:.5}", c.gains.kp),
                     format!("{:.5}", c.gains.ki),
                     format!("{:.5}", c.gains.kd),
-                    format!("{:.8}", c.max_pole_radius),
+                    fmt_radius(c.max_pole_radius),
+                    stability(c.max_pole_radius).into(),
+                    // Margins of an unstable loop mean nothing.
                     if c.stable() {
-                        "yes".into()
+                        fmt_opt(c.margins.gain_margin)
                     } else {
-                        "no".into()
+                        "—".into()
                     },
-                    fmt_opt(c.margins.gain_margin),
-                    fmt_opt(c.margins.phase_margin_deg),
-                    format!("{:.4}", c.margins.sensitivity_peak),
+                    if c.stable() {
+                        fmt_opt(c.margins.phase_margin_deg)
+                    } else {
+                        "—".into()
+                    },
+                    if c.stable() {
+                        format!("{:.4}", c.margins.sensitivity_peak)
+                    } else {
+                        "—".into()
+                    },
                 ],
             );
         }
@@ -564,4 +595,20 @@ pub fn render(
     h.push_str(env!("CARGO_PKG_VERSION"));
     h.push_str("; every number on this page is computed by the run, none is copied from the paper except in the column \"paper\".</p>\n</body></html>\n");
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pole_radii_near_the_unit_circle_keep_their_distance() {
+        assert_eq!(fmt_radius(0.99999999588), "1 − 4.1e-9");
+        assert_eq!(stability(0.99999999588), "marginal");
+        assert_eq!(fmt_radius(1.00002), "1 + 2.0e-5");
+        assert_eq!(fmt_radius(0.9887270652), "0.98872707");
+        assert_eq!(stability(0.9887), "yes");
+        assert_eq!(stability(9.66), "no");
+        assert_eq!(fmt_opt(Some(1.2e-12)), "1.200e-12");
+    }
 }
