@@ -311,13 +311,7 @@ fn make_distinct(panel: &mut Panel) {
 }
 
 fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel {
-    // The reference from the longest record (a diverged run's is truncated).
-    let rec0 = task
-        .controllers
-        .iter()
-        .map(|(_, o)| &o.record)
-        .max_by_key(|r| r.len())
-        .expect("a task has controllers");
+    let rec0 = longest_record(task);
     let t = rec0.time();
     let mut series = Vec::new();
     for (id, o) in &task.controllers {
@@ -357,18 +351,23 @@ fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel
     panel
 }
 
+/// The longest record of a task: its whole reference (a diverged run's
+/// record is truncated).
+fn longest_record(task: &TaskResult) -> &fbilc::closed_loop::TrialRecord {
+    task.controllers
+        .iter()
+        .map(|(_, o)| &o.record)
+        .max_by_key(|r| r.len())
+        .expect("a task has controllers")
+}
+
 /// The tasks of a run in words, from its own settings: names, durations and
 /// where each new part starts.
 fn describe_tasks(res: &ExperimentResult, units: &Units) -> String {
     res.tasks
         .iter()
         .map(|t| {
-            let rec = t
-                .controllers
-                .iter()
-                .map(|(_, o)| &o.record)
-                .max_by_key(|r| r.len())
-                .expect("a task has controllers");
+            let rec = longest_record(t);
             let end = (rec.len().saturating_sub(1)) as f64 * rec.ts;
             match t.new_from {
                 Some(k) => format!(

@@ -12,12 +12,11 @@
 //! the new pair. `status` says which.
 
 use anyhow::{bail, Context, Result};
-use fbilc::closed_loop::{rms, ClosedLoop};
+use fbilc::closed_loop::{rms, ClosedLoop, TrialRecord};
 use fbilc::constrained::{fit_pid_constrained, FitConstraints, FitOptions};
 use fbilc::experiment::LearnedPids;
 use fbilc::fit::{analyse_fit, fit_pid};
 use fbilc::learn::{build_learner, Learner, NoilcLearner};
-use fbilc::pid::Pid;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -304,9 +303,10 @@ pub fn learn(
             );
         }
     }
-    let e: Vec<f64> = state.y_d.iter().zip(y).map(|(r, y)| r - y).collect();
-    fbilc::error::check_finite("tracking error e = y_d - y", &e)
-        .with_context(|| format!("{origin}: the error is out of range"))?;
+    let rec =
+        TrialRecord::from_measured(&state.y_d, y, &u_applied, loaded.experiment.pid, state.ts)
+            .with_context(|| format!("{origin}: the error is out of range"))?;
+    let e = rec.e;
     let learner = learner_for(&loaded, &state.y_d)?;
     let next = learner.update_trial(&u_applied, &e)?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
@@ -315,10 +315,7 @@ pub fn learn(
         learner.window_feedforward(&u_applied)?,
         learner.window_feedforward(&u_prev)?,
     )?;
-    let mut pid = Pid::new(loaded.experiment.pid, state.ts)?;
-    let last_u: Vec<f64> = (0..=n)
-        .map(|t| u_applied[t.min(n - 1)] + pid.step(e[t]))
-        .collect();
+    let last_u = rec.u;
     let k = state.history.len();
     let rmse = rms(&e);
     state.history.push(TrialEntry {
@@ -612,19 +609,9 @@ pub fn fit_pid_cmd(
     let ilc_final;
     let (u, e, u_ff, ts, loaded) = match (dir, trial) {
         (Some(d), None) => {
-            check_state_dir(d)?;
-            let state = State::load(d)?;
-            check_config(&state, config)?;
-            let loaded = loaded_from(&state, d)?;
-            let (Some(u), Some(e)) = (state.last_u.clone(), state.last_e.clone()) else {
-                bail!(
-                    "state {} has no trial yet: run `fbilc learn` first",
-                    d.display()
-                );
-            };
-            ilc_final = state.history.last().map_or(f64::NAN, |h| h.rmse);
-            let u_ff = state.u_prev.clone().unwrap_or_default();
-            (u, e, u_ff, state.ts, Some(loaded))
+            let last = last_trial(d, config)?;
+            ilc_final = last.ilc_final;
+            (last.u, last.e, last.u_ff, last.state.ts, Some(last.loaded))
         }
         (None, Some(t)) => {
             let origin = t.display().to_string();
@@ -725,35 +712,52 @@ pub fn fit_pid_cmd(
     Ok(())
 }
 
-/// The learned PIDs and F from a state's last trial (what `fit-pid` and
-/// `feedforward` print).
-fn learned_from_state(dir: &Path, config: Option<&Path>) -> Result<(State, Loaded, LearnedPids)> {
+/// A state and its last learned trial (what `fit-pid` and `feedforward` read).
+struct LastTrial {
+    state: State,
+    loaded: Loaded,
+    u: Vec<f64>,
+    e: Vec<f64>,
+    u_ff: Vec<f64>,
+    ilc_final: f64,
+}
+
+fn last_trial(dir: &Path, config: Option<&Path>) -> Result<LastTrial> {
     check_state_dir(dir)?;
     let state = State::load(dir)?;
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
-    let (Some(u), Some(e), Some(u_ff)) = (
-        state.last_u.as_deref(),
-        state.last_e.as_deref(),
-        state.u_prev.as_deref(),
-    ) else {
+    let (Some(u), Some(e)) = (state.last_u.clone(), state.last_e.clone()) else {
         bail!(
             "state {} has no trial yet: run `fbilc learn` first",
             dir.display()
         );
     };
-    let ilc_final = state.history.last().map_or(f64::NAN, |h| h.rmse);
+    Ok(LastTrial {
+        ilc_final: state.history.last().map_or(f64::NAN, |h| h.rmse),
+        u_ff: state.u_prev.clone().unwrap_or_default(),
+        u,
+        e,
+        loaded,
+        state,
+    })
+}
+
+/// The learned PIDs and F from a state's last trial (what `feedforward`
+/// prints).
+fn learned_from_state(dir: &Path, config: Option<&Path>) -> Result<(State, Loaded, LearnedPids)> {
+    let last = last_trial(dir, config)?;
     let learned = fbilc::experiment::learn_pids(
-        &loaded.experiment,
+        &last.loaded.experiment,
         &fbilc::experiment::LearnedTrial {
-            y_d: &state.y_d,
-            u,
-            e,
-            u_ff,
-            ilc_final_rmse: ilc_final,
+            y_d: &last.state.y_d,
+            u: &last.u,
+            e: &last.e,
+            u_ff: &last.u_ff,
+            ilc_final_rmse: last.ilc_final,
         },
     )?;
-    Ok((state, loaded, learned))
+    Ok((last.state, last.loaded, learned))
 }
 
 #[derive(Serialize)]

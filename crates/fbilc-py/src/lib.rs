@@ -607,31 +607,9 @@ impl TrialPlant for PyRig<'_> {
             Ok(y) => y,
             Err(e) => return Err(fail(self, e)),
         };
-        let n = self.n();
-        fbilc::error::check_len("rig output y", &y, n + 1)?;
+        fbilc::error::check_len("rig output y", &y, self.n() + 1)?;
         fbilc::error::check_finite("rig output y", &y)?;
-        let mut pid = RustPid::new(self.gains, self.ts)?;
-        let mut rec = TrialRecord {
-            ts: self.ts,
-            y_d: self.y_d.clone(),
-            y: y.clone(),
-            y_measured: y.clone(),
-            e: Vec::with_capacity(n + 1),
-            u_ff: Vec::with_capacity(n + 1),
-            u_fb: Vec::with_capacity(n + 1),
-            u: Vec::with_capacity(n + 1),
-            diverged_at: None,
-        };
-        for t in 0..=n {
-            let e = self.y_d[t] - y[t];
-            let uff = u_ff[t.min(n - 1)];
-            let ufb = pid.step(e);
-            rec.e.push(e);
-            rec.u_ff.push(uff);
-            rec.u_fb.push(ufb);
-            rec.u.push(uff + ufb);
-        }
-        Ok(rec)
+        TrialRecord::from_measured(&self.y_d, &y, u_ff, self.gains, self.ts)
     }
 }
 

@@ -80,6 +80,42 @@ pub struct TrialRecord {
 }
 
 impl TrialRecord {
+    /// The record of a trial run on a rig, rebuilt from its logged output:
+    /// `y(0..N)` measured, `u_ff(0..N-1)` applied, `e = y_d - y`, and the
+    /// drive's PID `gains` applied to `e` as in [`ClosedLoop::simulate`]
+    /// (`u = u_ff + u_fb`, `u_ff(N)` held at `u_ff(N-1)`).
+    pub fn from_measured(
+        y_d: &[f64],
+        y: &[f64],
+        u_ff: &[f64],
+        gains: PidGains,
+        ts: f64,
+    ) -> Result<Self> {
+        check_reference_len(y_d)?;
+        let n = y_d.len() - 1;
+        check_len("measured output y", y, n + 1)?;
+        check_len("feedforward u_ff", u_ff, n)?;
+        check_finite("measured output y", y)?;
+        check_finite("feedforward u_ff", u_ff)?;
+        let mut pid = Pid::new(gains, ts)?;
+        let e: Vec<f64> = y_d.iter().zip(y).map(|(r, y)| r - y).collect();
+        check_finite("tracking error e = y_d - y", &e)?;
+        let u_ff: Vec<f64> = (0..=n).map(|t| u_ff[t.min(n - 1)]).collect();
+        let u_fb: Vec<f64> = e.iter().map(|&v| pid.step(v)).collect();
+        let u = u_ff.iter().zip(&u_fb).map(|(a, b)| a + b).collect();
+        Ok(TrialRecord {
+            ts,
+            y_d: y_d.to_vec(),
+            y: y.to_vec(),
+            y_measured: y.to_vec(),
+            e,
+            u_ff,
+            u_fb,
+            u,
+            diverged_at: None,
+        })
+    }
+
     /// Number of samples held (`N + 1` unless the run diverged).
     pub fn len(&self) -> usize {
         self.y.len()
@@ -366,6 +402,22 @@ mod tests {
     use super::*;
     use crate::model::dc_motor;
     use approx::assert_relative_eq;
+
+    /// A record rebuilt from a simulated trial's output is that trial.
+    #[test]
+    fn from_measured_rebuilds_a_simulated_trial() {
+        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
+        let y_d = crate::reference::paper_known_task().sample(0.01).unwrap();
+        let u_ff: Vec<f64> = (0..1000).map(|t| (t as f64 * 0.01).sin()).collect();
+        let sim = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+        let rec = TrialRecord::from_measured(&y_d, &sim.y, &u_ff, cl.gains(), 0.01).unwrap();
+        assert_eq!(rec, sim);
+        let e = TrialRecord::from_measured(&y_d, &sim.y[..5], &u_ff, cl.gains(), 0.01).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "measured output y: expected 1001 entries, found 5"
+        );
+    }
 
     /// Reference: roots of 1 + H(z) C(theta, z) (4.4) by numpy.roots on the
     /// python-control transfer function, tools/reference_values.py.
