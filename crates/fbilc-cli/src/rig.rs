@@ -822,7 +822,7 @@ pub fn feedforward_cmd(
         &u_ff,
         state.ts,
         &origin,
-        &state.checksums.all,
+        &crate::state::short(&state.checksums.all),
         &loaded.units,
     )?;
     let mut warnings = fit.warnings.clone();

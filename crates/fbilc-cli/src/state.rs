@@ -260,7 +260,7 @@ impl State {
 
 /// The first 16 characters of a checksum as stored (which may be any text
 /// in an edited file).
-fn short(h: &str) -> String {
+pub fn short(h: &str) -> String {
     h.chars().take(16).collect()
 }
 
