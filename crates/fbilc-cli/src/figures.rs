@@ -80,6 +80,7 @@ pub fn fig4(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure>
             log_y: false,
             y_range: None,
             x_range: None,
+            ..Default::default()
         }],
         1,
         (800, 500),
@@ -121,6 +122,7 @@ pub fn fig5(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure>
             log_y: true,
             y_range: None,
             x_range: None,
+            ..Default::default()
         }],
         1,
         (800, 500),
@@ -132,135 +134,6 @@ pub fn fig5(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure>
         svg,
         files: vec!["fig5.csv".into(), "fig5.svg".into()],
     })
-}
-
-/// The controllers' closed-loop poles (z-plane with the unit circle) and the
-/// Bode magnitude and phase of their loops `H C`.
-pub fn fig_controllers(
-    dir: &Path,
-    res: &ExperimentResult,
-    plant: &fbilc::model::DiscreteSs,
-) -> Result<Option<Figure>> {
-    if res.controllers.is_empty() {
-        return Ok(None);
-    }
-    write_csv(
-        &dir.join("poles.csv"),
-        &["controller_index", "re", "im", "modulus"],
-        res.controllers.iter().enumerate().flat_map(|(i, c)| {
-            c.poles
-                .iter()
-                .map(move |z| vec![Some(i as f64), Some(z.re), Some(z.im), Some(z.norm())])
-        }),
-    )?;
-    let circle: Vec<(f64, f64)> = (0..=360)
-        .map(|k| {
-            let a = (k as f64).to_radians();
-            (a.cos(), a.sin())
-        })
-        .collect();
-    let mut pole_series = vec![Series::line("|z| = 1", circle, plot::GREY).dashed()];
-    // A 2-DOF controller closes the same loop as its PID: drawn once.
-    let loops: Vec<&fbilc::experiment::ControllerAnalysis> = res
-        .controllers
-        .iter()
-        .filter(|c| {
-            !matches!(
-                c.id,
-                ControllerId::Learned2Dof | ControllerId::DlIftWithFeedforward
-            )
-        })
-        .collect();
-    for c in &loops {
-        let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
-        let mut label = format!("{} (max |z| = {:.4})", c.id.label(), c.max_pole_radius);
-        if outside > 0 {
-            label.push_str(&format!(", {outside} off the plot"));
-        }
-        pole_series.push(Series::points(
-            label,
-            c.poles.iter().map(|z| (z.re, z.im)).collect(),
-            style_of(&c.id, res).0,
-        ));
-    }
-    let omega = fbilc::freq::grid(plant.ts(), 600);
-    let bodes: Vec<fbilc::freq::Bode> = res
-        .controllers
-        .iter()
-        .map(|c| fbilc::freq::bode(plant, c.gains, &omega))
-        .collect();
-    let mut header = vec!["omega".to_string()];
-    for c in &res.controllers {
-        header.push(format!("mag_db_{}", c.id.key()));
-        header.push(format!("phase_deg_{}", c.id.key()));
-    }
-    let href: Vec<&str> = header.iter().map(String::as_str).collect();
-    write_csv(
-        &dir.join("bode.csv"),
-        &href,
-        (0..omega.len()).map(|k| {
-            let mut row = vec![Some(omega[k])];
-            for b in &bodes {
-                row.push(Some(20.0 * b.magnitude[k].log10()));
-                row.push(Some(b.phase_deg[k]));
-            }
-            row
-        }),
-    )?;
-    let lw: Vec<f64> = omega.iter().map(|w| w.log10()).collect();
-    let mag = bodes
-        .iter()
-        .zip(&res.controllers)
-        .filter(|(_, c)| loops.iter().any(|l| l.id == c.id))
-        .map(|(b, c)| {
-            let (color, dash) = style_of(&c.id, res);
-            Series::line(
-                c.id.label(),
-                lw.iter()
-                    .zip(&b.magnitude)
-                    .map(|(x, m)| (*x, 20.0 * m.log10()))
-                    .collect(),
-                color,
-            )
-            .styled(dash)
-        })
-        .collect();
-    let mut poles_panel = Panel {
-        title: "closed-loop poles (z-plane)".into(),
-        x_label: "Re z".into(),
-        y_label: "Im z".into(),
-        series: pole_series,
-        log_y: false,
-        y_range: Some((-1.5, 1.5)),
-        x_range: Some((-1.5, 1.5)),
-    };
-    make_distinct(&mut poles_panel);
-    let svg = plot::render(
-        &[
-            poles_panel,
-            Panel {
-                title: "loop gain |H C| on the unit circle".into(),
-                x_label: "log10 omega [rad/s]".into(),
-                y_label: "dB".into(),
-                series: mag,
-                log_y: false,
-                y_range: Some((-80.0, 80.0)),
-                x_range: None,
-            },
-        ],
-        1,
-        (1200, 640),
-    )?;
-    write_svg(dir, "controllers.svg", &svg)?;
-    Ok(Some(Figure {
-        id: "controllers".into(),
-        caption: "The controllers compared: closed-loop poles with the unit circle (poles beyond |z| = 1.5 are \
-                  counted in the legend) and the Bode magnitude of the loop H C. Poles per controller in \
-                  poles.csv (controller_index in the order of the table), magnitude and phase in bode.csv."
-            .into(),
-        svg,
-        files: vec!["poles.csv".into(), "bode.csv".into(), "controllers.svg".into()],
-    }))
 }
 
 /// One look per controller, the same in every figure: a colour of the
@@ -298,15 +171,24 @@ pub fn style_of(id: &ControllerId, res: &ExperimentResult) -> (plotters::style::
 
 /// Gives every series of `panel` a distinct look: a series whose look is
 /// taken already gets the first free one of [`plot::nth_style`].
-fn make_distinct(panel: &mut Panel) {
-    let mut used: Vec<(plotters::style::RGBColor, Dash)> = Vec::new();
-    for s in &mut panel.series {
+/// Markers are told apart by colour alone, lines by colour and style;
+/// unlisted markers keep the colour of the line they annotate.
+pub fn make_distinct(panel: &mut Panel) {
+    let mut used: Vec<(plotters::style::RGBColor, Dash, bool)> = Vec::new();
+    for s in panel.series.iter_mut().filter(|s| s.in_legend) {
+        let look = |s: &Series| {
+            (
+                s.color,
+                if s.points_only { Dash::Solid } else { s.dash },
+                s.points_only,
+            )
+        };
         let mut k = 0;
-        while used.contains(&(s.color, s.dash)) && k < 30 {
+        while used.contains(&look(s)) && k < 30 {
             (s.color, s.dash) = plot::nth_style(k);
             k += 1;
         }
-        used.push((s.color, s.dash));
+        used.push(look(s));
     }
 }
 
@@ -346,6 +228,7 @@ fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel
         log_y: false,
         y_range: None,
         x_range: None,
+        ..Default::default()
     };
     make_distinct(&mut panel);
     panel
@@ -522,6 +405,7 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
                 log_y: true,
                 y_range: None,
                 x_range: None,
+                ..Default::default()
             },
             Panel {
                 title: "Fig. 10b: RMSE against plant experiments".into(),
@@ -531,6 +415,7 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
                 log_y: true,
                 y_range: None,
                 x_range: None,
+                ..Default::default()
             },
         ],
         2,
@@ -670,6 +555,7 @@ pub fn fig_inputs(
             log_y: false,
             y_range: None,
             x_range: None,
+            ..Default::default()
         }
     };
     let svg = plot::render(
@@ -694,4 +580,210 @@ pub fn fig_inputs(
         svg,
         files: vec!["inputs.csv".into(), "inputs.svg".into()],
     }))
+}
+
+/// The tracking error of every trial, binned for the heat map: per trial,
+/// the largest |e| in each of at most [`ErrorMap::BINS`] time bins (the
+/// peak is what a heat map must not hide), collected as the trials run.
+pub struct ErrorMap {
+    ts: f64,
+    len: usize,
+    /// `(trial, peak |e| per bin, RMSE)`.
+    rows: Vec<(usize, Vec<f64>, f64)>,
+}
+
+impl ErrorMap {
+    /// Time bins of the heat map (fewer when the trial is shorter).
+    pub const BINS: usize = 240;
+    /// Trials shown; a longer run keeps every k-th trial and the last.
+    pub const ROWS: usize = 120;
+
+    pub fn new() -> Self {
+        Self {
+            ts: 0.0,
+            len: 0,
+            rows: Vec::new(),
+        }
+    }
+
+    fn bins(&self) -> usize {
+        self.len.clamp(1, Self::BINS)
+    }
+
+    /// Adds one trial's record.
+    pub fn push(&mut self, trial: usize, r: &fbilc::closed_loop::TrialRecord, rmse: f64) {
+        if self.rows.is_empty() {
+            self.ts = r.ts;
+            self.len = r.len();
+        }
+        let bins = self.bins();
+        let mut peak = vec![0.0f64; bins];
+        for (i, e) in r.e.iter().enumerate().take(self.len) {
+            let j = i * bins / self.len;
+            peak[j] = peak[j].max(if e.is_finite() {
+                e.abs()
+            } else {
+                f64::INFINITY
+            });
+        }
+        self.rows.push((trial, peak, rmse));
+    }
+
+    /// Time-bin edges, s.
+    fn edges(&self) -> Vec<f64> {
+        let bins = self.bins();
+        (0..=bins)
+            .map(|j| (j * self.len).div_ceil(bins) as f64 * self.ts)
+            .collect()
+    }
+
+    /// The rows shown: all, or every k-th and the last beyond [`Self::ROWS`].
+    fn shown(&self) -> Vec<&(usize, Vec<f64>, f64)> {
+        let step = self.rows.len().div_ceil(Self::ROWS).max(1);
+        let mut v: Vec<_> = self.rows.iter().step_by(step).collect();
+        if let Some(last) = self.rows.last() {
+            if !std::ptr::eq(*v.last().expect("non-empty"), last) {
+                v.push(last);
+            }
+        }
+        v
+    }
+}
+
+impl Default for ErrorMap {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The error over trials and time: a heat map of |e(t)| (trial x time,
+/// log colour scale) beside the RMSE per trial.
+pub fn fig_errors(dir: &Path, map: &ErrorMap, units: &Units) -> Result<Option<Figure>> {
+    if map.rows.is_empty() {
+        return Ok(None);
+    }
+    let edges = map.edges();
+    let shown = map.shown();
+    let mut header = vec!["t_from".to_string(), "t_to".to_string()];
+    header.extend(shown.iter().map(|(k, _, _)| format!("peak_abs_e_trial{k}")));
+    let href: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(
+        &dir.join("errors.csv"),
+        &href,
+        (0..edges.len() - 1).map(|j| {
+            let mut row = vec![Some(edges[j]), Some(edges[j + 1])];
+            row.extend(shown.iter().map(|(_, p, _)| Some(p[j])));
+            row
+        }),
+    )?;
+    let heat = plot::Heat {
+        x_edges: edges,
+        rows: shown.iter().map(|(k, _, _)| *k as f64).collect(),
+        values: shown.iter().map(|(_, p, _)| p.clone()).collect(),
+        label: format!("peak |e| [{}]", units.output),
+    };
+    let rmse: Vec<(f64, f64)> = map.rows.iter().map(|(k, _, r)| (*k as f64, *r)).collect();
+    let svg = plot::render(
+        &[
+            Panel {
+                title: "|e(t)| per trial".into(),
+                x_label: units.t(),
+                y_label: "trial k".into(),
+                heat: Some(heat),
+                ..Default::default()
+            },
+            Panel {
+                title: "RMSE per trial".into(),
+                x_label: "trial k".into(),
+                y_label: units.rmse(),
+                series: vec![Series::line("RMSE", rmse, plot::BLUE).with_markers()],
+                log_y: true,
+                ..Default::default()
+            },
+        ],
+        2,
+        (760, 480),
+    )?;
+    write_svg(dir, "errors.svg", &svg)?;
+    let bins = map.bins();
+    Ok(Some(Figure {
+        id: "errors".into(),
+        caption: format!(
+            "The tracking error over trials and time: left, the largest |e| in each of {bins} time bins of every{} \
+             trial on a log colour scale (a peak of one sample shows; a cell at the bottom of the scale is at or \
+             below it); right, the RMSE of each trial. errors.csv holds the binned peaks; signals.csv written \
+             with --all-trials holds every sample.",
+            if shown.len() < map.rows.len() { " shown" } else { "" }
+        ),
+        svg,
+        files: vec!["errors.csv".into(), "errors.svg".into()],
+    }))
+}
+
+/// `"Fig. 10a: RMSE"` → `Some("RMSE")`: the text after a paper figure
+/// number ending in `end` (`':'` in titles, `'.'` in captions).
+fn strip_number(text: &str, end: char) -> Option<&str> {
+    let rest = text.strip_prefix("Fig. ")?;
+    let digits = rest.find(|c: char| !c.is_ascii_digit())?;
+    if digits == 0 {
+        return None;
+    }
+    let mut rest = &rest[digits..];
+    if rest.starts_with(|c: char| c.is_ascii_lowercase()) {
+        rest = &rest[1..];
+    }
+    Some(rest.strip_prefix(end)?.trim_start())
+}
+
+/// Takes the paper's figure numbers out of a figure made for a run of the
+/// user's own (its titles and caption), and rewrites its SVG file in `dir`:
+/// "Fig. 4" means the paper's Fig. 4 only on the paper's configs.
+pub fn unnumber(dir: &Path, fig: &mut Figure) -> Result<()> {
+    if let Some(rest) = strip_number(&fig.caption, '.') {
+        let mut c = rest.chars();
+        fig.caption = c
+            .next()
+            .map(|f| f.to_uppercase().chain(c).collect())
+            .unwrap_or_default();
+    }
+    let mut changed = false;
+    let lines: Vec<String> = fig
+        .svg
+        .lines()
+        .map(|l| match strip_number(l.trim(), ':') {
+            Some(rest) => {
+                changed = true;
+                rest.to_string()
+            }
+            None => l.to_string(),
+        })
+        .collect();
+    if changed {
+        fig.svg = lines.join("\n") + "\n";
+        if let Some(name) = fig.files.iter().find(|f| f.ends_with(".svg")) {
+            write_svg(dir, name, &fig.svg)?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_numbers_come_off_titles_and_captions() {
+        assert_eq!(
+            strip_number("Fig. 10a: RMSE per trial", ':'),
+            Some("RMSE per trial")
+        );
+        assert_eq!(strip_number("Fig. 4: tracking", ':'), Some("tracking"));
+        assert_eq!(
+            strip_number("Fig. 4. Desired trajectory", '.'),
+            Some("Desired trajectory")
+        );
+        assert_eq!(strip_number("Fig. 4: tracking", '.'), None);
+        assert_eq!(strip_number("Figure 4: x", ':'), None);
+        assert_eq!(strip_number("Fig. x: x", ':'), None);
+    }
 }

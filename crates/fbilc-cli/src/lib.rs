@@ -9,6 +9,7 @@ pub mod bench;
 pub mod config;
 pub mod figures;
 pub mod fsio;
+pub mod loop_figures;
 pub mod plot;
 pub mod report;
 pub mod rig;

@@ -5,7 +5,8 @@
 
 use fbilc_cli::out;
 use fbilc_cli::{
-    bench, config, figures, fsio, report, rig, say, signals, state, studies, summary, warn,
+    bench, config, figures, fsio, loop_figures, report, rig, say, signals, state, studies, summary,
+    warn,
 };
 
 use anyhow::{Context, Result};
@@ -302,6 +303,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
     let mut all_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
     let shown = figures::input_trials(exp.trials);
     let mut input_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
+    let mut errors = figures::ErrorMap::new();
     let unit = loaded.units.output.clone();
     let mut progress = |s: &TrialStats, r: &fbilc::closed_loop::TrialRecord| {
         say!(
@@ -317,6 +319,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         if shown.contains(&s.trial) {
             input_records.push((s.trial, r.clone()));
         }
+        errors.push(s.trial, r, s.rmse);
     };
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
@@ -351,15 +354,21 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         figures::fig5(out, &res, units)?,
     ];
     figs.extend(figures::fig_inputs(out, &input_records, units)?);
+    figs.extend(figures::fig_errors(out, &errors, units)?);
     if let Some(f) = figures::fig6(out, &res, units)? {
         figs.push(f);
     }
-    if let Some(f) = figures::fig_controllers(out, &res, &exp.actual)? {
-        figs.push(f);
-    }
+    figs.extend(loop_figures::fig_poles(out, &res)?);
+    figs.extend(loop_figures::fig_bode(out, &res, &exp.actual)?);
+    figs.extend(loop_figures::fig_nyquist(out, &res, &exp.actual)?);
     figs.extend(figures::fig10(out, &res, units)?);
     figs.extend(figures::fig11(out, &res, units)?);
     figs.extend(studies::figures(out, &study_results, units)?);
+    if !loaded.paper {
+        for f in &mut figs {
+            figures::unnumber(out, f)?;
+        }
+    }
     let summary = summary::build(&loaded, &res, studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
     fsio::atomic_write(

@@ -28,6 +28,10 @@ pub struct Series {
     pub band: Option<Vec<(f64, f64, f64)>>,
     /// Markers only, no connecting line.
     pub points_only: bool,
+    /// Listed in the legend (markers that annotate a line are not).
+    pub in_legend: bool,
+    /// Markers drawn as crosses instead of dots.
+    pub cross: bool,
 }
 
 /// Lines keep at most this many points (every k-th sample and the last);
@@ -59,6 +63,8 @@ impl Series {
             markers: false,
             band: None,
             points_only: false,
+            in_legend: true,
+            cross: false,
         }
     }
 
@@ -102,9 +108,88 @@ impl Series {
         self.markers = true;
         self
     }
+
+    /// Markers as crosses (a point of reference such as −1).
+    pub fn crosses(mut self) -> Self {
+        self.cross = true;
+        self
+    }
+
+    /// Left out of the legend and of the look-alike check: markers that
+    /// annotate a line already listed (crossovers, a closest point).
+    pub fn unlisted(mut self) -> Self {
+        self.in_legend = false;
+        self
+    }
+}
+
+/// A text placed at data coordinates, in a series' colour.
+pub struct Label {
+    pub x: f64,
+    pub y: f64,
+    pub text: String,
+    pub color: RGBColor,
+}
+
+/// A heat map: `values[row][bin]` over the time bins `x_edges` (one more
+/// edge than bins) and the rows `rows` (trial numbers), on a log colour
+/// scale; zero and non-finite cells are drawn at the bottom of the scale.
+pub struct Heat {
+    pub x_edges: Vec<f64>,
+    pub rows: Vec<f64>,
+    pub values: Vec<Vec<f64>>,
+    /// What the colour means (with its unit).
+    pub label: String,
+}
+
+impl Heat {
+    /// The colour scale's decades: from the largest value down at most
+    /// 12 decades (or to the smallest positive value).
+    pub fn scale(&self) -> (f64, f64) {
+        let pos = self
+            .values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite() && *v > 0.0);
+        let (lo, hi) = pos.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        if hi == 0.0 {
+            return (-1.0, 0.0);
+        }
+        let top = hi.log10().ceil();
+        let bottom = lo.log10().floor().max(top - 12.0);
+        (bottom, if top > bottom { top } else { bottom + 1.0 })
+    }
+}
+
+/// Viridis (perceptually uniform, colour-blind safe) at `t` in [0, 1].
+pub fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let f = t * (STOPS.len() - 1) as f64;
+    let i = (f.floor() as usize).min(STOPS.len() - 2);
+    let w = f - i as f64;
+    let mix = |a: u8, b: u8| (a as f64 + w * (b as f64 - a as f64)).round() as u8;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
 /// One chart.
+#[derive(Default)]
 pub struct Panel {
     pub title: String,
     pub x_label: String,
@@ -115,6 +200,20 @@ pub struct Panel {
     pub y_range: Option<(f64, f64)>,
     /// Fixed x-range; markers outside are left out, lines clipped.
     pub x_range: Option<(f64, f64)>,
+    /// A logarithmic x axis (x must be positive), labelled at decades.
+    pub log_x: bool,
+    /// Texts at data coordinates (clipped to the range).
+    pub labels: Vec<Label>,
+    /// A heat map drawn instead of lines, with its colour bar in the legend column.
+    pub heat: Option<Heat>,
+    /// Lines leave the window instead of running along its edge (a
+    /// Nyquist curve); by default a point outside is drawn on the edge.
+    pub break_outside: bool,
+    /// No legend column (the panel beside it has the legend).
+    pub no_legend: bool,
+    /// One unit is as long on both axes (a circle is round): the range of
+    /// the shorter side is widened about its centre.
+    pub equal_aspect: bool,
 }
 
 // Okabe & Ito's colour-blind-safe qualitative palette (black is kept for
@@ -136,8 +235,23 @@ pub const PALETTE: [RGBColor; 10] = [
 ];
 
 /// The axes: every point of every series that did not diverge (a diverged
-/// one is drawn up to the edge, never allowed to set the range), 5 % margin.
+/// one is drawn up to the edge, never allowed to set the range), 5 % margin
+/// (a factor 1.5 on a log axis); a heat map's cells.
 pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+    if let Some(h) = &panel.heat {
+        let (x0, x1) = match (h.x_edges.first(), h.x_edges.last()) {
+            (Some(a), Some(b)) if b > a => (*a, *b),
+            _ => (0.0, 1.0),
+        };
+        let lo = h.rows.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = h.rows.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (y0, y1) = if lo.is_finite() {
+            (lo - 0.5, hi + 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        return ((x0, x1), (y0, y1));
+    }
     let kept = || panel.series.iter().filter(|s| !s.diverged);
     let pts = kept().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
@@ -153,7 +267,10 @@ pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
             .flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)])
     });
     for (x, y) in pts.copied().chain(band_pts) {
-        if !(x.is_finite() && y.is_finite()) || (panel.log_y && y <= 0.0) {
+        if !(x.is_finite() && y.is_finite())
+            || (panel.log_y && y <= 0.0)
+            || (panel.log_x && x <= 0.0)
+        {
             continue;
         }
         x0 = x0.min(x);
@@ -165,7 +282,7 @@ pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         return ((0.0, 1.0), (0.0, 1.0));
     }
     if x1 <= x0 {
-        x1 = x0 + 1.0;
+        x1 = if panel.log_x { x0 * 10.0 } else { x0 + 1.0 };
     }
     if let Some(xr) = panel.x_range {
         x0 = xr.0;
@@ -177,14 +294,15 @@ pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     if panel.log_y {
         return ((x0, x1), (y0 / 1.5, y1 * 1.5));
     }
-    let pad = ((y1 - y0) * 0.05).max(1e-9);
+    let pad = ((y1 - y0) * 0.05).max(1e-9 * y0.abs().max(y1.abs()).max(1.0));
     ((x0, x1), (y0 - pad, y1 + pad))
 }
 
 /// Two series of one panel that look alike (same colour and line style).
 pub fn indistinct(panel: &Panel) -> Option<(&str, &str)> {
-    for (i, a) in panel.series.iter().enumerate() {
-        for b in &panel.series[i + 1..] {
+    let listed: Vec<&Series> = panel.series.iter().filter(|s| s.in_legend).collect();
+    for (i, a) in listed.iter().enumerate() {
+        for b in &listed[i + 1..] {
             // Markers differ by colour only; lines by colour and style.
             let alike = if a.points_only || b.points_only {
                 a.points_only == b.points_only && a.color == b.color
@@ -219,8 +337,44 @@ pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<S
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
         let areas = root.split_evenly((rows, cols));
+        // One legend width for all, so stacked panels share their x axis.
+        let lw = panels
+            .iter()
+            .filter(|p| !p.no_legend)
+            .map(|p| legend_width(p, panel_size.0))
+            .max();
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            draw_panel(panel, area).map_err(|e| anyhow!("plot `{}`: {e}", panel.title))?;
+            draw_panel(panel, area, lw).map_err(|e| anyhow!("plot `{}`: {e}", panel.title))?;
+        }
+        root.present().map_err(|e| anyhow!("plot: {e}"))?;
+    }
+    Ok(svg)
+}
+
+/// Renders panels in one row, each with its own width, into one SVG.
+pub fn render_row(panels: &[(Panel, u32)], height: u32) -> Result<String> {
+    for (p, _) in panels {
+        if let Some((a, b)) = indistinct(p) {
+            return Err(anyhow!(
+                "plot `{}`: series `{a}` and `{b}` share colour and line style",
+                p.title
+            ));
+        }
+    }
+    let width: u32 = panels.iter().map(|(_, w)| *w).sum();
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
+        let mut rest = root.clone();
+        for (k, (panel, w)) in panels.iter().enumerate() {
+            let (area, next) = if k + 1 < panels.len() {
+                rest.split_horizontally(*w)
+            } else {
+                (rest.clone(), rest.clone())
+            };
+            draw_panel(panel, &area, None).map_err(|e| anyhow!("plot `{}`: {e}", panel.title))?;
+            rest = next;
         }
         root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
@@ -316,82 +470,241 @@ fn x_axis(panel: &Panel, x0: f64, x1: f64) -> (usize, impl Fn(&f64) -> String) {
     })
 }
 
-/// Width of the legend column for `panel` (about 7 px per character).
-fn legend_width(panel: &Panel, total: u32) -> u32 {
+/// Width of the legend column for `panel` (about 7 px per character), at
+/// most half the panel's width `total`.
+pub fn legend_width(panel: &Panel, total: u32) -> u32 {
     let chars = panel
         .series
         .iter()
         .map(|s| s.name.chars().count())
         .max()
         .unwrap_or(0) as u32;
-    (chars * 7 + 44).clamp(120, total * 2 / 5)
+    (chars * 7 + 44).clamp(120, (total / 2).max(120))
 }
 
-fn draw_panel(panel: &Panel, whole: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
-    let ((x0, x1), (y0, y1)) = data_range(panel);
-    let (w, _) = whole.dim_in_pixel();
-    let (area, legend_area) = whole.split_horizontally(w - legend_width(panel, w));
+/// Tick labels of one axis.
+type Fmt = Box<dyn Fn(&f64) -> String>;
+
+/// A log axis's labels: `10ⁿ` at every decade when the range spans one,
+/// else three significant digits.
+fn log_labels(lo: f64, hi: f64) -> Fmt {
+    if (hi / lo).log10() >= 1.0 {
+        Box::new(|v: &f64| decade_label(*v))
+    } else {
+        Box::new(|v: &f64| format!("{v:.3}"))
+    }
+}
+
+/// Margin, label areas and caption of a panel, pixels (see `draw_panel`).
+const MARGIN: u32 = 12;
+const X_LABELS: u32 = 40;
+const Y_LABELS: u32 = 70;
+const CAPTION: u32 = 30;
+
+/// Widens one range about its centre so a unit has the same length in
+/// pixels on both axes of a `w` x `h` plotting area.
+fn equalise(
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (w, h): (u32, u32),
+) -> ((f64, f64), (f64, f64)) {
+    let (w, h) = (w.max(1) as f64, h.max(1) as f64);
+    let u = ((x1 - x0) / w).max((y1 - y0) / h);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    (
+        (cx - u * w / 2.0, cx + u * w / 2.0),
+        (cy - u * h / 2.0, cy + u * h / 2.0),
+    )
+}
+
+/// Draws one panel into `whole`, its legend `legend` pixels wide (by
+/// default as wide as its names need).
+fn draw_panel(
+    panel: &Panel,
+    whole: &Area<'_>,
+    legend: Option<u32>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let ((mut x0, mut x1), (mut y0, mut y1)) = data_range(panel);
+    let (w, h) = whole.dim_in_pixel();
+    let lw = if panel.no_legend {
+        0
+    } else {
+        legend.unwrap_or_else(|| legend_width(panel, w))
+    };
+    let (area, legend_area) = whole.split_horizontally(w - lw);
     let area = &area;
-    draw_legend(panel, &legend_area)?;
+    if !panel.no_legend {
+        draw_legend(panel, &legend_area)?;
+    }
+    if panel.equal_aspect {
+        let pw = (w - lw).saturating_sub(2 * MARGIN + Y_LABELS);
+        let ph = h.saturating_sub(2 * MARGIN + X_LABELS + CAPTION);
+        ((x0, x1), (y0, y1)) = equalise((x0, x1), (y0, y1), (pw, ph));
+    }
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(&panel.title, ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70);
-    let clip = |y: f64| y.clamp(y0, y1);
-    let keep =
-        |s: &Series, x: f64, y: f64| !s.points_only || (x >= x0 && x <= x1 && y >= y0 && y <= y1);
-    if panel.log_y {
-        let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
-        let decades = (y1 / y0).log10();
-        let ylab = |v: &f64| {
-            if decades >= 1.0 {
-                decade_label(*v)
-            } else {
-                format!("{v:.3}")
-            }
-        };
-        let (xn, xlab) = x_axis(panel, x0, x1);
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(&panel.y_label)
-            .y_label_formatter(&ylab)
-            .x_labels(xn)
-            .x_label_formatter(&xlab)
-            .x_max_light_lines(if integer_x(panel) { 0 } else { 4 })
-            .draw()?;
-        for s in drawing_order(panel) {
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .filter(|p| p.1 > 0.0)
-                .map(|&(x, y)| (x, clip(y)))
-                .collect();
-            draw_series(&mut chart, s, pts)?;
-        }
+        .margin(MARGIN)
+        .x_label_area_size(X_LABELS)
+        .y_label_area_size(Y_LABELS);
+    let (xn, xlab) = x_axis(panel, x0, x1);
+    let xfmt: Fmt = if panel.log_x {
+        log_labels(x0, x1)
     } else {
-        let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
-        let (xn, xlab) = x_axis(panel, x0, x1);
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(&panel.y_label)
-            .x_labels(xn)
-            .x_label_formatter(&xlab)
-            .x_max_light_lines(if integer_x(panel) { 0 } else { 4 })
-            .draw()?;
-        for s in drawing_order(panel) {
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .filter(|&&(x, y)| keep(s, x, y))
-                .map(|&(x, y)| (x.clamp(x0, x1), clip(y)))
-                .collect();
-            draw_series(&mut chart, s, pts)?;
+        Box::new(xlab)
+    };
+    let yfmt: Fmt = if panel.log_y {
+        log_labels(y0, y1)
+    } else {
+        let tiny = 1e-9 * (y1 - y0).abs();
+        Box::new(move |v: &f64| {
+            let v = if v.abs() < tiny { 0.0 } else { *v };
+            let s = format!("{v}");
+            if s.len() <= 8 {
+                s
+            } else if v.abs() >= 1e-3 && v.abs() < 1e5 {
+                let s = format!("{v:.4}");
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                format!("{v:.2e}")
+            }
+        })
+    };
+    let ax = Axes {
+        xn,
+        xfmt,
+        yfmt,
+        ranges: ((x0, x1), (y0, y1)),
+    };
+    match (panel.log_x, panel.log_y) {
+        (false, false) => finish(panel, builder.build_cartesian_2d(x0..x1, y0..y1)?, ax),
+        (false, true) => finish(
+            panel,
+            builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?,
+            ax,
+        ),
+        (true, false) => finish(
+            panel,
+            builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)?,
+            ax,
+        ),
+        (true, true) => finish(
+            panel,
+            builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?,
+            ax,
+        ),
+    }
+}
+
+/// A panel's axes: the number of x labels, both formatters, the ranges.
+struct Axes {
+    xn: usize,
+    xfmt: Fmt,
+    yfmt: Fmt,
+    ranges: ((f64, f64), (f64, f64)),
+}
+
+/// Draws the mesh, the frame of the plotting area, the heat map or the
+/// series (the reference last) and the labels.
+fn finish<'a, X, Y>(
+    panel: &Panel,
+    mut chart: ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
+    ax: Axes,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>
+        + plotters::coord::ranged1d::ValueFormatter<f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>
+        + plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    let ((x0, x1), (y0, y1)) = ax.ranges;
+    let int = integer_x(panel);
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .x_labels(ax.xn)
+        .x_label_formatter(&ax.xfmt)
+        .y_label_formatter(&ax.yfmt)
+        .x_max_light_lines(if int { 0 } else { 4 })
+        .draw()?;
+    if let Some(h) = &panel.heat {
+        draw_heat(&mut chart, h)?;
+    }
+    let inside = |x: f64, y: f64| x >= x0 && x <= x1 && y >= y0 && y <= y1;
+    let usable = |x: f64, y: f64| (!panel.log_x || x > 0.0) && (!panel.log_y || y > 0.0);
+    for s in drawing_order(panel) {
+        if panel.break_outside && !s.points_only {
+            // One line per stretch inside the window, each with the
+            // neighbours that leave it (clamped onto the edge).
+            let mut run: Vec<(f64, f64)> = Vec::new();
+            let pts = &s.points;
+            for (k, &(x, y)) in pts.iter().enumerate() {
+                let near_inside = inside(x, y)
+                    || (k > 0 && inside(pts[k - 1].0, pts[k - 1].1))
+                    || pts.get(k + 1).is_some_and(|p| inside(p.0, p.1));
+                if near_inside && usable(x, y) {
+                    run.push((x.clamp(x0, x1), y.clamp(y0, y1)));
+                } else if !run.is_empty() {
+                    draw_series(&mut chart, s, std::mem::take(&mut run))?;
+                }
+            }
+            if !run.is_empty() {
+                draw_series(&mut chart, s, run)?;
+            }
+            continue;
+        }
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter(|&&(x, y)| usable(x, y) && (!s.points_only || inside(x, y)))
+            .map(|&(x, y)| (x.clamp(x0, x1), y.clamp(y0, y1)))
+            .collect();
+        draw_series(&mut chart, s, pts)?;
+    }
+    let font = ("sans-serif", 12).into_font();
+    for l in &panel.labels {
+        if inside(l.x, l.y) && usable(l.x, l.y) {
+            chart.draw_series(std::iter::once(Text::new(
+                l.text.clone(),
+                (l.x, l.y),
+                font.clone().color(&l.color),
+            )))?;
         }
     }
+    // The frame: the plotting area's edges (a clipped line lies on it).
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(x0, y0), (x1, y1)],
+        BLACK.stroke_width(1),
+    )))?;
+    Ok(())
+}
+
+/// The heat map's cells, each in the viridis colour of its log10 value.
+fn draw_heat<'a, X, Y>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, Cartesian2d<X, Y>>,
+    h: &Heat,
+) -> Result<(), Box<dyn std::error::Error>>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+{
+    let (lo, hi) = h.scale();
+    let cells = h.rows.iter().zip(&h.values).flat_map(|(&r, vals)| {
+        vals.iter().enumerate().filter_map(move |(j, &v)| {
+            let (a, b) = (*h.x_edges.get(j)?, *h.x_edges.get(j + 1)?);
+            let t = if v > 0.0 && v.is_finite() {
+                (v.log10() - lo) / (hi - lo)
+            } else {
+                0.0
+            };
+            Some(Rectangle::new(
+                [(a, r - 0.5), (b, r + 0.5)],
+                viridis(t).filled(),
+            ))
+        })
+    });
+    chart.draw_series(cells)?;
     Ok(())
 }
 
@@ -414,6 +727,10 @@ where
         )))?;
     }
     let style = color.stroke_width(s.width);
+    if s.points_only && s.cross {
+        chart.draw_series(pts.iter().map(|&p| Cross::new(p, 6, color.stroke_width(2))))?;
+        return Ok(());
+    }
     if s.points_only {
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
         return Ok(());
@@ -447,11 +764,16 @@ fn draw_legend(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error:
     let font = ("sans-serif", 13).into_font();
     let row = 20;
     let top = 40;
-    for (i, s) in panel.series.iter().enumerate() {
+    if let Some(h) = &panel.heat {
+        return draw_colour_bar(h, area);
+    }
+    for (i, s) in panel.series.iter().filter(|s| s.in_legend).enumerate() {
         let y = top + row * i as i32;
         let c = s.color;
         let st = c.stroke_width(s.width.min(3));
-        if s.points_only {
+        if s.points_only && s.cross {
+            area.draw(&Cross::new((14, y), 5, c.stroke_width(2)))?;
+        } else if s.points_only {
             area.draw(&Circle::new((14, y), 4, c.filled()))?;
         } else {
             match s.dash {
@@ -476,6 +798,36 @@ fn draw_legend(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error:
     Ok(())
 }
 
+/// The heat map's colour bar: a vertical gradient labelled at its decades.
+fn draw_colour_bar(h: &Heat, area: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
+    let (lo, hi) = h.scale();
+    let (_, height) = area.dim_in_pixel();
+    let (top, bottom) = (50i32, height as i32 - 60);
+    let steps = 64;
+    let span = (bottom - top).max(steps);
+    for k in 0..steps {
+        let y_a = bottom - span * k / steps;
+        let y_b = bottom - span * (k + 1) / steps;
+        let c = viridis((k as f64 + 0.5) / steps as f64);
+        area.draw(&Rectangle::new([(8, y_b), (28, y_a)], c.filled()))?;
+    }
+    area.draw(&Rectangle::new([(8, bottom - span), (28, bottom)], BLACK))?;
+    let font = ("sans-serif", 12).into_font();
+    let decades = (hi - lo).round() as i32;
+    let every = (decades / 8).max(1);
+    for d in (0..=decades).step_by(every as usize) {
+        let y = bottom - span * d / decades.max(1);
+        area.draw(&PathElement::new(vec![(28, y), (33, y)], BLACK))?;
+        area.draw(&Text::new(
+            decade_label(10f64.powi(lo as i32 + d)),
+            (36, y - 6),
+            font.clone(),
+        ))?;
+    }
+    area.draw(&Text::new(h.label.clone(), (2, top - 30), font))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -489,6 +841,7 @@ mod tests {
             log_y: false,
             y_range: None,
             x_range: None,
+            ..Default::default()
         }
     }
 

@@ -345,6 +345,198 @@ pub fn paper_rows(
     rows
 }
 
+/// The page's style: readable on screen, A4 landscape in print (the wide
+/// figures keep their text legible), no script anywhere.
+const STYLE: &str = "body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\
+table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:left;vertical-align:top}\
+th{background:#eee}figure{margin:1.5em 0}figcaption{font-size:0.95em;color:#444;max-width:1000px}\
+.svg svg{max-width:100%;height:auto}code{background:#f4f4f4;padding:0 3px}\
+.card{border:2px solid #0072B2;border-radius:6px;padding:0.5em 1.2em;margin:1em 0;background:#f7fbfe}\
+.card table{margin:0.5em 0}.card td:first-child{font-weight:bold;white-space:nowrap}.warn{color:#a33}\
+nav ol{columns:2;max-width:900px}\
+@page{size:A4 landscape;margin:12mm}\
+@media print{body{max-width:none;margin:0;padding:0;font-size:10pt}nav{break-after:page}\
+figure,.card,tr{break-inside:avoid}h2,h3{break-after:avoid}h2{break-before:page}.card h2,nav h2{break-before:auto}\
+.svg svg{max-width:100%;max-height:165mm;width:auto;height:auto}a{color:inherit;text-decoration:none}}";
+
+/// The report's sections in the paper's order, as `(anchor, title)`.
+fn sections(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    figures: &[Figure],
+) -> Vec<(&'static str, String)> {
+    let has = |ids: &[&str]| figures.iter().any(|f| ids.contains(&f.id.as_str()));
+    let known = [
+        "fig4", "fig5", "inputs", "errors", "poles", "bode", "nyquist", "fig6", "fig7", "fig8",
+        "fig9", "fig10", "fig11",
+    ];
+    let mut v = vec![
+        ("summary", "Summary".to_string()),
+        ("settings", "Settings (Section 5.1)".into()),
+    ];
+    if loaded.paper {
+        v.push(("paper", "Paper vs this run".into()));
+    }
+    v.push(("learning", "Learning (Section 5.2, Figs. 4-5)".into()));
+    let _ = res;
+    v.push((
+        "controllers",
+        "Learned controllers (Section 5.2, Fig. 6)".into(),
+    ));
+    if has(&["fig7", "fig8", "fig9"]) {
+        v.push(("robustness", "Robustness (Section 5.2, Figs. 7-9)".into()));
+    }
+    if has(&["fig10", "fig11"]) {
+        v.push(("comparison", "Comparison (Section 5.3, Figs. 10-11)".into()));
+    }
+    if figures.iter().any(|f| !known.contains(&f.id.as_str())) {
+        v.push(("other", "Other figures".into()));
+    }
+    v
+}
+
+/// Places the figures named `ids` not placed yet, in the run's order.
+fn place(h: &mut String, figures: &[Figure], placed: &mut [bool], ids: &[&str]) {
+    for (f, done) in figures.iter().zip(placed.iter_mut()) {
+        if !*done && ids.contains(&f.id.as_str()) {
+            figure(h, f);
+            *done = true;
+        }
+    }
+}
+
+/// One figure with its caption and its data files.
+fn figure(h: &mut String, f: &Figure) {
+    let _ = writeln!(
+        h,
+        "<figure id=\"{}\"><div class=\"svg\">{}</div><figcaption>{} Data: {}.</figcaption></figure>",
+        f.id,
+        f.svg.trim_start_matches(|c| c != '<'),
+        esc(&f.caption),
+        f.files
+            .iter()
+            .map(|x| format!("<code>{}</code>", esc(x)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+}
+
+/// The summary card: what was run, how well learning tracked, whether
+/// convergence is guaranteed, the controller to deploy and every warning.
+fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
+    let exp = &loaded.experiment;
+    let a = &res.analysis;
+    let rmse = res.solution.rmse();
+    let (first, last) = (rmse[0], *rmse.last().expect("trial 0"));
+    let out_unit = &loaded.units.output;
+    h.push_str("<section class=\"card\" id=\"summary\"><h2>Summary</h2>\n<table>\n");
+    let mut kv = |k: &str, v: String| row(h, &[k.to_string(), v]);
+    kv(
+        "run",
+        format!(
+            "{}: {} trials of N = {} samples (Ts = {} {}) on {}",
+            loaded.name,
+            exp.trials,
+            a.n,
+            exp.nominal.ts(),
+            loaded.units.time,
+            loaded.model_description
+        ),
+    );
+    kv(
+        "RMSE",
+        format!(
+            "{} {out_unit} in trial 0, {} {out_unit} in trial {} ({:.1}x lower)",
+            fmt_opt(Some(first)),
+            fmt_opt(Some(last)),
+            rmse.len() - 1,
+            first / last
+        ),
+    );
+    kv(
+        "convergence (beta, (4.6))",
+        match a.beta {
+            Some(b) if b < 1.0 => {
+                format!("beta = {b:.6} < 1: Theorem 4.1 guarantees monotone convergence")
+            }
+            Some(b) => format!("beta = {b:.6} >= 1: Theorem 4.1 does not apply"),
+            None => format!(
+                "not computed (N = {} above the dense limit; backend {})",
+                a.n,
+                a.backend.name()
+            ),
+        },
+    );
+    let r = &res.recommended;
+    let m = &r.analysis.margins;
+    let stable = r.analysis.stable();
+    kv(
+        "recommended PID",
+        format!(
+            "{}: Kp = {:.5}, Ki = {:.5}, Kd = {:.5}",
+            r.id.label(),
+            r.gains.kp,
+            r.gains.ki,
+            r.gains.kd
+        ),
+    );
+    kv(
+        "its loop",
+        format!(
+            "largest pole |z| = {} ({}), gain margin {}, phase margin {} deg, Ms {}",
+            fmt_radius(r.analysis.max_pole_radius),
+            stability(r.analysis.max_pole_radius),
+            if stable {
+                fmt_opt(m.gain_margin)
+            } else {
+                "—".into()
+            },
+            if stable {
+                fmt_opt(m.phase_margin_deg)
+            } else {
+                "—".into()
+            },
+            if stable {
+                format!("{:.4}", m.sensitivity_peak)
+            } else {
+                "—".into()
+            }
+        ),
+    );
+    kv(
+        "known task without feedforward",
+        format!(
+            "RMSE {} {out_unit} (initial PID {} {out_unit})",
+            fmt_opt(r.known_task_rmse),
+            fmt_opt(r.initial_pid_known_task_rmse)
+        ),
+    );
+    if let Some(two) = &res.two_dof {
+        kv(
+            "learned 2-DOF (PID + F)",
+            format!(
+                "known-task RMSE {} {out_unit} through the model",
+                fmt_opt(two.known_task_rmse)
+            ),
+        );
+    }
+    h.push_str("</table>\n");
+    let mut warnings: Vec<&String> = r.warnings.iter().chain(&res.transfer_warnings).collect();
+    if let Some(Ok(f)) = &res.feedforward {
+        warnings.extend(&f.warnings);
+    }
+    if warnings.is_empty() {
+        h.push_str("<p>No warnings.</p>\n");
+    } else {
+        h.push_str("<p><b>Warnings</b></p><ul class=\"warn\">\n");
+        for w in warnings {
+            let _ = writeln!(h, "<li>{}</li>", esc(w));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("</section>\n");
+}
+
 pub fn render(
     loaded: &Loaded,
     res: &ExperimentResult,
@@ -355,17 +547,21 @@ pub fn render(
     let title = format!("fbilc report: {}", esc(&loaded.name));
     let _ = write!(
         h,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\n<style>\
-         body{{font-family:sans-serif;max-width:1900px;margin:2em auto;padding:0 1em;color:#222}}\
-         table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:4px 8px;text-align:left;vertical-align:top}}\
-         th{{background:#eee}}figure{{margin:1.5em 0}}figcaption{{font-size:0.95em;color:#444;max-width:900px}}\
-         .svg svg{{max-width:100%;height:auto}}code{{background:#f4f4f4;padding:0 3px}}</style></head><body>\n\
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{title}</title>\n<style>{STYLE}</style></head><body>\n\
          <h1>{title}</h1>\n<p>{}</p>\n",
         esc(&loaded.description)
     );
+    summary_card(&mut h, loaded, res);
+    let sections = sections(loaded, res, figures);
+    h.push_str("<nav><h2>Contents</h2><ol>\n");
+    for (id, name) in &sections {
+        let _ = writeln!(h, "<li><a href=\"#{id}\">{}</a></li>", esc(name));
+    }
+    h.push_str("</ol></nav>\n");
+    let mut placed = vec![false; figures.len()];
     let exp = &loaded.experiment;
     let a = &res.analysis;
-    h.push_str("<h2>Settings</h2>\n<table>\n");
+    h.push_str("<h2 id=\"settings\">Settings (Section 5.1)</h2>\n<table>\n");
     row(
         &mut h,
         &["model (learner)".into(), loaded.model_description.clone()],
@@ -426,15 +622,30 @@ pub fn render(
     h.push_str("</table>\n");
 
     if loaded.paper {
-        h.push_str("<h2>Paper vs this run</h2>\n<table>\n<tr><th>quantity</th><th>paper</th><th>this run</th><th>verdict</th></tr>\n");
+        h.push_str("<h2 id=\"paper\">Paper vs this run</h2>\n<table>\n<tr><th>quantity</th><th>paper</th><th>this run</th><th>verdict</th></tr>\n");
         for r in paper_rows(loaded, res, studies) {
             row(&mut h, &r);
         }
         h.push_str("</table>\n");
     }
 
+    h.push_str(
+        "<h2 id=\"learning\">Learning (Section 5.2, Figs. 4-5)</h2>\n<p>The PID loop with NOILC's feedforward, \
+         trial by trial: the outputs, the RMSE, the inputs the drive applied and the error over trials and time.</p>\n",
+    );
+    place(
+        &mut h,
+        figures,
+        &mut placed,
+        &["fig4", "fig5", "inputs", "errors"],
+    );
+
+    h.push_str(
+        "<h2 id=\"controllers\">Learned controllers (Section 5.2, Fig. 6)</h2>\n<p>The PIDs fitted to the converged \
+         trial (Algorithm 2), the baselines' PIDs, their loops and every controller on every task.</p>\n",
+    );
     if !res.controllers.is_empty() {
-        h.push_str("<h2>Controllers</h2>\n<p>Every PID run on the tasks, analysed on the actual plant. \
+        h.push_str("<h3>Controllers</h3>\n<p>Every PID run on the tasks, analysed on the actual plant. \
             Margins follow python-control's convention (the crossing closest to instability; a gain margin below 1 \
             is a lower gain margin of a conditionally stable loop). <code>model_based_best</code> is a model-based \
             reference (it minimises the known task's RMSE by simulation under the same constraint), not a learned PID.</p>\n\
@@ -476,7 +687,7 @@ pub fn render(
             let ff = &f.feedforward;
             let _ = write!(
                 h,
-                "<h2>Learned 2-DOF controller</h2>\n<p>The recommended PID <code>{}</code> with a reference \
+                "<h3>Learned 2-DOF controller</h3>\n<p>The recommended PID <code>{}</code> with a reference \
                  feedforward F fitted to the learned trial's own data (no model; docs/transfer.md): \
                  <code>u = F(y_d) + C (y_d − y)</code>.</p>\n<table>\n",
                 esc(&two.pid_id.key())
@@ -535,13 +746,14 @@ pub fn render(
         (Some(Err(e)), _) => {
             let _ = writeln!(
                 h,
-                "<h2>Learned 2-DOF controller</h2>\n<p>No learned feedforward: {}</p>",
+                "<h3>Learned 2-DOF controller</h3>\n<p>No learned feedforward: {}</p>",
                 esc(&e.to_string())
             );
         }
         _ => {}
     }
-    h.push_str("<h2>Tasks</h2>\n<p>Every controller run on every task: a PID alone with no feedforward (3.21), \
+    place(&mut h, figures, &mut placed, &["poles", "bode", "nyquist"]);
+    h.push_str("<h3>Tasks</h3>\n<p>Every controller run on every task: a PID alone with no feedforward (3.21), \
         the 2-DOF controllers with their feedforward on the task's reference, and NOILC relearned on the task itself \
         (what relearning would reach).</p>\n<table>\n<tr><th>task</th><th>controller</th><th>RMSE (whole run)</th><th>RMSE (new part)</th><th>largest pole |z|</th><th>diverged</th></tr>\n");
     for t in &res.tasks {
@@ -580,16 +792,33 @@ pub fn render(
             );
         }
     }
-    h.push_str("</table>\n<h2>Figures</h2>\n");
-    for f in figures {
-        let _ = writeln!(
-            h,
-            "<figure id=\"{}\"><div class=\"svg\">{}</div><figcaption>{} Data: {}.</figcaption></figure>",
-            f.id,
-            f.svg.trim_start_matches(|c| c != '<'),
-            esc(&f.caption),
-            f.files.iter().map(|x| format!("<code>{}</code>", esc(x))).collect::<Vec<_>>().join(", ")
+    h.push_str("</table>\n");
+    place(&mut h, figures, &mut placed, &["fig6"]);
+    let robust = ["fig7", "fig8", "fig9"];
+    if figures.iter().any(|f| robust.contains(&f.id.as_str())) {
+        h.push_str(
+            "<h2 id=\"robustness\">Robustness (Section 5.2, Figs. 7-9)</h2>\n<p>Measurement noise, a step \
+             disturbance during a trial, and model uncertainty, each over seeded runs.</p>\n",
         );
+        place(&mut h, figures, &mut placed, &robust);
+    }
+    let comparison = ["fig10", "fig11"];
+    if figures.iter().any(|f| comparison.contains(&f.id.as_str())) {
+        h.push_str(
+            "<h2 id=\"comparison\">Comparison (Section 5.3, Figs. 10-11)</h2>\n<p>The proposed method against \
+             norm-optimal PID-type ILC, IFT and DL-IFT from the same initial PID.</p>\n",
+        );
+        place(&mut h, figures, &mut placed, &comparison);
+    }
+    let rest: Vec<&str> = figures
+        .iter()
+        .zip(&placed)
+        .filter(|(_, p)| !**p)
+        .map(|(f, _)| f.id.as_str())
+        .collect();
+    if !rest.is_empty() {
+        h.push_str("<h2 id=\"other\">Other figures</h2>\n");
+        place(&mut h, figures, &mut placed, &rest);
     }
     h.push_str("<p>Generated by fbilc ");
     h.push_str(env!("CARGO_PKG_VERSION"));

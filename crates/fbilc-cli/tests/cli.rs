@@ -1,5 +1,7 @@
 //! End-to-end tests of the `fbilc` binary.
 
+mod common;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -46,7 +48,12 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
         "fig8_rmse.csv",
         "fig9.svg",
         "fig9.csv",
-        "controllers.svg",
+        "poles.svg",
+        "bode.svg",
+        "nyquist.svg",
+        "nyquist.csv",
+        "errors.svg",
+        "errors.csv",
         "fig10.svg",
         "fig10.csv",
         "fig11.svg",
@@ -73,6 +80,9 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
             .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
         assert!(min <= lo && max >= hi, "{f}: ticks {min}..{max}");
     }
+    // Every figure read back from its SVG: ranges cover every series that
+    // did not diverge, no two series look alike.
+    assert_eq!(common::svg::check_dir(dir.path()), 11);
     let s = read_json(&dir.path().join("summary.json"));
     let rmse = s["nominal"]["rmse"].as_array().unwrap();
     assert_eq!(rmse.len(), 21, "trials 0..=20");
@@ -100,10 +110,20 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     let report = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
     assert!(report.contains("Paper vs this run"));
+    // The summary card and the contents come first, the sections follow
+    // the paper's order, and nothing needs a script.
+    let at = |s: &str| report.find(s).unwrap_or_else(|| panic!("{s} missing"));
+    assert!(at("id=\"summary\"") < at("<nav>"));
+    assert!(at("<nav>") < at("id=\"settings\""));
+    assert!(at("id=\"fig5\"") < at("id=\"fig6\""));
+    assert!(at("id=\"fig6\"") < at("id=\"fig7\""));
+    assert!(at("id=\"fig9\"") < at("id=\"fig10\""));
+    assert!(!report.contains("<script"));
+    assert!(report.contains("@page{size:A4"));
     assert_eq!(
         report.matches("<svg").count(),
-        10,
-        "nine figures and the inputs"
+        13,
+        "figures 4-11, inputs, errors, poles, Bode and Nyquist"
     );
     // Section 5.3: every method's course, ZN not defined on (5.3) (critical pole at z = -1).
     let cmp = &s["comparison"];
@@ -591,5 +611,55 @@ fn long_trial_runs_in_linear_memory() {
     assert!(
         known["learned_constrained"]["rmse"].as_f64().unwrap()
             < known["initial_pid"]["rmse"].as_f64().unwrap()
+    );
+}
+
+/// The figure checker itself: it sees a clipped line and two legend
+/// entries that look alike, and passes a correct figure.
+#[test]
+fn the_figure_checker_sees_clipping_and_look_alikes() {
+    use fbilc_cli::plot::{render, Panel, Series, BLUE, RED};
+    let panel = |y_range| Panel {
+        title: "t".into(),
+        x_label: "x".into(),
+        y_label: "y".into(),
+        series: vec![
+            Series::line("a", vec![(0.0, 0.0), (1.0, 5.0), (2.0, 1.0)], BLUE),
+            Series::line("b", vec![(0.0, 1.0), (2.0, 2.0)], RED).dashed(),
+        ],
+        y_range,
+        ..Default::default()
+    };
+    let good = render(&[panel(None)], 1, (600, 400)).unwrap();
+    assert_eq!(common::svg::check("good", &good), Vec::<String>::new());
+    let clipped = render(&[panel(Some((0.0, 2.0)))], 1, (600, 400)).unwrap();
+    let p = common::svg::check("clipped", &clipped);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with("clipped panel 0: a #0072B2 line reaches the frame's edge"),
+        "{p:?}"
+    );
+    // Recolour b's dashes blue: the legend now has two blue dashed... no:
+    // one blue solid and one blue dashed (distinct); make b solid blue too.
+    let alike = good.replace("#D55E00", "#0072B2");
+    let legend = common::svg::parse(&alike).legend(0);
+    assert_eq!(legend.len(), 2, "{legend:?}");
+    let solid_b = render(
+        &[Panel {
+            series: vec![
+                Series::line("a", vec![(0.0, 0.0), (2.0, 1.0)], BLUE),
+                Series::line("b", vec![(0.0, 1.0), (2.0, 2.0)], RED),
+            ],
+            ..panel(None)
+        }],
+        1,
+        (600, 400),
+    )
+    .unwrap()
+    .replace("#D55E00", "#0072B2");
+    let p = common::svg::check("alike", &solid_b);
+    assert_eq!(
+        p,
+        vec!["alike panel 0: `a` and `b` look alike (#0072B2 Solid)".to_string()]
     );
 }

@@ -35,6 +35,17 @@ fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
         r["known_task_rmse"].as_f64().unwrap() < r["initial_pid_known_task_rmse"].as_f64().unwrap()
     );
     assert_eq!(r["key"], "learned_constrained");
+    // A user's own run's figures read back: ranges and looks (issue 14).
+    assert_eq!(common::svg::check_dir(out.path()), 6);
+    // The paper's figure numbers are the paper's: not on a user's run.
+    let report = fs::read_to_string(out.path().join("report.html")).unwrap();
+    assert!(
+        !report.contains("Fig. 4"),
+        "paper numbering in a user's report"
+    );
+    assert!(!fs::read_to_string(out.path().join("fig5.svg"))
+        .unwrap()
+        .contains("Fig. 5"));
     let ev = &s_["learned_pid_evaluation"];
     assert!(
         ev["learned_literal"]["known_task_rmse"].is_null(),

@@ -33,16 +33,6 @@ fn pts(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
     t.iter().copied().zip(y.iter().copied()).collect()
 }
 
-fn y_range(y: &[f64]) -> (f64, f64) {
-    let (lo, hi) = y
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
-    let pad = 0.3 * (hi - lo).max(1.0);
-    (lo - pad, hi + pad)
-}
-
 fn write(dir: &Path, name: &str, svg: &str) -> Result<()> {
     crate::figures::write_svg(dir, name, svg)
 }
@@ -151,6 +141,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                     log_y: true,
                     y_range: None,
                     x_range: None,
+                    ..Default::default()
                 },
                 Panel {
                     title: "Fig. 7b: outputs under noise (run 0)".into(),
@@ -158,8 +149,9 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                     y_label: units.y(),
                     series: outputs,
                     log_y: false,
-                    y_range: Some(y_range(&last.y_d)),
+                    y_range: None,
                     x_range: None,
+                    ..Default::default()
                 },
             ],
             2,
@@ -226,6 +218,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                     log_y: false,
                     y_range: None,
                     x_range: None,
+                    ..Default::default()
                 },
                 Panel {
                     title: "Fig. 8b: RMSE per trial".into(),
@@ -237,6 +230,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                     log_y: true,
                     y_range: None,
                     x_range: None,
+                    ..Default::default()
                 },
             ],
             2,
@@ -301,6 +295,7 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
                 log_y: true,
                 y_range: None,
                 x_range: None,
+                ..Default::default()
             }],
             1,
             (820, 520),
