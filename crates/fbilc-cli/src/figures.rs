@@ -361,38 +361,43 @@ pub fn fig10(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
             row
         }),
     )?;
+    // IFT and DL-IFT keep their controllers' looks (figures::style_of);
+    // the two ILCs are learning curves, not PIDs: blue (the proposed
+    // method, as its constrained fit) and olive.
+    let look = |n: &str| match n {
+        "IFT" => style_of(&ControllerId::Ift, res),
+        "DL-IFT (2-DOF IFT)" => style_of(&ControllerId::DlIft, res),
+        "norm-optimal PID-type ILC" => (plot::OLIVE, Dash::Solid),
+        _ => (plot::BLUE, Dash::Solid),
+    };
+    let curve = |n: &str, pts: Vec<(f64, f64)>| {
+        let (c, d) = look(n);
+        Series::line(n, pts, c).styled(d).with_markers()
+    };
     let per_trial = methods
         .iter()
-        .enumerate()
-        .map(|(i, (n, m))| {
-            Series::line(
-                *n,
+        .map(|(n, m)| {
+            curve(
+                n,
                 m.rmse
                     .iter()
                     .enumerate()
                     .map(|(k, r)| (k as f64, *r))
                     .collect(),
-                plot::nth_style(i + 1).0,
             )
-            .styled(plot::nth_style(i + 1).1)
-            .with_markers()
         })
         .collect();
     let per_exp = methods
         .iter()
-        .enumerate()
-        .map(|(i, (n, m))| {
-            Series::line(
-                *n,
+        .map(|(n, m)| {
+            curve(
+                n,
                 m.experiments
                     .iter()
                     .zip(&m.rmse)
                     .map(|(e, r)| (*e as f64, *r))
                     .collect(),
-                plot::nth_style(i + 1).0,
             )
-            .styled(plot::nth_style(i + 1).1)
-            .with_markers()
         })
         .collect();
     let svg = plot::render(

@@ -790,10 +790,10 @@ fn draw_legend(panel: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error:
                 }
             }
             if s.diverged {
-                area.draw(&Cross::new((30, y), 5, c.stroke_width(2)))?;
+                area.draw(&Cross::new((31, y), 4, c.stroke_width(2)))?;
             }
         }
-        area.draw(&Text::new(s.name.clone(), (38, y - 7), font.clone()))?;
+        area.draw(&Text::new(s.name.clone(), (40, y - 7), font.clone()))?;
     }
     Ok(())
 }
