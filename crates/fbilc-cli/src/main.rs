@@ -416,7 +416,10 @@ fn print_analysis(res: &ExperimentResult, units: &config::Units) {
     );
     match a.beta {
         Some(b) => say!("  convergence factor beta (4.27) = {b:.6}"),
-        None => say!("  convergence factor beta (4.27): not computed on this path"),
+        None => say!("  convergence factor beta (4.27): not computed"),
+    }
+    for note in &a.notes {
+        say!("  note: {note}");
     }
     if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
         warn!(

@@ -135,7 +135,8 @@ pub struct Nominal {
     pub uff_norm: Vec<f64>,
     /// Cost (3.1) per trial.
     pub cost: Vec<f64>,
-    /// null when not computed (Riccati backend, or N above the dense limits).
+    /// By eigenvalue counting at any N on either backend (scalar R); null
+    /// only when it could not be computed, with why in `spectral_notes`.
     pub beta: Option<f64>,
     pub beta_below_one: Option<bool>,
     pub initial_max_pole_radius: f64,
@@ -144,6 +145,9 @@ pub struct Nominal {
     /// The relative degree the lifted window is shifted by (1: no shift).
     pub relative_degree: usize,
     pub cond_gd: Option<f64>,
+    /// Why `beta` or `cond_gd` is null, or how it was computed when not by
+    /// counting (fbilc::inertia).
+    pub spectral_notes: Vec<String>,
     /// `dense` or `riccati`.
     pub backend: &'static str,
 }
@@ -578,6 +582,7 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
         g1: a.g1,
         relative_degree: a.relative_degree,
         cond_gd: a.cond_gd,
+        spectral_notes: a.notes.clone(),
         backend: a.backend.name(),
     }
 }

@@ -578,7 +578,14 @@ fn riccati_backend_reproduces_the_dense_run() {
         read_json(&b.path().join("summary.json")),
     );
     assert_eq!(sb["nominal"]["backend"], "riccati");
-    assert_eq!(sb["nominal"]["beta"], Value::Null);
+    // beta and cond(G_d) are counted on either backend (issue 15): the same.
+    for key in ["beta", "cond_gd"] {
+        let (x, y) = (
+            sa["nominal"][key].as_f64().unwrap(),
+            sb["nominal"][key].as_f64().unwrap(),
+        );
+        assert_eq!(x, y, "{key}");
+    }
     for k in 0..6 {
         let (x, y) = (
             sa["nominal"]["rmse"][k].as_f64().unwrap(),
@@ -601,6 +608,10 @@ fn long_trial_runs_in_linear_memory() {
     assert!(out.status.success(), "{}", stderr(&out));
     let s = read_json(&dir.path().join("summary.json"));
     assert_eq!(s["settings"]["n"], 1_000_000);
+    // beta and cond(G_d) at N = 10^6 by counting (issue 15).
+    let beta = s["nominal"]["beta"].as_f64().unwrap();
+    assert!(beta > 0.0 && beta < 1.0, "{beta}");
+    assert!(s["nominal"]["cond_gd"].as_f64().unwrap() >= 1.0);
     let rmse = s["nominal"]["rmse"].as_array().unwrap();
     assert_eq!(rmse.len(), 21);
     assert!(rmse[20].as_f64().unwrap() < 0.01 * rmse[0].as_f64().unwrap());

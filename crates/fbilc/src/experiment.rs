@@ -351,12 +351,18 @@ pub struct LoopAnalysis {
     /// The relative degree `r` the lifted window is shifted by (1 for the
     /// paper's motor; see [`crate::lifted`]).
     pub relative_degree: usize,
-    /// 2-norm condition number of `G_d` (an SVD): computed on the dense path
-    /// for `N <= COND_GD_MAX_N` (a dense SVD), else `None`.
+    /// 2-norm condition number of `G_d`, at any `N` on either backend by
+    /// counting eigenvalues ([`crate::inertia`], `O(N n^3)`, bracketed to
+    /// 1e-13 relative); `None` when `G_d` is singular to working precision
+    /// (the reason is in `notes`).
     pub cond_gd: Option<f64>,
-    /// Convergence factor (4.6)/(4.27) (a symmetric eigensolve of `M`):
-    /// computed on the dense path for `N <= BETA_MAX_N`, else `None`.
+    /// Convergence factor (4.6)/(4.27): for a scalar `R` by counting, at any
+    /// `N` on either backend; for a non-scalar `R` the dense `||M^{-1} R||`
+    /// (an SVD, dense backend, `N <= BETA_MAX_N`); else `None` (see `notes`).
     pub beta: Option<f64>,
+    /// Why `beta` or `cond_gd` is missing, or how it was computed when not
+    /// by counting.
+    pub notes: Vec<String>,
     /// Lifted trial length.
     pub n: usize,
     /// The NOILC backend in use.
@@ -574,21 +580,30 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
     let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?;
     let relative_degree = learner.relative_degree();
     let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
-    let (backend, cond_gd, beta) = match &learner {
-        NoilcLearner::Dense(l) => (
-            Backend::Dense,
-            if n <= COND_GD_MAX_N {
-                Some(l.lifted().condition_number()?)
-            } else {
-                None
-            },
-            if n <= BETA_MAX_N {
-                Some(l.beta()?)
-            } else {
-                None
-            },
-        ),
-        NoilcLearner::Riccati(_) => (Backend::Riccati, None, None),
+    let backend = match &learner {
+        NoilcLearner::Dense(_) => Backend::Dense,
+        NoilcLearner::Riccati(_) => Backend::Riccati,
+    };
+    let spectrum = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?
+        .spectrum(&exp.weights, crate::inertia::TOL);
+    let mut notes = Vec::new();
+    let cond_gd = match spectrum.cond {
+        Ok(b) => Some(b.value()),
+        Err(why) => {
+            notes.push(format!("cond(G_d) not computed: {why}"));
+            None
+        }
+    };
+    let beta = match (spectrum.beta, &learner) {
+        (Ok(b), _) => Some(b.value()),
+        (Err(_), NoilcLearner::Dense(l)) if n <= BETA_MAX_N => {
+            notes.push("beta = ||M^-1 R|| from a dense SVD (R is not a scalar)".into());
+            Some(l.beta()?)
+        }
+        (Err(why), _) => {
+            notes.push(format!("beta not computed: {why}"));
+            None
+        }
     };
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     Ok((
@@ -600,6 +615,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             relative_degree,
             cond_gd,
             beta,
+            notes,
             n,
             backend,
         },

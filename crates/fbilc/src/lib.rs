@@ -56,6 +56,7 @@ pub mod experiment;
 pub mod feedforward;
 pub mod fit;
 pub mod freq;
+pub mod inertia;
 pub mod learn;
 pub mod lifted;
 pub mod model;
