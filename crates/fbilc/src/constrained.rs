@@ -295,7 +295,7 @@ pub fn constrained_minimum(
 ) -> Result<ConstrainedPid> {
     constraints.check()?;
     center.check()?;
-    let freq = PlantResponse::new(plant);
+    let freq = PlantResponse::shared(plant);
     let feasible = |g: PidGains| assess(plant, &freq, g, constraints).violation == 0.0;
     let finish = |g: PidGains,
                   objective_value: f64,

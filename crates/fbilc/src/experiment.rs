@@ -820,7 +820,16 @@ fn transfer_warnings(tasks: &[TaskResult], pid: ControllerId) -> Vec<String> {
 /// with the experiment's loop, weights and backend.
 fn relearn(exp: &Experiment, y_d: &[f64], new_from: Option<usize>) -> Result<Relearned> {
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
-    let learner = build_learner(exp.backend, &nominal, y_d, &exp.weights, exp.memory_budget)?;
+    // What relearning would reach, not the paper's lifted form: the
+    // linear-time backend when the weights allow (equal to the dense update
+    // to 1e-9, crate::riccati), so a long task costs O(N n^2) per trial.
+    let learner = build_learner(
+        Backend::Auto,
+        &nominal,
+        y_d,
+        &exp.weights,
+        exp.memory_budget,
+    )?;
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     let mut plant = SimulatedPlant::new(actual, y_d.to_vec())?;
     let sol = run_ilc(

@@ -78,6 +78,29 @@ impl PlantResponse {
         }
     }
 
+    /// The response of `plant`, memoised per thread (the last few plants):
+    /// an experiment analyses many PIDs on one plant, and each analysis
+    /// would otherwise evaluate `H` on the 4000-point grid again. A pure
+    /// function of the plant, so the memo never changes a result.
+    pub fn shared(plant: &DiscreteSs) -> std::rc::Rc<PlantResponse> {
+        thread_local! {
+            static MEMO: std::cell::RefCell<Vec<std::rc::Rc<PlantResponse>>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        MEMO.with(|m| {
+            let mut m = m.borrow_mut();
+            if let Some(r) = m.iter().find(|r| r.plant == *plant) {
+                return r.clone();
+            }
+            let r = std::rc::Rc::new(PlantResponse::new(plant));
+            if m.len() >= 8 {
+                m.remove(0);
+            }
+            m.push(r.clone());
+            r
+        })
+    }
+
     /// Margins of `H C(gains)`; see [`margins`].
     pub fn margins(&self, gains: PidGains) -> Result<Margins> {
         gains.check()?;
@@ -150,24 +173,67 @@ pub fn bode(plant: &DiscreteSs, gains: PidGains, omega: &[f64]) -> Bode {
     }
 }
 
+/// A root of `f` in `[lo, hi]` (a sign change) by the Illinois variant of
+/// regula falsi, with a bisection step whenever the bracket fails to halve:
+/// superlinear on the smooth `Im L` and `|L| - 1`, never slower than
+/// bisection. Stops at 1e-14 relative width.
 fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    let mut flo = f(lo);
-    for _ in 0..80 {
-        let mid = 0.5 * (lo + hi);
-        let fm = f(mid);
-        if (fm < 0.0) == (flo < 0.0) {
-            lo = mid;
-            flo = fm;
-        } else {
-            hi = mid;
+    let (mut flo, mut fhi) = (f(lo), f(hi));
+    if flo == 0.0 {
+        return lo;
+    }
+    if fhi == 0.0 || (flo < 0.0) == (fhi < 0.0) {
+        return hi;
+    }
+    let mut side = 0i8;
+    let mut width = hi - lo;
+    for _ in 0..100 {
+        if hi - lo <= 1e-14 * hi.abs() {
+            break;
         }
+        let mut x = lo + flo * (hi - lo) / (flo - fhi);
+        if !(x > lo && x < hi) {
+            x = 0.5 * (lo + hi);
+        }
+        let fx = f(x);
+        if fx == 0.0 {
+            return x;
+        }
+        if (fx < 0.0) == (flo < 0.0) {
+            lo = x;
+            flo = fx;
+            if side == -1 {
+                fhi *= 0.5;
+            }
+            side = -1;
+        } else {
+            hi = x;
+            fhi = fx;
+            if side == 1 {
+                flo *= 0.5;
+            }
+            side = 1;
+        }
+        if hi - lo > 0.5 * width {
+            let m = 0.5 * (lo + hi);
+            let fm = f(m);
+            if (fm < 0.0) == (flo < 0.0) {
+                lo = m;
+                flo = fm;
+            } else {
+                hi = m;
+                fhi = fm;
+            }
+            side = 0;
+        }
+        width = hi - lo;
     }
     0.5 * (lo + hi)
 }
 
 /// Gain and phase margins and `Ms` of `L = H C(theta)`.
 pub fn margins(plant: &DiscreteSs, gains: PidGains) -> Result<Margins> {
-    PlantResponse::new(plant).margins(gains)
+    PlantResponse::shared(plant).margins(gains)
 }
 
 fn margins_from(plant: &DiscreteSs, gains: PidGains, omega: &[f64], l: &[c64]) -> Result<Margins> {
@@ -217,8 +283,10 @@ fn margins_from(plant: &DiscreteSs, gains: PidGains, omega: &[f64], l: &[c64]) -
         omega[kmax.saturating_sub(1)],
         omega[(kmax + 1).min(omega.len() - 1)],
     );
+    // 26 golden steps shrink the grid cell (0.23 % wide) to 8e-9 relative;
+    // Ms is flat at its peak, so its value is then exact to ~1e-16.
     let phi = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..60 {
+    for _ in 0..26 {
         let c = b - phi * (b - a);
         let d = a + phi * (b - a);
         if s(lg(c)) > s(lg(d)) {

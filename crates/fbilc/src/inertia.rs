@@ -211,8 +211,24 @@ impl LiftedSs {
     /// `Q >= 0` and `S` (the norm `||M^{-1} R||` of a non-scalar `R` is not a
     /// single eigenvalue); `cond` needs nothing but `G_d`.
     pub fn spectrum(&self, w: &crate::noilc::NoilcWeights, tol: f64) -> LoopSpectrum {
+        // The three searches are independent: run them side by side.
+        let (beta, cond) = rayon::join(
+            || self.beta(w, tol),
+            || self.condition_number(tol).map_err(|e| e.to_string()),
+        );
+        LoopSpectrum { beta, cond }
+    }
+
+    /// `beta = r / lambda_min(G^T Q G + R + S)` (4.6)/(4.27) for a scalar
+    /// `R = r I` and diagonal `Q >= 0`, `S`, bracketed to `tol`; otherwise
+    /// why it cannot be counted.
+    pub fn beta(
+        &self,
+        w: &crate::noilc::NoilcWeights,
+        tol: f64,
+    ) -> std::result::Result<Bracket, String> {
         let n = self.n;
-        let beta = || match (w.r.as_scalar(), w.q.diagonal(n), w.s.diagonal(n)) {
+        match (w.r.as_scalar(), w.q.diagonal(n), w.s.diagonal(n)) {
             (Some(r), Some(q), Some(s)) => {
                 let rho: Vec<f64> = s.iter().map(|s| r + s).collect();
                 self.smallest(Diag::PerSample(&q), Diag::PerSample(&rho), tol)
@@ -227,12 +243,7 @@ impl LiftedSs {
                 Err("R is not a scalar: beta = ||M^-1 R|| needs the dense backend".into())
             }
             _ => Err("Q or S is a dense matrix: beta needs the dense backend".into()),
-        };
-        // The three searches are independent: run them side by side.
-        let (beta, cond) = rayon::join(beta, || {
-            self.condition_number(tol).map_err(|e| e.to_string())
-        });
-        LoopSpectrum { beta, cond }
+        }
     }
 
     /// Number of states.
@@ -258,6 +269,27 @@ impl LiftedSs {
             d: 1.0 / self.d,
             n: self.n,
         })
+    }
+
+    /// The first `N` Markov parameters `g_0 = D, g_t = C A^{t-1} B`: the
+    /// first column of `G`.
+    pub fn markov(&self) -> Vec<f64> {
+        let ns = self.states();
+        let mut out = Vec::with_capacity(self.n);
+        if self.n == 0 {
+            return out;
+        }
+        out.push(self.d);
+        let mut x = self.b.clone();
+        let mut next = vec![0.0; ns];
+        for _ in 1..self.n {
+            out.push(self.c.iter().zip(&x).map(|(c, x)| c * x).sum());
+            for (i, ni) in next.iter_mut().enumerate() {
+                *ni = (0..ns).map(|m| self.a[i * ns + m] * x[m]).sum();
+            }
+            std::mem::swap(&mut x, &mut next);
+        }
+        out
     }
 
     /// `sum_t |g_t|` over the first `N` Markov parameters (an upper bound of

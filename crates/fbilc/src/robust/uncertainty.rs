@@ -88,33 +88,45 @@ pub fn draw_lambda(
     }
     let mut r = rng(seed, stream);
     let unit = Uniform::new_inclusive(-1.0, 1.0).expect("valid range");
-    let raw = match structure {
-        UncertaintyStructure::Diagonal => {
-            Lambda::Diagonal((0..n).map(|_| unit.sample(&mut r)).collect())
-        }
+    let (raw, counted) = match structure {
+        UncertaintyStructure::Diagonal => (
+            Lambda::Diagonal((0..n).map(|_| unit.sample(&mut r)).collect()),
+            None,
+        ),
         UncertaintyStructure::Causal => {
             let radius = 0.5 + 0.45 * (unit.sample(&mut r) + 1.0) / 2.0;
             let angle = std::f64::consts::PI * (unit.sample(&mut r) + 1.0) / 2.0;
             let (b0, b1) = (unit.sample(&mut r), unit.sample(&mut r));
             let (a1, a2) = (2.0 * radius * angle.cos(), -radius * radius);
-            // h = impulse response of (b0 + b1 z^-1) / (1 - a1 z^-1 - a2 z^-2).
-            let mut h = vec![0.0; n];
-            for t in 0..n {
-                let x = if t == 0 {
-                    b0
-                } else if t == 1 {
-                    b1
-                } else {
-                    0.0
-                };
-                let y1 = if t >= 1 { h[t - 1] } else { 0.0 };
-                let y2 = if t >= 2 { h[t - 2] } else { 0.0 };
-                h[t] = x + a1 * y1 + a2 * y2;
-            }
-            Lambda::Toeplitz(LowerToeplitz::new(h))
+            // (b0 + b1 z^-1) / (1 - a1 z^-1 - a2 z^-2) in direct form II,
+            // state (w(t-1), w(t-2)): its lifted matrix is Lambda, so the
+            // spectral norm is counted in O(N) (crate::inertia), not from a
+            // dense N x N eigensolve.
+            let filter = crate::inertia::LiftedSs {
+                a: vec![a1, a2, 1.0, 0.0],
+                b: vec![1.0, 0.0],
+                c: vec![b0 * a1 + b1, b0 * a2],
+                d: b0,
+                n,
+            };
+            let h = filter.markov();
+            let norm = if n == 0 {
+                0.0
+            } else {
+                use crate::inertia::Diag;
+                filter
+                    .largest(Diag::Scalar(1.0), Diag::Scalar(0.0), 1e-14)?
+                    .value()
+                    .max(0.0)
+                    .sqrt()
+            };
+            (Lambda::Toeplitz(LowerToeplitz::new(h)), Some(norm))
         }
     };
-    let raw_norm = raw.norm()?;
+    let raw_norm = match counted {
+        Some(v) => v,
+        None => raw.norm()?,
+    };
     if raw_norm == 0.0 || norm == 0.0 {
         return Ok(match raw {
             Lambda::Diagonal(l) => Lambda::Diagonal(vec![0.0; l.len()]),
@@ -226,7 +238,8 @@ pub struct UncertaintyRun {
     /// Conditions for run 0's draw; `None` when the dense lifted matrices
     /// are over the memory budget.
     pub conditions: Option<RobustConditions>,
-    /// Nominal beta (4.27) for this R (`None` likewise).
+    /// Nominal beta (4.27) for this R, counted ([`crate::inertia`]) at any
+    /// N; `None` only when the weights are dense matrices.
     pub beta: Option<f64>,
 }
 
@@ -348,6 +361,7 @@ pub fn run_uncertainty(
         })
         .collect::<Result<_>>()?;
     let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; n]);
+    let counted = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?;
     study
         .r_values
         .par_iter()
@@ -369,7 +383,10 @@ pub fn run_uncertainty(
             let conditions = dense_ref
                 .map(|d| robust_conditions(d, study.w_norm, &lambdas[0]))
                 .transpose()?;
-            let beta = dense_ref.map(|d| d.beta()).transpose()?;
+            let beta = counted
+                .beta(&weights, crate::inertia::TOL)
+                .ok()
+                .map(|b| b.value());
             let rmse = lambdas
                 .par_iter()
                 .map(|lambda| {
