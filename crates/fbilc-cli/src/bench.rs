@@ -151,3 +151,209 @@ fn print_run(b: &BenchRun) {
         b.peak_rss_mib.map_or("?".into(), |m| format!("{m:.0} MiB"))
     );
 }
+
+/// One figure of `fbilc bench --suite`.
+#[derive(Serialize)]
+pub struct SuiteRow {
+    /// What is measured.
+    pub name: &'static str,
+    /// Wall time, s (best of the repeats).
+    pub seconds: f64,
+    /// The target from issue 15 on the development machine, s.
+    pub target_s: Option<f64>,
+    /// `seconds / target_s`: at most 1 meets the target.
+    pub of_target: Option<f64>,
+    /// The numpy peer's time for the same work (`--peer`), s.
+    pub peer_s: Option<f64>,
+    /// `peer_s / seconds`: how many times faster fbilc is.
+    pub speedup_vs_peer: Option<f64>,
+    /// Peak resident memory of the process after this figure, MiB.
+    pub peak_rss_mib: Option<f64>,
+}
+
+/// The best wall time of `repeats` runs of `f`.
+fn best_of<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, T)> {
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..repeats.max(1) {
+        let t = Instant::now();
+        let v = f()?;
+        best = best.min(t.elapsed().as_secs_f64());
+        out = Some(v);
+    }
+    Ok((best, out.expect("at least one run")))
+}
+
+/// The whole job at `n` the way a user runs it: the learner, beta and
+/// cond(G_d), 20 simulated trials with their updates, and the literal fit.
+fn whole_job(backend: Backend, n: usize, budget: u64) -> Result<()> {
+    use fbilc::inertia::{LiftedSs, TOL};
+    let (cl, y_d) = problem(n)?;
+    let w = NoilcWeights::paper();
+    let learner = build_learner(backend, &cl, &y_d, &w, Some(budget))?;
+    let sp = LiftedSs::from_loop(&cl, &y_d)?.spectrum(&w, TOL);
+    sp.beta.map_err(|e| anyhow::anyhow!(e))?;
+    sp.cond.map_err(|e| anyhow::anyhow!(e))?;
+    let mut plant = fbilc::runner::SimulatedPlant::new(cl.clone(), y_d)?;
+    let sol = fbilc::runner::run_ilc(&learner, &mut plant, vec![0.0; n], 20, &mut ())?;
+    fbilc::fit::learned_pid_literal(&dc_motor::printed_5_3(), &sol.last)?;
+    Ok(())
+}
+
+/// `fbilc bench --suite`: every figure of issue 15's table in one run,
+/// each against its target and (with `peer`, the JSON of
+/// `tools/bench_numpy.py 4000 --json`) against numpy.
+pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
+    let budget = crate::config::default_dense_budget();
+    let peer: Option<serde_json::Value> = match peer {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--peer {}: {e}", p.display()))?;
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "--peer {}: not the JSON of tools/bench_numpy.py: {e}",
+                    p.display()
+                )
+            })?;
+            if v["n"] != 4000 {
+                bail!(
+                    "--peer {}: measured at n = {}, the suite compares at 4000",
+                    p.display(),
+                    v["n"]
+                );
+            }
+            Some(v)
+        }
+    };
+    let peer_s = |key: &str| peer.as_ref().and_then(|v| v[key].as_f64());
+    let mut rows = Vec::new();
+    let mut push =
+        |name: &'static str, seconds: f64, target_s: Option<f64>, peer_s: Option<f64>| {
+            rows.push(SuiteRow {
+                name,
+                seconds,
+                target_s,
+                of_target: target_s.map(|t| seconds / t),
+                peer_s,
+                speedup_vs_peer: peer_s.map(|p| p / seconds),
+                peak_rss_mib: peak_rss_mib(),
+            });
+        };
+    let nominal = crate::config::load_text(
+        crate::config::PAPER_NOMINAL,
+        "configs/paper-nominal.toml (built in)",
+        None,
+        "paper-nominal",
+    )?;
+    let (t, _) = best_of(3, || {
+        Ok(fbilc::experiment::run_experiment(
+            &nominal.experiment,
+            &mut (),
+        )?)
+    })?;
+    push(
+        "paper run: learning, fits, tasks (no files)",
+        t,
+        Some(0.13),
+        None,
+    );
+    let all = crate::config::paper_reproduction()?;
+    let (t, _) = best_of(1, || {
+        let r = fbilc::experiment::run_experiment(&all.experiment, &mut ())?;
+        crate::studies::run(&all.experiment, &all.studies)?;
+        Ok(r)
+    })?;
+    push(
+        "reproduce: the run and its studies (no files)",
+        t,
+        Some(3.0),
+        None,
+    );
+    let (t, _) = best_of(1, || {
+        let (cl, _) = problem(2)?;
+        let sys = fbilc::inertia::LiftedSs::from_loop(&cl, &vec![0.0; 1_000_001])?;
+        let sp = sys.spectrum(&NoilcWeights::paper(), fbilc::inertia::TOL);
+        sp.beta.map_err(|e| anyhow::anyhow!(e))?;
+        sp.cond.map_err(|e| anyhow::anyhow!(e))?;
+        Ok(())
+    })?;
+    push("beta and cond(G_d), N = 10^6 (counted)", t, Some(5.0), None);
+    let (t, _) = best_of(3, || whole_job(Backend::Auto, 4000, budget))?;
+    push(
+        "whole job N = 4000: set-up, beta, cond, 20 trials, fit (default backend)",
+        t,
+        None,
+        peer_s("whole_strong_s"),
+    );
+    let (t, _) = best_of(1, || whole_job(Backend::Dense, 4000, budget))?;
+    push(
+        "whole job N = 4000, dense backend",
+        t,
+        None,
+        peer_s("whole_strong_s"),
+    );
+    let (t, _) = best_of(3, || {
+        let (cl, y_d) = problem(4000)?;
+        Ok(build_learner(
+            Backend::Dense,
+            &cl,
+            &y_d,
+            &NoilcWeights::paper(),
+            Some(budget),
+        )?)
+    })?;
+    push(
+        "dense set-up N = 4000 (vs numpy G.T @ G, cho_factor)",
+        t,
+        None,
+        peer_s("setup_strong_s"),
+    );
+    let (r, _) = run_one(Backend::Riccati, 1_000_000, 5, budget)?;
+    push(
+        "Riccati update N = 10^6 (one trial)",
+        r.update_s,
+        None,
+        None,
+    );
+    if json {
+        #[derive(Serialize)]
+        struct Suite<'a> {
+            rows: &'a [SuiteRow],
+            peer_blas: Option<&'a serde_json::Value>,
+        }
+        say!(
+            "{}",
+            serde_json::to_string_pretty(&Suite {
+                rows: &rows,
+                peer_blas: peer.as_ref().map(|v| &v["blas"]),
+            })?
+        );
+    } else {
+        say!(
+            "{:<76} {:>10} {:>8} {:>9} {:>10} {:>9}",
+            "figure",
+            "seconds",
+            "target",
+            "of target",
+            "numpy s",
+            "speed-up"
+        );
+        let f = |v: Option<f64>, p: usize| v.map_or("—".to_string(), |x| format!("{x:.p$}"));
+        for r in &rows {
+            say!(
+                "{:<76} {:>10.4} {:>8} {:>9} {:>10} {:>9}",
+                r.name,
+                r.seconds,
+                f(r.target_s, 2),
+                f(r.of_target, 2),
+                f(r.peer_s, 3),
+                f(r.speedup_vs_peer, 1)
+            );
+        }
+        if let Some(v) = &peer {
+            say!("numpy peer: {}", v["blas"]);
+        }
+    }
+    Ok(())
+}

@@ -1387,6 +1387,25 @@ impl ExperimentFile {
     }
 }
 
+/// `configs/paper-nominal.toml` plus the study sections of the shipped
+/// noise, step and uncertainty configs (all compiled into the binary).
+pub fn paper_reproduction() -> Result<Loaded> {
+    let builtin = |text: &str, name: &str| -> Result<Loaded> {
+        let origin = format!("configs/{name}.toml (built in)");
+        load_text(text, &origin, None, name)
+    };
+    let mut loaded = builtin(PAPER_NOMINAL, "paper-nominal")?;
+    loaded.studies.noise = builtin(PAPER_NOISE, "paper-noise")?.studies.noise;
+    loaded.studies.step = builtin(PAPER_STEP, "paper-step")?.studies.step;
+    loaded.studies.uncertainty = builtin(PAPER_UNCERTAINTY, "paper-uncertainty")?
+        .studies
+        .uncertainty;
+    loaded.experiment.comparison = builtin(PAPER_COMPARISON, "paper-comparison")?
+        .experiment
+        .comparison;
+    Ok(loaded)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -67,9 +67,9 @@ enum Command {
         /// `dense` or `riccati`.
         #[arg(long, default_value = "riccati")]
         backend: String,
-        /// Lifted trial length N.
-        #[arg(long)]
-        n: usize,
+        /// Lifted trial length N (not with --suite).
+        #[arg(long, required_unless_present = "suite")]
+        n: Option<usize>,
         /// Learning trials to time.
         #[arg(long, default_value_t = 5)]
         trials: usize,
@@ -79,6 +79,13 @@ enum Command {
         /// Run both backends and report the largest relative difference of their updates.
         #[arg(long)]
         compare: bool,
+        /// Every figure of docs/performance.md in one run, against its target.
+        #[arg(long, conflicts_with_all = ["n", "compare"])]
+        suite: bool,
+        /// With --suite: the JSON of `python3 tools/bench_numpy.py 4000 --json`,
+        /// for the speed-up against numpy.
+        #[arg(long, requires = "suite")]
+        peer: Option<PathBuf>,
     },
     /// Create a learner state for a rig from an experiment file.
     Init {
@@ -175,7 +182,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reproduce { run } => {
-            paper_reproduction().and_then(|loaded| run_and_write(loaded, &run))
+            config::paper_reproduction().and_then(|loaded| run_and_write(loaded, &run))
         }
         Command::Run { config, run } => {
             ExperimentFile::load(&config).and_then(|loaded| run_and_write(loaded, &run))
@@ -186,7 +193,13 @@ fn main() -> ExitCode {
             trials,
             json,
             compare,
-        } => bench::bench(&backend, n, trials, json, compare),
+            suite,
+            peer,
+        } => match (suite, n) {
+            (true, _) => bench::suite(json, peer.as_deref()),
+            (false, Some(n)) => bench::bench(&backend, n, trials, json, compare),
+            (false, None) => Err(anyhow::anyhow!("--n is required without --suite")),
+        },
         Command::Init {
             config,
             state,
@@ -243,25 +256,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-/// `configs/paper-nominal.toml` plus the study sections of the shipped
-/// noise, step and uncertainty configs (all compiled into the binary).
-fn paper_reproduction() -> Result<Loaded> {
-    let builtin = |text: &str, name: &str| -> Result<Loaded> {
-        let origin = format!("configs/{name}.toml (built in)");
-        config::load_text(text, &origin, None, name)
-    };
-    let mut loaded = builtin(config::PAPER_NOMINAL, "paper-nominal")?;
-    loaded.studies.noise = builtin(config::PAPER_NOISE, "paper-noise")?.studies.noise;
-    loaded.studies.step = builtin(config::PAPER_STEP, "paper-step")?.studies.step;
-    loaded.studies.uncertainty = builtin(config::PAPER_UNCERTAINTY, "paper-uncertainty")?
-        .studies
-        .uncertainty;
-    loaded.experiment.comparison = builtin(config::PAPER_COMPARISON, "paper-comparison")?
-        .experiment
-        .comparison;
-    Ok(loaded)
 }
 
 fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {

@@ -425,13 +425,15 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
     let learner = learner_for(&loaded, &state.y_d)?;
-    let (beta, backend) = match &learner {
-        NoilcLearner::Dense(l) if state.n <= fbilc::experiment::BETA_MAX_N => {
-            (Some(l.beta()?), "dense")
-        }
-        NoilcLearner::Dense(_) => (None, "dense"),
-        NoilcLearner::Riccati(_) => (None, "riccati"),
+    let backend = match &learner {
+        NoilcLearner::Dense(_) => "dense",
+        NoilcLearner::Riccati(_) => "riccati",
     };
+    let nominal = fbilc::closed_loop::ClosedLoop::new(
+        loaded.experiment.nominal.clone(),
+        loaded.experiment.pid,
+    )?;
+    let (beta, _) = fbilc::experiment::convergence_factor(&nominal, &state.y_d, &learner)?;
     let (agreement, ff_file) = feedforward_agreement(&state);
     let rmse: Vec<f64> = state.history.iter().map(|h| h.rmse).collect();
     let out = StatusJson {
@@ -474,7 +476,7 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
     }
     match beta {
         Some(b) => say!("  beta (4.27) = {b:.6}"),
-        None => say!("  beta (4.27): not computed on this path"),
+        None => say!("  beta (4.27): not computed"),
     }
     say!("  ||u_ff|| of the next trial = {:.6e}", out.uff_norm);
     let file = ff_file.unwrap_or_else(|| "(none recorded)".into());

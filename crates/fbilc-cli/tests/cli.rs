@@ -674,3 +674,29 @@ fn the_figure_checker_sees_clipping_and_look_alikes() {
         vec!["alike panel 0: `a` and `b` look alike (#0072B2 Solid)".to_string()]
     );
 }
+
+/// `fbilc bench`: --n or --suite, and a --peer file that is not the numpy
+/// script's JSON is refused before anything is measured.
+#[test]
+fn bench_arguments_are_checked() {
+    let o = fbilc(&["bench"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--n"), "{}", stderr(&o));
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("peer.json");
+    std::fs::write(&bad, "{\"n\": 1000}").unwrap();
+    let o = fbilc(&["bench", "--suite", "--peer", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("measured at n = 1000, the suite compares at 4000"),
+        "{}",
+        stderr(&o)
+    );
+    let o = fbilc(&["bench", "--suite", "--peer", "/nonexistent/peer.json"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--peer /nonexistent/peer.json"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -540,14 +540,16 @@ impl Noilc {
         let (u, e) = (slice(&u_ff, "u_ff")?, slice(&e, "e")?);
         Ok(ok(self.learner.update_trial(u, e))?.to_pyarray(py))
     }
-    /// The convergence factor beta of (4.6)/(4.27) (dense backend).
+    /// The convergence factor beta of (4.6)/(4.27), on either backend and at
+    /// any N (counted, fbilc::inertia); for a non-scalar R the dense
+    /// `||M^-1 R||` (dense backend only).
     fn beta(&self) -> PyResult<f64> {
-        match &self.learner {
-            NoilcLearner::Dense(l) => ok(l.beta()),
-            NoilcLearner::Riccati(_) => Err(FbilcError::new_err(
-                "beta is computed on the dense backend only (Noilc(..., backend=\"dense\"))",
-            )),
-        }
+        let (beta, notes) = ok(fbilc::experiment::convergence_factor(
+            &self.cl,
+            &self.y_d,
+            &self.learner,
+        ))?;
+        beta.ok_or_else(|| FbilcError::new_err(notes.join("; ")))
     }
     /// The cost (3.1) of a trial: `||e||_Q^2 + ||u_ff - u_prev||_R^2 + ||u_ff||_S^2`.
     fn cost(

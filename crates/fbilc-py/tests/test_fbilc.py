@@ -43,6 +43,9 @@ def test_paper_rmse_per_trial_equals_the_cli(summary):
     assert res["rmse"].shape == (21,)
     np.testing.assert_allclose(res["rmse"], cli, rtol=1e-12, atol=0)
     assert learner.beta() == pytest.approx(summary["nominal"]["beta"], rel=1e-12)
+    # beta is counted on either backend (no N x N decomposition).
+    fast = fbilc.Noilc(loop, paper_reference(), Q=1.0, R=0.1, S=0.01, backend="riccati")
+    assert fast.beta() == pytest.approx(summary["nominal"]["beta"], rel=1e-12)
     lit = fbilc.fit_pid(res["last"].u, res["last"].e, 0.01)
     for g in ("kp", "ki", "kd"):
         assert lit[g] == pytest.approx(summary["learned_pid"]["literal"][g], rel=1e-9)

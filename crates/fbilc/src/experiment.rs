@@ -568,6 +568,42 @@ impl Experiment {
     }
 }
 
+/// `beta` (4.6)/(4.27): the counted value, or for a non-scalar `R` the
+/// dense `||M^{-1} R||` (dense backend, `N <= BETA_MAX_N`), or `None`;
+/// `notes` says which and why.
+fn beta_or_dense(
+    counted: std::result::Result<crate::inertia::Bracket, String>,
+    learner: &NoilcLearner,
+    notes: &mut Vec<String>,
+) -> Result<Option<f64>> {
+    Ok(match (counted, learner) {
+        (Ok(b), _) => Some(b.value()),
+        (Err(_), NoilcLearner::Dense(l)) if l.n() <= BETA_MAX_N => {
+            notes.push("beta = ||M^-1 R|| from a dense SVD (R is not a scalar)".into());
+            Some(l.beta()?)
+        }
+        (Err(why), _) => {
+            notes.push(format!("beta not computed: {why}"));
+            None
+        }
+    })
+}
+
+/// `beta` (4.6)/(4.27) of `learner` (its weights, on its lifted window)
+/// for `nominal` tracking `y_d`, as [`prepare`] computes it (counted at any
+/// N, see [`crate::inertia`]), with notes on how or why not.
+pub fn convergence_factor(
+    nominal: &ClosedLoop,
+    y_d: &[f64],
+    learner: &NoilcLearner,
+) -> Result<(Option<f64>, Vec<String>)> {
+    let counted = crate::inertia::LiftedSs::from_loop(nominal, y_d)?
+        .beta(learner.weights(), crate::inertia::TOL);
+    let mut notes = Vec::new();
+    let beta = beta_or_dense(counted, learner, &mut notes)?;
+    Ok((beta, notes))
+}
+
 /// Builds the learner for `exp` and analyses the initial loop.
 pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLoop)> {
     exp.check()?;
@@ -585,7 +621,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
         NoilcLearner::Riccati(_) => Backend::Riccati,
     };
     let spectrum = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?
-        .spectrum(&exp.weights, crate::inertia::TOL);
+        .spectrum(learner.weights(), crate::inertia::TOL);
     let mut notes = Vec::new();
     let cond_gd = match spectrum.cond {
         Ok(b) => Some(b.value()),
@@ -594,17 +630,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             None
         }
     };
-    let beta = match (spectrum.beta, &learner) {
-        (Ok(b), _) => Some(b.value()),
-        (Err(_), NoilcLearner::Dense(l)) if n <= BETA_MAX_N => {
-            notes.push("beta = ||M^-1 R|| from a dense SVD (R is not a scalar)".into());
-            Some(l.beta()?)
-        }
-        (Err(why), _) => {
-            notes.push(format!("beta not computed: {why}"));
-            None
-        }
-    };
+    let beta = beta_or_dense(spectrum.beta, &learner, &mut notes)?;
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     Ok((
         learner,
@@ -915,12 +941,25 @@ pub fn learn_pids(exp: &Experiment, trial: &LearnedTrial<'_>) -> Result<LearnedP
         crate::fit::fit_pid(u, e, ts).and_then(|f| crate::fit::analyse_fit(&exp.actual, f));
     let fit_with =
         |c: &FitConstraints| fit_pid_constrained(&exp.actual, u, e, exp.pid, c, &exp.fit.options);
-    let constrained = exp.fit.constrained.as_ref().map(&fit_with);
-    let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> =
-        match &exp.fit.constrained {
-            Some(_) => exp.fit.compare.iter().map(|c| (*c, fit_with(c))).collect(),
-            None => Vec::new(),
-        };
+    // The main fit and the comparison fits are independent searches: run
+    // them in parallel, collected in order (the same numbers on any number
+    // of threads).
+    let sets: Vec<FitConstraints> = match &exp.fit.constrained {
+        Some(main) => std::iter::once(*main)
+            .chain(exp.fit.compare.iter().copied())
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut fits: Vec<Result<ConstrainedFit>> = {
+        use rayon::prelude::*;
+        sets.par_iter().map(&fit_with).collect()
+    };
+    let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> = if fits.is_empty() {
+        Vec::new()
+    } else {
+        sets[1..].iter().copied().zip(fits.drain(1..)).collect()
+    };
+    let constrained = fits.pop();
     let (mut recommended, fit_warnings) = recommend(
         exp,
         y_d,

@@ -45,6 +45,9 @@ pub fn plant_response(plant: &DiscreteSs, omega: f64) -> c64 {
     let ts = plant.ts();
     let z = c64::new(0.0, omega * ts).exp();
     let n = plant.order();
+    if n <= SMALL {
+        return small_response(plant, z);
+    }
     let a = plant.a();
     let m = Mat::<c64>::from_fn(n, n, |i, j| {
         let d = if i == j { z } else { c64::new(0.0, 0.0) };
@@ -57,6 +60,57 @@ pub fn plant_response(plant: &DiscreteSs, omega: f64) -> c64 {
     })
 }
 
+/// Orders solved on the stack by [`small_response`].
+const SMALL: usize = 8;
+
+/// `C (zI - A)^{-1} B + D` for `n <= SMALL` by Gaussian elimination with
+/// partial pivoting on a stack array. The margins evaluate `H` thousands of
+/// times per PID on plants of order 1-5, where a heap-allocated LU costs
+/// more than the arithmetic; same algorithm as the LU path (tested equal).
+fn small_response(plant: &DiscreteSs, z: c64) -> c64 {
+    let n = plant.order();
+    let zero = c64::new(0.0, 0.0);
+    let mut m = [[zero; SMALL + 1]; SMALL];
+    let a = plant.a();
+    for (i, row) in m.iter_mut().enumerate().take(n) {
+        for (j, v) in row.iter_mut().enumerate().take(n) {
+            *v = if i == j { z } else { zero } - c64::new(a[(i, j)], 0.0);
+        }
+        row[n] = c64::new(plant.b()[i], 0.0);
+    }
+    for k in 0..n {
+        let p = (k..n)
+            .max_by(|&x, &y| m[x][k].norm().total_cmp(&m[y][k].norm()))
+            .unwrap_or(k);
+        m.swap(k, p);
+        let pivot = m[k][k];
+        if pivot == zero {
+            return c64::new(f64::NAN, f64::NAN);
+        }
+        let (top, rest) = m.split_at_mut(k + 1);
+        let pivot_row = &top[k];
+        for row in rest.iter_mut().take(n - k - 1) {
+            let f = row[k] / pivot;
+            if f != zero {
+                for (v, p) in row[k..=n].iter_mut().zip(&pivot_row[k..=n]) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    let mut x = [zero; SMALL];
+    for i in (0..n).rev() {
+        let mut v = m[i][n];
+        for j in i + 1..n {
+            v -= m[i][j] * x[j];
+        }
+        x[i] = v / m[i][i];
+    }
+    (0..n).fold(c64::new(plant.d(), 0.0), |acc, i| {
+        acc + c64::new(plant.c()[i], 0.0) * x[i]
+    })
+}
+
 /// The plant's frequency response on the margin grid, computed once so that
 /// margins of many PIDs on the same plant are cheap.
 #[derive(Debug, Clone)]
@@ -64,6 +118,9 @@ pub struct PlantResponse {
     plant: DiscreteSs,
     omega: Vec<f64>,
     h: Vec<c64>,
+    /// `z / (z - 1)` and `(z - 1) / z` at each grid point: `C(theta)` is
+    /// then two real-complex products per point, no exponential.
+    pid_basis: Vec<(c64, c64)>,
 }
 
 impl PlantResponse {
@@ -71,10 +128,19 @@ impl PlantResponse {
     pub fn new(plant: &DiscreteSs) -> Self {
         let omega = grid(plant.ts(), 4000);
         let h = omega.iter().map(|&w| plant_response(plant, w)).collect();
+        let one = c64::new(1.0, 0.0);
+        let pid_basis = omega
+            .iter()
+            .map(|&w| {
+                let z = c64::new(0.0, w * plant.ts()).exp();
+                (z / (z - one), (z - one) / z)
+            })
+            .collect();
         Self {
             plant: plant.clone(),
             omega,
             h,
+            pid_basis,
         }
     }
 
@@ -105,11 +171,12 @@ impl PlantResponse {
     pub fn margins(&self, gains: PidGains) -> Result<Margins> {
         gains.check()?;
         let ts = self.plant.ts();
+        let (ki, kd) = (gains.ki * ts, gains.kd / ts);
         let l: Vec<c64> = self
-            .omega
+            .h
             .iter()
-            .zip(&self.h)
-            .map(|(&w, h)| h * pid_response(gains, ts, w))
+            .zip(&self.pid_basis)
+            .map(|(h, (i, d))| h * (c64::new(gains.kp, 0.0) + i * ki + d * kd))
             .collect();
         margins_from(&self.plant, gains, &self.omega, &l)
     }
@@ -340,4 +407,35 @@ mod tests {
     const REF_WGC: f64 = 0.7911046056094169;
     const REF_WPC: f64 = 0.3738814524707633;
     const REF_SM: f64 = 0.4665246491062757;
+
+    /// The stack solve equals faer's LU on plants of order 1 to 8.
+    #[test]
+    fn small_response_equals_the_lu_path() {
+        for n in 1..=SMALL {
+            let a = Mat::from_fn(n, n, |i, j| 0.3 * ((i * 7 + j * 3) as f64).sin() / n as f64);
+            let rows: Vec<Vec<f64>> = (0..n)
+                .map(|i| (0..n).map(|j| a[(i, j)]).collect())
+                .collect();
+            let b: Vec<f64> = (0..n).map(|i| (i as f64 + 1.0).cos()).collect();
+            let c: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() + 0.1).collect();
+            let plant = DiscreteSs::new(&rows, b.clone(), c.clone(), 0.3, 0.01).unwrap();
+            for w in [0.1, 3.0, 250.0] {
+                let z = c64::new(0.0, w * 0.01).exp();
+                let m = Mat::<c64>::from_fn(n, n, |i, j| {
+                    let d = if i == j { z } else { c64::new(0.0, 0.0) };
+                    d - c64::new(a[(i, j)], 0.0)
+                });
+                let bm = Mat::<c64>::from_fn(n, 1, |i, _| c64::new(b[i], 0.0));
+                let x = m.partial_piv_lu().solve(&bm);
+                let want = (0..n).fold(c64::new(0.3, 0.0), |acc, i| {
+                    acc + c64::new(c[i], 0.0) * x[(i, 0)]
+                });
+                let got = small_response(&plant, z);
+                assert!(
+                    (got - want).norm() <= 1e-13 * want.norm().max(1.0),
+                    "n = {n}: {got} vs {want}"
+                );
+            }
+        }
+    }
 }

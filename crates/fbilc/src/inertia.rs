@@ -135,7 +135,7 @@ impl Bracket {
 
 /// Default relative width of a bracket (far below the 1e-8 to which the
 /// dense decompositions themselves agree with it).
-pub const TOL: f64 = 1e-11;
+pub const TOL: f64 = 1e-10;
 
 /// When a sweep may stop: the search only needs to know whether the count
 /// is above its index.

@@ -41,8 +41,8 @@ pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
 pub use stats::Band;
 pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
 pub use uncertainty::{
-    draw_lambda, robust_conditions, run_uncertainty, Lambda, RobustConditions, UncertainPlant,
-    UncertaintyRun, UncertaintyStructure, UncertaintyStudy,
+    draw_lambda, robust_conditions, robust_conditions_counted, run_uncertainty, Lambda,
+    RobustConditions, UncertainPlant, UncertaintyRun, UncertaintyStructure, UncertaintyStudy,
 };
 
 use crate::error::{Error, Result};
@@ -152,6 +152,26 @@ mod tests {
         assert_relative_eq!(
             got.c428.unwrap(),
             w * lmax / (lmax + 0.01),
+            max_relative = 1e-9
+        );
+    }
+
+    /// (4.28) counted on the state-space loop equals the dense solve and SVD.
+    #[test]
+    fn condition_4_28_counted_equals_dense() {
+        use crate::closed_loop::ClosedLoop;
+        let exp = paper_experiment();
+        let y_d = exp.reference.sample(exp.nominal.ts()).unwrap();
+        let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid).unwrap();
+        let learner = DenseNoilc::from_loop(&cl, &y_d, NoilcWeights::paper()).unwrap();
+        let sys = crate::inertia::LiftedSs::from_loop(&cl, &y_d).unwrap();
+        let lambda = draw_lambda(UncertaintyStructure::Causal, y_d.len() - 1, 0.67, 5, 0).unwrap();
+        let dense = robust_conditions(&learner, 0.53, &lambda).unwrap();
+        let counted = robust_conditions_counted(&learner, 0.53, &lambda, Some(&sys)).unwrap();
+        assert_eq!(dense.c426, counted.c426);
+        assert_relative_eq!(
+            dense.c428.unwrap(),
+            counted.c428.unwrap(),
             max_relative = 1e-9
         );
     }

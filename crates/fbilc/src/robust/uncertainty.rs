@@ -250,6 +250,17 @@ pub fn robust_conditions(
     w: f64,
     lambda: &Lambda,
 ) -> Result<RobustConditions> {
+    robust_conditions_counted(learner, w, lambda, None)
+}
+
+/// [`robust_conditions`], with (4.28) counted on `sys` (the same `G_d` in
+/// state-space form) when `Q` and `S` are scalars: no dense solve or SVD.
+pub fn robust_conditions_counted(
+    learner: &DenseNoilc,
+    w: f64,
+    lambda: &Lambda,
+    sys: Option<&crate::inertia::LiftedSs>,
+) -> Result<RobustConditions> {
     let n = learner.n();
     let weights = learner.weights();
     let gtqg = learner.gtqg();
@@ -262,6 +273,22 @@ pub fn robust_conditions(
     let c426 = x
         .singular_values()
         .map_err(|_| Error::Numerical("SVD for (4.26) did not converge"))?[0];
+    // For scalar Q = q I and S = s I the matrices of (4.28) commute:
+    // ||(A + s I)^{-1} A w|| = w mu / (mu + s) with mu = lambda_max(q G^T G)
+    // (mu / (mu + s) increases with mu), counted in O(N) (crate::inertia).
+    if let (Some(q), Some(s), Some(sys)) = (weights.q.as_scalar(), weights.s.as_scalar(), sys) {
+        use crate::inertia::Diag;
+        let c428 = if s > 0.0 {
+            let mu = sys
+                .largest(Diag::Scalar(q), Diag::Scalar(0.0), 1e-13)?
+                .value();
+            Some(w.abs() * mu / (mu + s))
+        } else {
+            // S = 0: (G^T Q G)^{-1} G^T Q G W = W when G^T Q G is invertible.
+            (q > 0.0).then_some(w.abs())
+        };
+        return Ok(RobustConditions { c426, c428 });
+    }
     let a = &gtqg + weights.s.to_dense(n);
     let c428 = match a.llt(Side::Lower) {
         Ok(llt) => {
@@ -381,7 +408,7 @@ pub fn run_uncertainty(
                 _ => dense.as_ref(),
             };
             let conditions = dense_ref
-                .map(|d| robust_conditions(d, study.w_norm, &lambdas[0]))
+                .map(|d| robust_conditions_counted(d, study.w_norm, &lambdas[0], Some(&counted)))
                 .transpose()?;
             let beta = counted
                 .beta(&weights, crate::inertia::TOL)
