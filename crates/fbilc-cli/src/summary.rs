@@ -139,6 +139,9 @@ pub struct Nominal {
     /// only when it could not be computed, with why in `spectral_notes`.
     pub beta: Option<f64>,
     pub beta_below_one: Option<bool>,
+    /// rho(M^-1 R), the update's contraction factor in the M-norm: equal to
+    /// beta for a scalar R, counted for a per-sample diagonal R.
+    pub beta_m: Option<f64>,
     pub initial_max_pole_radius: f64,
     pub initial_poles: Vec<[f64; 2]>,
     pub g1: f64,
@@ -577,6 +580,7 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
         cost: st.iter().map(|s| s.cost).collect(),
         beta: a.beta,
         beta_below_one: a.converges(),
+        beta_m: a.beta_m,
         initial_max_pole_radius: a.max_pole_radius,
         initial_poles: poles(&a.poles),
         g1: a.g1,

@@ -700,3 +700,43 @@ fn bench_arguments_are_checked() {
         stderr(&o)
     );
 }
+
+/// A per-sample R: beta = ||M^-1 R||_2 comes from the dense SVD (dense
+/// backend) or is null with why (Riccati); rho(M^-1 R), the M-norm
+/// contraction factor, is counted on both and never exceeds the 2-norm.
+#[test]
+fn a_time_varying_r_gets_its_contraction_factor_counted() {
+    let r: Vec<String> = (0..1000)
+        .map(|t| if t < 500 { "0.1".into() } else { "0.3".into() })
+        .collect();
+    let text = paper_config().replace("r = 0.1", &format!("r = [{}]", r.join(", ")));
+    let mut nominal = Vec::new();
+    for backend in ["dense", "riccati"] {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = text.replace("backend = \"dense\"", &format!("backend = \"{backend}\""));
+        let p = write_config(dir.path(), &cfg);
+        let out = fbilc(&[
+            "run",
+            p.to_str().unwrap(),
+            "--trials",
+            "2",
+            "--out",
+            dir.path().join("out").to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{backend}: {}", stderr(&out));
+        let s = read_json(&dir.path().join("out/summary.json"));
+        nominal.push(s["nominal"].clone());
+    }
+    let (d, r) = (&nominal[0], &nominal[1]);
+    let (bm_d, bm_r) = (d["beta_m"].as_f64().unwrap(), r["beta_m"].as_f64().unwrap());
+    assert!((bm_d - bm_r).abs() <= 1e-12 * bm_d, "{bm_d} vs {bm_r}");
+    assert!(bm_d > 0.9 && bm_d < 1.0, "{bm_d}");
+    let beta_dense = d["beta"].as_f64().unwrap();
+    assert!(
+        beta_dense >= bm_d * (1.0 - 1e-9),
+        "||M^-1 R|| {beta_dense} < rho {bm_d}"
+    );
+    assert_eq!(r["beta"], Value::Null);
+    let notes = r["spectral_notes"].to_string();
+    assert!(notes.contains("R is not a scalar"), "{notes}");
+}

@@ -360,6 +360,10 @@ pub struct LoopAnalysis {
     /// `N` on either backend; for a non-scalar `R` the dense `||M^{-1} R||`
     /// (an SVD, dense backend, `N <= BETA_MAX_N`); else `None` (see `notes`).
     pub beta: Option<f64>,
+    /// `rho(M^{-1} R) = ||M^{-1} R||_M` ([`crate::inertia::LiftedSs::beta_m`]):
+    /// equal to `beta` for a scalar `R`; for a per-sample diagonal `R` the
+    /// contraction factor of (3.5) in the `M`-norm, counted at any `N`.
+    pub beta_m: Option<f64>,
     /// Why `beta` or `cond_gd` is missing, or how it was computed when not
     /// by counting.
     pub notes: Vec<String>,
@@ -620,8 +624,8 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
         NoilcLearner::Dense(_) => Backend::Dense,
         NoilcLearner::Riccati(_) => Backend::Riccati,
     };
-    let spectrum = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?
-        .spectrum(learner.weights(), crate::inertia::TOL);
+    let sys = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?;
+    let spectrum = sys.spectrum(learner.weights(), crate::inertia::TOL);
     let mut notes = Vec::new();
     let cond_gd = match spectrum.cond {
         Ok(b) => Some(b.value()),
@@ -630,7 +634,19 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             None
         }
     };
+    let scalar_r = learner.weights().r.as_scalar().is_some();
     let beta = beta_or_dense(spectrum.beta, &learner, &mut notes)?;
+    let beta_m = if scalar_r {
+        beta
+    } else {
+        match sys.beta_m(learner.weights(), crate::inertia::TOL) {
+            Ok(b) => Some(b.value()),
+            Err(e) => {
+                notes.push(format!("rho(M^-1 R) not computed: {e}"));
+                None
+            }
+        }
+    };
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     Ok((
         learner,
@@ -641,6 +657,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             relative_degree,
             cond_gd,
             beta,
+            beta_m,
             notes,
             n,
             backend,

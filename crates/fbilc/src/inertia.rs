@@ -246,6 +246,102 @@ impl LiftedSs {
         }
     }
 
+    /// `rho(M^{-1} R)`, `M = G^T Q G + R + S`, for diagonal `Q, R, S >= 0`
+    /// (per-sample), bracketed to `tol` relative: the largest `mu` of the
+    /// generalised problem `R x = mu M x`.
+    ///
+    /// `M^{-1} R` is self-adjoint in the `M` inner product, so this is also
+    /// its `M`-norm: `rho < 1` makes the update `u_{k+1} = M^{-1}(R u_k +
+    /// ...)` (3.5) a contraction in `||.||_M` for any diagonal `R`. For
+    /// `R = r I` it equals `beta = ||M^{-1} R||_2` (4.27). Counted: `mu M - R`
+    /// is `mu (G^T Q G + diag(r + s - r / mu))`, whose negative eigenvalues
+    /// are the `mu_i > mu` (a congruence with `mu I - M^{-1/2} R M^{-1/2}`).
+    pub fn beta_m(&self, w: &crate::noilc::NoilcWeights, tol: f64) -> Result<Bracket> {
+        let n = self.n;
+        let dense = || Error::InvalidWeight {
+            name: "Q, R, S",
+            requirement: "scalar or diagonal to be counted",
+            detail: "a dense matrix weight needs the dense backend's SVD".into(),
+        };
+        let (q, r, s) = (
+            w.q.diagonal(n).ok_or_else(dense)?,
+            w.r.diagonal(n).ok_or_else(dense)?,
+            w.s.diagonal(n).ok_or_else(dense)?,
+        );
+        self.check(Diag::PerSample(&q))?;
+        if r.iter().chain(&s).any(|v| *v < 0.0) {
+            return Err(Error::InvalidWeight {
+                name: "R, S",
+                requirement: "non-negative",
+                detail: "rho(M^-1 R) is counted for R, S >= 0".into(),
+            });
+        }
+        // A lower bound: r_t / M_tt <= mu_max (a Rayleigh quotient), with
+        // M_tt <= r_t + s_t + max(q) sum_k g_k^2.
+        let energy: f64 = self.markov().iter().map(|g| g * g).sum();
+        let qmax = Diag::PerSample(&q).max();
+        let lo0 = (0..n)
+            .filter(|&t| r[t] > 0.0)
+            .map(|t| r[t] / (r[t] + s[t] + qmax * energy))
+            .fold(0.0f64, f64::max);
+        if lo0 == 0.0 {
+            return Ok(Bracket {
+                lo: 0.0,
+                hi: 0.0,
+                sweeps: 0,
+            });
+        }
+        let mut sweeps = 0;
+        let mut above = |mu: f64| -> Result<bool> {
+            // Is some mu_i > mu?
+            sweeps += 1;
+            let rho: Vec<f64> = (0..n).map(|t| r[t] + s[t] - r[t] / mu).collect();
+            let sw = self
+                .sweep(
+                    Diag::PerSample(&q),
+                    Diag::PerSample(&rho),
+                    0.0,
+                    Early::FirstNegative,
+                )
+                .ok_or(Error::Numerical("the Riccati count overflowed"))?;
+            Ok(sw.negatives > 0)
+        };
+        // mu_max <= 1 for S >= 0 (M - R = G^T Q G + S >= 0).
+        let (mut lo, mut hi) = (lo0 * (1.0 - 1e-12), 1.0);
+        while !above(lo)? {
+            lo *= 0.5;
+            if lo < 1e-300 {
+                return Err(Error::Numerical("no lower bound for rho(M^-1 R)"));
+            }
+        }
+        if above(hi)? {
+            return Err(Error::Numerical(
+                "rho(M^-1 R) > 1 although S >= 0: the count is inconsistent",
+            ));
+        }
+        for _ in 0..200 {
+            if hi - lo <= tol * hi {
+                return Ok(Bracket { lo, hi, sweeps });
+            }
+            let mid = if hi > 4.0 * lo {
+                (lo * hi).sqrt()
+            } else {
+                0.5 * (lo + hi)
+            };
+            if above(mid)? {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Err(Error::NotConverged {
+            what: "rho(M^-1 R)",
+            iterations: sweeps,
+            value: 0.5 * (lo + hi),
+            bound: hi - lo,
+        })
+    }
+
     /// Number of states.
     pub fn states(&self) -> usize {
         self.b.len()
@@ -808,6 +904,49 @@ mod tests {
         // Independent numpy value (tools/reference_values.py).
         assert!((beta.value() - 0.9079493161840612).abs() < 1e-9);
         assert!(beta.relative_width() <= 2.0 * TOL && cond.relative_width() <= 4.0 * TOL);
+    }
+
+    /// rho(M^-1 R) for a time-varying diagonal R equals the largest
+    /// generalised eigenvalue from a dense solve, and beta for a scalar R.
+    #[test]
+    fn beta_m_is_the_generalised_eigenvalue() {
+        use crate::noilc::NoilcWeights;
+        use crate::weights::Weight;
+        let sys = random_sys(3, 120, 42, 0.9);
+        let n = sys.n;
+        let r: Vec<f64> = (0..n)
+            .map(|t| 0.05 + 0.1 * (t as f64 * 0.1).sin().abs())
+            .collect();
+        let w = NoilcWeights {
+            q: Weight::Scalar(1.0),
+            r: Weight::Diagonal(r.clone()),
+            s: Weight::Scalar(0.01),
+        };
+        let g = dense(&sys);
+        let m =
+            g.transpose() * &g + Mat::from_fn(n, n, |i, j| if i == j { r[i] + 0.01 } else { 0.0 });
+        // M^{-1/2} R M^{-1/2} has the eigenvalues of M^-1 R: use R^{1/2} M^-1 R^{1/2}.
+        let minv = m.self_adjoint_eigen(Side::Lower).unwrap();
+        let (u, ev) = (minv.U(), minv.S());
+        let minv = Mat::from_fn(n, n, |i, j| {
+            (0..n).map(|k| u[(i, k)] * u[(j, k)] / ev[k]).sum::<f64>()
+        });
+        let k = Mat::from_fn(n, n, |i, j| r[i].sqrt() * minv[(i, j)] * r[j].sqrt());
+        let want = k.self_adjoint_eigenvalues(Side::Lower).unwrap()[n - 1];
+        let got = sys.beta_m(&w, TOL).unwrap();
+        assert!(
+            (got.value() - want).abs() <= 1e-8 * want,
+            "{got:?} vs {want}"
+        );
+        let scalar = NoilcWeights::paper();
+        let (bm, b) = (
+            sys.beta_m(&scalar, TOL).unwrap(),
+            sys.beta(&scalar, TOL).unwrap(),
+        );
+        assert!(
+            (bm.value() - b.value()).abs() <= 1e-9 * b.value(),
+            "{bm:?} vs {b:?}"
+        );
     }
 
     #[test]
