@@ -149,6 +149,25 @@ enum Early {
     FirstNonNegative,
 }
 
+impl Early {
+    /// The sweep's answer if it may stop at this pivot.
+    #[inline]
+    fn stop(self, piv: f64, negatives: usize) -> Option<Sweep> {
+        match self {
+            Early::FirstNegative if piv < 0.0 => Some(Sweep {
+                negatives,
+                d0: f64::NAN,
+            }),
+            // Below N: any count under the index of the largest.
+            Early::FirstNonNegative if piv >= 0.0 => Some(Sweep {
+                negatives: 0,
+                d0: f64::NAN,
+            }),
+            _ => None,
+        }
+    }
+}
+
 /// The result of one backward sweep at a shift.
 #[derive(Debug, Clone, Copy)]
 struct Sweep {
@@ -457,20 +476,8 @@ impl LiftedSs {
             if piv < 0.0 {
                 negatives += 1;
             }
-            match early {
-                Early::FirstNegative if piv < 0.0 => {
-                    return Some(Sweep {
-                        negatives,
-                        d0: f64::NAN,
-                    })
-                }
-                Early::FirstNonNegative if piv >= 0.0 => {
-                    return Some(Sweep {
-                        negatives: 0,
-                        d0: f64::NAN,
-                    })
-                }
-                _ => {}
+            if let Some(stop) = early.stop(piv, negatives) {
+                return Some(stop);
             }
             if t == 0 {
                 d0 = piv;
@@ -535,20 +542,8 @@ impl LiftedSs {
             if piv < 0.0 {
                 negatives += 1;
             }
-            match early {
-                Early::FirstNegative if piv < 0.0 => {
-                    return Some(Sweep {
-                        negatives,
-                        d0: f64::NAN,
-                    })
-                }
-                Early::FirstNonNegative if piv >= 0.0 => {
-                    return Some(Sweep {
-                        negatives: 0,
-                        d0: f64::NAN,
-                    })
-                }
-                _ => {}
+            if let Some(stop) = early.stop(piv, negatives) {
+                return Some(stop);
             }
             if t == 0 {
                 d0 = piv;
