@@ -26,6 +26,7 @@ use crate::pid::PidGains;
 use crate::reference::Trajectory;
 use crate::runner::{run_ilc, IlcSolution, Observer, SimulatedPlant};
 use faer::c64;
+use rayon::prelude::*;
 
 /// Which controller a result belongs to: one identity shared by the
 /// summary, the figures and the report (no names spelled alike in two
@@ -721,40 +722,53 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
             ReferenceFeedforward::Learned(t.feedforward.clone()),
         ));
     }
-    let model_based = match (&exp.fit.constrained, exp.fit.model_based_reference) {
-        (Some(c), true) => Some(best_tracking_pid(
-            &exp.actual,
-            &y_d_known,
-            exp.pid,
-            c,
-            &learned_starts,
-        )),
-        _ => None,
-    };
+    // The model-based reference and the baselines are independent searches.
+    let (model_based, comparison) = rayon::join(
+        || match (&exp.fit.constrained, exp.fit.model_based_reference) {
+            (Some(c), true) => Some(best_tracking_pid(
+                &exp.actual,
+                &y_d_known,
+                exp.pid,
+                c,
+                &learned_starts,
+            )),
+            _ => None,
+        },
+        || {
+            exp.comparison.as_ref().map(|c| {
+                let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
+                let ((ift, dl_ift), pid_ilc) = rayon::join(
+                    || {
+                        rayon::join(
+                            || run_ift(&exp.actual, exp.pid, &y_d_known, &c.ift),
+                            || run_dl_ift(&exp.actual, exp.pid, &y_d_known, &c.dl_ift),
+                        )
+                    },
+                    || {
+                        ClosedLoop::new(exp.actual.clone(), exp.pid).and_then(|cl| {
+                            run_pid_ilc(
+                                &cl,
+                                &y_d_known,
+                                &PidIlcSettings {
+                                    trials: exp.trials,
+                                    ..c.pid_ilc
+                                },
+                            )
+                        })
+                    },
+                );
+                ComparisonResult {
+                    zn,
+                    ift,
+                    dl_ift,
+                    pid_ilc,
+                }
+            })
+        },
+    );
     if let Some(Ok(m)) = &model_based {
         controllers.push((ControllerId::ModelBasedBest, m.gains, none.clone()));
     }
-    let comparison = exp.comparison.as_ref().map(|c| {
-        let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
-        let ift = run_ift(&exp.actual, exp.pid, &y_d_known, &c.ift);
-        let dl_ift = run_dl_ift(&exp.actual, exp.pid, &y_d_known, &c.dl_ift);
-        let pid_ilc = ClosedLoop::new(exp.actual.clone(), exp.pid).and_then(|cl| {
-            run_pid_ilc(
-                &cl,
-                &y_d_known,
-                &PidIlcSettings {
-                    trials: exp.trials,
-                    ..c.pid_ilc
-                },
-            )
-        });
-        ComparisonResult {
-            zn,
-            ift,
-            dl_ift,
-            pid_ilc,
-        }
-    });
     if let Some(c) = &comparison {
         if let Ok((_, g)) = &c.zn {
             controllers.push((ControllerId::ZieglerNichols, *g, none.clone()));
@@ -774,18 +788,20 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         }
     }
     let analyses = controllers
-        .iter()
+        .par_iter()
         .map(|(id, g, _)| ControllerAnalysis::new(*id, &exp.actual, *g))
         .collect::<Result<Vec<_>>>()?;
+    // Tasks, and the controllers on each, are independent: in parallel,
+    // collected in order (the same numbers on any number of threads).
     let tasks = exp
         .tasks
-        .iter()
+        .par_iter()
         .map(|task| {
             let y_d = task.trajectory.sample(ts)?;
             let start = task.trajectory.last_segment_start();
             let new_from = (start > 0.0).then(|| (start / ts).round() as usize + 1);
             let outcomes = controllers
-                .iter()
+                .par_iter()
                 .map(|(id, gains, ff)| {
                     Ok((
                         *id,
@@ -967,10 +983,17 @@ pub fn learn_pids(exp: &Experiment, trial: &LearnedTrial<'_>) -> Result<LearnedP
             .collect(),
         None => Vec::new(),
     };
-    let mut fits: Vec<Result<ConstrainedFit>> = {
-        use rayon::prelude::*;
-        sets.par_iter().map(&fit_with).collect()
-    };
+    let (mut fits, ff_fits): (Vec<Result<ConstrainedFit>>, _) = rayon::join(
+        || {
+            use rayon::prelude::*;
+            sets.par_iter().map(&fit_with).collect()
+        },
+        || {
+            exp.feedforward
+                .as_ref()
+                .map(|settings| feedforward_fits(exp, trial, settings))
+        },
+    );
     let constrained_variants: Vec<(FitConstraints, Result<ConstrainedFit>)> = if fits.is_empty() {
         Vec::new()
     } else {
@@ -985,9 +1008,11 @@ pub fn learn_pids(exp: &Experiment, trial: &LearnedTrial<'_>) -> Result<LearnedP
         &constrained,
         &constrained_variants,
     )?;
-    let (feedforward, two_dof) = match &exp.feedforward {
-        Some(settings) => learn_feedforward(exp, trial, settings, &mut recommended)?,
-        None => (None, None),
+    let (feedforward, two_dof) = match (&exp.feedforward, ff_fits) {
+        (Some(settings), Some(fits)) => {
+            learn_feedforward(exp, trial, settings, &mut recommended, fits?)?
+        }
+        _ => (None, None),
     };
     Ok(LearnedPids {
         literal,
@@ -1004,12 +1029,15 @@ pub fn learn_pids(exp: &Experiment, trial: &LearnedTrial<'_>) -> Result<LearnedP
 /// one whose 2-DOF controller tracks the known task better through the
 /// nominal model) and forms the 2-DOF controller with the recommended PID;
 /// warnings go to the recommendation.
-fn learn_feedforward(
+/// The fits of `F` for every data source asked for (both when
+/// `settings.data` is `None`), in parallel: they need only the trial, so
+/// they run beside the PID fits.
+fn feedforward_fits(
     exp: &Experiment,
     trial: &LearnedTrial<'_>,
     settings: &FeedforwardSettings,
-    recommended: &mut Recommendation,
-) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
+) -> Result<Vec<Result<FeedforwardFit>>> {
+    use rayon::prelude::*;
     let ts = exp.nominal.ts();
     let y_d = trial.y_d;
     crate::error::check_len("error e", trial.e, y_d.len())?;
@@ -1029,17 +1057,36 @@ fn learn_feedforward(
         Some(d) => vec![d],
         None => vec![FitData::Measured, FitData::Reference],
     };
+    Ok(sources
+        .par_iter()
+        .map(|&d| {
+            fit_feedforward(
+                &data,
+                r,
+                &FeedforwardSettings {
+                    data: Some(d),
+                    ..*settings
+                },
+            )
+        })
+        .collect())
+}
+
+/// Keeps the fit of `F` (of [`feedforward_fits`]) whose 2-DOF controller
+/// tracks the known task better through the nominal model and forms the
+/// 2-DOF controller with the recommended PID; warnings go to the
+/// recommendation.
+fn learn_feedforward(
+    exp: &Experiment,
+    trial: &LearnedTrial<'_>,
+    settings: &FeedforwardSettings,
+    recommended: &mut Recommendation,
+    fits: Vec<Result<FeedforwardFit>>,
+) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
+    let y_d = trial.y_d;
     let mut best: Option<(Option<f64>, FeedforwardFit)> = None;
     let mut first_err = None;
-    for d in sources {
-        let fit = fit_feedforward(
-            &data,
-            r,
-            &FeedforwardSettings {
-                data: Some(d),
-                ..*settings
-            },
-        );
+    for fit in fits {
         match fit {
             Ok(f) => {
                 let ff = ReferenceFeedforward::Learned(f.feedforward.clone());
