@@ -168,6 +168,32 @@ impl Early {
     }
 }
 
+/// What a sweep does after a pivot.
+enum Step {
+    /// The sweep's answer (an early stop, or the last pivot `d_0`).
+    Done(Sweep),
+    /// Go on with this pivot.
+    Next(f64),
+}
+
+/// Counts pivot `piv` of step `t` and decides whether the sweep ends here.
+#[inline]
+fn step(early: Early, piv: f64, t: usize, negatives: &mut usize) -> Step {
+    if piv < 0.0 {
+        *negatives += 1;
+    }
+    if let Some(stop) = early.stop(piv, *negatives) {
+        return Step::Done(stop);
+    }
+    if t == 0 {
+        return Step::Done(Sweep {
+            negatives: *negatives,
+            d0: piv,
+        });
+    }
+    Step::Next(piv)
+}
+
 /// The result of one backward sweep at a shift.
 #[derive(Debug, Clone, Copy)]
 struct Sweep {
@@ -472,17 +498,15 @@ impl LiftedSs {
                 pb[i] = (0..NS).map(|j| p[i][j] * b[j]).sum();
             }
             let btpb: f64 = (0..NS).map(|i| b[i] * pb[i]).sum();
-            let piv = pivot(rt - lambda, qt * d * d, btpb);
-            if piv < 0.0 {
-                negatives += 1;
-            }
-            if let Some(stop) = early.stop(piv, negatives) {
-                return Some(stop);
-            }
-            if t == 0 {
-                d0 = piv;
-                break;
-            }
+            let piv = match step(
+                early,
+                pivot(rt - lambda, qt * d * d, btpb),
+                t,
+                &mut negatives,
+            ) {
+                Step::Done(sweep) => return Some(sweep),
+                Step::Next(piv) => piv,
+            };
             // h = q D C + A^T P B
             let mut h = [0.0; NS];
             for j in 0..NS {
@@ -531,24 +555,22 @@ impl LiftedSs {
         let mut pb = vec![0.0; ns];
         let mut h = vec![0.0; ns];
         let mut negatives = 0;
-        let mut d0 = f64::NAN;
+        let d0 = f64::NAN; // n = 0: no pivot
         for t in (0..self.n).rev() {
             let (qt, rt) = (q.at(t), rho.at(t));
             for i in 0..ns {
                 pb[i] = (0..ns).map(|j| p[i * ns + j] * b[j]).sum();
             }
             let btpb: f64 = b.iter().zip(&pb).map(|(x, y)| x * y).sum();
-            let piv = pivot(rt - lambda, qt * d * d, btpb);
-            if piv < 0.0 {
-                negatives += 1;
-            }
-            if let Some(stop) = early.stop(piv, negatives) {
-                return Some(stop);
-            }
-            if t == 0 {
-                d0 = piv;
-                break;
-            }
+            let piv = match step(
+                early,
+                pivot(rt - lambda, qt * d * d, btpb),
+                t,
+                &mut negatives,
+            ) {
+                Step::Done(sweep) => return Some(sweep),
+                Step::Next(piv) => piv,
+            };
             for j in 0..ns {
                 h[j] = qt * d * c[j] + (0..ns).map(|m| a[m * ns + j] * pb[m]).sum::<f64>();
             }
