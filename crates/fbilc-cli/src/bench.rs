@@ -271,7 +271,8 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
         None,
     );
     let (t, _) = best_of(1, || {
-        let (cl, _) = problem(2)?;
+        // Only the reference's length matters to the count.
+        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())?;
         let sys = fbilc::inertia::LiftedSs::from_loop(&cl, &vec![0.0; 1_000_001])?;
         let sp = sys.spectrum(&NoilcWeights::paper(), fbilc::inertia::TOL);
         sp.beta.map_err(|e| anyhow::anyhow!(e))?;

@@ -253,8 +253,9 @@ pub fn fig_bode(dir: &Path, res: &ExperimentResult, plant: &DiscreteSs) -> Resul
     let mut phase = Vec::new();
     let mut marks_mag = Vec::new();
     let mut marks_phase = Vec::new();
+    let shown = loops(res);
     for (c, b) in res.controllers.iter().zip(&bodes) {
-        if !loops(res).iter().any(|l| l.id == c.id) {
+        if !shown.iter().any(|l| l.id == c.id) {
             continue;
         }
         let (color, dash) = style_of(&c.id, res);

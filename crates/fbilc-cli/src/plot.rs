@@ -317,10 +317,8 @@ pub fn indistinct(panel: &Panel) -> Option<(&str, &str)> {
     None
 }
 
-/// Renders panels side by side (`cols` per row) into one SVG document; each
-/// panel's legend sits to the right of its plotting area. Refuses a panel
-/// with two series that look alike.
-pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<String> {
+/// The error for the first panel with two series that look alike.
+fn refuse_look_alikes<'a>(panels: impl Iterator<Item = &'a Panel>) -> Result<()> {
     for p in panels {
         if let Some((a, b)) = indistinct(p) {
             return Err(anyhow!(
@@ -329,6 +327,14 @@ pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<S
             ));
         }
     }
+    Ok(())
+}
+
+/// Renders panels side by side (`cols` per row) into one SVG document; each
+/// panel's legend sits to the right of its plotting area. Refuses a panel
+/// with two series that look alike.
+pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<String> {
+    refuse_look_alikes(panels.iter())?;
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols);
     let size = (panel_size.0 * cols as u32, panel_size.1 * rows as u32);
@@ -353,14 +359,7 @@ pub fn render(panels: &[Panel], cols: usize, panel_size: (u32, u32)) -> Result<S
 
 /// Renders panels in one row, each with its own width, into one SVG.
 pub fn render_row(panels: &[(Panel, u32)], height: u32) -> Result<String> {
-    for (p, _) in panels {
-        if let Some((a, b)) = indistinct(p) {
-            return Err(anyhow!(
-                "plot `{}`: series `{a}` and `{b}` share colour and line style",
-                p.title
-            ));
-        }
-    }
+    refuse_look_alikes(panels.iter().map(|(p, _)| p))?;
     let width: u32 = panels.iter().map(|(_, w)| *w).sum();
     let mut svg = String::new();
     {

@@ -57,6 +57,19 @@ pub fn stability(r: f64) -> &'static str {
     }
 }
 
+/// Gain margin, phase margin and Ms of a loop as printed; "—" for an
+/// unstable loop, whose margins mean nothing.
+fn margin_cells(c: &fbilc::experiment::ControllerAnalysis) -> [String; 3] {
+    if !c.stable() {
+        return ["—".into(), "—".into(), "—".into()];
+    }
+    [
+        fmt_opt(c.margins.gain_margin),
+        fmt_opt(c.margins.phase_margin_deg),
+        format!("{:.4}", c.margins.sensitivity_peak),
+    ]
+}
+
 /// One table row; every cell is plain text and is escaped here.
 fn row(out: &mut String, cells: &[String]) {
     out.push_str("<tr>");
@@ -360,11 +373,7 @@ figure,.card,tr{break-inside:avoid}h2,h3{break-after:avoid}h2{break-before:page}
 .svg svg{max-width:100%;max-height:165mm;width:auto;height:auto}a{color:inherit;text-decoration:none}}";
 
 /// The report's sections in the paper's order, as `(anchor, title)`.
-fn sections(
-    loaded: &Loaded,
-    res: &ExperimentResult,
-    figures: &[Figure],
-) -> Vec<(&'static str, String)> {
+fn sections(loaded: &Loaded, figures: &[Figure]) -> Vec<(&'static str, String)> {
     let has = |ids: &[&str]| figures.iter().any(|f| ids.contains(&f.id.as_str()));
     let known = [
         "fig4", "fig5", "inputs", "errors", "poles", "bode", "nyquist", "fig6", "fig7", "fig8",
@@ -378,7 +387,6 @@ fn sections(
         v.push(("paper", "Paper vs this run".into()));
     }
     v.push(("learning", "Learning (Section 5.2, Figs. 4-5)".into()));
-    let _ = res;
     v.push((
         "controllers",
         "Learned controllers (Section 5.2, Fig. 6)".into(),
@@ -468,8 +476,6 @@ fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
         },
     );
     let r = &res.recommended;
-    let m = &r.analysis.margins;
-    let stable = r.analysis.stable();
     kv(
         "recommended PID",
         format!(
@@ -480,29 +486,14 @@ fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
             r.gains.kd
         ),
     );
-    kv(
-        "its loop",
+    kv("its loop", {
+        let [gm, pm, ms] = margin_cells(&r.analysis);
         format!(
-            "largest pole |z| = {} ({}), gain margin {}, phase margin {} deg, Ms {}",
+            "largest pole |z| = {} ({}), gain margin {gm}, phase margin {pm} deg, Ms {ms}",
             fmt_radius(r.analysis.max_pole_radius),
             stability(r.analysis.max_pole_radius),
-            if stable {
-                fmt_opt(m.gain_margin)
-            } else {
-                "—".into()
-            },
-            if stable {
-                fmt_opt(m.phase_margin_deg)
-            } else {
-                "—".into()
-            },
-            if stable {
-                format!("{:.4}", m.sensitivity_peak)
-            } else {
-                "—".into()
-            }
-        ),
-    );
+        )
+    });
     kv(
         "known task without feedforward",
         format!(
@@ -552,7 +543,7 @@ pub fn render(
         esc(&loaded.description)
     );
     summary_card(&mut h, loaded, res);
-    let sections = sections(loaded, res, figures);
+    let sections = sections(loaded, figures);
     h.push_str("<nav><h2>Contents</h2><ol>\n");
     for (id, name) in &sections {
         let _ = writeln!(h, "<li><a href=\"#{id}\">{}</a></li>", esc(name));
@@ -661,23 +652,10 @@ pub fn render(
                     format!("{:.5}", c.gains.kd),
                     fmt_radius(c.max_pole_radius),
                     stability(c.max_pole_radius).into(),
-                    // Margins of an unstable loop mean nothing.
-                    if c.stable() {
-                        fmt_opt(c.margins.gain_margin)
-                    } else {
-                        "—".into()
-                    },
-                    if c.stable() {
-                        fmt_opt(c.margins.phase_margin_deg)
-                    } else {
-                        "—".into()
-                    },
-                    if c.stable() {
-                        format!("{:.4}", c.margins.sensitivity_peak)
-                    } else {
-                        "—".into()
-                    },
-                ],
+                ]
+                .into_iter()
+                .chain(margin_cells(c))
+                .collect::<Vec<_>>(),
             );
         }
         h.push_str("</table>\n");
