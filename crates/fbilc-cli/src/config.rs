@@ -123,6 +123,12 @@ pub fn at(path: &str, e: fbilc::Error) -> anyhow::Error {
         {
             anyhow!("{path}.{name}: {reason}")
         }
+        // A library error that names its own key (`actuator.u_min`).
+        fbilc::Error::InvalidParameter { name, reason }
+            if name.split('.').next() == Some(path) && name.contains('.') =>
+        {
+            anyhow!("{name}: {reason}")
+        }
         _ => anyhow!("{path}: {e}"),
     }
 }
@@ -143,6 +149,8 @@ pub struct ExperimentFile {
     /// The plant that is actually run, when it differs from `model`.
     pub actual_model: Option<ModelSpec>,
     pub pid: PidSpec,
+    /// The drive's limits on the total input (none by default).
+    pub actuator: Option<ActuatorSpec>,
     pub reference: TrajectorySpec,
     pub weights: WeightsSpec,
     pub learning: LearningSpec,
@@ -154,6 +162,8 @@ pub struct ExperimentFile {
     pub step_disturbance: Option<StepSpec>,
     /// Model-uncertainty study (Fig. 9).
     pub uncertainty: Option<UncertaintySpec>,
+    /// What actuator saturation does to learning (beyond the paper).
+    pub saturation_study: Option<SaturationSpec>,
     /// How the learned PID is fitted.
     pub fit: Option<FitSpec>,
     /// The Section 5.3 baselines.
@@ -558,12 +568,26 @@ pub struct UncertaintySpec {
     pub runs: usize,
 }
 
+/// `[saturation_study]`: `u_max` at `fraction` of the unconstrained peak input.
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct SaturationSpec {
+    #[serde(default = "default_fraction")]
+    pub fraction: f64,
+    pub tracking_time: Option<f64>,
+}
+
+fn default_fraction() -> f64 {
+    0.7
+}
+
 /// The robustness studies of an experiment, in the library's types.
 #[derive(Debug, Clone, Default)]
 pub struct Studies {
     pub noise: Option<robust::NoiseStudy>,
     pub step: Option<robust::StepStudy>,
     pub uncertainty: Option<robust::UncertaintyStudy>,
+    pub saturation: Option<robust::SaturationStudy>,
 }
 
 impl Studies {
@@ -571,7 +595,15 @@ impl Studies {
         noise: Option<&NoiseSpec>,
         step: Option<&StepSpec>,
         unc: Option<&UncertaintySpec>,
+        sat: Option<&SaturationSpec>,
     ) -> Result<Self> {
+        let saturation = sat.map(|s| robust::SaturationStudy {
+            fraction: s.fraction,
+            tracking_time: s.tracking_time,
+        });
+        if let Some(s) = &saturation {
+            s.check().map_err(|e| at("saturation_study", e))?;
+        }
         let noise = noise.map(|n| robust::NoiseStudy {
             std: n.std,
             seed: n.seed,
@@ -607,6 +639,7 @@ impl Studies {
             noise,
             step,
             uncertainty,
+            saturation,
         })
     }
 }
@@ -922,6 +955,59 @@ pub struct PidSpec {
     pub kp: f64,
     pub ki: f64,
     pub kd: f64,
+    /// `none` (default), `clamping` or `back_calculation`; acts only when
+    /// the drive saturates ([actuator]).
+    #[serde(default)]
+    pub anti_windup: AntiWindupSpec,
+    /// Seconds, for `back_calculation`.
+    pub tracking_time: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AntiWindupSpec {
+    #[default]
+    None,
+    Clamping,
+    BackCalculation,
+}
+
+/// `[actuator]`: limits of the applied total input `u = u_ff + u_fb`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    pub u_min: f64,
+    pub u_max: f64,
+    /// Per second, on `u(t) - u(t-1)`.
+    pub rate_max: Option<f64>,
+}
+
+impl PidSpec {
+    /// The anti-windup, erroring on a tracking time that does not fit it.
+    fn anti_windup(&self, gains: PidGains) -> Result<fbilc::actuator::AntiWindup> {
+        use fbilc::actuator::AntiWindup;
+        match (self.anti_windup, self.tracking_time) {
+            (AntiWindupSpec::BackCalculation, Some(t)) => {
+                Ok(AntiWindup::BackCalculation { tracking_time: t })
+            }
+            (AntiWindupSpec::BackCalculation, None) => {
+                let hint = if gains.kp != 0.0 && gains.ki != 0.0 && gains.kd != 0.0 {
+                    format!(
+                        " (a common choice is sqrt(Ti Td) = sqrt(Kd / Ki) = {:.4} s)",
+                        (gains.kd / gains.ki).abs().sqrt()
+                    )
+                } else {
+                    String::new()
+                };
+                bail!("pid.tracking_time: required with anti_windup = \"back_calculation\"{hint}")
+            }
+            (_, Some(_)) => {
+                bail!("pid.tracking_time: only used with anti_windup = \"back_calculation\"")
+            }
+            (AntiWindupSpec::None, None) => Ok(AntiWindup::None),
+            (AntiWindupSpec::Clamping, None) => Ok(AntiWindup::Clamping),
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -1095,6 +1181,18 @@ pub struct LearningSpec {
     /// `dense_memory_budget_mib` is accepted.
     #[serde(alias = "dense_memory_budget_mib")]
     pub memory_budget_mib: Option<u64>,
+    /// `none` (default) or `exact`: whether each update keeps the
+    /// actuator's limits on the predicted trial (a QP).
+    #[serde(default)]
+    pub constraints: ConstraintsSpec,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintsSpec {
+    #[default]
+    None,
+    Exact,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
@@ -1260,6 +1358,7 @@ impl ExperimentFile {
             self.noise.as_ref(),
             self.step_disturbance.as_ref(),
             self.uncertainty.as_ref(),
+            self.saturation_study.as_ref(),
         )?;
         let comparison = self.comparison.as_ref().map(|c| c.build()).transpose()?;
         // Without [fit], the constrained fit with margins (a learned PID
@@ -1279,6 +1378,35 @@ impl ExperimentFile {
         let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd)
             .check()
             .context("[pid]")?;
+        let anti_windup = self.pid.anti_windup(pid)?;
+        let actuator = match &self.actuator {
+            Some(a) => Some(fbilc::actuator::Actuator {
+                u_min: a.u_min,
+                u_max: a.u_max,
+                rate_max: a.rate_max,
+                anti_windup,
+            }),
+            None if anti_windup != fbilc::actuator::AntiWindup::None => bail!(
+                "pid.anti_windup: \"{}\" needs the drive's limits: add an [actuator] section \
+                 with u_min and u_max",
+                anti_windup.name()
+            ),
+            None => None,
+        };
+        let constraints = match self.learning.constraints {
+            ConstraintsSpec::None => fbilc::constrained_ilc::Constraints::None,
+            ConstraintsSpec::Exact if actuator.is_none() => bail!(
+                "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] \
+                 section with u_min and u_max"
+            ),
+            ConstraintsSpec::Exact => fbilc::constrained_ilc::Constraints::Exact,
+        };
+        let nominal = nominal
+            .with_actuator(actuator)
+            .map_err(|e| at("actuator", e))?;
+        let actual = actual
+            .with_actuator(actuator)
+            .map_err(|e| at("actuator", e))?;
         let reference = self.reference.build(nominal.ts()).context("[reference]")?;
         let n = reference.samples(nominal.ts()).context("[reference]")?;
         let weights = NoilcWeights {
@@ -1381,6 +1509,7 @@ impl ExperimentFile {
                 memory_budget: Some(memory_budget),
                 feedforward,
                 relearn_tasks,
+                constraints,
             },
             resolved,
         })
@@ -1403,6 +1532,8 @@ pub fn paper_reproduction() -> Result<Loaded> {
     loaded.experiment.comparison = builtin(PAPER_COMPARISON, "paper-comparison")?
         .experiment
         .comparison;
+    // Beyond the paper: what a drive limit at 70 % of the peak input does.
+    loaded.studies.saturation = Some(fbilc::robust::SaturationStudy::paper());
     Ok(loaded)
 }
 

@@ -334,7 +334,8 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         }
         v
     };
-    signals::write_signals(&out.join("signals.csv"), &records, units)?;
+    let limited = exp.actual.actuator().is_some();
+    signals::write_signals(&out.join("signals.csv"), &records, units, limited)?;
     signals::write_feedforward(
         &out.join("feedforward.csv"),
         &res.solution.next_u_ff,

@@ -425,10 +425,7 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
     let learner = learner_for(&loaded, &state.y_d)?;
-    let backend = match &learner {
-        NoilcLearner::Dense(_) => "dense",
-        NoilcLearner::Riccati(_) => "riccati",
-    };
+    let backend = learner.backend_name();
     let nominal = fbilc::closed_loop::ClosedLoop::new(
         loaded.experiment.nominal.clone(),
         loaded.experiment.pid,

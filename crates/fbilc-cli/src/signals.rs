@@ -12,14 +12,22 @@ use crate::fsio;
 
 /// `signals.csv`: a units comment, then `trial,t,y_d,y,e,u_ff,u_fb,u` with
 /// one row per sample `t = 0..N` of each trial, `u = u_ff + u_fb` exactly
-/// as the loop applied it. Numbers in Rust's shortest round-trip form.
-pub fn write_signals(path: &Path, trials: &[(usize, &TrialRecord)], units: &Units) -> Result<()> {
+/// as the controller commanded it. With actuator limits (`limited`) a last
+/// column `u_applied` holds what the drive applied. Numbers in Rust's
+/// shortest round-trip form.
+pub fn write_signals(
+    path: &Path,
+    trials: &[(usize, &TrialRecord)],
+    units: &Units,
+    limited: bool,
+) -> Result<()> {
     let mut s = String::new();
     writeln!(s, "{}", units.csv_comment())?;
-    s.push_str("trial,t,y_d,y,e,u_ff,u_fb,u\n");
+    s.push_str("trial,t,y_d,y,e,u_ff,u_fb,u");
+    s.push_str(if limited { ",u_applied\n" } else { "\n" });
     for (k, r) in trials {
         for i in 0..r.len() {
-            writeln!(
+            write!(
                 s,
                 "{k},{},{},{},{},{},{},{}",
                 i as f64 * r.ts,
@@ -30,6 +38,10 @@ pub fn write_signals(path: &Path, trials: &[(usize, &TrialRecord)], units: &Unit
                 r.u_fb[i],
                 r.u[i]
             )?;
+            if limited {
+                write!(s, ",{}", r.u_applied[i])?;
+            }
+            s.push('\n');
         }
     }
     fsio::atomic_write(path, s.as_bytes(), "output file")

@@ -15,6 +15,8 @@ pub struct Summary {
     pub experiment: String,
     pub description: String,
     pub settings: Settings,
+    /// The drive's limits (`[actuator]`), null without them.
+    pub actuator: Option<ActuatorSummary>,
     pub nominal: Nominal,
     pub learned_pid: LearnedPids,
     /// task name -> controller name -> outcome.
@@ -153,6 +155,49 @@ pub struct Nominal {
     pub spectral_notes: Vec<String>,
     /// `dense` or `riccati`.
     pub backend: &'static str,
+    /// `none` or `exact` (`[learning] constraints`).
+    pub constraints: &'static str,
+    /// max_t |u(t)| of the commanded total input per trial (t = 0..N-1).
+    pub max_abs_u: Vec<f64>,
+    /// Per trial, the fraction of samples t = 0..N-1 the drive clipped (0
+    /// without [actuator]).
+    pub saturated_fraction: Vec<f64>,
+    /// Per trial, how the constrained update that produced its feedforward
+    /// was solved (null for trial 0; 0 iterations: the unconstrained update
+    /// already kept the limits). Only with `constraints = "exact"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qp: Option<QpSummary>,
+}
+
+#[derive(Serialize)]
+pub struct QpSummary {
+    pub iterations: Vec<Option<u32>>,
+    pub primal_residual: Vec<Option<f64>>,
+    pub dual_residual: Vec<Option<f64>>,
+}
+
+/// `actuator`: the drive's limits as configured (null without [actuator]).
+#[derive(Serialize)]
+pub struct ActuatorSummary {
+    pub u_min: f64,
+    pub u_max: f64,
+    pub rate_max: Option<f64>,
+    pub anti_windup: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking_time: Option<f64>,
+}
+
+pub fn actuator(a: Option<&fbilc::actuator::Actuator>) -> Option<ActuatorSummary> {
+    a.map(|a| ActuatorSummary {
+        u_min: a.u_min,
+        u_max: a.u_max,
+        rate_max: a.rate_max,
+        anti_windup: a.anti_windup.name(),
+        tracking_time: match a.anti_windup {
+            fbilc::actuator::AntiWindup::BackCalculation { tracking_time } => Some(tracking_time),
+            _ => None,
+        },
+    })
 }
 
 #[derive(Serialize)]
@@ -572,7 +617,11 @@ pub fn task_summary(o: &TaskOutcome) -> TaskSummary {
     }
 }
 
-pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
+pub fn nominal(
+    a: &LoopAnalysis,
+    res: &ExperimentResult,
+    constraints: fbilc::constrained_ilc::Constraints,
+) -> Nominal {
     let st = &res.solution.stats;
     Nominal {
         rmse: st.iter().map(|s| s.rmse).collect(),
@@ -588,6 +637,14 @@ pub fn nominal(a: &LoopAnalysis, res: &ExperimentResult) -> Nominal {
         cond_gd: a.cond_gd,
         spectral_notes: a.notes.clone(),
         backend: a.backend.name(),
+        constraints: constraints.name(),
+        max_abs_u: st.iter().map(|s| s.max_abs_u).collect(),
+        saturated_fraction: st.iter().map(|s| s.saturated_fraction).collect(),
+        qp: (constraints == fbilc::constrained_ilc::Constraints::Exact).then(|| QpSummary {
+            iterations: st.iter().map(|s| s.qp.map(|q| q.iterations)).collect(),
+            primal_residual: st.iter().map(|s| s.qp.map(|q| q.primal_residual)).collect(),
+            dual_residual: st.iter().map(|s| s.qp.map(|q| q.dual_residual)).collect(),
+        }),
     }
 }
 
@@ -652,7 +709,8 @@ pub fn build(
             },
             weights,
         },
-        nominal: nominal(&res.analysis, res),
+        actuator: actuator(exp.actual.actuator()),
+        nominal: nominal(&res.analysis, res, exp.constraints),
         recommended_pid: recommended_pid(&res.recommended, exp.nominal.ts()),
         learned_pid_evaluation: res
             .recommended

@@ -82,7 +82,7 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     }
     // Every figure read back from its SVG: ranges cover every series that
     // did not diverge, no two series look alike.
-    assert_eq!(common::svg::check_dir(dir.path()), 11);
+    assert_eq!(common::svg::check_dir(dir.path()), 12);
     let s = read_json(&dir.path().join("summary.json"));
     let rmse = s["nominal"]["rmse"].as_array().unwrap();
     assert_eq!(rmse.len(), 21, "trials 0..=20");
@@ -122,9 +122,45 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     assert!(report.contains("@page{size:A4"));
     assert_eq!(
         report.matches("<svg").count(),
-        13,
-        "figures 4-11, inputs, errors, poles, Bode and Nyquist"
+        14,
+        "figures 4-11, inputs, errors, poles, Bode, Nyquist and saturation"
     );
+    // No [actuator]: nothing clipped, no limits reported.
+    assert_eq!(s["actuator"], Value::Null);
+    assert_eq!(s["nominal"]["constraints"], "none");
+    assert!(s["nominal"]["saturated_fraction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v.as_f64() == Some(0.0)));
+    assert!(s["nominal"].get("qp").is_none());
+    // Saturation at 70 % of the peak input: the clipped learners ask the
+    // drive for ever more, the constrained one keeps the limit and tracks
+    // better than any of them.
+    let sat = &s["saturation_study"];
+    let u_max = sat["u_max"].as_f64().unwrap();
+    assert!((u_max - 0.7 * sat["peak_input"].as_f64().unwrap()).abs() < 1e-12);
+    let case = |k: &str| &sat["cases"][k];
+    let final_rmse = |k: &str| case(k)["final_rmse"].as_f64().unwrap();
+    let largest = |k: &str| {
+        case(k)["max_abs_u"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .fold(0.0, f64::max)
+    };
+    assert!(largest("constrained") <= u_max * (1.0 + 1e-9));
+    for k in [
+        "clipped_none",
+        "clipped_clamping",
+        "clipped_back_calculation",
+    ] {
+        assert!(largest(k) > 2.0 * u_max, "{k}");
+        assert!(final_rmse("constrained") < final_rmse(k), "{k}");
+    }
+    assert!(final_rmse("unlimited") < final_rmse("constrained"));
+    assert!(report.contains("id=\"saturation\""));
     // Section 5.3: every method's course, ZN not defined on (5.3) (critical pole at z = -1).
     let cmp = &s["comparison"];
     for m in ["proposed", "pid_type_ilc", "ift", "dl_ift"] {

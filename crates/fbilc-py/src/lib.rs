@@ -513,10 +513,7 @@ impl Noilc {
     /// `dense` or `riccati`.
     #[getter]
     fn backend(&self) -> &'static str {
-        match self.learner {
-            NoilcLearner::Dense(_) => "dense",
-            NoilcLearner::Riccati(_) => "riccati",
-        }
+        self.learner.backend_name()
     }
     /// One update (3.5): the next trial's feedforward from this trial's
     /// `u_ff` and lifted error (`n` values each).

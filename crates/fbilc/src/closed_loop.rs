@@ -9,6 +9,7 @@
 //! Closed-loop poles are the roots of (4.4), computed as the eigenvalues of
 //! the augmented state matrix (plant states plus the PID's two states).
 
+use crate::actuator::LimitedPid;
 use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
 use crate::model::{dot, eigenvalues, mat_vec, DiscreteSs};
 use crate::pid::{Pid, PidGains};
@@ -73,8 +74,12 @@ pub struct TrialRecord {
     pub u_ff: Vec<f64>,
     /// PID output `u_fb(t)` (2.5).
     pub u_fb: Vec<f64>,
-    /// Total controller output `u(t) = u_ff(t) + u_fb(t)` (2.3).
+    /// Total controller output `u(t) = u_ff(t) + u_fb(t)` (2.3), as commanded.
     pub u: Vec<f64>,
+    /// The input the drive applied: `u` clipped to the actuator's limits
+    /// ([`crate::actuator`]); equal to `u` without limits. On a rig, the
+    /// logged input when the trial's log has one.
+    pub u_applied: Vec<f64>,
     /// First sample at which the output left the divergence bound, if any.
     pub diverged_at: Option<usize>,
 }
@@ -102,7 +107,7 @@ impl TrialRecord {
         check_finite("tracking error e = y_d - y", &e)?;
         let u_ff: Vec<f64> = (0..=n).map(|t| u_ff[t.min(n - 1)]).collect();
         let u_fb: Vec<f64> = e.iter().map(|&v| pid.step(v)).collect();
-        let u = u_ff.iter().zip(&u_fb).map(|(a, b)| a + b).collect();
+        let u: Vec<f64> = u_ff.iter().zip(&u_fb).map(|(a, b)| a + b).collect();
         Ok(TrialRecord {
             ts,
             y_d: y_d.to_vec(),
@@ -111,6 +116,7 @@ impl TrialRecord {
             e,
             u_ff,
             u_fb,
+            u_applied: u.clone(),
             u,
             diverged_at: None,
         })
@@ -129,6 +135,28 @@ impl TrialRecord {
     /// Sample times `t * ts`.
     pub fn time(&self) -> Vec<f64> {
         (0..self.len()).map(|t| t as f64 * self.ts).collect()
+    }
+
+    /// `max_t |u(t)|` of the commanded input over `t = 0..N-1` (the samples
+    /// that act within the trial); 0 for an empty record.
+    pub fn max_abs_u(&self) -> f64 {
+        let n = self.u.len().min(self.y_d.len().saturating_sub(1));
+        self.u[..n].iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+
+    /// The fraction of the samples `t = 0..N-1` at which the drive changed
+    /// the commanded input (`u_applied != u`): 0 without limits.
+    pub fn saturated_fraction(&self) -> f64 {
+        let n = self.u.len().min(self.y_d.len().saturating_sub(1));
+        if n == 0 {
+            return 0.0;
+        }
+        let clipped = self.u[..n]
+            .iter()
+            .zip(&self.u_applied)
+            .filter(|(u, a)| u != a)
+            .count();
+        clipped as f64 / n as f64
     }
 
     /// RMSE of Section 5.2 of the measured error: `sqrt(sum_{t=0}^{N} e(t)^2 / (N + 1))`.
@@ -168,7 +196,7 @@ impl TrialRecord {
             }
             None => n + 1,
         };
-        let signals: [(&'static str, &[f64]); 7] = [
+        let signals: [(&'static str, &[f64]); 8] = [
             ("trial record y_d", &self.y_d),
             ("trial record y", &self.y),
             ("trial record y_measured", &self.y_measured),
@@ -176,6 +204,7 @@ impl TrialRecord {
             ("trial record u_ff", &self.u_ff),
             ("trial record u_fb", &self.u_fb),
             ("trial record u", &self.u),
+            ("trial record u_applied", &self.u_applied),
         ];
         for (what, v) in signals {
             check_len(what, v, len)?;
@@ -364,15 +393,26 @@ impl ClosedLoop {
             u_ff: Vec::with_capacity(n + 1),
             u_fb: Vec::with_capacity(n + 1),
             u: Vec::with_capacity(n + 1),
+            u_applied: Vec::with_capacity(n + 1),
             diverged_at: None,
         };
+        let mut limited = self
+            .plant
+            .actuator()
+            .map(|a| LimitedPid::new(self.gains, self.ts(), *a));
         let at = |s: &Option<Vec<f64>>, t: usize| s.as_ref().map_or(0.0, |v| v[t]);
         for t in 0..=n {
             let y = dot(c, &x) + at(&dist.output, t);
             let y_meas = y + at(&dist.noise, t);
             let e = y_d[t] - y_meas;
             let uff = u_ff[t.min(n - 1)];
-            let ufb = pid.step(e);
+            let (ufb, applied) = match &mut limited {
+                None => {
+                    let ufb = pid.step(e);
+                    (ufb, uff + ufb)
+                }
+                Some(l) => l.step(e, uff),
+            };
             let u = uff + ufb;
             if !(y.is_finite() && y.abs() <= bound && u.is_finite()) {
                 rec.diverged_at = Some(t);
@@ -385,7 +425,8 @@ impl ClosedLoop {
             rec.u_ff.push(uff);
             rec.u_fb.push(ufb);
             rec.u.push(u);
-            let u_plant = u + at(&dist.input, t);
+            rec.u_applied.push(applied);
+            let u_plant = applied + at(&dist.input, t);
             mat_vec(a, &x, &mut next);
             for (xi, bi) in next.iter_mut().zip(b) {
                 *xi += bi * u_plant;

@@ -219,6 +219,24 @@ pub enum Error {
     /// A decomposition failed to converge.
     #[error("numerical failure: {0}")]
     Numerical(&'static str),
+    /// The QP solver of a constrained update did not solve it.
+    #[error(
+        "the constrained NOILC update failed: {solver} stopped with status {status} after \
+         {iterations} iterations (primal residual {primal_residual:e}, dual residual \
+         {dual_residual:e}); no unconstrained update was substituted"
+    )]
+    Solver {
+        /// The solver.
+        solver: &'static str,
+        /// Its final status.
+        status: String,
+        /// Iterations taken.
+        iterations: u32,
+        /// Its final primal residual.
+        primal_residual: f64,
+        /// Its final dual residual.
+        dual_residual: f64,
+    },
 }
 
 /// The largest magnitude accepted in any signal, model entry or weight.

@@ -147,6 +147,9 @@ pub struct Experiment {
     /// Also run NOILC on every task with a new part for `trials` trials
     /// (what relearning would reach; the upper reference for transfer).
     pub relearn_tasks: bool,
+    /// Whether the updates keep the actuator's limits of `nominal`
+    /// ([`crate::constrained_ilc`]).
+    pub constraints: crate::constrained_ilc::Constraints,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -581,7 +584,7 @@ fn beta_or_dense(
     learner: &NoilcLearner,
     notes: &mut Vec<String>,
 ) -> Result<Option<f64>> {
-    Ok(match (counted, learner) {
+    Ok(match (counted, learner.unconstrained()) {
         (Ok(b), _) => Some(b.value()),
         (Err(_), NoilcLearner::Dense(l)) if l.n() <= BETA_MAX_N => {
             notes.push("beta = ||M^-1 R|| from a dense SVD (R is not a scalar)".into());
@@ -618,12 +621,13 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
     let n = y_d.len() - 1;
-    let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?;
+    let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?
+        .with_constraints(exp.constraints, &nominal, &y_d)?;
     let relative_degree = learner.relative_degree();
     let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
-    let backend = match &learner {
+    let backend = match learner.unconstrained() {
         NoilcLearner::Dense(_) => Backend::Dense,
-        NoilcLearner::Riccati(_) => Backend::Riccati,
+        _ => Backend::Riccati,
     };
     let sys = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?;
     let spectrum = sys.spectrum(learner.weights(), crate::inertia::TOL);
@@ -691,7 +695,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
         exp,
         &LearnedTrial {
             y_d: &y_d_known,
-            u: &last.u,
+            u: &last.u_applied,
             e: &last.e,
             u_ff: &last.u_ff,
             ilc_final_rmse: ilc_final,
@@ -888,7 +892,8 @@ fn relearn(exp: &Experiment, y_d: &[f64], new_from: Option<usize>) -> Result<Rel
         y_d,
         &exp.weights,
         exp.memory_budget,
-    )?;
+    )?
+    .with_constraints(exp.constraints, &nominal, y_d)?;
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     let mut plant = SimulatedPlant::new(actual, y_d.to_vec())?;
     let sol = run_ilc(
@@ -1290,6 +1295,7 @@ pub fn paper_experiment() -> Experiment {
         memory_budget: None,
         feedforward: Some(FeedforwardSettings::default()),
         relearn_tasks: true,
+        constraints: crate::constrained_ilc::Constraints::None,
         tasks: vec![
             Task {
                 name: "known".into(),

@@ -146,10 +146,11 @@ pub struct LearnedPid {
     pub stable: bool,
 }
 
-/// Algorithm 2 on the last learning trial, analysed on `plant`.
+/// Algorithm 2 on the last learning trial, analysed on `plant`: the fit of
+/// the input the plant received (`u_applied`, equal to `u` without limits).
 pub fn learned_pid_literal(plant: &DiscreteSs, last: &TrialRecord) -> Result<LearnedPid> {
     plant.check_same_ts(last.ts)?;
-    let fit = fit_pid(&last.u, &last.e, last.ts)?;
+    let fit = fit_pid(&last.u_applied, &last.e, last.ts)?;
     analyse_fit(plant, fit)
 }
 

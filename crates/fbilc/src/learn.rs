@@ -12,6 +12,7 @@
 //! is well posed and fits a memory budget.
 
 use crate::closed_loop::ClosedLoop;
+use crate::constrained_ilc::{ConstrainedNoilc, Constraints};
 use crate::error::{check_count, check_finite, check_reference_len, Error, Result};
 use crate::noilc::{DenseNoilc, NoilcWeights};
 use crate::riccati::RiccatiNoilc;
@@ -27,6 +28,16 @@ pub trait Learner {
 
     /// `u_{k+1}^ff(0..N-1)` from `u_k^ff(0..N-1)` and `e_k(1..N)` (3.5).
     fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>>;
+
+    /// [`Learner::update`] with how a constrained update was solved
+    /// (`None` for an unconstrained learner).
+    fn update_reported(
+        &self,
+        u_ff: &[f64],
+        e: &[f64],
+    ) -> Result<(Vec<f64>, Option<crate::constrained_ilc::QpReport>)> {
+        Ok((self.update(u_ff, e)?, None))
+    }
 
     /// The weights `Q`, `R`, `S` of the cost (3.1).
     fn weights(&self) -> &NoilcWeights;
@@ -112,6 +123,51 @@ pub enum NoilcLearner {
     Dense(DenseNoilc),
     /// The linear-time backend.
     Riccati(RiccatiNoilc),
+    /// Either backend inside a learner that keeps the actuator's limits
+    /// ([`crate::constrained_ilc`]).
+    Constrained(ConstrainedNoilc),
+}
+
+impl NoilcLearner {
+    /// The unconstrained learner: this one, or the one inside a constrained one.
+    pub fn unconstrained(&self) -> &NoilcLearner {
+        match self {
+            NoilcLearner::Constrained(c) => c.inner().unconstrained(),
+            other => other,
+        }
+    }
+
+    /// `dense` or `riccati`: the backend of the unconstrained update.
+    pub fn backend_name(&self) -> &'static str {
+        match self.unconstrained() {
+            NoilcLearner::Dense(_) => "dense",
+            _ => "riccati",
+        }
+    }
+
+    /// Whether the updates keep the actuator's limits.
+    pub fn constraints(&self) -> Constraints {
+        match self {
+            NoilcLearner::Constrained(_) => Constraints::Exact,
+            _ => Constraints::None,
+        }
+    }
+
+    /// This learner, made to keep the limits of `nominal`'s plant when
+    /// `constraints` is [`Constraints::Exact`] ([`ConstrainedNoilc::new`]).
+    pub fn with_constraints(
+        self,
+        constraints: Constraints,
+        nominal: &ClosedLoop,
+        y_d: &[f64],
+    ) -> Result<NoilcLearner> {
+        Ok(match constraints {
+            Constraints::None => self,
+            Constraints::Exact => {
+                NoilcLearner::Constrained(ConstrainedNoilc::new(nominal, y_d, self)?)
+            }
+        })
+    }
 }
 
 impl Learner for NoilcLearner {
@@ -119,6 +175,7 @@ impl Learner for NoilcLearner {
         match self {
             NoilcLearner::Dense(l) => l.n(),
             NoilcLearner::Riccati(l) => l.n(),
+            NoilcLearner::Constrained(l) => l.n(),
         }
     }
 
@@ -126,6 +183,18 @@ impl Learner for NoilcLearner {
         match self {
             NoilcLearner::Dense(l) => l.update(u_ff, e),
             NoilcLearner::Riccati(l) => l.update(u_ff, e),
+            NoilcLearner::Constrained(l) => l.update(u_ff, e),
+        }
+    }
+
+    fn update_reported(
+        &self,
+        u_ff: &[f64],
+        e: &[f64],
+    ) -> Result<(Vec<f64>, Option<crate::constrained_ilc::QpReport>)> {
+        match self {
+            NoilcLearner::Constrained(l) => l.update_reported(u_ff, e),
+            other => Ok((other.update(u_ff, e)?, None)),
         }
     }
 
@@ -133,6 +202,7 @@ impl Learner for NoilcLearner {
         match self {
             NoilcLearner::Dense(l) => l.weights(),
             NoilcLearner::Riccati(l) => l.weights(),
+            NoilcLearner::Constrained(l) => l.weights(),
         }
     }
 
@@ -140,6 +210,7 @@ impl Learner for NoilcLearner {
         match self {
             NoilcLearner::Dense(l) => l.relative_degree(),
             NoilcLearner::Riccati(l) => l.relative_degree(),
+            NoilcLearner::Constrained(l) => l.relative_degree(),
         }
     }
 }

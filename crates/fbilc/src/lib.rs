@@ -10,11 +10,13 @@
 //! - [`model`]: continuous and discrete SISO state space, ZOH, the DC motor
 //!   of Section 5.1 in its two forms ([`model::dc_motor`]).
 //! - [`pid`]: the PID (2.2)/(2.5), per-sample and as a system.
+//! - [`actuator`]: input limits, rate limits and anti-windup of a real drive.
 //! - [`closed_loop`]: one trial of the loop of Fig. 1/2, closed-loop poles (4.4).
 //! - [`lifted`]: `y = G_d u_ff + d` (2.9)-(2.14).
 //! - [`weights`], [`noilc`]: the NOILC update (3.1)-(3.6) and `beta` (4.6)/(4.27);
 //!   [`riccati`]: the same update in linear time; [`learn`]: the [`learn::Learner`]
 //!   trait, the backend choice and the factory.
+//! - [`constrained_ilc`]: NOILC whose updates keep the actuator's limits (a QP).
 //! - [`runner`]: Algorithm 1 against an actual plant, with observers.
 //! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17); [`constrained`]: the
 //!   same fit under stability and margin constraints; [`freq`]: Bode data,
@@ -48,9 +50,11 @@
 //! sequential and gives the same bits on every thread count.
 #![warn(missing_docs)]
 
+pub mod actuator;
 pub mod baselines;
 pub mod closed_loop;
 pub mod constrained;
+pub mod constrained_ilc;
 pub mod error;
 pub mod experiment;
 pub mod feedforward;

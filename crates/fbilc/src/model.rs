@@ -15,6 +15,7 @@
 //! - K. J. Åström, B. Wittenmark, *Computer-Controlled Systems*, 3rd ed.,
 //!   Sec. 2.3 (zero-order-hold sampling via the augmented matrix exponential).
 
+use crate::actuator::Actuator;
 use crate::error::{check_finite, check_len, check_ts, Error, Result};
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
@@ -198,6 +199,7 @@ impl ContinuousSs {
             c: self.c.clone(),
             d: self.d,
             ts,
+            actuator: None,
         })
     }
 }
@@ -211,6 +213,9 @@ pub struct DiscreteSs {
     c: Vec<f64>,
     d: f64,
     ts: f64,
+    /// The drive's limits, applied by every simulated trial
+    /// ([`crate::actuator`]); linear analysis ignores them.
+    actuator: Option<Actuator>,
 }
 
 impl DiscreteSs {
@@ -219,7 +224,14 @@ impl DiscreteSs {
         let a = mat_from_rows("A", a)?;
         check_vectors(a.nrows(), &b, &c, d)?;
         check_ts(ts)?;
-        Ok(Self { a, b, c, d, ts })
+        Ok(Self {
+            a,
+            b,
+            c,
+            d,
+            ts,
+            actuator: None,
+        })
     }
 
     /// The strictly proper transfer function `num(z) / den(z)` at sample
@@ -273,12 +285,37 @@ impl DiscreteSs {
             c,
             d: self.d,
             ts: self.ts,
+            actuator: self.actuator,
         })
+    }
+
+    /// The same plant behind a drive with these limits (`None`: unlimited).
+    /// Every simulated trial applies them ([`crate::actuator`]); the linear
+    /// analysis (lifting, poles, margins) is of the plant inside its limits.
+    /// Errors as [`Actuator::check`] and [`Actuator::check_start`].
+    pub fn with_actuator(mut self, actuator: Option<Actuator>) -> Result<Self> {
+        if let Some(a) = actuator {
+            a.check()?.check_start(self.ts)?;
+        }
+        self.actuator = actuator;
+        Ok(self)
+    }
+
+    /// The drive's limits, if any.
+    pub fn actuator(&self) -> Option<&Actuator> {
+        self.actuator.as_ref()
     }
 
     pub(crate) fn from_parts(a: Mat<f64>, b: Vec<f64>, c: Vec<f64>, d: f64, ts: f64) -> Self {
         debug_assert!(a.nrows() == b.len() && a.ncols() == b.len() && c.len() == b.len());
-        Self { a, b, c, d, ts }
+        Self {
+            a,
+            b,
+            c,
+            d,
+            ts,
+            actuator: None,
+        }
     }
 
     /// Number of states.

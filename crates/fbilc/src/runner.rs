@@ -78,6 +78,13 @@ pub struct TrialStats {
     pub uff_norm: f64,
     /// The cost (3.1) of trial `k`, with `u_{-1}^ff = u_0^ff` for `k = 0`.
     pub cost: f64,
+    /// `max |u(t)|` of the commanded total input ([`TrialRecord::max_abs_u`]).
+    pub max_abs_u: f64,
+    /// The fraction of samples the drive clipped ([`TrialRecord::saturated_fraction`]).
+    pub saturated_fraction: f64,
+    /// How the constrained update that produced this trial's feedforward
+    /// was solved (`None`: trial 0, or an unconstrained learner).
+    pub qp: Option<crate::constrained_ilc::QpReport>,
 }
 
 /// Sees every trial as it completes.
@@ -144,6 +151,7 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
     let mut first = None;
     let mut u_prev = u0.clone();
     let mut u = u0;
+    let mut qp = None;
     for k in 0..=kappa {
         let rec = plant.run_trial(k, &u)?;
         rec.check(n)?;
@@ -170,6 +178,9 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
                 },
                 other => other,
             })?,
+            max_abs_u: rec.max_abs_u(),
+            saturated_fraction: rec.saturated_fraction(),
+            qp: qp.take(),
         };
         if !(s.rmse.is_finite() && s.cost.is_finite() && s.rmse <= crate::error::MAX_MAGNITUDE) {
             return Err(Error::Diverged {
@@ -180,8 +191,11 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
         observer.observe(&s, &rec);
         stats.push(s);
         let next = learner
-            .update(u_l, e)
-            .and_then(|next| learner.full_feedforward(&next))
+            .update_reported(u_l, e)
+            .and_then(|(next, report)| {
+                qp = report;
+                learner.full_feedforward(&next)
+            })
             .map_err(|err| match err {
                 Error::NonFinite { .. } | Error::TooLarge { .. } => Error::Diverged {
                     trial: k,

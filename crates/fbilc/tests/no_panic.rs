@@ -236,6 +236,7 @@ mod recommendation {
                 memory_budget: None,
                 feedforward: Some(FeedforwardSettings::default()),
                 relearn_tasks: false,
+                constraints: fbilc::constrained_ilc::Constraints::None,
             };
             let y_d = reference.sample(0.02).unwrap();
             let (learner, _, actual) = fbilc::experiment::prepare(&exp).unwrap();

@@ -315,5 +315,114 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
             files: vec!["fig9.csv".into(), "fig9.svg".into()],
         });
     }
+    if let Some((st, r)) = &res.saturation {
+        let trials = r.cases.iter().map(|c| c.rmse.len()).max().unwrap_or(0);
+        let mut header = vec!["trial".to_string()];
+        for c in &r.cases {
+            header.push(format!("rmse_{}", c.key));
+            header.push(format!("max_abs_u_{}", c.key));
+            header.push(format!("saturated_fraction_{}", c.key));
+        }
+        let href: Vec<&str> = header.iter().map(String::as_str).collect();
+        write_csv(
+            &dir.join("saturation.csv"),
+            &href,
+            (0..trials).map(|k| {
+                let mut row = vec![Some(k as f64)];
+                for c in &r.cases {
+                    row.push(c.rmse.get(k).copied());
+                    row.push(c.max_abs_u.get(k).copied());
+                    row.push(c.saturated_fraction.get(k).copied());
+                }
+                row
+            }),
+        )?;
+        let per_trial = |v: &[f64]| v.iter().enumerate().map(|(k, y)| (k as f64, *y)).collect();
+        // The clipped cases can lie on one another: each has its own stroke.
+        let style = |i: usize, name: String, v: &[f64]| {
+            let (color, _) = plot::nth_style(i);
+            let dash = [
+                plot::Dash::Solid,
+                plot::Dash::Solid,
+                plot::Dash::Dashed,
+                plot::Dash::Dotted,
+            ]
+            .get(i)
+            .copied()
+            .unwrap_or(plot::Dash::Solid);
+            Series::line(name, per_trial(v), color)
+                .styled(dash)
+                .with_markers()
+        };
+        let rmse: Vec<Series> = r
+            .cases
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let name = match (&c.diverged, c.stalled_at) {
+                    (Some(_), _) => format!("{} — diverged", c.label),
+                    _ => c.label.to_string(),
+                };
+                style(i, name, &c.rmse)
+            })
+            .collect();
+        let mut inputs: Vec<Series> = r
+            .cases
+            .iter()
+            .enumerate()
+            .map(|(i, c)| style(i, c.label.to_string(), &c.max_abs_u))
+            .collect();
+        inputs.push(Series::reference(
+            format!("limit u_max = {:.4}", r.limits.u_max),
+            vec![
+                (0.0, r.limits.u_max),
+                ((trials.max(2) - 1) as f64, r.limits.u_max),
+            ],
+        ));
+        let svg = plot::render(
+            &[
+                Panel {
+                    title: format!(
+                        "Saturation (a): RMSE per trial, |u| <= {:.0} % of the peak input",
+                        st.fraction * 100.0
+                    ),
+                    x_label: "trial k".into(),
+                    y_label: units.rmse(),
+                    series: rmse,
+                    log_y: true,
+                    ..Default::default()
+                },
+                Panel {
+                    title: "Saturation (b): largest commanded |u| per trial".into(),
+                    x_label: "trial k".into(),
+                    y_label: format!("max |u| ({})", units.input),
+                    series: inputs,
+                    log_y: false,
+                    ..Default::default()
+                },
+            ],
+            2,
+            (760, 480),
+        )?;
+        write(dir, "saturation.svg", &svg)?;
+        out.push(Figure {
+            id: "saturation".into(),
+            caption: format!(
+                "Actuator saturation (beyond the paper). The drive limits the total input to |u| <= {:.4} {}, {:.0} % \
+                 of the peak input {:.4} that unconstrained learning needs. (a) RMSE per trial of unconstrained NOILC \
+                 behind the clipping drive (no anti-windup, clamping, back-calculation with T_t = {:.3} s) and of \
+                 constrained NOILC, against learning without a limit. (b) The largest input each commands per \
+                 trial: unconstrained learning keeps asking for more than the drive gives; the constrained learner \
+                 stays at the limit.",
+                r.limits.u_max,
+                units.input,
+                st.fraction * 100.0,
+                r.peak_input,
+                r.tracking_time
+            ),
+            svg,
+            files: vec!["saturation.csv".into(), "saturation.svg".into()],
+        });
+    }
     Ok(out)
 }

@@ -9,7 +9,7 @@ pub use summary::{summary, StudiesSummary};
 
 use anyhow::{Context, Result};
 use fbilc::experiment::Experiment;
-use fbilc::robust::{self, NoiseResult, StepResult, UncertaintyRun};
+use fbilc::robust::{self, NoiseResult, SaturationResult, StepResult, UncertaintyRun};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
@@ -35,6 +35,7 @@ pub struct StudyResults {
     pub noise: Option<(robust::NoiseStudy, NoiseResult)>,
     pub step: Option<(robust::StepStudy, StepResult)>,
     pub uncertainty: Option<(robust::UncertaintyStudy, Vec<UncertaintyRun>)>,
+    pub saturation: Option<(robust::SaturationStudy, SaturationResult)>,
 }
 
 pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
@@ -63,10 +64,18 @@ pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
             Some((s.clone(), r))
         }
     };
+    let saturation = match &studies.saturation {
+        None => None,
+        Some(s) => Some((
+            *s,
+            robust::run_saturation(exp, s).context("saturation study")?,
+        )),
+    };
     Ok(StudyResults {
         noise,
         step,
         uncertainty,
+        saturation,
     })
 }
 

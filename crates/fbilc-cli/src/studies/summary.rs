@@ -70,6 +70,56 @@ pub struct StudiesSummary {
     pub step_disturbance: Option<StepSummary>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<UncertaintySummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub saturation_study: Option<SaturationSummary>,
+}
+
+/// `saturation_study`: unconstrained NOILC behind a clipping drive (without
+/// and with anti-windup) against constrained NOILC, at `u_max = fraction *
+/// peak_input`.
+#[derive(Serialize)]
+pub struct SaturationSummary {
+    pub fraction: f64,
+    pub peak_input: f64,
+    pub u_min: f64,
+    pub u_max: f64,
+    /// Of the back-calculation case, seconds.
+    pub tracking_time: f64,
+    /// By case key: `unlimited`, `clipped_none`, `clipped_clamping`,
+    /// `clipped_back_calculation`, `constrained`.
+    pub cases: BTreeMap<String, SaturationCaseSummary>,
+}
+
+#[derive(Serialize)]
+pub struct SaturationCaseSummary {
+    pub label: &'static str,
+    pub rmse: Vec<f64>,
+    pub final_rmse: Option<f64>,
+    pub max_abs_u: Vec<f64>,
+    pub saturated_fraction: Vec<f64>,
+    /// First trial whose RMSE is not 1 % below the trial before.
+    pub stalled_at: Option<usize>,
+    /// Why the run stopped early (null: it ran every trial).
+    pub diverged: Option<String>,
+    pub learned_pid_literal: SaturatedFitSummary,
+    pub learned_pid_constrained: SaturatedFitSummary,
+}
+
+#[derive(Serialize)]
+pub struct SaturatedFitSummary {
+    pub gains: Option<[f64; 3]>,
+    pub max_pole_radius: Option<f64>,
+    pub stable: Option<bool>,
+    pub error: Option<String>,
+}
+
+fn saturated_fit(f: &fbilc::robust::SaturatedFit) -> SaturatedFitSummary {
+    SaturatedFitSummary {
+        gains: f.gains.as_ref().ok().copied(),
+        max_pole_radius: f.max_pole_radius,
+        stable: f.max_pole_radius.map(|r| r < 1.0),
+        error: f.gains.as_ref().err().cloned(),
+    }
 }
 
 fn r_key(r: f64) -> String {
@@ -77,6 +127,37 @@ fn r_key(r: f64) -> String {
 }
 
 pub fn summary(res: &StudyResults) -> StudiesSummary {
+    let saturation_study = res.saturation.as_ref().map(|(s, r)| SaturationSummary {
+        fraction: s.fraction,
+        peak_input: r.peak_input,
+        u_min: r.limits.u_min,
+        u_max: r.limits.u_max,
+        tracking_time: r.tracking_time,
+        cases: r
+            .cases
+            .iter()
+            .map(|c| {
+                (
+                    c.key.to_string(),
+                    SaturationCaseSummary {
+                        label: c.label,
+                        final_rmse: c
+                            .diverged
+                            .is_none()
+                            .then(|| c.rmse.last().copied())
+                            .flatten(),
+                        rmse: c.rmse.clone(),
+                        max_abs_u: c.max_abs_u.clone(),
+                        saturated_fraction: c.saturated_fraction.clone(),
+                        stalled_at: c.stalled_at,
+                        diverged: c.diverged.clone(),
+                        learned_pid_literal: saturated_fit(&c.literal),
+                        learned_pid_constrained: saturated_fit(&c.constrained),
+                    },
+                )
+            })
+            .collect(),
+    });
     let noise = res.noise.as_ref().map(|(s, r)| {
         let b = r.band.clone();
         let mut known_task = BTreeMap::new();
@@ -151,5 +232,6 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
         noise,
         step_disturbance,
         uncertainty,
+        saturation_study,
     }
 }

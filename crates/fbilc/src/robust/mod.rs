@@ -1,6 +1,7 @@
 //! Robustness studies of Sections 4.3 and 5.2: measurement noise (Fig. 7), a
 //! real-time step disturbance (Fig. 8) and model uncertainty (4.25)-(4.32)
-//! (Fig. 9), each repeatable over many seeds (Monte Carlo).
+//! (Fig. 9), each repeatable over many seeds (Monte Carlo); and actuator
+//! saturation ([`run_saturation`], beyond the paper).
 //!
 //! ## Randomness and determinism
 //! Every random signal comes from a ChaCha8 generator seeded with the study's
@@ -33,11 +34,15 @@
 //!   Springer 2016, Ch. 9 (robustness of NOILC to multiplicative uncertainty).
 
 mod noise;
+mod saturation;
 mod stats;
 mod step;
 mod uncertainty;
 
 pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
+pub use saturation::{
+    run_saturation, SaturatedFit, SaturationCase, SaturationResult, SaturationStudy,
+};
 pub use stats::Band;
 pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
 pub use uncertainty::{

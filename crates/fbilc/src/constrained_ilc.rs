@@ -1,0 +1,483 @@
+//! Norm-optimal ILC under actuator limits: each update minimises the cost
+//! (3.1) subject to the drive's limits over the predicted next trial.
+//!
+//! With the nominal loop, the total input of the next trial is
+//! `u = G_u u_ff + d_u` (`G_u`: the lower-triangular map from feedforward to
+//! total input, unit diagonal; `d_u`: the input the PID gives the reference
+//! alone), and the predicted error is `e_{k+1} = e_k - G_d (u_{k+1} - u_k)`
+//! as in (3.2). The update is the convex QP
+//!
+//! `min ||e_{k+1}||_Q^2 + ||u_{k+1} - u_k||_R^2 + ||u_{k+1}||_S^2`
+//! subject to `u_min <= u(t) <= u_max` and `|u(t) - u(t-1)| <= rate_max Ts`
+//! (`u(-1) = 0`), `t = 0..n-1`.
+//!
+//! ## How it is solved
+//! Not on the dense lifted matrices (O(N^3) per interior-point step), but in
+//! the loop's state-space form: the variables of sample `t` are the
+//! feedforward `u_ff(t)`, the total input `u(t)`, the predicted error and the
+//! loop state `xi(t+1)`, tied by `xi(t+1) = A_cl xi(t) + b_ff u_ff(t)`,
+//! `u(t) = u_ff(t) + k xi(t) + d_u(t)` and `e(t) = c_k(t) - c xi(t+1)`. The box
+//! limits are then simple bounds on `u(t)` and the rate limits a banded
+//! difference. The KKT matrix is block-banded, so the sparse LDL factorisation
+//! inside the interior-point solver (Clarabel, QDLDL with AMD ordering) is a
+//! Riccati-like sweep: O(N n^2) memory and time per iteration for a loop of
+//! `n` states, at any trial length.
+//!
+//! Clarabel (Goulart and Chen, Oxford) is the solver: a maintained pure-Rust
+//! interior-point method with certified termination, so an update is either
+//! optimal to its tolerances or an [`Error::Solver`] with the status.
+//!
+//! When the unconstrained update (3.5) already keeps every limit on the
+//! predicted trial it is the QP's solution (a convex problem whose
+//! unconstrained minimiser is feasible) and is returned without a solve
+//! (reported as 0 iterations).
+//!
+//! With relative degree `r > 1` the learner acts on the window of
+//! [`crate::lifted`]: the limits are kept on `u(0..n-1)`, `n = N - r + 1`; the
+//! last `r - 1` inputs do not reach the output within the trial.
+
+use crate::actuator::Actuator;
+use crate::closed_loop::{ClosedLoop, Disturbances};
+use crate::error::{check_len, Error, Result};
+use crate::learn::{Learner, NoilcLearner};
+use crate::noilc::NoilcWeights;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+};
+
+/// Whether the learner keeps the actuator's limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Constraints {
+    /// The update (3.5) as is; the drive clips what it cannot apply.
+    #[default]
+    None,
+    /// Each update is the QP of this module.
+    Exact,
+}
+
+impl Constraints {
+    /// `none` or `exact`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Constraints::None => "none",
+            Constraints::Exact => "exact",
+        }
+    }
+}
+
+/// How one constrained update was solved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpReport {
+    /// Interior-point iterations (0: the unconstrained update kept the limits).
+    pub iterations: u32,
+    /// The solver's final primal residual (0 without a solve).
+    pub primal_residual: f64,
+    /// The solver's final dual residual (0 without a solve).
+    pub dual_residual: f64,
+}
+
+/// A solved constrained update with its multipliers, for checking the KKT
+/// conditions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpSolution {
+    /// The next learned feedforward `u_ff(0..n-1)`.
+    pub u_ff: Vec<f64>,
+    /// The predicted total input `u(0..n-1)`.
+    pub u: Vec<f64>,
+    /// Multipliers of `u(t) <= u_max` (each `>= 0`).
+    pub upper: Vec<f64>,
+    /// Multipliers of `u(t) >= u_min`.
+    pub lower: Vec<f64>,
+    /// Multipliers of `u(t) - u(t-1) <= rate_max Ts` (empty without a rate limit).
+    pub rate_up: Vec<f64>,
+    /// Multipliers of `u(t-1) - u(t) <= rate_max Ts`.
+    pub rate_down: Vec<f64>,
+    /// The solve.
+    pub report: QpReport,
+}
+
+/// Relative tolerance of the solver's gap and feasibility tests.
+pub const QP_TOL: f64 = 1e-12;
+
+/// NOILC whose updates keep the actuator's limits on the predicted trial.
+#[derive(Debug)]
+pub struct ConstrainedNoilc {
+    inner: Box<NoilcLearner>,
+    limits: Actuator,
+    ts: f64,
+    n: usize,
+    /// Closed-loop state matrix, row-major, `m x m`.
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// Output row of the lifted window, `c A^{r-1}`.
+    c: Vec<f64>,
+    /// `u(t) = u_ff(t) + k xi(t) + d_u(t)`.
+    k: Vec<f64>,
+    d_u: Vec<f64>,
+    q: Vec<f64>,
+    r: Vec<f64>,
+    s: Vec<f64>,
+}
+
+impl ConstrainedNoilc {
+    /// The constrained learner for the nominal loop tracking `y_d(0..N)`,
+    /// around the unconstrained learner `inner` built for the same loop,
+    /// reference and weights. The limits are the nominal plant's
+    /// ([`crate::model::DiscreteSs::with_actuator`]).
+    ///
+    /// Errors unless the plant has limits, every weight is a scalar or a
+    /// diagonal, and the rate limit can follow the reference's first samples.
+    pub fn new(nominal: &ClosedLoop, y_d: &[f64], inner: NoilcLearner) -> Result<Self> {
+        let limits = *nominal
+            .plant()
+            .actuator()
+            .ok_or_else(|| Error::InvalidParameter {
+                name: "learning.constraints",
+                reason: "\"exact\" needs the actuator's limits ([actuator] u_min, u_max)".into(),
+            })?;
+        let n = inner.n();
+        let rdeg = inner.relative_degree();
+        check_len("reference y_d", y_d, inner.trial_len() + 1)?;
+        let weights = inner.weights();
+        let diag = |w: &crate::weights::Weight, name: &'static str| {
+            w.diagonal(n).ok_or(Error::InvalidWeight {
+                name,
+                requirement: "scalar or diagonal for constrained learning",
+                detail: "a dense weight has no stage-wise form".into(),
+            })
+        };
+        let (q, r, s) = (
+            diag(&weights.q, "Q")?,
+            diag(&weights.r, "R")?,
+            diag(&weights.s, "S")?,
+        );
+        let ts = nominal.ts();
+        let aug = nominal.augmented();
+        let shifted = aug.shifted(rdeg);
+        let m = aug.b_ff.len();
+        let a: Vec<f64> = (0..m * m).map(|i| aug.a[(i / m, i % m)]).collect();
+        let pid = nominal.gains().to_state_space(ts)?;
+        let order = nominal.plant().order();
+        let mut k: Vec<f64> = nominal.plant().c().iter().map(|c| -pid.d() * c).collect();
+        k.extend(pid.c());
+        // The input the loop gives the reference with u_ff = 0, linear.
+        let plant = nominal.plant().clone().with_actuator(None)?;
+        let linear = ClosedLoop::new(plant, nominal.gains())?;
+        let free = linear.simulate(y_d, &vec![0.0; y_d.len() - 1], &Disturbances::none())?;
+        let d_u = free.u[..n].to_vec();
+        debug_assert_eq!(k.len(), m);
+        debug_assert_eq!(order + 2, m);
+        let l = Self {
+            inner: Box::new(inner),
+            limits,
+            ts,
+            n,
+            a,
+            b: aug.b_ff.clone(),
+            c: shifted.c,
+            k,
+            d_u,
+            q,
+            r,
+            s,
+        };
+        check_reachable(nominal.plant(), &limits, y_d, rdeg)?;
+        Ok(l)
+    }
+
+    /// The unconstrained learner inside.
+    pub fn inner(&self) -> &NoilcLearner {
+        &self.inner
+    }
+
+    /// The limits kept.
+    pub fn limits(&self) -> &Actuator {
+        &self.limits
+    }
+
+    /// The predicted total input `u(0..n-1) = G_u u_ff + d_u` and, when
+    /// `y` is given, fills it with `G_d u_ff` (the window's output).
+    fn forward(&self, u_ff: &[f64], mut y: Option<&mut Vec<f64>>) -> Vec<f64> {
+        let m = self.b.len();
+        let mut xi = vec![0.0; m];
+        let mut next = vec![0.0; m];
+        let mut u = Vec::with_capacity(self.n);
+        for (t, &z) in u_ff.iter().enumerate() {
+            u.push(z + dot(&self.k, &xi) + self.d_u[t]);
+            for (i, ni) in next.iter_mut().enumerate() {
+                *ni = dot(&self.a[i * m..(i + 1) * m], &xi) + self.b[i] * z;
+            }
+            std::mem::swap(&mut xi, &mut next);
+            if let Some(y) = y.as_deref_mut() {
+                y.push(dot(&self.c, &xi));
+            }
+        }
+        u
+    }
+
+    /// The QP of this module for the trial that ran `u_ff(0..n-1)` and gave
+    /// the lifted error `e`, solved by Clarabel whatever the limits (no
+    /// unconstrained shortcut), with its multipliers.
+    pub fn solve(&self, u_ff: &[f64], e: &[f64]) -> Result<QpSolution> {
+        check_len("learned feedforward u_ff", u_ff, self.n)?;
+        check_len("lifted error e", e, self.n)?;
+        crate::error::check_finite("learned feedforward u_ff", u_ff)?;
+        crate::error::check_finite("lifted error e", e)?;
+        let n = self.n;
+        let m = self.b.len();
+        // c_k = e_k + G_d u_k: the predicted error is c_k - G_d u_{k+1}.
+        let mut gd_u = Vec::with_capacity(n);
+        self.forward(u_ff, Some(&mut gd_u));
+        let c_k: Vec<f64> = e.iter().zip(&gd_u).map(|(a, b)| a + b).collect();
+        // Variables of stage t: [u(t), xi(t+1)]; u_ff(t) = u(t) - k xi(t) -
+        // d_u(t) and e(t) = c_k(t) - c xi(t+1) are eliminated, so
+        // xi(t+1) = (A - b k) xi(t) + b u(t) - b d_u(t).
+        let w = 1 + m;
+        let ui = |t: usize| t * w;
+        let xi = |t: usize, j: usize| t * w + 1 + j;
+        let nvar = n * w;
+        let (mut pr, mut pc, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        let mut lin = vec![0.0; nvar];
+        let mut p_add = |i: usize, j: usize, v: f64| {
+            if v != 0.0 {
+                pr.push(i.min(j));
+                pc.push(i.max(j));
+                pv.push(v);
+            }
+        };
+        // Cost / 2 per stage: (1/2) q (c_k - c xi(t+1))^2
+        // + (1/2)(r + s) u_ff(t)^2 - r u_k(t) u_ff(t).
+        for t in 0..n {
+            let (q, rs) = (self.q[t], self.r[t] + self.s[t]);
+            let g = rs * self.d_u[t] + self.r[t] * u_ff[t];
+            p_add(ui(t), ui(t), rs);
+            lin[ui(t)] -= g;
+            if t > 0 {
+                for j in 0..m {
+                    p_add(xi(t - 1, j), ui(t), -rs * self.k[j]);
+                    lin[xi(t - 1, j)] += g * self.k[j];
+                    for l in j..m {
+                        p_add(xi(t - 1, j), xi(t - 1, l), rs * self.k[j] * self.k[l]);
+                    }
+                }
+            }
+            for j in 0..m {
+                lin[xi(t, j)] -= q * c_k[t] * self.c[j];
+                for l in j..m {
+                    p_add(xi(t, j), xi(t, l), q * self.c[j] * self.c[l]);
+                }
+            }
+        }
+        let p = CscMatrix::new_from_triplets(nvar, nvar, pr, pc, pv);
+        let (mut ri, mut ci, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::new();
+        let mut push = |r: usize, c: usize, v: f64| {
+            if v != 0.0 {
+                ri.push(r);
+                ci.push(c);
+                vals.push(v);
+            }
+        };
+        let mut row = 0;
+        for t in 0..n {
+            for i in 0..m {
+                push(row, xi(t, i), 1.0);
+                if t > 0 {
+                    for j in 0..m {
+                        let a_open = self.a[i * m + j] - self.b[i] * self.k[j];
+                        push(row, xi(t - 1, j), -a_open);
+                    }
+                }
+                push(row, ui(t), -self.b[i]);
+                b.push(-self.b[i] * self.d_u[t]);
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        for t in 0..n {
+            push(row, ui(t), 1.0);
+            b.push(self.limits.u_max);
+            push(row + 1, ui(t), -1.0);
+            b.push(-self.limits.u_min);
+            row += 2;
+        }
+        let step = self.limits.rate_max.map(|r| r * self.ts);
+        if let Some(step) = step {
+            for t in 0..n {
+                push(row, ui(t), 1.0);
+                push(row + 1, ui(t), -1.0);
+                if t > 0 {
+                    push(row, ui(t - 1), -1.0);
+                    push(row + 1, ui(t - 1), 1.0);
+                }
+                b.push(step);
+                b.push(step);
+                row += 2;
+            }
+        }
+        let n_rows = row;
+        let a = CscMatrix::new_from_triplets(n_rows, nvar, ri, ci, vals);
+        let cones = [ZeroConeT(n_eq), NonnegativeConeT(n_rows - n_eq)];
+        let settings = DefaultSettings {
+            verbose: false,
+            max_threads: 1,
+            tol_gap_abs: QP_TOL,
+            tol_gap_rel: QP_TOL,
+            tol_feas: QP_TOL,
+            presolve_enable: false,
+            // Three refinement steps instead of ten: the banded KKT system
+            // is solved to full accuracy by then, and the triangular solves
+            // are most of an iteration's cost.
+            iterative_refinement_max_iter: 3,
+            ..DefaultSettings::default()
+        };
+        let mut solver =
+            DefaultSolver::new(&p, &lin, &a, &b, &cones, settings).map_err(|e| Error::Solver {
+                solver: "Clarabel",
+                status: format!("not set up ({e:?})"),
+                iterations: 0,
+                primal_residual: f64::NAN,
+                dual_residual: f64::NAN,
+            })?;
+        solver.solve();
+        let sol = &solver.solution;
+        let report = QpReport {
+            iterations: sol.iterations,
+            primal_residual: sol.r_prim,
+            dual_residual: sol.r_dual,
+        };
+        if sol.status != SolverStatus::Solved {
+            return Err(Error::Solver {
+                solver: "Clarabel",
+                status: format!("{:?}", sol.status),
+                iterations: report.iterations,
+                primal_residual: report.primal_residual,
+                dual_residual: report.dual_residual,
+            });
+        }
+        let x = &sol.x;
+        let next: Vec<f64> = (0..n)
+            .map(|t| {
+                let kx = if t > 0 {
+                    (0..m).map(|j| self.k[j] * x[xi(t - 1, j)]).sum()
+                } else {
+                    0.0
+                };
+                x[ui(t)] - kx - self.d_u[t]
+            })
+            .collect();
+        crate::error::check_finite("constrained NOILC update", &next)?;
+        let z = &sol.z[n_eq..];
+        let pick = |off: usize, stride: usize, count: usize| -> Vec<f64> {
+            (0..count).map(|t| z[off + stride * t]).collect()
+        };
+        let rate_n = if step.is_some() { n } else { 0 };
+        Ok(QpSolution {
+            u: (0..n).map(|t| sol.x[ui(t)]).collect(),
+            u_ff: next,
+            upper: pick(0, 2, n),
+            lower: pick(1, 2, n),
+            rate_up: (0..rate_n).map(|t| z[2 * n + 2 * t]).collect(),
+            rate_down: (0..rate_n).map(|t| z[2 * n + 2 * t + 1]).collect(),
+            report,
+        })
+    }
+
+    /// True when the predicted input of `u_ff` keeps every limit.
+    fn keeps_limits(&self, u_ff: &[f64]) -> bool {
+        let u = self.forward(u_ff, None);
+        let step = self.limits.max_step(self.ts);
+        let mut prev = 0.0;
+        u.iter().all(|&v| {
+            let ok = v <= self.limits.u_max && v >= self.limits.u_min && (v - prev).abs() <= step;
+            prev = v;
+            ok
+        })
+    }
+
+    /// The predicted total input of the trial run with `u_ff(0..n-1)`.
+    pub fn predicted_input(&self, u_ff: &[f64]) -> Result<Vec<f64>> {
+        check_len("learned feedforward u_ff", u_ff, self.n)?;
+        Ok(self.forward(u_ff, None))
+    }
+}
+
+/// Errors, naming `actuator.rate_max`, if the rate limit makes one of the
+/// reference's first samples unreachable: at a sample `t >= r` before the
+/// rate limit lets the input reach the box from rest, the box alone would let
+/// the output reach `|y_d(t)|` (`sum_{j<t} |h(t-j)| U >= |y_d(t)|`) but the
+/// ramp does not (`sum_{j<t} |h(t-j)| min(U, (j+1) rate_max Ts) < |y_d(t)|`),
+/// with `h` the plant's impulse response and `U = max(|u_min|, |u_max|)`.
+/// (Where the box alone cannot reach the reference the learner does its best
+/// under the limits; that is not an error.)
+pub fn check_reachable(
+    plant: &crate::model::DiscreteSs,
+    limits: &Actuator,
+    y_d: &[f64],
+    rdeg: usize,
+) -> Result<()> {
+    let Some(rate) = limits.rate_max else {
+        return Ok(());
+    };
+    let step = rate * plant.ts();
+    let big = limits.u_max.abs().max(limits.u_min.abs());
+    let ramp = ((big / step).ceil() as usize).min(y_d.len() - 1);
+    let h = plant.markov(ramp + 1);
+    for t in rdeg.max(1)..=ramp {
+        let (mut reach, mut boxed) = (0.0, 0.0);
+        for j in 0..t {
+            reach += h[t - j].abs() * big.min((j + 1) as f64 * step);
+            boxed += h[t - j].abs() * big;
+        }
+        let target = y_d[t].abs();
+        if boxed >= target && target > reach * (1.0 + 1e-12) {
+            return Err(Error::InvalidParameter {
+                name: "actuator.rate_max",
+                reason: format!(
+                    "the reference's sample {t} (y_d = {:.6e}) is out of reach: within the box the \
+                     output could reach {boxed:.4e} by then, but from rest an input changing by at \
+                     most rate_max * Ts = {step} per sample reaches at most {reach:.4e}",
+                    y_d[t]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Learner for ConstrainedNoilc {
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn update(&self, u_ff: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        Ok(self.update_reported(u_ff, e)?.0)
+    }
+
+    fn update_reported(&self, u_ff: &[f64], e: &[f64]) -> Result<(Vec<f64>, Option<QpReport>)> {
+        let free = self.inner.update(u_ff, e)?;
+        if self.keeps_limits(&free) {
+            let none = QpReport {
+                iterations: 0,
+                primal_residual: 0.0,
+                dual_residual: 0.0,
+            };
+            return Ok((free, Some(none)));
+        }
+        let sol = self.solve(u_ff, e)?;
+        Ok((sol.u_ff, Some(sol.report)))
+    }
+
+    fn weights(&self) -> &NoilcWeights {
+        self.inner.weights()
+    }
+
+    fn relative_degree(&self) -> usize {
+        self.inner.relative_degree()
+    }
+}

@@ -1,0 +1,274 @@
+//! What actuator saturation does to the paper's method (issue 13, item 3).
+//!
+//! The limit is set to `fraction` (about 70 %) of the peak input that
+//! unconstrained learning needs on the experiment's loop without limits:
+//! `u_max = -u_min = fraction * max_k max_t |u_k(t)|`. Then, for the same
+//! number of trials:
+//! - (a) unconstrained NOILC (3.5) while the drive clips the input, with no
+//!   anti-windup, with clamping and with back-calculation
+//!   ([`crate::actuator`]);
+//! - (b) constrained NOILC ([`crate::constrained_ilc`]), whose updates keep
+//!   the limit on the predicted trial.
+//!
+//! Each case reports RMSE, `max |u|` and the clipped fraction per trial,
+//! where its learning stalls (the first trial whose RMSE is not 1 % below
+//! the one before) or diverges, and Algorithm 2's fits (literal (3.17) and
+//! stability-constrained) on its last, possibly saturated, trial.
+
+use crate::actuator::{Actuator, AntiWindup};
+use crate::closed_loop::ClosedLoop;
+use crate::constrained::{fit_pid_constrained, FitOptions};
+use crate::constrained_ilc::Constraints;
+use crate::error::{Error, Result};
+use crate::experiment::Experiment;
+use crate::learn::build_learner;
+use crate::runner::{run_ilc, SimulatedPlant};
+use rayon::prelude::*;
+
+/// The study's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SaturationStudy {
+    /// `u_max` as a fraction of the unconstrained peak input, in `(0, 1]`.
+    pub fraction: f64,
+    /// Tracking time of the back-calculation case, seconds (default:
+    /// `sqrt(Kd / Ki)` of the initial PID, or 1 s without I or D).
+    pub tracking_time: Option<f64>,
+}
+
+impl SaturationStudy {
+    /// 70 % of the peak input.
+    pub fn paper() -> Self {
+        Self {
+            fraction: 0.7,
+            tracking_time: None,
+        }
+    }
+
+    /// Errors unless `0 < fraction <= 1` and a tracking time is positive.
+    pub fn check(&self) -> Result<()> {
+        if !(self.fraction > 0.0 && self.fraction <= 1.0) {
+            return Err(Error::InvalidParameter {
+                name: "saturation_study.fraction",
+                reason: format!("must lie in (0, 1], got {}", self.fraction),
+            });
+        }
+        if let Some(t) = self.tracking_time {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "saturation_study.tracking_time",
+                    reason: format!("must be a positive number of seconds, got {t}"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Algorithm 2 on a case's last trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SaturatedFit {
+    /// `[Kp, Ki, Kd]` of the fit, or why it failed.
+    pub gains: std::result::Result<[f64; 3], String>,
+    /// Largest closed-loop pole modulus with those gains.
+    pub max_pole_radius: Option<f64>,
+}
+
+/// One learning run of the study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SaturationCase {
+    /// `unlimited`, `clipped_none`, `clipped_clamping`,
+    /// `clipped_back_calculation` or `constrained`.
+    pub key: &'static str,
+    /// Words for reports.
+    pub label: &'static str,
+    /// RMSE per trial (up to the divergence).
+    pub rmse: Vec<f64>,
+    /// `max |u(t)|` of the commanded input per trial.
+    pub max_abs_u: Vec<f64>,
+    /// Clipped fraction per trial.
+    pub saturated_fraction: Vec<f64>,
+    /// The first trial `k >= 1` whose RMSE is not 1 % below trial `k - 1`'s.
+    pub stalled_at: Option<usize>,
+    /// Why the run stopped early, if it did.
+    pub diverged: Option<String>,
+    /// The literal fit (3.17) of the last trial.
+    pub literal: SaturatedFit,
+    /// The stability-constrained fit of the last trial.
+    pub constrained: SaturatedFit,
+}
+
+/// The study's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SaturationResult {
+    /// The unconstrained peak input `max_k max_t |u_k(t)|`.
+    pub peak_input: f64,
+    /// The limits used.
+    pub limits: Actuator,
+    /// The back-calculation case's tracking time, seconds.
+    pub tracking_time: f64,
+    /// The runs, in the order of the module docs (unlimited first).
+    pub cases: Vec<SaturationCase>,
+}
+
+fn fit_of<T>(r: Result<T>, gains: impl Fn(&T) -> ([f64; 3], f64)) -> SaturatedFit {
+    match r {
+        Ok(f) => {
+            let (g, rho) = gains(&f);
+            SaturatedFit {
+                gains: Ok(g),
+                max_pole_radius: Some(rho),
+            }
+        }
+        Err(e) => SaturatedFit {
+            gains: Err(e.to_string()),
+            max_pole_radius: None,
+        },
+    }
+}
+
+/// Runs the study on `exp`'s loop, reference, weights and trial count (its
+/// own `[actuator]`, if any, is replaced by the study's limits).
+pub fn run_saturation(exp: &Experiment, study: &SaturationStudy) -> Result<SaturationResult> {
+    study.check()?;
+    exp.check()?;
+    let ts = exp.nominal.ts();
+    let y_d = exp.reference.sample(ts)?;
+    let n = y_d.len() - 1;
+    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; n]);
+    let plain = |plant: &crate::model::DiscreteSs| plant.clone().with_actuator(None);
+    let (nominal, actual) = (plain(&exp.nominal)?, plain(&exp.actual)?);
+    // The learning the limits are measured against.
+    let run = |limits: Option<Actuator>, constraints: Constraints| -> Result<_> {
+        let nom = ClosedLoop::new(nominal.clone().with_actuator(limits)?, exp.pid)?;
+        let act = ClosedLoop::new(actual.clone().with_actuator(limits)?, exp.pid)?;
+        let learner = build_learner(exp.backend, &nom, &y_d, &exp.weights, exp.memory_budget)?
+            .with_constraints(constraints, &nom, &y_d)?;
+        let mut records = Vec::new();
+        let mut keep = |_: &crate::runner::TrialStats, r: &crate::closed_loop::TrialRecord| {
+            records.push((r.rmse(), r.max_abs_u(), r.saturated_fraction()));
+        };
+        let mut plant = SimulatedPlant::new(act, y_d.clone())?;
+        let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut keep);
+        Ok((sol, records))
+    };
+    let (free, free_records) = run(None, Constraints::None)?;
+    let free = free?;
+    let peak_input = free_records.iter().fold(0.0f64, |m, r| m.max(r.1));
+    if peak_input <= 0.0 || peak_input.is_nan() {
+        return Err(Error::InvalidParameter {
+            name: "saturation_study",
+            reason: "the unconstrained learning needs no input at all: nothing to saturate".into(),
+        });
+    }
+    let u_max = study.fraction * peak_input;
+    let tracking_time = study.tracking_time.unwrap_or_else(|| {
+        let g = exp.pid;
+        if g.ki != 0.0 && g.kd != 0.0 {
+            (g.kd / g.ki).abs().sqrt()
+        } else {
+            1.0
+        }
+    });
+    let base = Actuator {
+        u_min: -u_max,
+        u_max,
+        rate_max: None,
+        anti_windup: AntiWindup::None,
+    }
+    .check()?;
+    let with = |aw| Actuator {
+        anti_windup: aw,
+        ..base
+    };
+    let specs: [(&'static str, &'static str, Option<Actuator>, Constraints); 5] = [
+        ("unlimited", "no limit (reference)", None, Constraints::None),
+        (
+            "clipped_none",
+            "(a) clipped, no anti-windup",
+            Some(base),
+            Constraints::None,
+        ),
+        (
+            "clipped_clamping",
+            "(a) clipped, clamping",
+            Some(with(AntiWindup::Clamping)),
+            Constraints::None,
+        ),
+        (
+            "clipped_back_calculation",
+            "(a) clipped, back-calculation",
+            Some(with(AntiWindup::BackCalculation { tracking_time })),
+            Constraints::None,
+        ),
+        (
+            "constrained",
+            "(b) constrained NOILC",
+            Some(base),
+            Constraints::Exact,
+        ),
+    ];
+    let constraints = exp.fit.constrained.unwrap_or_default();
+    let options = FitOptions::default();
+    let cases = specs
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(key, label, limits, cons))| {
+            let (sol, records) = if i == 0 {
+                (Ok(free.clone()), free_records.clone())
+            } else {
+                run(limits, cons)?
+            };
+            let (diverged, last) = match sol {
+                Ok(s) => (None, Some(s.last)),
+                Err(Error::Diverged { trial, detail }) => {
+                    (Some(format!("trial {trial}: {detail}")), None)
+                }
+                Err(e) => return Err(e),
+            };
+            let rmse: Vec<f64> = records.iter().map(|r| r.0).collect();
+            let stalled_at = (1..rmse.len()).find(|&k| rmse[k] > 0.99 * rmse[k - 1]);
+            let (literal, constrained) = match &last {
+                Some(last) => (
+                    fit_of(crate::fit::learned_pid_literal(&actual, last), |f| {
+                        (f.fit.gains.to_array(), f.max_pole_radius)
+                    }),
+                    fit_of(
+                        fit_pid_constrained(
+                            &actual,
+                            &last.u_applied,
+                            &last.e,
+                            exp.pid,
+                            &constraints,
+                            &options,
+                        ),
+                        |f| (f.pid.gains.to_array(), f.pid.max_pole_radius),
+                    ),
+                ),
+                None => {
+                    let none = SaturatedFit {
+                        gains: Err("the run diverged".into()),
+                        max_pole_radius: None,
+                    };
+                    (none.clone(), none)
+                }
+            };
+            Ok(SaturationCase {
+                key,
+                label,
+                max_abs_u: records.iter().map(|r| r.1).collect(),
+                saturated_fraction: records.iter().map(|r| r.2).collect(),
+                rmse,
+                stalled_at,
+                diverged,
+                literal,
+                constrained,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(SaturationResult {
+        peak_input,
+        limits: base,
+        tracking_time,
+        cases,
+    })
+}
