@@ -172,6 +172,88 @@ pub struct SuiteRow {
 }
 
 /// The best wall time of `repeats` runs of `f`.
+/// One constrained update on the paper's loop at `n` samples.
+#[derive(Serialize)]
+pub struct ConstrainedRun {
+    pub n: usize,
+    /// `u_max = -u_min`: 70 % of the peak input of the unconstrained update.
+    pub u_max: f64,
+    /// Building the constrained learner (its unconstrained one included).
+    pub setup_s: f64,
+    /// The unconstrained update (3.5) of the same trial.
+    pub unconstrained_update_s: f64,
+    /// One constrained update (the QP; best of the repeats).
+    pub constrained_update_s: f64,
+    pub iterations: u32,
+    pub primal_residual: f64,
+    pub dual_residual: f64,
+    /// Largest |u| of the predicted next trial.
+    pub max_abs_u: f64,
+    pub peak_rss_mib: Option<f64>,
+}
+
+/// The update after trial 0 with the drive limited to 70 % of the peak
+/// input the unconstrained update asks for.
+pub fn constrained_run(n: usize, repeats: usize) -> Result<ConstrainedRun> {
+    let (cl, y_d) = problem(n)?;
+    let weights = NoilcWeights::paper();
+    let free = build_learner(Backend::Auto, &cl, &y_d, &weights, None)?;
+    let rec = cl.simulate(&y_d, &vec![0.0; n], &Disturbances::none())?;
+    let (u0, e0) = (rec.u_ff[..n].to_vec(), rec.lifted_error().to_vec());
+    let (unconstrained_update_s, next) = best_of(repeats, || Ok(free.update(&u0, &e0)?))?;
+    let peak = cl.simulate(&y_d, &next, &Disturbances::none())?.max_abs_u();
+    let limits = fbilc::actuator::Actuator::new(-0.7 * peak, 0.7 * peak)?;
+    let limited = ClosedLoop::new(cl.plant().clone().with_actuator(Some(limits))?, cl.gains())?;
+    let t = Instant::now();
+    let learner = build_learner(Backend::Auto, &limited, &y_d, &weights, None)?;
+    let learner = fbilc::constrained_ilc::ConstrainedNoilc::new(&limited, &y_d, learner)?;
+    let setup_s = t.elapsed().as_secs_f64();
+    let (constrained_update_s, sol) = best_of(repeats, || Ok(learner.solve(&u0, &e0)?))?;
+    Ok(ConstrainedRun {
+        n,
+        u_max: limits.u_max,
+        setup_s,
+        unconstrained_update_s,
+        constrained_update_s,
+        iterations: sol.report.iterations,
+        primal_residual: sol.report.primal_residual,
+        dual_residual: sol.report.dual_residual,
+        max_abs_u: sol.u.iter().fold(0.0, |m, v| m.max(v.abs())),
+        peak_rss_mib: peak_rss_mib(),
+    })
+}
+
+/// `fbilc bench --constrained`: one constrained update at each `n`.
+pub fn constrained(ns: &[usize], json: bool) -> Result<()> {
+    let mut runs = Vec::new();
+    for &n in ns {
+        fbilc::learn::check_samples(n)?;
+        let repeats = if n <= 10_000 { 5 } else { 1 };
+        let r = constrained_run(n, repeats)?;
+        if !json {
+            crate::say!(
+                "N = {:>7}: constrained update {:.4} s ({} iterations, residuals {:.1e} / {:.1e}), \
+                 unconstrained {:.2e} s, set-up {:.4} s; |u| <= {:.4} kept (max {:.4}); peak RSS {} MiB",
+                r.n,
+                r.constrained_update_s,
+                r.iterations,
+                r.primal_residual,
+                r.dual_residual,
+                r.unconstrained_update_s,
+                r.setup_s,
+                r.u_max,
+                r.max_abs_u,
+                r.peak_rss_mib.map_or("?".into(), |m| format!("{m:.0}"))
+            );
+        }
+        runs.push(r);
+    }
+    if json {
+        crate::say!("{}", serde_json::to_string_pretty(&runs)?);
+    }
+    Ok(())
+}
+
 fn best_of<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, T)> {
     let mut best = f64::INFINITY;
     let mut out = None;
@@ -280,6 +362,13 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
         Ok(())
     })?;
     push("beta and cond(G_d), N = 10^6 (counted)", t, Some(5.0), None);
+    let c = constrained_run(1000, 5)?;
+    push(
+        "one constrained update (QP), N = 1000 (issue 13)",
+        c.constrained_update_s,
+        Some(0.05),
+        None,
+    );
     let (t, _) = best_of(3, || whole_job(Backend::Auto, 4000, budget))?;
     push(
         "whole job N = 4000: set-up, beta, cond, 20 trials, fit (default backend)",

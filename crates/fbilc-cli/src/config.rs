@@ -124,9 +124,7 @@ pub fn at(path: &str, e: fbilc::Error) -> anyhow::Error {
             anyhow!("{path}.{name}: {reason}")
         }
         // A library error that names its own key (`actuator.u_min`).
-        fbilc::Error::InvalidParameter { name, reason }
-            if name.split('.').next() == Some(path) && name.contains('.') =>
-        {
+        fbilc::Error::InvalidParameter { name, reason } if name.contains('.') => {
             anyhow!("{name}: {reason}")
         }
         _ => anyhow!("{path}: {e}"),
@@ -980,6 +978,9 @@ pub struct ActuatorSpec {
     pub u_max: f64,
     /// Per second, on `u(t) - u(t-1)`.
     pub rate_max: Option<f64>,
+    /// How far a rig's logged input `u` may pass the limits before `learn`
+    /// refuses the trial (default: 0.1 % of `u_max - u_min`).
+    pub tolerance: Option<f64>,
 }
 
 impl PidSpec {
@@ -1299,6 +1300,8 @@ pub struct Loaded {
     pub studies: Studies,
     /// The experiment's resolved text (what a rig state stores).
     pub resolved: String,
+    /// `[actuator] tolerance`: how far a logged input may pass the limits.
+    pub log_tolerance: Option<f64>,
 }
 
 /// Parses, resolves and builds an experiment from its text; errors name
@@ -1380,12 +1383,16 @@ impl ExperimentFile {
             .context("[pid]")?;
         let anti_windup = self.pid.anti_windup(pid)?;
         let actuator = match &self.actuator {
-            Some(a) => Some(fbilc::actuator::Actuator {
-                u_min: a.u_min,
-                u_max: a.u_max,
-                rate_max: a.rate_max,
-                anti_windup,
-            }),
+            Some(a) => Some(
+                fbilc::actuator::Actuator {
+                    u_min: a.u_min,
+                    u_max: a.u_max,
+                    rate_max: a.rate_max,
+                    anti_windup,
+                }
+                .check()
+                .map_err(|e| at("actuator", e))?,
+            ),
             None if anti_windup != fbilc::actuator::AntiWindup::None => bail!(
                 "pid.anti_windup: \"{}\" needs the drive's limits: add an [actuator] section \
                  with u_min and u_max",
@@ -1400,6 +1407,16 @@ impl ExperimentFile {
                  section with u_min and u_max"
             ),
             ConstraintsSpec::Exact => fbilc::constrained_ilc::Constraints::Exact,
+        };
+        let log_tolerance = match (&self.actuator, &actuator) {
+            (Some(spec), Some(a)) => {
+                let tol = spec.tolerance.unwrap_or(1e-3 * (a.u_max - a.u_min));
+                if !(tol.is_finite() && tol >= 0.0) {
+                    bail!("actuator.tolerance: must be a finite number >= 0, got {tol}");
+                }
+                Some(tol)
+            }
+            _ => None,
         };
         let nominal = nominal
             .with_actuator(actuator)
@@ -1512,6 +1529,7 @@ impl ExperimentFile {
                 constraints,
             },
             resolved,
+            log_tolerance,
         })
     }
 }

@@ -67,9 +67,10 @@ enum Command {
         /// `dense` or `riccati`.
         #[arg(long, default_value = "riccati")]
         backend: String,
-        /// Lifted trial length N (not with --suite).
-        #[arg(long, required_unless_present = "suite")]
-        n: Option<usize>,
+        /// Lifted trial length N (not with --suite). With --constrained, a
+        /// comma-separated list (default 1000).
+        #[arg(long, required_unless_present_any = ["suite", "constrained"], value_delimiter = ',')]
+        n: Vec<usize>,
         /// Learning trials to time.
         #[arg(long, default_value_t = 5)]
         trials: usize,
@@ -86,6 +87,10 @@ enum Command {
         /// for the speed-up against numpy.
         #[arg(long, requires = "suite")]
         peer: Option<PathBuf>,
+        /// One constrained NOILC update (issue 13) with |u| at 70 % of the
+        /// unconstrained peak input.
+        #[arg(long, conflicts_with_all = ["suite", "compare"])]
+        constrained: bool,
     },
     /// Create a learner state for a rig from an experiment file.
     Init {
@@ -195,10 +200,16 @@ fn main() -> ExitCode {
             compare,
             suite,
             peer,
-        } => match (suite, n) {
-            (true, _) => bench::suite(json, peer.as_deref()),
-            (false, Some(n)) => bench::bench(&backend, n, trials, json, compare),
-            (false, None) => Err(anyhow::anyhow!("--n is required without --suite")),
+            constrained,
+        } => match (suite, constrained, n.as_slice()) {
+            (true, _, _) => bench::suite(json, peer.as_deref()),
+            (_, true, []) => bench::constrained(&[1000], json),
+            (_, true, ns) => bench::constrained(ns, json),
+            (false, false, [n]) => bench::bench(&backend, *n, trials, json, compare),
+            (false, false, []) => Err(anyhow::anyhow!("--n is required without --suite")),
+            (false, false, _) => Err(anyhow::anyhow!(
+                "--n: one trial length, or use --constrained for a list"
+            )),
         },
         Command::Init {
             config,

@@ -66,13 +66,58 @@ fn learner_for(loaded: &Loaded, y_d: &[f64]) -> Result<NoilcLearner> {
     let exp = &loaded.experiment;
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
     nominal.require_stable()?;
-    Ok(build_learner(
-        exp.backend,
-        &nominal,
-        y_d,
-        &exp.weights,
-        exp.memory_budget,
-    )?)
+    Ok(
+        build_learner(exp.backend, &nominal, y_d, &exp.weights, exp.memory_budget)?
+            .with_constraints(exp.constraints, &nominal, y_d)?,
+    )
+}
+
+/// The saturated fraction of a logged applied input `u(0..N)` over
+/// `t = 0..N-1`. With `[actuator]`: the samples at a limit (within the
+/// tolerance), after refusing a log that passes a limit by more than it
+/// (the drive and the config disagree). Without: the samples where the drive
+/// applied something else than the commanded `u_ff + C e` (`commanded`).
+fn logged_saturation(
+    loaded: &Loaded,
+    origin: &str,
+    table: &trialcsv::Table,
+    u: &[f64],
+    commanded: &[f64],
+    ts: f64,
+) -> Result<f64> {
+    let n = u.len() - 1;
+    let Some(a) = loaded.experiment.nominal.actuator() else {
+        let clipped = (0..n)
+            .filter(|&t| {
+                (u[t] - commanded[t]).abs()
+                    > fbilc::closed_loop::CLIP_TOL * (1.0 + commanded[t].abs())
+            })
+            .count();
+        return Ok(clipped as f64 / n as f64);
+    };
+    let tol = loaded.log_tolerance.unwrap_or(0.0);
+    let (worst, at) = a.violation(&u[..n], ts);
+    if let (Some(t), true) = (at, worst > tol) {
+        let v = u[t];
+        let which = if v > a.u_max {
+            format!("above u_max = {}", a.u_max)
+        } else if v < a.u_min {
+            format!("below u_min = {}", a.u_min)
+        } else {
+            format!(
+                "a step of {} from the sample before, beyond rate_max * Ts = {}",
+                v - if t > 0 { u[t - 1] } else { 0.0 },
+                a.max_step(ts)
+            )
+        };
+        bail!(
+            "{origin}: line {}: the logged input u = {v} is {which} by {worst:.3e}, more than \
+             [actuator] tolerance = {tol:.3e}: the drive and the config disagree about the limits",
+            table.lines[t]
+        );
+    }
+    let at_limit = a.at_limit(&u[..n], ts, tol.max(1e-12));
+    Ok(at_limit.iter().filter(|&&b| b).count() as f64 / n as f64)
 }
 
 fn check_config(state: &State, config: Option<&Path>) -> Result<()> {
@@ -269,7 +314,13 @@ pub fn learn(
     let out_path = check_out_path(out.unwrap_or(&dir.join(FEEDFORWARD_FILE)), dir, trial)?;
     let origin = trial.display().to_string();
     let text = fsio::read_text(trial, "trial file", trialcsv::byte_cap(n + 1))?;
-    let table = trialcsv::parse(&text, &origin, &["t", "y"], &["u_ff", "y_d"], Some(n + 1))?;
+    let table = trialcsv::parse(
+        &text,
+        &origin,
+        &["t", "y"],
+        &["u_ff", "y_d", "u"],
+        Some(n + 1),
+    )?;
     if table.rows != n + 1 {
         bail!(
             "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
@@ -306,6 +357,12 @@ pub fn learn(
     let rec =
         TrialRecord::from_measured(&state.y_d, y, &u_applied, loaded.experiment.pid, state.ts)
             .with_context(|| format!("{origin}: the error is out of range"))?;
+    let saturated_fraction = match table.get("u") {
+        Some(u) => Some(logged_saturation(
+            &loaded, &origin, &table, u, &rec.u, state.ts,
+        )?),
+        None => None,
+    };
     let e = rec.e;
     let learner = learner_for(&loaded, &state.y_d)?;
     let next = learner.update_trial(&u_applied, &e)?;
@@ -315,7 +372,8 @@ pub fn learn(
         learner.window_feedforward(&u_applied)?,
         learner.window_feedforward(&u_prev)?,
     )?;
-    let last_u = rec.u;
+    // Algorithm 2 fits the input the plant received: the log's when it has one.
+    let last_u = table.get("u").map_or(rec.u, <[f64]>::to_vec);
     let k = state.history.len();
     let rmse = rms(&e);
     state.history.push(TrialEntry {
@@ -324,6 +382,7 @@ pub fn learn(
         uff_norm: u_applied.iter().map(|v| v * v).sum::<f64>().sqrt(),
         cost,
         trial_hash: hash,
+        saturated_fraction,
     });
     state.u_prev = Some(u_applied);
     state.u_ff = next;
@@ -345,6 +404,9 @@ pub fn learn(
         k + 1,
         out_path.display()
     );
+    if let Some(f) = saturated_fraction {
+        say!("  the drive saturated on {:.2} % of the samples", 100.0 * f);
+    }
     Ok(())
 }
 
@@ -415,6 +477,10 @@ struct StatusJson {
     fingerprint: String,
     checksum: String,
     backend: &'static str,
+    /// `none` or `exact`.
+    constraints: &'static str,
+    /// Per trial, when its log had the applied input `u`.
+    saturated_fraction: Vec<Option<f64>>,
     feedforward_file: Option<String>,
     feedforward: FeedforwardAgreement,
 }
@@ -444,6 +510,8 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         fingerprint: state.fingerprint.clone(),
         checksum: state.checksums.all.clone(),
         backend,
+        constraints: learner.constraints().name(),
+        saturated_fraction: state.history.iter().map(|h| h.saturated_fraction).collect(),
         feedforward_file: ff_file.clone(),
         feedforward: agreement,
     };
@@ -452,18 +520,22 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         return Ok(());
     }
     say!(
-        "state {}: {} trials, N = {}, Ts = {} s, {} backend",
+        "state {}: {} trials, N = {}, Ts = {} s, {} backend, constraints {}",
         dir.display(),
         out.trials,
         out.n,
         out.ts,
-        backend
+        backend,
+        out.constraints
     );
     if !rmse.is_empty() {
         say!("  RMSE per trial (log scale): {}", sparkline(&rmse));
         for h in &state.history {
+            let sat = h.saturated_fraction.map_or(String::new(), |f| {
+                format!("   saturated {:.2} %", 100.0 * f)
+            });
             say!(
-                "    trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}",
+                "    trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}{sat}",
                 h.trial,
                 h.rmse,
                 h.uff_norm,

@@ -55,6 +55,11 @@ pub struct TrialEntry {
     /// SHA-256 of the trial's content (its columns' values, see
     /// [`trial_hash`]): the same trial fed twice is recognised.
     pub trial_hash: String,
+    /// The fraction of samples `t = 0..N-1` the drive saturated, when the
+    /// trial's log had the applied input `u` (absent otherwise, and in
+    /// states written before fbilc logged it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saturated_fraction: Option<f64>,
 }
 
 /// The checksums of the state's parts (see the module docs).

@@ -493,6 +493,17 @@ fn hostile_experiment_files() {
         ("runs 0", format!("{paper}\n[noise]\nstd = 0.1\nseed = 1\nruns = 0\n"), "noise.runs: Monte Carlo needs at least one run"),
         ("runs 10^12", format!("{paper}\n[noise]\nstd = 0.1\nseed = 1\nruns = 1000000000000\n"), "noise: runs = 1000000000000 is over the limit of 100000"),
         ("unknown key", paper.replace("[pid]\n", "[pid]\ngain = 1\n"), "invalid experiment file: TOML parse error at line 15, column 1"),
+        ("u_min >= u_max", format!("{paper}\n[actuator]\nu_min = 2.0\nu_max = 1.0\n"), "actuator.u_min: u_min = 2 is not below u_max = 1: the limits leave no input"),
+        ("u_max NaN", format!("{paper}\n[actuator]\nu_min = -1.0\nu_max = nan\n"), "actuator.u_max: NaN is not a finite number"),
+        ("rate_max 0", format!("{paper}\n[actuator]\nu_min = -1.0\nu_max = 1.0\nrate_max = 0.0\n"), "actuator.rate_max: 0 must be a positive finite number (per second)"),
+        ("box out of reach from rest", format!("{paper}\n[actuator]\nu_min = 1.0\nu_max = 2.0\nrate_max = 10.0\n"), "actuator.rate_max: from rest (u = 0) one sample moves the input by at most rate_max * Ts = 0.1, which does not reach the box [1, 2]"),
+        ("rate the reference cannot follow", format!("{}\n[actuator]\nu_min = -5.0\nu_max = 5.0\nrate_max = 0.05\n", paper.replace("trials = 20", "trials = 20\nconstraints = \"exact\"")), "actuator.rate_max: the reference's sample "),
+        ("exact without limits", paper.replace("trials = 20", "trials = 20\nconstraints = \"exact\""), "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] section with u_min and u_max"),
+        ("anti-windup without limits", paper.replace("kd = 0.05", "kd = 0.05\nanti_windup = \"clamping\""), "pid.anti_windup: \"clamping\" needs the drive's limits"),
+        ("back-calculation without T_t", format!("{}\n[actuator]\nu_min = -1.0\nu_max = 1.0\n", paper.replace("kd = 0.05", "kd = 0.05\nanti_windup = \"back_calculation\"")), "pid.tracking_time: required with anti_windup = \"back_calculation\" (a common choice is sqrt(Ti Td) = sqrt(Kd / Ki) = 0.7071 s)"),
+        ("T_t negative", format!("{}\n[actuator]\nu_min = -1.0\nu_max = 1.0\n", paper.replace("kd = 0.05", "kd = 0.05\nanti_windup = \"back_calculation\"\ntracking_time = -1.0")), "pid.tracking_time: -1 must be a positive finite number of seconds"),
+        ("anti-windup unknown", paper.replace("kd = 0.05", "kd = 0.05\nanti_windup = \"magic\""), "invalid experiment file: TOML parse error at line 18, column 15"),
+        ("saturation fraction 2", format!("{paper}\n[saturation_study]\nfraction = 2.0\n"), "saturation_study.fraction: must lie in (0, 1], got 2"),
     ];
     for (name, text, needle) in configs {
         let p = h.file("bad.toml", &text);
@@ -568,7 +579,7 @@ fn hostile_experiment_files() {
     );
     let a = vec!["bench".into(), "--n".into(), "1000000000".into()];
     h.case("bench --n 10^9", a, "is over the limit of 100000000", &[]);
-    assert_eq!(h.checked, 22 + 1 + 4 + 1 + 4);
+    assert_eq!(h.checked, 22 + 11 + 1 + 4 + 1 + 4);
 }
 
 /// Output that cannot be written: a closed pipe is the reader's business

@@ -557,3 +557,123 @@ fn fit_pid_from_a_logged_csv() {
     );
     assert!(t.contains("largest |z|"));
 }
+
+/// A trial log with the applied input `u`.
+fn trial_with_u(rec: &TrialRecord, u: &[f64]) -> String {
+    let mut text = String::from("t,y,u_ff,u\n");
+    for (k, uk) in u.iter().enumerate().take(rec.len()) {
+        text.push_str(&format!(
+            "{},{},{},{uk}\n",
+            k as f64 * 0.01,
+            rec.y[k],
+            rec.u_ff[k],
+        ));
+    }
+    text
+}
+
+/// With `[actuator]` and `constraints = "exact"` the rig's next feedforward
+/// keeps the limits on the predicted trial, `learn` and `status` report the
+/// saturated fraction of the logged input, and a log that breaks the limits
+/// is refused with its line.
+#[test]
+fn rig_with_actuator_limits() {
+    let work = tempfile::tempdir().unwrap();
+    let config = work.path().join("limited.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "extends = {:?}\nname = \"limited\"\npaper = false\n[actuator]\nu_min = -3.6\nu_max = 3.6\n\
+             [learning]\ntrials = 3\nconstraints = \"exact\"\n",
+            paper_config().display().to_string()
+        ),
+    )
+    .unwrap();
+    let state = work.path().join("state");
+    let out = fbilc(&["init", "--config", s(&config), "--state", s(&state)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let limits = fbilc::actuator::Actuator::new(-3.6, 3.6).unwrap();
+    let y_d = reference::paper_known_task().sample(0.01).unwrap();
+    let drive = ClosedLoop::new(
+        dc_motor::printed_5_3().with_actuator(Some(limits)).unwrap(),
+        PidGains::paper_initial(),
+    )
+    .unwrap();
+    let next = work.path().join("next.csv");
+    let mut u_ff = vec![0.0; 1000];
+    for k in 0..3 {
+        let rec = drive.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+        // The learner's plan keeps the limits: the drive clips nothing.
+        assert_eq!(rec.saturated_fraction(), 0.0, "trial {k}");
+        let trial = work.path().join(format!("trial{k}.csv"));
+        std::fs::write(&trial, trial_with_u(&rec, &rec.u_applied)).unwrap();
+        let out = fbilc(&[
+            "learn",
+            "--state",
+            s(&state),
+            "--trial",
+            s(&trial),
+            "--out",
+            s(&next),
+        ]);
+        assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+        assert!(
+            stdout(&out).contains("the drive saturated on"),
+            "{}",
+            stdout(&out)
+        );
+        u_ff = read_feedforward(&next);
+    }
+    let out = fbilc(&["status", "--state", s(&state), "--json"]);
+    let st: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(st["constraints"], "exact");
+    let sat = st["saturated_fraction"].as_array().unwrap();
+    assert_eq!(sat.len(), 3);
+    assert_eq!(
+        sat[0].as_f64(),
+        Some(0.0),
+        "trial 0 stays inside the limits"
+    );
+    assert!(sat[2].as_f64().unwrap() > 0.0, "learning rides the limit");
+    // A log whose input passes u_max: the drive and the config disagree.
+    let rec = drive.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+    let mut u = rec.u_applied.clone();
+    u[500] = 4.0;
+    let bad = work.path().join("bad.csv");
+    std::fs::write(&bad, trial_with_u(&rec, &u)).unwrap();
+    let before = snapshot(&state);
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&bad)]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains(
+            "bad.csv: line 502: the logged input u = 4 is above u_max = 3.6 by 4.000e-1, more than [actuator] tolerance = 7.200e-3: the drive and the config disagree about the limits"
+        ),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(snapshot(&state), before, "a refused trial changes nothing");
+}
+
+/// Without `[actuator]` a logged `u` still shows where the drive applied
+/// something else than `u_ff + C e`.
+#[test]
+fn logged_input_without_limits_shows_clipping() {
+    let work = tempfile::tempdir().unwrap();
+    let state = work.path().join("state");
+    init_state(&state);
+    let rec = simulate(&vec![0.0; 1000]);
+    let mut u = rec.u.clone();
+    for v in u.iter_mut().take(100) {
+        *v = v.min(0.5);
+    }
+    let clipped = rec.u[..100].iter().filter(|&&v| v > 0.5).count();
+    let trial = work.path().join("t.csv");
+    std::fs::write(&trial, trial_with_u(&rec, &u)).unwrap();
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = fbilc(&["status", "--state", s(&state), "--json"]);
+    let st: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = st["saturated_fraction"][0].as_f64().unwrap();
+    assert!(clipped > 0);
+    assert_eq!(f, clipped as f64 / 1000.0);
+}

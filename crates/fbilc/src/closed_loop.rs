@@ -145,7 +145,8 @@ impl TrialRecord {
     }
 
     /// The fraction of the samples `t = 0..N-1` at which the drive changed
-    /// the commanded input (`u_applied != u`): 0 without limits.
+    /// the commanded input by more than `1e-9 (1 + |u|)` (a plan that rides
+    /// a limit to the solver's last digits is not clipped): 0 without limits.
     pub fn saturated_fraction(&self) -> f64 {
         let n = self.u.len().min(self.y_d.len().saturating_sub(1));
         if n == 0 {
@@ -154,7 +155,7 @@ impl TrialRecord {
         let clipped = self.u[..n]
             .iter()
             .zip(&self.u_applied)
-            .filter(|(u, a)| u != a)
+            .filter(|(u, a)| (*u - *a).abs() > CLIP_TOL * (1.0 + u.abs()))
             .count();
         clipped as f64 / n as f64
     }
@@ -215,6 +216,9 @@ impl TrialRecord {
         Ok(())
     }
 }
+
+/// Relative size of a change of the commanded input that counts as clipped.
+pub const CLIP_TOL: f64 = 1e-9;
 
 /// Root mean square of a slice (0 for an empty one).
 pub fn rms(x: &[f64]) -> f64 {

@@ -326,10 +326,12 @@ impl ConstrainedNoilc {
             tol_gap_rel: QP_TOL,
             tol_feas: QP_TOL,
             presolve_enable: false,
-            // Three refinement steps instead of ten: the banded KKT system
-            // is solved to full accuracy by then, and the triangular solves
-            // are most of an iteration's cost.
-            iterative_refinement_max_iter: 3,
+            // One refinement step instead of ten: the triangular solves of
+            // the banded KKT factor are most of an iteration's cost (memory
+            // bound at long N), and the answers still agree with the dense
+            // reference QP to 1e-7 (tests/constrained_qp.rs). Measured with
+            // `fbilc bench --constrained --n 1000,100000`.
+            iterative_refinement_max_iter: 1,
             ..DefaultSettings::default()
         };
         let mut solver =
