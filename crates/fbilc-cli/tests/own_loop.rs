@@ -111,6 +111,70 @@ fn shipped_examples_run() {
     }
 }
 
+/// A drive that can only heat, up to 0.9 %, at 50 %/s, behind a delay
+/// (relative degree 6): trial 0 is the PI's own doing; every learned trial
+/// keeps the limits, over the whole trial, so the drive clips nothing.
+#[test]
+fn limited_drive_example_keeps_its_limits() {
+    let out = tempfile::tempdir().unwrap();
+    let v = run(
+        &repo_root().join("configs/examples/limited-drive.toml"),
+        out.path(),
+    );
+    let a = &v["actuator"];
+    assert_eq!(
+        (
+            a["u_min"].as_f64(),
+            a["u_max"].as_f64(),
+            a["rate_max"].as_f64()
+        ),
+        (Some(0.0), Some(0.9), Some(50.0))
+    );
+    assert_eq!(a["anti_windup"], "clamping");
+    let n = &v["nominal"];
+    assert_eq!(n["constraints"], "exact");
+    assert_eq!(n["relative_degree"], 6);
+    let trials = n["rmse"].as_array().unwrap().len();
+    let qp = &n["qp"];
+    assert!(qp["iterations"][0].is_null(), "trial 0 is not learned");
+    for k in 1..trials {
+        assert!(
+            n["max_abs_u"][k].as_f64().unwrap() <= 0.9 * (1.0 + 1e-9),
+            "trial {k}"
+        );
+        assert_eq!(n["saturated_fraction"][k].as_f64(), Some(0.0), "trial {k}");
+        assert!(qp["iterations"][k].as_u64().is_some(), "trial {k}");
+        assert!(
+            qp["primal_residual"][k].as_f64().unwrap() < 1e-8,
+            "trial {k}"
+        );
+    }
+    let rmse = |k: usize| n["rmse"][k].as_f64().unwrap();
+    assert!(rmse(trials - 1) < 0.5 * rmse(0));
+    let signals = fs::read_to_string(out.path().join("signals.csv")).unwrap();
+    assert!(signals.lines().nth(1).unwrap().ends_with(",u,u_applied"));
+    // The saturation study: the constrained learner's commands keep its
+    // limit after trial 0 and it tracks at least as well as clipping.
+    let sat = &v["saturation_study"];
+    let u_max = sat["u_max"].as_f64().unwrap();
+    let con = &sat["cases"]["constrained"];
+    for k in 1..trials {
+        assert!(
+            con["max_abs_u"][k].as_f64().unwrap() <= u_max * (1.0 + 1e-9),
+            "trial {k}"
+        );
+    }
+    for c in [
+        "clipped_none",
+        "clipped_clamping",
+        "clipped_back_calculation",
+    ] {
+        let f = |k: &str| sat["cases"][k]["final_rmse"].as_f64().unwrap();
+        assert!(f("constrained") <= f(c), "{c}");
+    }
+    assert_eq!(common::svg::check_dir(out.path()), 6);
+}
+
 /// Each bad model or reference is an error naming its key, file, line or
 /// column, with exit code 1.
 #[test]

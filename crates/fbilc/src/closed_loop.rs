@@ -583,6 +583,45 @@ mod tests {
         assert!(rec.y[2] != 0.0, "the controller reacted to the noise");
     }
 
+    /// Limits that never bind change no bit of a trial, whatever the
+    /// anti-windup; limits that bind clip the applied input only.
+    #[test]
+    fn limits_that_never_bind_change_nothing() {
+        use crate::actuator::{Actuator, AntiWindup};
+        let y_d = crate::reference::paper_known_task().sample(0.01).unwrap();
+        let u_ff: Vec<f64> = (0..1000).map(|t| (t as f64 * 0.01).sin()).collect();
+        let free = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
+        let want = free.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+        for aw in [
+            AntiWindup::None,
+            AntiWindup::Clamping,
+            AntiWindup::BackCalculation { tracking_time: 0.5 },
+        ] {
+            let wide = Actuator {
+                u_min: -1e6,
+                u_max: 1e6,
+                rate_max: Some(1e9),
+                anti_windup: aw,
+            };
+            let plant = dc_motor::printed_5_3().with_actuator(Some(wide)).unwrap();
+            let cl = ClosedLoop::new(plant, PidGains::paper_initial()).unwrap();
+            let rec = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+            assert_eq!(rec, want, "{aw:?}");
+            assert_eq!(rec.saturated_fraction(), 0.0);
+        }
+        let tight = Actuator::new(-1.0, 1.0).unwrap();
+        let plant = dc_motor::printed_5_3().with_actuator(Some(tight)).unwrap();
+        let cl = ClosedLoop::new(plant, PidGains::paper_initial()).unwrap();
+        let rec = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+        assert!(rec.u_applied.iter().all(|u| u.abs() <= 1.0));
+        assert!(
+            rec.saturated_fraction() > 0.1,
+            "{}",
+            rec.saturated_fraction()
+        );
+        assert!(rec.max_abs_u() > 1.0);
+    }
+
     #[test]
     fn direct_feedthrough_is_refused() {
         let p = DiscreteSs::new(&[vec![0.5]], vec![1.0], vec![1.0], 0.3, 0.1).unwrap();

@@ -165,7 +165,7 @@ impl ConstrainedNoilc {
         let plant = nominal.plant().clone().with_actuator(None)?;
         let linear = ClosedLoop::new(plant, nominal.gains())?;
         let free = linear.simulate(y_d, &vec![0.0; y_d.len() - 1], &Disturbances::none())?;
-        let d_u = free.u[..n].to_vec();
+        let d_u = free.u[..y_d.len() - 1].to_vec();
         debug_assert_eq!(k.len(), m);
         debug_assert_eq!(order + 2, m);
         let l = Self {
@@ -481,5 +481,37 @@ impl Learner for ConstrainedNoilc {
 
     fn relative_degree(&self) -> usize {
         self.inner.relative_degree()
+    }
+
+    /// The trial's `u_ff(0..N-1)` from the learned `u_ff(0..N-r)`: the last
+    /// `r - 1` samples hold the last learned value, moved just enough that
+    /// the predicted input keeps the limits there too. They do not reach the
+    /// output within the trial, so they change no feedback of it, and each is
+    /// set in turn (the rate limit ties it to the one before).
+    fn full_feedforward(&self, learned: &[f64]) -> Result<Vec<f64>> {
+        check_len("learned feedforward u_ff(0..N-r)", learned, self.n)?;
+        let total = self.d_u.len();
+        let hold = learned.last().copied().unwrap_or(0.0);
+        let m = self.b.len();
+        let mut xi = vec![0.0; m];
+        let mut next = vec![0.0; m];
+        let mut out = Vec::with_capacity(total);
+        let mut prev = 0.0;
+        for (t, d_u) in self.d_u.iter().enumerate() {
+            let mut z = learned.get(t).copied().unwrap_or(hold);
+            let mut u = z + dot(&self.k, &xi) + d_u;
+            if t >= self.n {
+                let a = self.limits.apply(u, prev, self.ts);
+                z += a - u;
+                u = a;
+            }
+            prev = u;
+            out.push(z);
+            for (i, ni) in next.iter_mut().enumerate() {
+                *ni = dot(&self.a[i * m..(i + 1) * m], &xi) + self.b[i] * z;
+            }
+            std::mem::swap(&mut xi, &mut next);
+        }
+        Ok(out)
     }
 }

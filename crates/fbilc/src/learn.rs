@@ -198,6 +198,14 @@ impl Learner for NoilcLearner {
         }
     }
 
+    fn full_feedforward(&self, learned: &[f64]) -> Result<Vec<f64>> {
+        match self {
+            NoilcLearner::Dense(l) => l.full_feedforward(learned),
+            NoilcLearner::Riccati(l) => l.full_feedforward(learned),
+            NoilcLearner::Constrained(l) => l.full_feedforward(learned),
+        }
+    }
+
     fn weights(&self) -> &NoilcWeights {
         match self {
             NoilcLearner::Dense(l) => l.weights(),

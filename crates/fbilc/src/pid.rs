@@ -6,6 +6,10 @@
 //! with `e(-1) = 0` (zero initial conditions, so the per-sample controller and
 //! the transfer function agree exactly). The integral includes the current
 //! sample (backward rectangle), the derivative is a backward difference.
+//!
+//! Behind a limited drive the same PID runs with anti-windup (clamping or
+//! back-calculation): its discrete forms, which reduce to (2.5) bit for bit
+//! while nothing saturates, are in [`crate::actuator`].
 
 use crate::error::{check_finite, check_ts, Result};
 use crate::model::DiscreteSs;
