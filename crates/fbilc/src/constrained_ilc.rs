@@ -205,9 +205,7 @@ impl ConstrainedNoilc {
         let mut u = Vec::with_capacity(self.n);
         for (t, &z) in u_ff.iter().enumerate() {
             u.push(z + dot(&self.k, &xi) + self.d_u[t]);
-            for (i, ni) in next.iter_mut().enumerate() {
-                *ni = dot(&self.a[i * m..(i + 1) * m], &xi) + self.b[i] * z;
-            }
+            self.step(&xi, z, &mut next);
             std::mem::swap(&mut xi, &mut next);
             if let Some(y) = y.as_deref_mut() {
                 y.push(dot(&self.c, &xi));
@@ -389,13 +387,15 @@ impl ConstrainedNoilc {
     /// True when the predicted input of `u_ff` keeps every limit.
     fn keeps_limits(&self, u_ff: &[f64]) -> bool {
         let u = self.forward(u_ff, None);
-        let step = self.limits.max_step(self.ts);
-        let mut prev = 0.0;
-        u.iter().all(|&v| {
-            let ok = v <= self.limits.u_max && v >= self.limits.u_min && (v - prev).abs() <= step;
-            prev = v;
-            ok
-        })
+        self.limits.violation(&u, self.ts).1.is_none()
+    }
+
+    /// `next = A_cl xi + b_ff z`: one sample of the loop driven by `z`.
+    fn step(&self, xi: &[f64], z: f64, next: &mut [f64]) {
+        let m = self.b.len();
+        for (i, ni) in next.iter_mut().enumerate() {
+            *ni = dot(&self.a[i * m..(i + 1) * m], xi) + self.b[i] * z;
+        }
     }
 
     /// The predicted total input of the trial run with `u_ff(0..n-1)`.
@@ -507,9 +507,7 @@ impl Learner for ConstrainedNoilc {
             }
             prev = u;
             out.push(z);
-            for (i, ni) in next.iter_mut().enumerate() {
-                *ni = dot(&self.a[i * m..(i + 1) * m], &xi) + self.b[i] * z;
-            }
+            self.step(&xi, z, &mut next);
             std::mem::swap(&mut xi, &mut next);
         }
         Ok(out)
