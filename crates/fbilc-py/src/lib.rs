@@ -338,7 +338,18 @@ record_methods!(
     e: "Measured error `y_d - y_measured`.",
     u_ff: "Feedforward as applied.",
     u_fb: "PID feedback.",
-    u: "Total input `u_ff + u_fb`.";
+    u: "Total input `u_ff + u_fb`, as commanded.",
+    u_applied: "The input the drive applied (`u` clipped to its limits).";
+    /// `max |u(t)|` of the commanded input, `t = 0..N-1`.
+    #[getter]
+    fn max_abs_u(&self) -> f64 {
+        self.rec.max_abs_u()
+    }
+    /// The fraction of samples `t = 0..N-1` the drive clipped.
+    #[getter]
+    fn saturated_fraction(&self) -> f64 {
+        self.rec.saturated_fraction()
+    }
     /// Sample times `0, Ts, .., N Ts`.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -371,12 +382,62 @@ pub struct PyClosedLoop {
 
 #[pymethods]
 impl PyClosedLoop {
+    /// With `u_min` and `u_max` the drive limits the total input (and
+    /// `rate_max`, per second, its steps); `anti_windup` is `"none"`,
+    /// `"clamping"` or `"back_calculation"` (with `tracking_time`, seconds).
     #[new]
-    fn new(plant: &StateSpace, pid: &Pid) -> PyResult<Self> {
+    #[pyo3(signature = (plant, pid, u_min=None, u_max=None, rate_max=None, anti_windup="none", tracking_time=None))]
+    fn new(
+        plant: &StateSpace,
+        pid: &Pid,
+        u_min: Option<f64>,
+        u_max: Option<f64>,
+        rate_max: Option<f64>,
+        anti_windup: &str,
+        tracking_time: Option<f64>,
+    ) -> PyResult<Self> {
+        use fbilc::actuator::{Actuator, AntiWindup};
         let p = plant.discrete("ClosedLoop")?;
         ok(p.check_same_ts(pid.ts))?;
+        let aw = match (anti_windup, tracking_time) {
+            ("none", None) => AntiWindup::None,
+            ("clamping", None) => AntiWindup::Clamping,
+            ("back_calculation", Some(t)) => AntiWindup::BackCalculation { tracking_time: t },
+            ("back_calculation", None) => {
+                return Err(PyValueError::new_err(
+                    "tracking_time: required with anti_windup = \"back_calculation\"",
+                ))
+            }
+            ("none" | "clamping", Some(_)) => {
+                return Err(PyValueError::new_err(
+                    "tracking_time: only used with anti_windup = \"back_calculation\"",
+                ))
+            }
+            (other, _) => {
+                return Err(PyValueError::new_err(format!(
+                    "anti_windup: expected \"none\", \"clamping\" or \"back_calculation\", got \"{other}\""
+                )))
+            }
+        };
+        let actuator = match (u_min, u_max) {
+            (Some(u_min), Some(u_max)) => Some(Actuator {
+                u_min,
+                u_max,
+                rate_max,
+                anti_windup: aw,
+            }),
+            (None, None) if rate_max.is_none() && aw == AntiWindup::None => None,
+            _ => {
+                return Err(PyValueError::new_err(
+                    "u_min, u_max: both are needed for a limited drive (rate_max and anti_windup act on it)",
+                ))
+            }
+        };
         Ok(PyClosedLoop {
-            cl: ok(ClosedLoop::new(p.clone(), pid.gains))?,
+            cl: ok(ClosedLoop::new(
+                ok(p.clone().with_actuator(actuator))?,
+                pid.gains,
+            ))?,
         })
     }
     /// Closed-loop poles, roots of (4.4), decreasing modulus.
@@ -460,8 +521,8 @@ pub struct Noilc {
 #[pymethods]
 impl Noilc {
     #[new]
-    #[pyo3(signature = (r#loop, y_d, Q=None, R=None, S=None, backend="auto", memory_budget_mib=None))]
-    #[allow(non_snake_case)]
+    #[pyo3(signature = (r#loop, y_d, Q=None, R=None, S=None, backend="auto", memory_budget_mib=None, constraints="none"))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
     fn new(
         r#loop: &PyClosedLoop,
         y_d: PyReadonlyArray1<'_, f64>,
@@ -470,7 +531,17 @@ impl Noilc {
         S: Option<&Bound<'_, PyAny>>,
         backend: &str,
         memory_budget_mib: Option<u64>,
+        constraints: &str,
     ) -> PyResult<Self> {
+        let constraints = match constraints {
+            "none" => fbilc::constrained_ilc::Constraints::None,
+            "exact" => fbilc::constrained_ilc::Constraints::Exact,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "constraints: expected \"none\" or \"exact\", got \"{other}\""
+                )))
+            }
+        };
         let w = |o: Option<&Bound<'_, PyAny>>, d: f64, n: &str| match o {
             Some(o) => weight(o, n),
             None => Ok(Weight::Scalar(d)),
@@ -493,7 +564,8 @@ impl Noilc {
         ok(r#loop.cl.require_stable())?;
         let y_d = slice(&y_d, "y_d")?.to_vec();
         let budget = memory_budget_mib.map(|m| m.saturating_mul(1 << 20));
-        let learner = ok(build_learner(backend, &r#loop.cl, &y_d, &weights, budget))?;
+        let learner = ok(build_learner(backend, &r#loop.cl, &y_d, &weights, budget)
+            .and_then(|l| l.with_constraints(constraints, &r#loop.cl, &y_d)))?;
         Ok(Noilc {
             learner,
             cl: r#loop.cl.clone(),
@@ -514,6 +586,11 @@ impl Noilc {
     #[getter]
     fn backend(&self) -> &'static str {
         self.learner.backend_name()
+    }
+    /// `none` or `exact`.
+    #[getter]
+    fn constraints(&self) -> &'static str {
+        self.learner.constraints().name()
     }
     /// One update (3.5): the next trial's feedforward from this trial's
     /// `u_ff` and lifted error (`n` values each).
@@ -666,6 +743,17 @@ fn _run_ilc<'py>(
     d.set_item("rmse_true", col(|s| s.rmse_true).to_pyarray(py))?;
     d.set_item("uff_norm", col(|s| s.uff_norm).to_pyarray(py))?;
     d.set_item("cost", col(|s| s.cost).to_pyarray(py))?;
+    d.set_item("max_abs_u", col(|s| s.max_abs_u).to_pyarray(py))?;
+    d.set_item(
+        "saturated_fraction",
+        col(|s| s.saturated_fraction).to_pyarray(py),
+    )?;
+    let qp: Vec<Option<u32>> = sol
+        .stats
+        .iter()
+        .map(|s| s.qp.map(|q| q.iterations))
+        .collect();
+    d.set_item("qp_iterations", qp)?;
     d.set_item("next_u_ff", sol.next_u_ff.to_pyarray(py))?;
     d.set_item("first", Record { rec: sol.first })?;
     d.set_item("last", Record { rec: sol.last })?;

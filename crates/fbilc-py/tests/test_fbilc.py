@@ -220,3 +220,42 @@ def test_the_readme_python_example_runs(monkeypatch):
     assert env["res"]["rmse"][10] < env["res"]["rmse"][0]
     assert env["u_ff_new"].shape == (600,)
     assert env["summary"]["nominal"]["rmse"][20] == pytest.approx(0.012617527045510037, rel=1e-9)
+    assert np.all(env["keeps"]["max_abs_u"][1:] <= 2.0 * (1 + 1e-9))
+
+
+def test_a_limited_drive_and_constrained_learning():
+    plant, pid = motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01)
+    loop = fbilc.ClosedLoop(plant, pid, u_min=-3.6, u_max=3.6)
+    y_d = paper_reference()
+    u_ff = 5.0 * np.sin(np.arange(1000) * 0.02)
+    rec = loop.simulate(y_d, u_ff)
+    # An independent drive: (2.5) positional, the command clipped, no anti-windup.
+    A, B, C = np.array(MOTOR_A), np.array(MOTOR_B), np.array(MOTOR_C)
+    x, acc, e1 = np.zeros(3), 0.0, 0.0
+    ys, us = [], []
+    for t in range(1001):
+        y = C @ x
+        e = y_d[t] - y
+        acc += e
+        u = u_ff[min(t, 999)] + 0.2 * e + 0.1 * 0.01 * acc + 0.05 / 0.01 * (e - e1)
+        e1 = e
+        ua = min(max(u, -3.6), 3.6)
+        ys.append(y)
+        us.append(ua)
+        x = A @ x + B * ua
+    np.testing.assert_allclose(rec.u_applied, us, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rec.y, ys, rtol=1e-12, atol=1e-12)
+    assert rec.saturated_fraction > 0.0 and rec.max_abs_u > 3.6
+    learner = fbilc.Noilc(loop, y_d, constraints="exact")
+    assert learner.constraints == "exact"
+    sol = fbilc.run_ilc(learner, loop, 10)
+    assert sol["qp_iterations"][0] is None
+    assert all(k is not None and k > 0 for k in sol["qp_iterations"][1:])
+    assert np.all(sol["max_abs_u"][1:] <= 3.6 * (1 + 1e-9))
+    assert np.all(sol["saturated_fraction"][1:] == 0.0)
+    with pytest.raises(ValueError, match="actuator.u_min: u_min = 1 is not below u_max = 0"):
+        fbilc.ClosedLoop(plant, pid, u_min=1.0, u_max=0.0)
+    with pytest.raises(ValueError, match="tracking_time: required"):
+        fbilc.ClosedLoop(plant, pid, u_min=-1.0, u_max=1.0, anti_windup="back_calculation")
+    with pytest.raises(ValueError, match="learning.constraints"):
+        fbilc.Noilc(fbilc.ClosedLoop(plant, pid), y_d, constraints="exact")

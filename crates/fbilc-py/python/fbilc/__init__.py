@@ -120,10 +120,11 @@ class Noilc:
     """
 
     def __init__(self, loop: ClosedLoop, y_d: Any, Q: Any = 1.0, R: Any = 0.1, S: Any = 0.01,
-                 backend: str = "auto", memory_budget_mib: Optional[int] = None) -> None:
+                 backend: str = "auto", memory_budget_mib: Optional[int] = None,
+                 constraints: str = "none") -> None:
         self._y_d = _vec(y_d, "y_d")
         self._inner = _fbilc.Noilc(loop, self._y_d, _weight(Q), _weight(R), _weight(S),
-                                   backend, memory_budget_mib)
+                                   backend, memory_budget_mib, constraints)
 
     @property
     def n(self) -> int:
@@ -137,6 +138,10 @@ class Noilc:
     @property
     def backend(self) -> str:
         return self._inner.backend
+
+    @property
+    def constraints(self) -> str:
+        return self._inner.constraints
 
     @property
     def y_d(self) -> _np.ndarray:
@@ -167,7 +172,9 @@ def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any
     ``f(u_ff) -> y`` standing in for a real rig (``y`` the N + 1 measured
     outputs; the loop's PID is applied to the error as a drive would).
 
-    Returns ``{"rmse", "rmse_true", "uff_norm", "cost"}`` per trial (arrays),
+    Returns ``{"rmse", "rmse_true", "uff_norm", "cost", "max_abs_u",
+    "saturated_fraction"}`` per trial (arrays), ``"qp_iterations"`` (a list,
+    ``None`` for trial 0 and unconstrained learners),
     ``"next_u_ff"`` and the ``"first"`` and ``"last"`` trials as ``Record``.
     """
     u0 = None if u0 is None else _vec(u0, "u0")
