@@ -85,12 +85,16 @@ impl Actuator {
     pub fn check(self) -> Result<Self> {
         let bad =
             |name: &'static str, reason: String| Err(Error::InvalidParameter { name, reason });
+        let big = crate::error::MAX_MAGNITUDE;
         for (name, v) in [
             ("actuator.u_min", self.u_min),
             ("actuator.u_max", self.u_max),
         ] {
             if !v.is_finite() {
                 return bad(name, format!("{v} is not a finite number"));
+            }
+            if v.abs() > big {
+                return bad(name, format!("{v:e} is beyond the magnitude bound {big:e}"));
             }
         }
         if self.u_min >= self.u_max {
@@ -103,7 +107,7 @@ impl Actuator {
             );
         }
         if let Some(r) = self.rate_max {
-            if !(r.is_finite() && r > 0.0) {
+            if !(r.is_finite() && r > 0.0 && r <= big) {
                 return bad(
                     "actuator.rate_max",
                     format!("{r} must be a positive finite number (per second)"),
@@ -111,7 +115,7 @@ impl Actuator {
             }
         }
         if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup {
-            if !(tracking_time.is_finite() && tracking_time > 0.0) {
+            if !(tracking_time.is_finite() && tracking_time > 0.0 && tracking_time <= big) {
                 return bad(
                     "pid.tracking_time",
                     format!("{tracking_time} must be a positive finite number of seconds"),

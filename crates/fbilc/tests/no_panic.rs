@@ -182,6 +182,43 @@ proptest! {
         let _ = fbilc::robust::gaussian_noise(w, 5, 1, 2);
         let _ = fbilc::robust::draw_lambda(fbilc::robust::UncertaintyStructure::Causal, 10, w, 1, 2);
     }
+
+    #[test]
+    fn actuator_and_constrained_learning(
+        hostile in vector(5), u_max in 0.05f64..5.0, rate in prop::option::of(1.0f64..500.0),
+        u in prop_oneof![vector(35), proptest::collection::vec(-10.0..10.0f64, 30)],
+        e in prop_oneof![vector(35), proptest::collection::vec(-10.0..10.0f64, 30)],
+    ) {
+        use fbilc::actuator::{Actuator, AntiWindup};
+        use fbilc::constrained_ilc::Constraints;
+        // Hostile limits are refused, never a panic.
+        let get = |i: usize, d: f64| hostile.get(i).copied().unwrap_or(d);
+        let a = Actuator {
+            u_min: get(0, -1.0),
+            u_max: get(1, 1.0),
+            rate_max: hostile.get(2).copied(),
+            anti_windup: AntiWindup::BackCalculation { tracking_time: get(3, 0.5) },
+        };
+        let p = dc_motor::printed_5_3().with_actuator(Some(a));
+        if bad(&hostile[..hostile.len().min(4)]) { prop_assert!(p.is_err()); }
+        let _ = a.at_limit(&u, 0.01, 1e-9);
+        let _ = a.violation(&u, 0.01);
+        // Sound limits with hostile signals.
+        let a = Actuator { u_min: -u_max, u_max, rate_max: rate, anti_windup: AntiWindup::Clamping };
+        let cl = ClosedLoop::new(dc_motor::printed_5_3().with_actuator(Some(a)).unwrap(), PidGains::paper_initial()).unwrap();
+        let rec = cl.simulate(&y_d(), &u, &Disturbances::none());
+        if bad(&u) || u.len() != 30 { prop_assert!(rec.is_err()); }
+        if let Ok(rec) = rec {
+            prop_assert!(rec.u_applied.iter().all(|v| v.is_finite() && v.abs() <= u_max));
+        }
+        let learner = build_learner(Backend::Auto, &cl, &y_d(), &NoilcWeights::paper(), None)
+            .and_then(|l| l.with_constraints(Constraints::Exact, &cl, &y_d()));
+        if let Ok(l) = learner {
+            let r = l.update(&u, &e);
+            if bad(&u) || bad(&e) || u.len() != 30 || e.len() != 30 { prop_assert!(r.is_err()); }
+            if let Ok(next) = r { prop_assert!(next.iter().all(|v| v.is_finite())); }
+        }
+    }
 }
 
 mod recommendation {
