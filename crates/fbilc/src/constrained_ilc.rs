@@ -100,6 +100,10 @@ pub struct QpSolution {
 /// Relative tolerance of the solver's gap and feasibility tests.
 pub const QP_TOL: f64 = 1e-12;
 
+/// Interior-point iterations before an update is a [`Error::Solver`]
+/// (Clarabel's default; the paper's loop needs 10-15 at any N).
+pub const MAX_QP_ITERATIONS: u32 = 200;
+
 /// NOILC whose updates keep the actuator's limits on the predicted trial.
 #[derive(Debug)]
 pub struct ConstrainedNoilc {
@@ -218,6 +222,10 @@ impl ConstrainedNoilc {
     /// the lifted error `e`, solved by Clarabel whatever the limits (no
     /// unconstrained shortcut), with its multipliers.
     pub fn solve(&self, u_ff: &[f64], e: &[f64]) -> Result<QpSolution> {
+        self.solve_within(u_ff, e, MAX_QP_ITERATIONS)
+    }
+
+    fn solve_within(&self, u_ff: &[f64], e: &[f64], max_iter: u32) -> Result<QpSolution> {
         check_len("learned feedforward u_ff", u_ff, self.n)?;
         check_len("lifted error e", e, self.n)?;
         crate::error::check_finite("learned feedforward u_ff", u_ff)?;
@@ -330,6 +338,7 @@ impl ConstrainedNoilc {
             // reference QP to 1e-7 (tests/constrained_qp.rs). Measured with
             // `fbilc bench --constrained --n 1000,100000`.
             iterative_refinement_max_iter: 1,
+            max_iter,
             ..DefaultSettings::default()
         };
         let mut solver =
@@ -511,5 +520,44 @@ impl Learner for ConstrainedNoilc {
             std::mem::swap(&mut xi, &mut next);
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{build_learner, Backend};
+    use crate::model::dc_motor;
+    use crate::pid::PidGains;
+
+    /// A solve that stops early is an error with the solver's status, not
+    /// an unconstrained update.
+    #[test]
+    fn a_solver_failure_is_an_error_with_its_status() {
+        let y_d = crate::reference::paper_known_task().sample(0.01).unwrap();
+        let limits = Actuator::new(-3.6, 3.6).unwrap();
+        let plant = dc_motor::printed_5_3().with_actuator(Some(limits)).unwrap();
+        let cl = ClosedLoop::new(plant, PidGains::paper_initial()).unwrap();
+        let free = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None).unwrap();
+        let l = ConstrainedNoilc::new(&cl, &y_d, free).unwrap();
+        let rec = cl
+            .simulate(&y_d, &[0.0; 1000], &Disturbances::none())
+            .unwrap();
+        let err = l
+            .solve_within(&[0.0; 1000], rec.lifted_error(), 2)
+            .unwrap_err();
+        let Error::Solver {
+            status, iterations, ..
+        } = &err
+        else {
+            panic!("{err:?}")
+        };
+        assert_eq!((status.as_str(), *iterations), ("MaxIterations", 2));
+        assert!(err.to_string().starts_with(
+            "the constrained NOILC update failed: Clarabel stopped with status MaxIterations after 2 iterations"
+        ));
+        assert!(err
+            .to_string()
+            .ends_with("no unconstrained update was substituted"));
     }
 }

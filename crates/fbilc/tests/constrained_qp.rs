@@ -279,3 +279,31 @@ fn limits_the_reference_cannot_follow_are_refused_by_key() {
         "invalid learning.constraints: \"exact\" needs the actuator's limits ([actuator] u_min, u_max)"
     );
 }
+
+/// Trial 0 may saturate (the PID's doing before any learning); the
+/// constrained learner copes, and from trial 1 on the drive clips nothing.
+#[test]
+fn trial_zero_may_saturate_the_learner_copes() {
+    use fbilc::runner::{run_ilc, SimulatedPlant};
+    let y_d = parabola(10.0, 0.01);
+    let lim = limits(-2.0, 2.0, None); // trial 0 asks for 2.44
+    let cl = ClosedLoop::new(
+        dc_motor::printed_5_3().with_actuator(Some(lim)).unwrap(),
+        PidGains::paper_initial(),
+    )
+    .unwrap();
+    let learner = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None)
+        .unwrap()
+        .with_constraints(Constraints::Exact, &cl, &y_d)
+        .unwrap();
+    let mut plant = SimulatedPlant::new(cl, y_d).unwrap();
+    let sol = run_ilc(&learner, &mut plant, vec![0.0; 1000], 5, &mut ()).unwrap();
+    assert!(sol.stats[0].saturated_fraction > 0.0);
+    assert!(sol.stats[0].qp.is_none());
+    for s in &sol.stats[1..] {
+        assert_eq!(s.saturated_fraction, 0.0, "trial {}", s.trial);
+        assert!(s.max_abs_u <= 2.0 * (1.0 + 1e-9), "trial {}", s.trial);
+        assert!(s.qp.unwrap().iterations > 0);
+    }
+    assert!(sol.stats[5].rmse < sol.stats[0].rmse);
+}
