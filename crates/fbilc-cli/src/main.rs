@@ -329,6 +329,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     print_analysis(&res, &loaded.units);
+    print_limits(&loaded.experiment, &res);
     let study_results = studies::run(exp, &loaded.studies)
         .with_context(|| format!("{}: a robustness study failed", loaded.origin))?;
     studies::print(&study_results);
@@ -398,6 +399,41 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
 
 fn fbilc_fingerprint(loaded: &Loaded) -> String {
     state::fingerprint(&loaded.resolved)
+}
+
+/// The drive's limits and what learning did with them, when there are any.
+fn print_limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
+    let Some(a) = exp.actual.actuator() else {
+        return;
+    };
+    let st = &res.solution.stats;
+    let most = st
+        .iter()
+        .map(|s| s.saturated_fraction)
+        .fold(0.0f64, f64::max);
+    say!(
+        "  actuator: u in [{}, {}]{}, anti-windup {}; learning constraints {}; the drive clipped {:.2} % of trial 0's samples, at most {:.2} % of a trial's, {:.2} % of the last",
+        a.u_min,
+        a.u_max,
+        a.rate_max.map_or(String::new(), |r| format!(", |du/dt| <= {r}/s")),
+        a.anti_windup.name(),
+        exp.constraints.name(),
+        100.0 * st.first().map_or(0.0, |s| s.saturated_fraction),
+        100.0 * most,
+        100.0 * st.last().map_or(0.0, |s| s.saturated_fraction),
+    );
+    let iters: Vec<u32> = st
+        .iter()
+        .filter_map(|s| s.qp.map(|q| q.iterations))
+        .collect();
+    if !iters.is_empty() {
+        let solved = iters.iter().filter(|&&k| k > 0).count();
+        say!(
+            "  constrained updates: {solved} of {} needed the QP (the rest kept the limits unconstrained), {} interior-point iterations at most",
+            iters.len(),
+            iters.iter().max().copied().unwrap_or(0)
+        );
+    }
 }
 
 fn print_analysis(res: &ExperimentResult, units: &config::Units) {

@@ -123,4 +123,24 @@ pub fn print(res: &StudyResults) {
             );
         }
     }
+    if let Some((s, r)) = &res.saturation {
+        say!(
+            "  saturation: |u| <= {:.4} ({:.0} % of the peak input {:.4} of unconstrained learning)",
+            r.limits.u_max,
+            100.0 * s.fraction,
+            r.peak_input
+        );
+        for c in &r.cases {
+            let largest = c.max_abs_u.iter().copied().fold(0.0f64, f64::max);
+            match &c.diverged {
+                Some(d) => say!("    {:<32} diverged: {d}", c.label),
+                None => say!(
+                    "    {:<32} final RMSE {:.5}, largest commanded |u| {largest:.4}, stops improving at trial {}",
+                    c.label,
+                    c.rmse.last().copied().unwrap_or(f64::NAN),
+                    c.stalled_at.map_or("-".into(), |k| k.to_string())
+                ),
+            }
+        }
+    }
 }
