@@ -68,7 +68,7 @@ fn learner_for(loaded: &Loaded, y_d: &[f64]) -> Result<NoilcLearner> {
     nominal.require_stable()?;
     Ok(
         build_learner(exp.backend, &nominal, y_d, &exp.weights, exp.memory_budget)?
-            .with_constraints(exp.constraints, &nominal, y_d)?,
+            .with_constraints(exp.constraints, &nominal, y_d, exp.memory_budget)?,
     )
 }
 

@@ -565,7 +565,7 @@ impl Noilc {
         let y_d = slice(&y_d, "y_d")?.to_vec();
         let budget = memory_budget_mib.map(|m| m.saturating_mul(1 << 20));
         let learner = ok(build_learner(backend, &r#loop.cl, &y_d, &weights, budget)
-            .and_then(|l| l.with_constraints(constraints, &r#loop.cl, &y_d)))?;
+            .and_then(|l| l.with_constraints(constraints, &r#loop.cl, &y_d, budget)))?;
         Ok(Noilc {
             learner,
             cl: r#loop.cl.clone(),

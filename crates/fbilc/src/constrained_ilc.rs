@@ -104,6 +104,16 @@ pub const QP_TOL: f64 = 1e-12;
 /// (Clarabel's default; the paper's loop needs 10-15 at any N).
 pub const MAX_QP_ITERATIONS: u32 = 200;
 
+/// Bytes the interior-point solve of one update needs for `n` lifted samples
+/// and a loop of `states` states: the stage-wise KKT matrix, its LDL factor
+/// and the solver's vectors, `256 (states + 1)^2` bytes per sample
+/// (saturating; measured: 762 MiB peak at N = 10^5 for the paper's 5 states,
+/// against 922 MB from this bound).
+pub fn qp_bytes(n: usize, states: usize) -> u64 {
+    let per = 256u64.saturating_mul((states as u64 + 1).saturating_pow(2));
+    (n as u64).saturating_mul(per)
+}
+
 /// NOILC whose updates keep the actuator's limits on the predicted trial.
 #[derive(Debug)]
 pub struct ConstrainedNoilc {

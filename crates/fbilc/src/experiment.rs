@@ -622,7 +622,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
     let poles = nominal.poles()?;
     let n = y_d.len() - 1;
     let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?
-        .with_constraints(exp.constraints, &nominal, &y_d)?;
+        .with_constraints(exp.constraints, &nominal, &y_d, exp.memory_budget)?;
     let relative_degree = learner.relative_degree();
     let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
     let backend = match learner.unconstrained() {
@@ -893,7 +893,7 @@ fn relearn(exp: &Experiment, y_d: &[f64], new_from: Option<usize>) -> Result<Rel
         &exp.weights,
         exp.memory_budget,
     )?
-    .with_constraints(exp.constraints, &nominal, y_d)?;
+    .with_constraints(exp.constraints, &nominal, y_d, exp.memory_budget)?;
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
     let mut plant = SimulatedPlant::new(actual, y_d.to_vec())?;
     let sol = run_ilc(

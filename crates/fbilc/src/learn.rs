@@ -154,16 +154,30 @@ impl NoilcLearner {
     }
 
     /// This learner, made to keep the limits of `nominal`'s plant when
-    /// `constraints` is [`Constraints::Exact`] ([`ConstrainedNoilc::new`]).
+    /// `constraints` is [`Constraints::Exact`] ([`ConstrainedNoilc::new`]),
+    /// after checking that its QP fits `memory_budget` bytes
+    /// ([`crate::constrained_ilc::qp_bytes`]; `None`: no limit).
     pub fn with_constraints(
         self,
         constraints: Constraints,
         nominal: &ClosedLoop,
         y_d: &[f64],
+        memory_budget: Option<u64>,
     ) -> Result<NoilcLearner> {
         Ok(match constraints {
             Constraints::None => self,
             Constraints::Exact => {
+                let n = self.n();
+                let bytes = crate::constrained_ilc::qp_bytes(n, nominal.augmented().b_ff.len());
+                if let Some(budget) = memory_budget {
+                    if bytes > budget {
+                        return Err(Error::MemoryBudget {
+                            what: format!("the constrained update's QP for N = {n} lifted samples"),
+                            bytes,
+                            budget,
+                        });
+                    }
+                }
                 NoilcLearner::Constrained(ConstrainedNoilc::new(nominal, y_d, self)?)
             }
         })

@@ -271,7 +271,7 @@ fn limits_the_reference_cannot_follow_are_refused_by_key() {
     let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
     let free = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None).unwrap();
     let err = free
-        .with_constraints(Constraints::Exact, &cl, &y_d)
+        .with_constraints(Constraints::Exact, &cl, &y_d, None)
         .unwrap_err()
         .to_string();
     assert_eq!(
@@ -294,7 +294,7 @@ fn trial_zero_may_saturate_the_learner_copes() {
     .unwrap();
     let learner = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None)
         .unwrap()
-        .with_constraints(Constraints::Exact, &cl, &y_d)
+        .with_constraints(Constraints::Exact, &cl, &y_d, None)
         .unwrap();
     let mut plant = SimulatedPlant::new(cl, y_d).unwrap();
     let sol = run_ilc(&learner, &mut plant, vec![0.0; 1000], 5, &mut ()).unwrap();
@@ -306,4 +306,27 @@ fn trial_zero_may_saturate_the_learner_copes() {
         assert!(s.qp.unwrap().iterations > 0);
     }
     assert!(sol.stats[5].rmse < sol.stats[0].rmse);
+}
+
+/// The QP's memory counts against the budget like the learners'.
+#[test]
+fn the_qp_must_fit_the_memory_budget() {
+    let y_d = parabola(10.0, 0.01);
+    let cl = ClosedLoop::new(
+        dc_motor::printed_5_3()
+            .with_actuator(Some(limits(-3.6, 3.6, None)))
+            .unwrap(),
+        PidGains::paper_initial(),
+    )
+    .unwrap();
+    let free = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None).unwrap();
+    assert_eq!(fbilc::constrained_ilc::qp_bytes(1000, 5), 9_216_000);
+    let err = free
+        .with_constraints(Constraints::Exact, &cl, &y_d, Some(1 << 20))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with("the constrained update's QP for N = 1000 lifted samples"),
+        "{err}"
+    );
 }

@@ -212,7 +212,7 @@ proptest! {
             prop_assert!(rec.u_applied.iter().all(|v| v.is_finite() && v.abs() <= u_max));
         }
         let learner = build_learner(Backend::Auto, &cl, &y_d(), &NoilcWeights::paper(), None)
-            .and_then(|l| l.with_constraints(Constraints::Exact, &cl, &y_d()));
+            .and_then(|l| l.with_constraints(Constraints::Exact, &cl, &y_d(), None));
         if let Ok(l) = learner {
             let r = l.update(&u, &e);
             if bad(&u) || bad(&e) || u.len() != 30 || e.len() != 30 { prop_assert!(r.is_err()); }

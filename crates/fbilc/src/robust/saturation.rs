@@ -142,7 +142,7 @@ pub fn run_saturation(exp: &Experiment, study: &SaturationStudy) -> Result<Satur
         let nom = ClosedLoop::new(nominal.clone().with_actuator(limits)?, exp.pid)?;
         let act = ClosedLoop::new(actual.clone().with_actuator(limits)?, exp.pid)?;
         let learner = build_learner(exp.backend, &nom, &y_d, &exp.weights, exp.memory_budget)?
-            .with_constraints(constraints, &nom, &y_d)?;
+            .with_constraints(constraints, &nom, &y_d, exp.memory_budget)?;
         let mut records = Vec::new();
         let mut keep = |_: &crate::runner::TrialStats, r: &crate::closed_loop::TrialRecord| {
             records.push((r.rmse(), r.max_abs_u(), r.saturated_fraction()));
