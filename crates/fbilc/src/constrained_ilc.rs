@@ -179,6 +179,15 @@ impl ConstrainedNoilc {
         let plant = nominal.plant().clone().with_actuator(None)?;
         let linear = ClosedLoop::new(plant, nominal.gains())?;
         let free = linear.simulate(y_d, &vec![0.0; y_d.len() - 1], &Disturbances::none())?;
+        if let Some(t) = free.diverged_at {
+            return Err(Error::Diverged {
+                trial: 0,
+                detail: format!(
+                    "the loop's own response to the reference left its bound at sample {t}: \
+                     no input can be predicted (is the loop stable?)"
+                ),
+            });
+        }
         let d_u = free.u[..y_d.len() - 1].to_vec();
         debug_assert_eq!(k.len(), m);
         debug_assert_eq!(order + 2, m);
@@ -569,5 +578,31 @@ mod tests {
         assert!(err
             .to_string()
             .ends_with("no unconstrained update was substituted"));
+    }
+
+    /// An unstable loop has no predictable input: an error, not a panic.
+    #[test]
+    fn an_unstable_loop_is_refused() {
+        let y_d = crate::reference::paper_known_task().sample(0.01).unwrap();
+        let limits = Actuator::new(-3.6, 3.6).unwrap();
+        let plant = dc_motor::printed_5_3().with_actuator(Some(limits)).unwrap();
+        // build_learner refuses this loop; a learner built for another one
+        // must not make the constrained learner panic either.
+        let stable = ClosedLoop::new(plant.clone(), PidGains::paper_initial()).unwrap();
+        let free = build_learner(
+            Backend::Riccati,
+            &stable,
+            &y_d,
+            &NoilcWeights::paper(),
+            None,
+        )
+        .unwrap();
+        let cl = ClosedLoop::new(plant, PidGains::new(105.7, 43.1, -5.76)).unwrap();
+        let err = ConstrainedNoilc::new(&cl, &y_d, free).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("the loop's own response to the reference left its bound"),
+            "{err}"
+        );
     }
 }
