@@ -21,7 +21,7 @@ use crate::constrained::{fit_pid_constrained, FitOptions};
 use crate::constrained_ilc::Constraints;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
-use crate::learn::build_learner;
+use crate::learn::{build_learner, Backend};
 use crate::runner::{run_ilc, SimulatedPlant};
 use rayon::prelude::*;
 
@@ -141,7 +141,9 @@ pub fn run_saturation(exp: &Experiment, study: &SaturationStudy) -> Result<Satur
     let run = |limits: Option<Actuator>, constraints: Constraints| -> Result<_> {
         let nom = ClosedLoop::new(nominal.clone().with_actuator(limits)?, exp.pid)?;
         let act = ClosedLoop::new(actual.clone().with_actuator(limits)?, exp.pid)?;
-        let learner = build_learner(exp.backend, &nom, &y_d, &exp.weights, exp.memory_budget)?
+        // Beyond the paper: the linear-time backend when the weights allow
+        // (equal to the dense update to 1e-9, crate::riccati).
+        let learner = build_learner(Backend::Auto, &nom, &y_d, &exp.weights, exp.memory_budget)?
             .with_constraints(constraints, &nom, &y_d, exp.memory_budget)?;
         let mut records = Vec::new();
         let mut keep = |_: &crate::runner::TrialStats, r: &crate::closed_loop::TrialRecord| {
