@@ -9,6 +9,26 @@ use fbilc::prelude::*;
 use serde_json::Value;
 use std::process::Command;
 
+/// `fbilc learn` of trial `k` into `next`, which must succeed.
+fn learn_into(
+    state: &std::path::Path,
+    trial: &std::path::Path,
+    next: &std::path::Path,
+    k: usize,
+) -> std::process::Output {
+    let out = fbilc(&[
+        "learn",
+        "--state",
+        s(state),
+        "--trial",
+        s(trial),
+        "--out",
+        s(next),
+    ]);
+    assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+    out
+}
+
 #[test]
 fn rig_workflow_reproduces_the_in_process_run() {
     let work = tempfile::tempdir().unwrap();
@@ -20,16 +40,7 @@ fn rig_workflow_reproduces_the_in_process_run() {
         let rec = simulate(&u);
         let trial = work.path().join(format!("trial{k}.csv"));
         write_trial(&trial, &rec, k > 0, k % 2 == 0);
-        let out = fbilc(&[
-            "learn",
-            "--state",
-            s(&state),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&next),
-        ]);
-        assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+        learn_into(&state, &trial, &next, k);
         u = read_feedforward(&next);
         assert_eq!(u.len(), 1000);
     }
@@ -607,16 +618,7 @@ fn rig_with_actuator_limits() {
         assert_eq!(rec.saturated_fraction(), 0.0, "trial {k}");
         let trial = work.path().join(format!("trial{k}.csv"));
         std::fs::write(&trial, trial_with_u(&rec, &rec.u_applied)).unwrap();
-        let out = fbilc(&[
-            "learn",
-            "--state",
-            s(&state),
-            "--trial",
-            s(&trial),
-            "--out",
-            s(&next),
-        ]);
-        assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+        let out = learn_into(&state, &trial, &next, k);
         assert!(
             stdout(&out).contains("the drive saturated on"),
             "{}",
