@@ -46,8 +46,9 @@ pub use saturation::{
 pub use stats::Band;
 pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
 pub use uncertainty::{
-    draw_lambda, robust_conditions, robust_conditions_counted, run_uncertainty, Lambda,
-    RobustConditions, UncertainPlant, UncertaintyRun, UncertaintyStructure, UncertaintyStudy,
+    draw_lambda, robust_conditions, robust_conditions_counted, run_uncertainty, CausalFilter,
+    Lambda, RobustConditions, UncertainPlant, UncertaintyRun, UncertaintyStructure,
+    UncertaintyStudy,
 };
 
 use crate::error::{Error, Result};
@@ -195,8 +196,15 @@ mod tests {
             runs: 2,
         };
         let res = run_uncertainty(&exp, &study, &|| ()).unwrap();
-        assert_eq!(res[0].rmse[0], core.solution.rmse());
-        assert_eq!(res[0].rmse[1], core.solution.rmse());
+        // The runs learn in lockstep with batched updates (one G^T Q E
+        // product and one multi-RHS solve per trial): the core run's numbers
+        // to rounding, not bit for bit.
+        for run in &res[0].rmse {
+            assert_eq!(run.len(), 5);
+            for (a, b) in run.iter().zip(core.solution.rmse()) {
+                assert_relative_eq!(*a, b, max_relative = 1e-12);
+            }
+        }
     }
 
     #[test]

@@ -32,6 +32,62 @@ pub enum Lambda {
     Diagonal(Vec<f64>),
     /// Lower-triangular Toeplitz of the impulse response `h_0..h_{N-1}`.
     Toeplitz(LowerToeplitz),
+    /// The lifted matrix of a second-order filter ([`CausalFilter`]): the
+    /// causal draw, applied by its recursion in O(N).
+    Filter(CausalFilter),
+}
+
+/// `gain (b0 + b1 z^-1) / (1 - a1 z^-1 - a2 z^-2)` over `n` samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CausalFilter {
+    /// `[b0, b1]`.
+    pub b: [f64; 2],
+    /// `[a1, a2]`.
+    pub a: [f64; 2],
+    /// The factor that sets the spectral norm.
+    pub gain: f64,
+    /// Samples.
+    pub n: usize,
+}
+
+impl CausalFilter {
+    /// The filter as a system for [`crate::inertia`] (direct form II,
+    /// state `(w(t-1), w(t-2))`), without `gain`.
+    fn system(&self) -> crate::inertia::LiftedSs {
+        let ([b0, b1], [a1, a2]) = (self.b, self.a);
+        crate::inertia::LiftedSs {
+            a: vec![a1, a2, 1.0, 0.0],
+            b: vec![1.0, 0.0],
+            c: vec![b0 * a1 + b1, b0 * a2],
+            d: b0,
+            n: self.n,
+        }
+    }
+
+    /// The lower-triangular Toeplitz matrix of its impulse response.
+    pub fn toeplitz(&self) -> LowerToeplitz {
+        LowerToeplitz::new(
+            self.system()
+                .markov()
+                .iter()
+                .map(|h| h * self.gain)
+                .collect(),
+        )
+    }
+
+    /// `y(t) = gain (b0 w(t) + b1 w(t-1))`, `w(t) = x(t) + a1 w(t-1) + a2 w(t-2)`.
+    fn apply(&self, x: &[f64]) -> Vec<f64> {
+        let ([b0, b1], [a1, a2]) = (self.b, self.a);
+        let (mut w1, mut w2) = (0.0, 0.0);
+        x.iter()
+            .map(|&xt| {
+                let w = xt + a1 * w1 + a2 * w2;
+                let y = self.gain * (b0 * w + b1 * w1);
+                (w2, w1) = (w1, w);
+                y
+            })
+            .collect()
+    }
 }
 
 impl Lambda {
@@ -40,6 +96,7 @@ impl Lambda {
         match self {
             Lambda::Diagonal(l) => l.len(),
             Lambda::Toeplitz(t) => t.n(),
+            Lambda::Filter(f) => f.n,
         }
     }
 
@@ -50,6 +107,7 @@ impl Lambda {
         Ok(match self {
             Lambda::Diagonal(l) => u.iter().zip(l).map(|(a, b)| a * b).collect(),
             Lambda::Toeplitz(t) => t.apply_unchecked(u),
+            Lambda::Filter(f) => f.apply(u),
         })
     }
 
@@ -60,6 +118,7 @@ impl Lambda {
                 Mat::from_fn(l.len(), l.len(), |i, j| if i == j { l[i] } else { 0.0 })
             }
             Lambda::Toeplitz(t) => t.dense(),
+            Lambda::Filter(f) => f.toeplitz().dense(),
         }
     }
 
@@ -68,6 +127,15 @@ impl Lambda {
         match self {
             Lambda::Diagonal(l) => Ok(l.iter().fold(0.0, |m, v| m.max(v.abs()))),
             Lambda::Toeplitz(t) => t.spectral_norm(),
+            Lambda::Filter(f) => {
+                use crate::inertia::Diag;
+                let sq = f
+                    .system()
+                    .largest(Diag::Scalar(1.0), Diag::Scalar(0.0), 1e-14)?
+                    .value()
+                    .max(0.0);
+                Ok(f.gain.abs() * sq.sqrt())
+            }
         }
     }
 }
@@ -102,25 +170,18 @@ pub fn draw_lambda(
             // state (w(t-1), w(t-2)): its lifted matrix is Lambda, so the
             // spectral norm is counted in O(N) (crate::inertia), not from a
             // dense N x N eigensolve.
-            let filter = crate::inertia::LiftedSs {
-                a: vec![a1, a2, 1.0, 0.0],
-                b: vec![1.0, 0.0],
-                c: vec![b0 * a1 + b1, b0 * a2],
-                d: b0,
+            let filter = CausalFilter {
+                b: [b0, b1],
+                a: [a1, a2],
+                gain: 1.0,
                 n,
             };
-            let h = filter.markov();
             let norm = if n == 0 {
                 0.0
             } else {
-                use crate::inertia::Diag;
-                filter
-                    .largest(Diag::Scalar(1.0), Diag::Scalar(0.0), 1e-14)?
-                    .value()
-                    .max(0.0)
-                    .sqrt()
+                Lambda::Filter(filter).norm()?
             };
-            (Lambda::Toeplitz(LowerToeplitz::new(h)), Some(norm))
+            (Lambda::Filter(filter), Some(norm))
         }
     };
     let raw_norm = match counted {
@@ -131,6 +192,7 @@ pub fn draw_lambda(
         return Ok(match raw {
             Lambda::Diagonal(l) => Lambda::Diagonal(vec![0.0; l.len()]),
             Lambda::Toeplitz(t) => Lambda::Toeplitz(LowerToeplitz::new(vec![0.0; t.n()])),
+            Lambda::Filter(f) => Lambda::Filter(CausalFilter { gain: 0.0, ..f }),
         });
     }
     let k = norm / raw_norm;
@@ -139,6 +201,10 @@ pub fn draw_lambda(
         Lambda::Toeplitz(t) => Lambda::Toeplitz(LowerToeplitz::new(
             t.first_column().iter().map(|v| v * k).collect(),
         )),
+        Lambda::Filter(f) => Lambda::Filter(CausalFilter {
+            gain: f.gain * k,
+            ..f
+        }),
     })
 }
 
@@ -267,6 +333,7 @@ pub fn robust_conditions_counted(
     let gtqg_delta = match lambda {
         Lambda::Diagonal(l) => Mat::from_fn(n, n, |i, j| gtqg[(i, j)] * w * l[j]),
         Lambda::Toeplitz(t) => &gtqg * (t.dense() * faer::Scale(w)),
+        Lambda::Filter(f) => &gtqg * (f.toeplitz().dense() * faer::Scale(w)),
     };
     let mut x = weights.r.to_dense(n) - gtqg_delta;
     learner.solve_in_place(x.as_mut())?;
@@ -342,6 +409,78 @@ impl UncertaintyStudy {
     }
 }
 
+/// Algorithm 1 for every plant with one dense learner, the runs in
+/// lockstep: each trial's updates (3.5) for all runs are one product
+/// `G_d^T Q E` and one multi-RHS solve with `M`'s Cholesky factor, instead of
+/// a Toeplitz product and two triangular solves per run. The same numbers as
+/// [`run_ilc`] per run (to rounding; the RMSE per trial is what is kept) and
+/// the same errors: a trial that leaves its bound or an update that is not
+/// finite is [`Error::Diverged`].
+fn run_batched(
+    learner: &DenseNoilc,
+    g: &Mat<f64>,
+    mut plants: Vec<UncertainPlant>,
+    u0: &[f64],
+    trials: usize,
+) -> Result<Vec<Vec<f64>>> {
+    let n = learner.n();
+    let runs = plants.len();
+    let weights = learner.weights();
+    let mut u = Mat::from_fn(n, runs, |i, _| u0[i]);
+    let mut rmse = vec![Vec::with_capacity(trials + 1); runs];
+    for k in 0..=trials {
+        let records = plants
+            .par_iter_mut()
+            .enumerate()
+            .map(|(j, p)| {
+                let col: Vec<f64> = u.col(j).iter().copied().collect();
+                p.run_trial(k, &col)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut qe = Mat::<f64>::zeros(n, runs);
+        for (j, rec) in records.iter().enumerate() {
+            rec.check(n)?;
+            if let Some(t) = rec.diverged_at {
+                return Err(Error::Diverged {
+                    trial: k,
+                    detail: format!("the output left its bound at sample {t}"),
+                });
+            }
+            let r = rec.rmse();
+            if !(r.is_finite() && r <= crate::error::MAX_MAGNITUDE) {
+                return Err(Error::Diverged {
+                    trial: k,
+                    detail: format!("RMSE {r} is not finite"),
+                });
+            }
+            rmse[j].push(r);
+            for (i, v) in weights.q.apply(rec.lifted_error())?.into_iter().enumerate() {
+                qe[(i, j)] = v;
+            }
+        }
+        if k == trials {
+            break;
+        }
+        // rhs = G^T Q E - S U; U <- U + M^{-1} rhs.
+        let mut rhs = g.transpose() * &qe;
+        for j in 0..runs {
+            let col: Vec<f64> = u.col(j).iter().copied().collect();
+            for (i, v) in weights.s.apply(&col)?.into_iter().enumerate() {
+                rhs[(i, j)] -= v;
+            }
+        }
+        learner.solve_in_place(rhs.as_mut())?;
+        u += &rhs;
+        if let Some(bad) = (0..runs).find(|&j| u.col(j).iter().any(|v| !v.is_finite())) {
+            return Err(Error::Diverged {
+                trial: k,
+                detail: format!("the learning update of run {bad} is not finite"),
+            });
+        }
+    }
+    Ok(rmse)
+}
+
 /// Runs the uncertain plant for every `R` and every draw of `Lambda`.
 ///
 /// The learner is built from the nominal model with the experiment's backend
@@ -414,20 +553,29 @@ pub fn run_uncertainty(
                 .beta(&weights, crate::inertia::TOL)
                 .ok()
                 .map(|b| b.value());
-            let rmse = lambdas
-                .par_iter()
+            let plants = lambdas
+                .iter()
                 .map(|lambda| {
-                    let mut plant = UncertainPlant::new(
-                        actual.clone(),
-                        y_d.clone(),
-                        study.w_norm,
-                        lambda.clone(),
-                    )?;
-                    let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut ())?;
-                    progress();
-                    Ok(sol.rmse())
+                    UncertainPlant::new(actual.clone(), y_d.clone(), study.w_norm, lambda.clone())
                 })
                 .collect::<Result<Vec<_>>>()?;
+            let rmse = match (&learner, &lifted) {
+                // Every draw learns with the same M: the runs advance in
+                // lockstep and each trial's updates are one multi-RHS solve.
+                (NoilcLearner::Dense(d), Some(l)) => {
+                    let rmse = run_batched(d, &l.dense(), plants, &u0, exp.trials)?;
+                    (0..rmse.len()).for_each(|_| progress());
+                    rmse
+                }
+                _ => plants
+                    .into_par_iter()
+                    .map(|mut plant| {
+                        let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut ())?;
+                        progress();
+                        Ok(sol.rmse())
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            };
             Ok(UncertaintyRun {
                 r,
                 band: Band::of(&rmse)?,
