@@ -52,12 +52,97 @@ pub use uncertainty::{
 };
 
 use crate::error::{Error, Result};
+use crate::learn::Learner;
+use crate::noilc::DenseNoilc;
+use crate::runner::TrialPlant;
+use faer::Mat;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// The most Monte Carlo runs a study accepts: each run is a whole learning
 /// experiment, so more than this is a typo, not a study.
 pub const MAX_RUNS: usize = 100_000;
+
+/// Algorithm 1 for every plant with one dense learner, the runs in
+/// lockstep: each trial's updates (3.5) for all runs are one product
+/// `G_d^T Q E` and one multi-RHS solve with `M`'s Cholesky factor, instead of
+/// a Toeplitz product and two triangular solves per run. The same numbers as
+/// [`crate::runner::run_ilc`] per run (to rounding; the RMSE and the true
+/// RMSE per trial are what is kept) and
+/// the same errors: a trial that leaves its bound or an update that is not
+/// finite is [`Error::Diverged`].
+pub(crate) fn run_batched<P: TrialPlant + Send>(
+    learner: &DenseNoilc,
+    g: &Mat<f64>,
+    mut plants: Vec<P>,
+    u0: &[f64],
+    trials: usize,
+) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+    let n = learner.n();
+    let runs = plants.len();
+    let weights = learner.weights();
+    let mut u = Mat::from_fn(n, runs, |i, _| u0[i]);
+    let mut rmse = vec![
+        (
+            Vec::with_capacity(trials + 1),
+            Vec::with_capacity(trials + 1)
+        );
+        runs
+    ];
+    for k in 0..=trials {
+        let records = plants
+            .par_iter_mut()
+            .enumerate()
+            .map(|(j, p)| {
+                let col: Vec<f64> = u.col(j).iter().copied().collect();
+                p.run_trial(k, &col)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut qe = Mat::<f64>::zeros(n, runs);
+        for (j, rec) in records.iter().enumerate() {
+            rec.check(n)?;
+            if let Some(t) = rec.diverged_at {
+                return Err(Error::Diverged {
+                    trial: k,
+                    detail: format!("the output left its bound at sample {t}"),
+                });
+            }
+            let r = rec.rmse();
+            if !(r.is_finite() && r <= crate::error::MAX_MAGNITUDE) {
+                return Err(Error::Diverged {
+                    trial: k,
+                    detail: format!("RMSE {r} is not finite"),
+                });
+            }
+            rmse[j].0.push(r);
+            rmse[j].1.push(rec.rmse_true());
+            for (i, v) in weights.q.apply(rec.lifted_error())?.into_iter().enumerate() {
+                qe[(i, j)] = v;
+            }
+        }
+        if k == trials {
+            break;
+        }
+        // rhs = G^T Q E - S U; U <- U + M^{-1} rhs.
+        let mut rhs = g.transpose() * &qe;
+        for j in 0..runs {
+            let col: Vec<f64> = u.col(j).iter().copied().collect();
+            for (i, v) in weights.s.apply(&col)?.into_iter().enumerate() {
+                rhs[(i, j)] -= v;
+            }
+        }
+        learner.solve_in_place(rhs.as_mut())?;
+        u += &rhs;
+        if let Some(bad) = (0..runs).find(|&j| u.col(j).iter().any(|v| !v.is_finite())) {
+            return Err(Error::Diverged {
+                trial: k,
+                detail: format!("the learning update of run {bad} is not finite"),
+            });
+        }
+    }
+    Ok(rmse)
+}
 
 pub(crate) fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);

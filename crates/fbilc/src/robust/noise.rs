@@ -5,6 +5,7 @@ use crate::closed_loop::Disturbances;
 use crate::error::{Error, Result};
 use crate::experiment::{prepare, run_task, Experiment, TaskOutcome};
 use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::learn::NoilcLearner;
 use crate::runner::{run_ilc, IlcSolution, SimulatedPlant};
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
@@ -74,6 +75,36 @@ pub struct NoiseResult {
     pub learned_pid: Option<TaskOutcome>,
 }
 
+/// The actual loop with the measurement noise of Monte Carlo run `run`
+/// (stream `(run << 32) | k` in trial `k`), as [`run_noise`] draws it.
+struct NoisyPlant {
+    loop_: crate::closed_loop::ClosedLoop,
+    y_d: Vec<f64>,
+    std: f64,
+    seed: u64,
+    run: usize,
+}
+
+impl crate::runner::TrialPlant for NoisyPlant {
+    fn n(&self) -> usize {
+        self.y_d.len() - 1
+    }
+
+    fn run_trial(&mut self, trial: usize, u_ff: &[f64]) -> Result<crate::closed_loop::TrialRecord> {
+        let noise = gaussian_noise(
+            self.std,
+            self.y_d.len(),
+            self.seed,
+            noise_stream(self.run, trial),
+        )?;
+        let dist = Disturbances {
+            noise: Some(noise),
+            ..Disturbances::none()
+        };
+        self.loop_.simulate(&self.y_d, u_ff, &dist)
+    }
+}
+
 /// Runs the learning experiment with Gaussian measurement noise on every trial.
 pub fn run_noise(
     exp: &Experiment,
@@ -99,20 +130,48 @@ pub fn run_noise(
         progress();
         Ok(sol)
     };
-    let sols: Vec<IlcSolution> = (0..study.runs)
-        .into_par_iter()
-        .map(one)
-        .collect::<Result<_>>()?;
-    let rmse: Vec<Vec<f64>> = sols.iter().map(|s| s.rmse()).collect();
-    let rmse_true: Vec<Vec<f64>> = sols
-        .iter()
-        .map(|s| s.stats.iter().map(|t| t.rmse_true).collect())
-        .collect();
+    let per_run = |s: &IlcSolution| -> (Vec<f64>, Vec<f64>) {
+        (s.rmse(), s.stats.iter().map(|t| t.rmse_true).collect())
+    };
+    // Run 0 is kept whole; with the dense learner the others advance in
+    // lockstep with batched updates (super::run_batched).
+    let (run0, mut rest) = match (&learner, study.runs > 1) {
+        (NoilcLearner::Dense(d), true) => {
+            let (run0, rest) = rayon::join(
+                || one(0),
+                || {
+                    let plants = (1..study.runs)
+                        .map(|run| NoisyPlant {
+                            loop_: actual.clone(),
+                            y_d: y_d.clone(),
+                            std: study.std,
+                            seed: study.seed,
+                            run,
+                        })
+                        .collect();
+                    super::run_batched(d, &d.lifted().dense(), plants, &u0, exp.trials)
+                },
+            );
+            let rest = rest?;
+            rest.iter().for_each(|_| progress());
+            (run0?, rest)
+        }
+        _ => {
+            let mut sols: Vec<IlcSolution> = (0..study.runs)
+                .into_par_iter()
+                .map(one)
+                .collect::<Result<_>>()?;
+            if sols.is_empty() {
+                return Err(Error::Numerical("no Monte Carlo run was computed"));
+            }
+            let rest = sols.iter().skip(1).map(per_run).collect();
+            (sols.swap_remove(0), rest)
+        }
+    };
+    rest.insert(0, per_run(&run0));
+    let (rmse, rmse_true): (Vec<Vec<f64>>, Vec<Vec<f64>>) = rest.into_iter().unzip();
     let band = Band::of(&rmse)?;
     let band_true = Band::of(&rmse_true)?;
-    let Some(run0) = sols.into_iter().next() else {
-        return Err(Error::Numerical("no Monte Carlo run was computed"));
-    };
     let learned = learned_pid_literal(&exp.actual, &run0.last);
     let task_noise = Disturbances {
         noise: Some(gaussian_noise(

@@ -409,78 +409,6 @@ impl UncertaintyStudy {
     }
 }
 
-/// Algorithm 1 for every plant with one dense learner, the runs in
-/// lockstep: each trial's updates (3.5) for all runs are one product
-/// `G_d^T Q E` and one multi-RHS solve with `M`'s Cholesky factor, instead of
-/// a Toeplitz product and two triangular solves per run. The same numbers as
-/// [`run_ilc`] per run (to rounding; the RMSE per trial is what is kept) and
-/// the same errors: a trial that leaves its bound or an update that is not
-/// finite is [`Error::Diverged`].
-fn run_batched(
-    learner: &DenseNoilc,
-    g: &Mat<f64>,
-    mut plants: Vec<UncertainPlant>,
-    u0: &[f64],
-    trials: usize,
-) -> Result<Vec<Vec<f64>>> {
-    let n = learner.n();
-    let runs = plants.len();
-    let weights = learner.weights();
-    let mut u = Mat::from_fn(n, runs, |i, _| u0[i]);
-    let mut rmse = vec![Vec::with_capacity(trials + 1); runs];
-    for k in 0..=trials {
-        let records = plants
-            .par_iter_mut()
-            .enumerate()
-            .map(|(j, p)| {
-                let col: Vec<f64> = u.col(j).iter().copied().collect();
-                p.run_trial(k, &col)
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let mut qe = Mat::<f64>::zeros(n, runs);
-        for (j, rec) in records.iter().enumerate() {
-            rec.check(n)?;
-            if let Some(t) = rec.diverged_at {
-                return Err(Error::Diverged {
-                    trial: k,
-                    detail: format!("the output left its bound at sample {t}"),
-                });
-            }
-            let r = rec.rmse();
-            if !(r.is_finite() && r <= crate::error::MAX_MAGNITUDE) {
-                return Err(Error::Diverged {
-                    trial: k,
-                    detail: format!("RMSE {r} is not finite"),
-                });
-            }
-            rmse[j].push(r);
-            for (i, v) in weights.q.apply(rec.lifted_error())?.into_iter().enumerate() {
-                qe[(i, j)] = v;
-            }
-        }
-        if k == trials {
-            break;
-        }
-        // rhs = G^T Q E - S U; U <- U + M^{-1} rhs.
-        let mut rhs = g.transpose() * &qe;
-        for j in 0..runs {
-            let col: Vec<f64> = u.col(j).iter().copied().collect();
-            for (i, v) in weights.s.apply(&col)?.into_iter().enumerate() {
-                rhs[(i, j)] -= v;
-            }
-        }
-        learner.solve_in_place(rhs.as_mut())?;
-        u += &rhs;
-        if let Some(bad) = (0..runs).find(|&j| u.col(j).iter().any(|v| !v.is_finite())) {
-            return Err(Error::Diverged {
-                trial: k,
-                detail: format!("the learning update of run {bad} is not finite"),
-            });
-        }
-    }
-    Ok(rmse)
-}
-
 /// Runs the uncertain plant for every `R` and every draw of `Lambda`.
 ///
 /// The learner is built from the nominal model with the experiment's backend
@@ -563,9 +491,9 @@ pub fn run_uncertainty(
                 // Every draw learns with the same M: the runs advance in
                 // lockstep and each trial's updates are one multi-RHS solve.
                 (NoilcLearner::Dense(d), Some(l)) => {
-                    let rmse = run_batched(d, &l.dense(), plants, &u0, exp.trials)?;
-                    (0..rmse.len()).for_each(|_| progress());
-                    rmse
+                    let runs = super::run_batched(d, &l.dense(), plants, &u0, exp.trials)?;
+                    (0..runs.len()).for_each(|_| progress());
+                    runs.into_iter().map(|(rmse, _)| rmse).collect()
                 }
                 _ => plants
                     .into_par_iter()
