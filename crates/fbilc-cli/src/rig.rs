@@ -88,10 +88,7 @@ fn logged_saturation(
     let n = u.len() - 1;
     let Some(a) = loaded.experiment.nominal.actuator() else {
         let clipped = (0..n)
-            .filter(|&t| {
-                (u[t] - commanded[t]).abs()
-                    > fbilc::closed_loop::CLIP_TOL * (1.0 + commanded[t].abs())
-            })
+            .filter(|&t| fbilc::closed_loop::clipped(commanded[t], u[t]))
             .count();
         return Ok(clipped as f64 / n as f64);
     };

@@ -155,7 +155,7 @@ impl TrialRecord {
         let clipped = self.u[..n]
             .iter()
             .zip(&self.u_applied)
-            .filter(|(u, a)| (*u - *a).abs() > CLIP_TOL * (1.0 + u.abs()))
+            .filter(|(u, a)| clipped(**u, **a))
             .count();
         clipped as f64 / n as f64
     }
@@ -219,6 +219,12 @@ impl TrialRecord {
 
 /// Relative size of a change of the commanded input that counts as clipped.
 pub const CLIP_TOL: f64 = 1e-9;
+
+/// True when the drive applied `applied` for the command `commanded`:
+/// they differ by more than `CLIP_TOL (1 + |commanded|)`.
+pub fn clipped(commanded: f64, applied: f64) -> bool {
+    (commanded - applied).abs() > CLIP_TOL * (1.0 + commanded.abs())
+}
 
 /// Root mean square of a slice (0 for an empty one).
 pub fn rms(x: &[f64]) -> f64 {
