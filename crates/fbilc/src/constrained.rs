@@ -163,7 +163,6 @@ pub struct FitOptions {
 #[derive(Debug, Clone, Copy)]
 struct Assessment {
     radius: f64,
-    margins: Option<Margins>,
     violation: f64,
 }
 
@@ -172,9 +171,9 @@ fn assess(plant: &DiscreteSs, freq: &PlantResponse, g: PidGains, c: &FitConstrai
         .and_then(|cl| cl.max_pole_radius())
         .unwrap_or(f64::INFINITY);
     let mut violation = (radius - c.rho_max).max(0.0);
-    let mut m = None;
     if violation == 0.0 && c.needs_margins() {
-        match freq.margins(g) {
+        // The crossovers only: the search never looks at the sensitivity peak.
+        match freq.crossovers(g) {
             Ok(mm) => {
                 if let (Some(gmin), Some(gm)) = (c.gain_margin_min, mm.gain_margin) {
                     violation += (gmin.ln() - gm.ln().abs()).max(0.0);
@@ -182,7 +181,6 @@ fn assess(plant: &DiscreteSs, freq: &PlantResponse, g: PidGains, c: &FitConstrai
                 if let (Some(pmin), Some(pm)) = (c.phase_margin_min_deg, mm.phase_margin_deg) {
                     violation += ((pmin - pm) / 180.0).max(0.0);
                 }
-                m = Some(mm);
             }
             Err(_) => violation += 1.0,
         }
@@ -190,11 +188,7 @@ fn assess(plant: &DiscreteSs, freq: &PlantResponse, g: PidGains, c: &FitConstrai
     if !violation.is_finite() {
         violation = 1e6;
     }
-    Assessment {
-        radius,
-        margins: m,
-        violation,
-    }
+    Assessment { radius, violation }
 }
 
 /// A constrained controller and how it was found.
@@ -225,7 +219,7 @@ pub struct ConstrainedFit {
 }
 
 struct Barrier<'a> {
-    objective: &'a dyn Fn(PidGains) -> f64,
+    objective: &'a (dyn Fn(PidGains) -> f64 + Sync),
     plant: &'a DiscreteSs,
     freq: &'a PlantResponse,
     constraints: &'a FitConstraints,
@@ -287,7 +281,7 @@ fn nelder_mead(problem: Barrier<'_>, start: PidGains, iters: u64) {
 /// `extra_starts` further candidates (used when feasible).
 pub fn constrained_minimum(
     plant: &DiscreteSs,
-    objective: &dyn Fn(PidGains) -> f64,
+    objective: &(dyn Fn(PidGains) -> f64 + Sync),
     constraints: &FitConstraints,
     center: PidGains,
     target: Option<PidGains>,
@@ -307,10 +301,7 @@ pub fn constrained_minimum(
             gains: g,
             objective: objective_value,
             max_pole_radius: a.radius,
-            margins: match a.margins {
-                Some(m) => m,
-                None => freq.margins(g)?,
-            },
+            margins: freq.margins(g)?,
             unconstrained_was_feasible: unconstrained,
             evaluations,
         })
@@ -357,11 +348,8 @@ pub fn constrained_minimum(
             .copied()
             .filter(|g| g.check().is_ok() && feasible(*g)),
     );
-    let evaluations = RefCell::new(0usize);
     if starts.is_empty() {
         // Look for any feasible point by minimising the spectral radius.
-        let best_radius = RefCell::new(f64::INFINITY);
-        let found = RefCell::new(None);
         struct Radius<'a> {
             plant: &'a DiscreteSs,
             freq: &'a PlantResponse,
@@ -383,54 +371,92 @@ pub fn constrained_minimum(
                 Ok(a.radius + a.violation)
             }
         }
-        for s in [Some(center), target].into_iter().flatten() {
-            if let Ok(solver) = NelderMead::new(simplex(s)).with_sd_tolerance(1e-12) {
-                let problem = Radius {
-                    plant,
-                    freq: &freq,
-                    constraints,
-                    best_radius: &best_radius,
-                    found: &found,
-                };
-                let _ = Executor::new(problem, solver)
-                    .configure(|st| st.max_iters(400))
-                    .run();
-            }
-        }
-        let found = *found.borrow();
+        // The two searches are independent: in parallel, combined in order
+        // (the first search's feasible point first), as one after the other.
+        let freq: &PlantResponse = &freq;
+        let searches: Vec<(f64, Option<PidGains>)> = {
+            use rayon::prelude::*;
+            [Some(center), target]
+                .into_iter()
+                .flatten()
+                .collect::<Vec<_>>()
+                .par_iter()
+                .map(|s| {
+                    let best_radius = RefCell::new(f64::INFINITY);
+                    let found = RefCell::new(None);
+                    if let Ok(solver) = NelderMead::new(simplex(*s)).with_sd_tolerance(1e-12) {
+                        let problem = Radius {
+                            plant,
+                            freq,
+                            constraints,
+                            best_radius: &best_radius,
+                            found: &found,
+                        };
+                        let _ = Executor::new(problem, solver)
+                            .configure(|st| st.max_iters(400))
+                            .run();
+                    }
+                    (best_radius.into_inner(), found.into_inner())
+                })
+                .collect()
+        };
+        let best_radius = searches.iter().fold(f64::INFINITY, |m, s| m.min(s.0));
+        let found = searches.iter().find_map(|s| s.1);
         match found {
             Some(g) => starts.push(g),
             None => {
                 return Err(Error::NoFeasibleController {
                     constraints: constraints.describe(),
-                    best_radius: *best_radius.borrow(),
+                    best_radius,
                 })
             }
         }
     }
-    let best = RefCell::new(None);
     let penalty = 1e12 * (1.0 + objective(starts[0]).abs());
-    for s in &starts {
-        let problem = Barrier {
-            objective,
-            plant,
-            freq: &freq,
-            constraints,
-            penalty,
-            best: &best,
-            evaluations: &evaluations,
-        };
-        // The start itself is a candidate even if the simplex moves away.
-        let _ = problem.cost(&s.to_array().to_vec());
-        nelder_mead(problem, *s, 800);
+    // The starts are independent searches: they run in parallel, and their
+    // results are combined in start order keeping the first strictly best
+    // point, which is what one search after the other would return (the same
+    // numbers on any number of threads).
+    let freq: &PlantResponse = &freq;
+    let searches: Vec<(Option<(f64, PidGains)>, usize)> = {
+        use rayon::prelude::*;
+        starts
+            .par_iter()
+            .map(|s| {
+                let best = RefCell::new(None);
+                let evaluations = RefCell::new(0usize);
+                let problem = Barrier {
+                    objective,
+                    plant,
+                    freq,
+                    constraints,
+                    penalty,
+                    best: &best,
+                    evaluations: &evaluations,
+                };
+                // The start itself is a candidate even if the simplex moves away.
+                let _ = problem.cost(&s.to_array().to_vec());
+                nelder_mead(problem, *s, 800);
+                (best.into_inner(), evaluations.into_inner())
+            })
+            .collect()
+    };
+    let mut best: Option<(f64, PidGains)> = None;
+    let mut n = 0;
+    for (found, evaluations) in searches {
+        n += evaluations;
+        if let Some((v, g)) = found {
+            if best.is_none_or(|(bv, _)| v < bv) {
+                best = Some((v, g));
+            }
+        }
     }
-    let Some((v, g)) = *best.borrow() else {
+    let Some((v, g)) = best else {
         // Every start was feasible but none gave a finite objective.
         return Err(Error::Numerical(
             "the fit's objective is not finite at any feasible start",
         ));
     };
-    let n = *evaluations.borrow();
     finish(g, v, false, n)
 }
 

@@ -170,16 +170,105 @@ impl PlantResponse {
     /// Margins of `H C(gains)`; see [`margins`].
     pub fn margins(&self, gains: PidGains) -> Result<Margins> {
         gains.check()?;
+        let l = self.loop_response(gains);
+        let c = self.crossovers_of(gains, l.iter().copied())?;
+        Ok(sensitivity_peak(&self.plant, gains, &self.omega, &l, c))
+    }
+
+    /// The gain and phase margins of `H C(gains)` without the sensitivity
+    /// peak: the same values as [`PlantResponse::margins`] at less than half
+    /// its cost, for searches that evaluate them thousands of times.
+    pub fn crossovers(&self, gains: PidGains) -> Result<Crossovers> {
+        gains.check()?;
         let ts = self.plant.ts();
         let (ki, kd) = (gains.ki * ts, gains.kd / ts);
-        let l: Vec<c64> = self
-            .h
+        let kp = c64::new(gains.kp, 0.0);
+        self.crossovers_of(
+            gains,
+            self.h
+                .iter()
+                .zip(&self.pid_basis)
+                .map(|(h, (i, d))| h * (kp + i * ki + d * kd)),
+        )
+    }
+
+    /// `L` on the grid.
+    fn loop_response(&self, gains: PidGains) -> Vec<c64> {
+        let ts = self.plant.ts();
+        let (ki, kd) = (gains.ki * ts, gains.kd / ts);
+        self.h
             .iter()
             .zip(&self.pid_basis)
             .map(|(h, (i, d))| h * (c64::new(gains.kp, 0.0) + i * ki + d * kd))
-            .collect();
-        margins_from(&self.plant, gains, &self.omega, &l)
+            .collect()
     }
+
+    /// The crossings of `L` (given on the grid by `l`), each bracketed by a
+    /// sign change between neighbouring grid points and refined by
+    /// [`bisect`]; an error when `L` is not finite at some grid point.
+    fn crossovers_of(&self, gains: PidGains, l: impl Iterator<Item = c64>) -> Result<Crossovers> {
+        let plant = &self.plant;
+        let omega = &self.omega;
+        let lg = |w: f64| loop_gain(plant, gains, w);
+        let mut c = Crossovers {
+            gain_margin: None,
+            phase_crossover: None,
+            phase_margin_deg: None,
+            gain_crossover: None,
+        };
+        let mut prev: Option<(c64, bool)> = None;
+        for (k, b) in l.enumerate() {
+            if !(b.re.is_finite() && b.im.is_finite()) {
+                return Err(Error::Numerical(
+                    "the loop gain is not finite on the unit circle",
+                ));
+            }
+            // |L| < 1 at each grid point, once per point, as |L|^2 < 1: the
+            // same test as `norm() < 1` except within an ulp of |L| = 1, and
+            // without a hypot (the costliest part of the scan).
+            let b_inside = b.norm_sqr() < 1.0;
+            if let Some((a, a_inside)) = prev {
+                if (a.im < 0.0) != (b.im < 0.0) && (a.re < 0.0 || b.re < 0.0) {
+                    let w = bisect(|w| lg(w).im, omega[k - 1], omega[k]);
+                    let v = lg(w);
+                    if v.re < 0.0 {
+                        let g = 1.0 / v.norm();
+                        if c.gain_margin.is_none_or(|m| g.ln().abs() < m.ln().abs()) {
+                            c.gain_margin = Some(g);
+                            c.phase_crossover = Some(w);
+                        }
+                    }
+                }
+                if a_inside != b_inside {
+                    let w = bisect(|w| lg(w).norm() - 1.0, omega[k - 1], omega[k]);
+                    let mut p = 180.0 + lg(w).arg().to_degrees();
+                    if p > 180.0 {
+                        p -= 360.0;
+                    }
+                    if c.phase_margin_deg.is_none_or(|m| p.abs() < m.abs()) {
+                        c.phase_margin_deg = Some(p);
+                        c.gain_crossover = Some(w);
+                    }
+                }
+            }
+            prev = Some((b, b_inside));
+        }
+        Ok(c)
+    }
+}
+
+/// The gain and phase margins with their crossover frequencies (the part of
+/// [`Margins`] that needs no sensitivity peak).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossovers {
+    /// Gain margin (absolute), `None` without a phase crossover.
+    pub gain_margin: Option<f64>,
+    /// Phase-crossover frequency of the gain margin, rad/s.
+    pub phase_crossover: Option<f64>,
+    /// Phase margin in degrees, `None` without a gain crossover.
+    pub phase_margin_deg: Option<f64>,
+    /// Gain-crossover frequency of the phase margin, rad/s.
+    pub gain_crossover: Option<f64>,
 }
 
 /// Bode data of `L`.
@@ -303,45 +392,22 @@ pub fn margins(plant: &DiscreteSs, gains: PidGains) -> Result<Margins> {
     PlantResponse::shared(plant).margins(gains)
 }
 
-fn margins_from(plant: &DiscreteSs, gains: PidGains, omega: &[f64], l: &[c64]) -> Result<Margins> {
-    if l.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
-        return Err(Error::Numerical(
-            "the loop gain is not finite on the unit circle",
-        ));
-    }
+/// Completes `c` with `Ms = max |1 / (1 + L)|`: the largest grid value,
+/// refined by golden section between its neighbours.
+fn sensitivity_peak(
+    plant: &DiscreteSs,
+    gains: PidGains,
+    omega: &[f64],
+    l: &[c64],
+    c: Crossovers,
+) -> Margins {
     let lg = |w: f64| loop_gain(plant, gains, w);
-    let (mut gm, mut wpc): (Option<f64>, Option<f64>) = (None, None);
-    let (mut pm, mut wgc): (Option<f64>, Option<f64>) = (None, None);
-    for k in 1..omega.len() {
-        let (a, b) = (l[k - 1], l[k]);
-        if (a.im < 0.0) != (b.im < 0.0) && (a.re < 0.0 || b.re < 0.0) {
-            let w = bisect(|w| lg(w).im, omega[k - 1], omega[k]);
-            let v = lg(w);
-            if v.re < 0.0 {
-                let g = 1.0 / v.norm();
-                if gm.is_none_or(|m| g.ln().abs() < m.ln().abs()) {
-                    gm = Some(g);
-                    wpc = Some(w);
-                }
-            }
-        }
-        if (a.norm() < 1.0) != (b.norm() < 1.0) {
-            let w = bisect(|w| lg(w).norm() - 1.0, omega[k - 1], omega[k]);
-            let mut p = 180.0 + lg(w).arg().to_degrees();
-            if p > 180.0 {
-                p -= 360.0;
-            }
-            if pm.is_none_or(|m| p.abs() < m.abs()) {
-                pm = Some(p);
-                wgc = Some(w);
-            }
-        }
-    }
     let s = |v: c64| 1.0 / (c64::new(1.0, 0.0) + v).norm();
     let (mut kmax, mut smax) = (0, 0.0);
     for (k, v) in l.iter().enumerate() {
-        if s(*v) > smax {
-            smax = s(*v);
+        let sv = s(*v);
+        if sv > smax {
+            smax = sv;
             kmax = k;
         }
     }
@@ -364,14 +430,14 @@ fn margins_from(plant: &DiscreteSs, gains: PidGains, omega: &[f64], l: &[c64]) -
     }
     let w_peak = 0.5 * (a + b);
     let peak = s(lg(w_peak)).max(smax);
-    Ok(Margins {
-        gain_margin: gm,
-        phase_crossover: wpc,
-        phase_margin_deg: pm,
-        gain_crossover: wgc,
+    Margins {
+        gain_margin: c.gain_margin,
+        phase_crossover: c.phase_crossover,
+        phase_margin_deg: c.phase_margin_deg,
+        gain_crossover: c.gain_crossover,
         sensitivity_peak: peak,
         sensitivity_peak_omega: if peak > smax { w_peak } else { omega[kmax] },
-    })
+    }
 }
 
 #[cfg(test)]
