@@ -550,9 +550,17 @@ pub fn fit_feedforward(
                 end: hi.min(lo.saturating_add(SELECT_SAMPLES)),
                 ..problem
             };
-            for s in auto_candidates(relative_degree.max(1), max_preview) {
-                candidates.push(window.assess(s, settings.max_cond)?);
-            }
+            // The candidates are independent fits: in parallel, collected
+            // in order (the same choice on any number of threads).
+            candidates = {
+                use rayon::prelude::*;
+                auto_candidates(relative_degree.max(1), max_preview)
+                    .par_iter()
+                    .map(|s| window.assess(*s, settings.max_cond))
+                    .collect::<Vec<Result<Candidate>>>()
+                    .into_iter()
+                    .collect::<Result<Vec<_>>>()?
+            };
             let best = candidates
                 .iter()
                 .filter_map(|c| c.score)
@@ -804,17 +812,18 @@ impl Reduced {
     /// Least squares with the first `fixed.len()` parameters held at
     /// `fixed` (unscaled) and the rest free (ridge on the scaled free ones).
     fn solve(&self, fixed: &[f64]) -> Ls {
+        self.holding(fixed.len()).solve(fixed)
+    }
+
+    /// The least-squares problem in the free parameters when the first `nf`
+    /// are held, factorised once: the variable projection solves it for
+    /// thousands of held values, and only its right-hand side changes.
+    fn holding(&self, nf: usize) -> Holding<'_> {
         let k = self.scale.len();
-        let nf = fixed.len();
         let nb = k - nf;
-        let phi_a: Vec<f64> = fixed.iter().zip(&self.scale).map(|(a, s)| a * s).collect();
-        let rhs: Vec<f64> = (0..k)
-            .map(|i| self.qtw[i] - (0..nf).map(|j| self.r[(i, j)] * phi_a[j]).sum::<f64>())
-            .collect();
-        let mut phi = phi_a.clone();
-        if nb > 0 {
+        let qr = (nb > 0).then(|| {
             let extra = if self.ridge > 0.0 { nb } else { 0 };
-            let m = Mat::from_fn(k + extra, nb, |i, j| {
+            Mat::from_fn(k + extra, nb, |i, j| {
                 if i < k {
                     self.r[(i, nf + j)]
                 } else if i - k == j {
@@ -822,20 +831,54 @@ impl Reduced {
                 } else {
                     0.0
                 }
-            });
-            let b = Mat::from_fn(k + extra, 1, |i, _| if i < k { rhs[i] } else { 0.0 });
-            let sol = m.qr().solve_lstsq(&b);
+            })
+            .qr()
+        });
+        Holding {
+            reduced: self,
+            nf,
+            qr,
+        }
+    }
+}
+
+/// [`Reduced`] with its first `nf` parameters held ([`Reduced::holding`]).
+struct Holding<'a> {
+    reduced: &'a Reduced,
+    nf: usize,
+    /// QR of the free columns of `R` (with the ridge rows); `None` when no
+    /// parameter is free.
+    qr: Option<faer::linalg::solvers::Qr<f64>>,
+}
+
+impl Holding<'_> {
+    /// The free parameters' least squares for the held values `fixed`.
+    fn solve(&self, fixed: &[f64]) -> Ls {
+        let red = self.reduced;
+        let k = red.scale.len();
+        let nf = self.nf;
+        assert_eq!(fixed.len(), nf, "one value per held parameter");
+        let phi_a: Vec<f64> = fixed.iter().zip(&red.scale).map(|(a, s)| a * s).collect();
+        let rhs: Vec<f64> = (0..k)
+            .map(|i| red.qtw[i] - (0..nf).map(|j| red.r[(i, j)] * phi_a[j]).sum::<f64>())
+            .collect();
+        let mut phi = phi_a.clone();
+        if let Some(qr) = &self.qr {
+            let nb = k - nf;
+            let rows = k + if red.ridge > 0.0 { nb } else { 0 };
+            let b = Mat::from_fn(rows, 1, |i, _| if i < k { rhs[i] } else { 0.0 });
+            let sol = qr.solve_lstsq(&b);
             phi.extend((0..nb).map(|j| sol[(j, 0)]));
         }
         let rss = (0..k)
             .map(|i| {
-                let f: f64 = (i..k).map(|j| self.r[(i, j)] * phi[j]).sum();
-                (self.qtw[i] - f).powi(2)
+                let f: f64 = (i..k).map(|j| red.r[(i, j)] * phi[j]).sum();
+                (red.qtw[i] - f).powi(2)
             })
             .sum::<f64>()
-            + self.rho2;
+            + red.rho2;
         Ls {
-            theta: phi.iter().zip(&self.scale).map(|(p, s)| p / s).collect(),
+            theta: phi.iter().zip(&red.scale).map(|(p, s)| p / s).collect(),
             rss,
         }
     }
@@ -1034,8 +1077,9 @@ fn constrained_fit(red: &Reduced, a_ls: &[f64], rho: f64) -> Result<(Vec<f64>, V
             .collect()
     };
     let best: RefCell<Option<(f64, Vec<f64>)>> = RefCell::new(None);
+    let held = red.holding(na);
     let cost = VarPro {
-        reduced: red,
+        reduced: &held,
         to_a: &to_a,
         best: &best,
     };
@@ -1076,7 +1120,7 @@ fn constrained_fit(red: &Reduced, a_ls: &[f64], rho: f64) -> Result<(Vec<f64>, V
 }
 
 struct VarPro<'a> {
-    reduced: &'a Reduced,
+    reduced: &'a Holding<'a>,
     to_a: &'a dyn Fn(&[f64]) -> Vec<f64>,
     best: &'a RefCell<Option<(f64, Vec<f64>)>>,
 }
