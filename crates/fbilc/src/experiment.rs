@@ -614,22 +614,44 @@ pub fn convergence_factor(
 
 /// Builds the learner for `exp` and analyses the initial loop.
 pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLoop)> {
+    let (learner, nominal, actual) = prepare_learner(exp)?;
+    let analysis = analyse_loop(exp, &nominal, &learner)?;
+    Ok((learner, analysis, actual))
+}
+
+/// The first half of [`prepare`]: the checked experiment's learner, with
+/// the nominal and the actual loop.
+fn prepare_learner(exp: &Experiment) -> Result<(NoilcLearner, ClosedLoop, ClosedLoop)> {
     exp.check()?;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
+    nominal.require_stable()?;
+    let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?
+        .with_constraints(exp.constraints, &nominal, &y_d, exp.memory_budget)?;
+    let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
+    Ok((learner, nominal, actual))
+}
+
+/// The second half of [`prepare`]: the analysis of the initial loop and the
+/// lifted problem, which no trial needs (so [`run_experiment`] runs it
+/// beside the learning).
+fn analyse_loop(
+    exp: &Experiment,
+    nominal: &ClosedLoop,
+    learner: &NoilcLearner,
+) -> Result<LoopAnalysis> {
+    let y_d = exp.reference.sample(exp.nominal.ts())?;
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
     let n = y_d.len() - 1;
-    let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?
-        .with_constraints(exp.constraints, &nominal, &y_d, exp.memory_budget)?;
     let relative_degree = learner.relative_degree();
     let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
     let backend = match learner.unconstrained() {
         NoilcLearner::Dense(_) => Backend::Dense,
         _ => Backend::Riccati,
     };
-    let sys = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?;
+    let sys = crate::inertia::LiftedSs::from_loop(nominal, &y_d)?;
     let spectrum = sys.spectrum(learner.weights(), crate::inertia::TOL);
     let mut notes = Vec::new();
     let cond_gd = match spectrum.cond {
@@ -640,7 +662,7 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
         }
     };
     let scalar_r = learner.weights().r.as_scalar().is_some();
-    let beta = beta_or_dense(spectrum.beta, &learner, &mut notes)?;
+    let beta = beta_or_dense(spectrum.beta, learner, &mut notes)?;
     let beta_m = if scalar_r {
         beta
     } else {
@@ -652,35 +674,38 @@ pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLo
             }
         }
     };
-    let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
-    Ok((
-        learner,
-        LoopAnalysis {
-            poles,
-            max_pole_radius,
-            g1,
-            relative_degree,
-            cond_gd,
-            beta,
-            beta_m,
-            notes,
-            n,
-            backend,
-        },
-        actual,
-    ))
+    Ok(LoopAnalysis {
+        poles,
+        max_pole_radius,
+        g1,
+        relative_degree,
+        cond_gd,
+        beta,
+        beta_m,
+        notes,
+        n,
+        backend,
+    })
 }
 
 /// Runs Algorithm 1 on the actual plant, Algorithm 2, and every task.
 pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result<ExperimentResult> {
-    let (learner, analysis, actual) = prepare(exp)?;
+    let (learner, nominal, actual) = prepare_learner(exp)?;
     actual.require_stable()?;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     let y_d_known = y_d.clone();
-    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
+    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; y_d.len() - 1]);
     let mut plant = SimulatedPlant::new(actual, y_d)?;
-    let solution = run_ilc(&learner, &mut plant, u0, exp.trials, observer)?;
+    // The loop analysis (poles, beta, cond(G_d)) needs no trial: it runs on
+    // another thread while the trials run on this one (the observer stays here).
+    let mut analysis = None;
+    let solution = rayon::in_place_scope(|s| {
+        s.spawn(|_| analysis = Some(analyse_loop(exp, &nominal, &learner)));
+        run_ilc(&learner, &mut plant, u0, exp.trials, observer)
+    });
+    let analysis = analysis.expect("the scope waited for the analysis")?;
+    let solution = solution?;
     let last = &solution.last;
     let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
     let LearnedPids {
