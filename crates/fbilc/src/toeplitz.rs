@@ -4,6 +4,10 @@
 use crate::error::{check_finite, check_len, Error, Result};
 use faer::Mat;
 
+/// Rows of `T^T y` computed together by
+/// [`LowerToeplitz::apply_transpose_unchecked`].
+const ROWS: usize = 8;
+
 /// `T = toeplitz(h)`, lower triangular: `(T u)_i = sum_{j <= i} h_{i-j} u_j`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LowerToeplitz {
@@ -66,18 +70,40 @@ impl LowerToeplitz {
     }
 
     /// `T^T y` for an operand the caller has checked.
+    ///
+    /// `(T^T y)_j = sum_{i >= 0} y_{j+i} h_i`, each summed in increasing `i`
+    /// from `-0.0` (as `Iterator::sum` does): the result is bit for bit that
+    /// of one dot product per row. Rows are taken [`ROWS`] at a time so that
+    /// the sums advance together (`y_{j..j+ROWS}` times one `h_i` per step, a
+    /// vector operation) instead of each waiting on its own add latency.
     pub(crate) fn apply_transpose_unchecked(&self, y: &[f64]) -> Vec<f64> {
         debug_assert_eq!(y.len(), self.n());
         let n = self.n();
-        (0..n)
-            .map(|j| {
-                y[j..]
-                    .iter()
-                    .zip(&self.h[..n - j])
-                    .map(|(a, b)| a * b)
-                    .sum()
-            })
-            .collect()
+        let h = &self.h;
+        let mut x = vec![0.0; n];
+        let mut j = 0;
+        while j + ROWS <= n {
+            let mut acc = [-0.0f64; ROWS];
+            // Terms every row of the block has: i < n - j - (ROWS - 1).
+            let common = n - j - (ROWS - 1);
+            for (i, &hi) in h[..common].iter().enumerate() {
+                let yy: &[f64; ROWS] = y[j + i..j + i + ROWS].try_into().expect("ROWS long");
+                for k in 0..ROWS {
+                    acc[k] += yy[k] * hi;
+                }
+            }
+            for (k, a) in acc.iter_mut().enumerate() {
+                for i in common..n - j - k {
+                    *a += y[j + k + i] * h[i];
+                }
+                x[j + k] = *a;
+            }
+            j += ROWS;
+        }
+        for (jj, xj) in x.iter_mut().enumerate().skip(j) {
+            *xj = y[jj..].iter().zip(&h[..n - jj]).map(|(a, b)| a * b).sum();
+        }
+        x
     }
 
     /// `T^{-1} y` by forward substitution (`O(N^2)`); errors when the
@@ -143,6 +169,28 @@ impl LowerToeplitz {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    /// The blocked `T^T y` is bit for bit one dot product per row, at every
+    /// length around the block size (the tails) and with signed zeros.
+    #[test]
+    fn blocked_transpose_is_the_row_dot_products_bit_for_bit() {
+        for n in [0usize, 1, 2, 7, 8, 9, 15, 16, 17, 31, 100, 257] {
+            let h: Vec<f64> = (0..n)
+                .map(|i| 0.93f64.powi(i as i32) * (0.37 * i as f64 + 0.2).sin())
+                .collect();
+            let mut y: Vec<f64> = (0..n).map(|i| (1.3 * i as f64).cos() * 1e3).collect();
+            if n > 3 {
+                y[n - 1] = -0.0;
+                y[n - 3] = 0.0;
+            }
+            let want: Vec<f64> = (0..n)
+                .map(|j| y[j..].iter().zip(&h[..n - j]).map(|(a, b)| a * b).sum())
+                .collect();
+            let got = LowerToeplitz::new(h).apply_transpose_unchecked(&y);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "n = {n}");
+        }
+    }
 
     /// Reference: numpy.linalg.norm(T, 2), tools/reference_values.py.
     #[test]
