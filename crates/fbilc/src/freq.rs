@@ -474,6 +474,33 @@ mod tests {
     const REF_WPC: f64 = 0.3738814524707633;
     const REF_SM: f64 = 0.4665246491062757;
 
+    /// The search's crossovers are those of the full margins, exactly, and
+    /// both refuse bad gains with the same error.
+    #[test]
+    fn crossovers_are_the_margins_without_the_peak() {
+        let plant = dc_motor::printed_5_3();
+        let resp = PlantResponse::new(&plant);
+        for g in [
+            PidGains::paper_initial(),
+            PidGains::new(0.5, 0.05, 0.2),
+            PidGains::new(8.0, 2.0, 0.0),
+            PidGains::new(1e-3, 0.0, 0.0),
+        ] {
+            let m = resp.margins(g).unwrap();
+            let c = resp.crossovers(g).unwrap();
+            assert_eq!(c.gain_margin, m.gain_margin, "{g:?}");
+            assert_eq!(c.phase_crossover, m.phase_crossover, "{g:?}");
+            assert_eq!(c.phase_margin_deg, m.phase_margin_deg, "{g:?}");
+            assert_eq!(c.gain_crossover, m.gain_crossover, "{g:?}");
+        }
+        // Bad gains are refused alike.
+        let bad = PidGains::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(
+            resp.crossovers(bad).unwrap_err().to_string(),
+            resp.margins(bad).unwrap_err().to_string()
+        );
+    }
+
     /// The stack solve equals faer's LU on plants of order 1 to 8.
     #[test]
     fn small_response_equals_the_lu_path() {
