@@ -579,7 +579,7 @@ fn dense_backend_over_budget_names_the_riccati_backend() {
     assert_eq!(out.status.code(), Some(1));
     let err = stderr(&out);
     assert!(
-        err.contains("the dense NOILC backend needs about 32200200 bytes for N = 1000"),
+        err.contains("the dense NOILC backend needs about 32224224 bytes for N = 1000"),
         "{err}"
     );
     assert!(err.contains("use the Riccati backend"), "{err}");

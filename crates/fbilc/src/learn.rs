@@ -252,11 +252,18 @@ pub fn riccati_bytes(n: usize, n_states: usize) -> u64 {
 }
 
 /// Bytes a learning run holds besides the learner: the trial records the
-/// runner keeps (first, last and the current one, seven signals of `N + 1`
-/// samples each), the feedforwards and the reference (saturating).
+/// runner keeps (first, last and the current one, each [`RECORD_SIGNALS`]
+/// signals of `N + 1` samples), the feedforwards and the reference
+/// (saturating).
 pub fn run_bytes(n: usize) -> u64 {
-    (n as u64 + 1).saturating_mul(3 * 7 + 4).saturating_mul(8)
+    (n as u64 + 1)
+        .saturating_mul(3 * RECORD_SIGNALS + 4)
+        .saturating_mul(8)
 }
+
+/// The signals of a [`crate::closed_loop::TrialRecord`]: `y_d`, `y`,
+/// `y_measured`, `e`, `u_ff`, `u_fb`, `u` and `u_applied`.
+pub const RECORD_SIGNALS: u64 = 8;
 
 /// The most lifted samples fbilc accepts (a trial of 10^8 samples is over a
 /// day at 1 kHz; longer trials need a streaming formulation fbilc does not
