@@ -192,10 +192,7 @@ impl DenseNoilc {
         }
         let mut x = self.weights.r.to_dense(n);
         self.llt.solve_in_place(x.as_mut());
-        let sv = x
-            .singular_values()
-            .map_err(|_| Error::Numerical("SVD of M^-1 R did not converge"))?;
-        Ok(sv[0])
+        crate::spectral::dense_norm2(x.as_ref())
     }
 }
 

@@ -225,18 +225,23 @@ mod tests {
             .collect();
         let lifted = LiftedSystem::from_parts(markov, vec![0.0; n], 0.01).unwrap();
         let learner = DenseNoilc::new(lifted, NoilcWeights::paper()).unwrap();
-        let lambda = draw_lambda(UncertaintyStructure::Causal, n, 0.67, 5, 0).unwrap();
         let w = 0.53;
-        let got = robust_conditions(&learner, w, &lambda).unwrap();
         let g = learner.lifted().dense();
         let gtqg = g.transpose() * &g;
         let mut lu = &gtqg + Weight::Scalar(0.1).to_dense(n);
         learner.solve_in_place(lu.as_mut()).unwrap();
         let mut le = g.transpose().to_owned();
         learner.solve_in_place(le.as_mut()).unwrap();
-        let g_lambda = &g * (Mat::<f64>::identity(n, n) + lambda.dense() * faer::Scale(w));
-        let direct = (&lu - &le * &g_lambda).singular_values().unwrap()[0];
-        assert_relative_eq!(got.c426, direct, max_relative = 1e-9);
+        let mut got = None;
+        for structure in [UncertaintyStructure::Diagonal, UncertaintyStructure::Causal] {
+            let lambda = draw_lambda(structure, n, 0.67, 5, 0).unwrap();
+            let c = robust_conditions(&learner, w, &lambda).unwrap();
+            let g_lambda = &g * (Mat::<f64>::identity(n, n) + lambda.dense() * faer::Scale(w));
+            let direct = (&lu - &le * &g_lambda).singular_values().unwrap()[0];
+            assert_relative_eq!(c.c426, direct, max_relative = 1e-9);
+            got = Some(c);
+        }
+        let got = got.unwrap();
         // (4.28) with S = 0.01 I: eigenvalues of (A + sI)^{-1} A W are w lambda / (lambda + s).
         let ev = gtqg.self_adjoint_eigenvalues(Side::Lower).unwrap();
         let lmax = ev[ev.len() - 1];

@@ -333,13 +333,28 @@ pub fn robust_conditions_counted(
     let gtqg_delta = match lambda {
         Lambda::Diagonal(l) => Mat::from_fn(n, n, |i, j| gtqg[(i, j)] * w * l[j]),
         Lambda::Toeplitz(t) => &gtqg * (t.dense() * faer::Scale(w)),
-        Lambda::Filter(f) => &gtqg * (f.toeplitz().dense() * faer::Scale(w)),
+        Lambda::Filter(f) => {
+            // A Lambda = (Lambda^T A)^T for the symmetric A = G^T Q G, and
+            // Lambda^T = J Lambda J (a Toeplitz matrix is persymmetric; J
+            // reverses): each column of A runs backwards through the
+            // filter, O(N^2) in all instead of a dense N^3 product.
+            let mut out = Mat::zeros(n, n);
+            let mut col = vec![0.0; n];
+            for j in 0..n {
+                for (i, c) in col.iter_mut().enumerate() {
+                    *c = gtqg[(n - 1 - i, j)];
+                }
+                let y = f.apply(&col);
+                for i in 0..n {
+                    out[(j, i)] = w * y[n - 1 - i];
+                }
+            }
+            out
+        }
     };
     let mut x = weights.r.to_dense(n) - gtqg_delta;
     learner.solve_in_place(x.as_mut())?;
-    let c426 = x
-        .singular_values()
-        .map_err(|_| Error::Numerical("SVD for (4.26) did not converge"))?[0];
+    let c426 = crate::spectral::dense_norm2(x.as_ref())?;
     // For scalar Q = q I and S = s I the matrices of (4.28) commute:
     // ||(A + s I)^{-1} A w|| = w mu / (mu + s) with mu = lambda_max(q G^T G)
     // (mu / (mu + s) increases with mu), counted in O(N) (crate::inertia).
@@ -361,10 +376,7 @@ pub fn robust_conditions_counted(
         Ok(llt) => {
             let mut y = gtqg.clone() * faer::Scale(w);
             llt.solve_in_place(y.as_mut());
-            Some(
-                y.singular_values()
-                    .map_err(|_| Error::Numerical("SVD for (4.28) did not converge"))?[0],
-            )
+            Some(crate::spectral::dense_norm2(y.as_ref())?)
         }
         Err(_) => None,
     };
