@@ -256,10 +256,14 @@ impl LiftedSs {
     /// `Q >= 0` and `S` (the norm `||M^{-1} R||` of a non-scalar `R` is not a
     /// single eigenvalue); `cond` needs nothing but `G_d`.
     pub fn spectrum(&self, w: &crate::noilc::NoilcWeights, tol: f64) -> LoopSpectrum {
-        // The three searches are independent: run them side by side.
-        let (beta, cond) = rayon::join(
-            || self.beta(w, tol),
+        // The three searches are independent: run them side by side. The
+        // order decides the split on two threads: this thread runs
+        // sigma_min (the longest, through the inverse system) while another
+        // takes beta and then sigma_max (`rayon::join` offers its second
+        // task, and `extreme_singular_values` its sigma_max, to idle threads).
+        let (cond, beta) = rayon::join(
             || self.condition_number(tol).map_err(|e| e.to_string()),
+            || self.beta(w, tol),
         );
         LoopSpectrum { beta, cond }
     }
@@ -628,8 +632,88 @@ impl LiftedSs {
             ));
         }
         // A strict upper bound (count(hi) = N), widened for rounding.
-        let hi = hi * (1.0 + 1e-12) + f64::MIN_POSITIVE;
+        let mut hi = hi * (1.0 + 1e-12) + f64::MIN_POSITIVE;
+        let mut lo = lo;
+        // On a long trial the spectrum's top is within O(1/N) of
+        // q sup|H|^2 + rho: a cosine at the peak frequency is a Rayleigh
+        // quotient that close below it, and, for a stable H, q_max sup|H|^2
+        // + rho_max bounds every eigenvalue (G is a section of H's Toeplitz
+        // operator). The peak is located on a grid, so the upper end is used
+        // only after a count confirms it; a tight bracket saves most of the
+        // bisection steps from the l1 bound.
+        if let Some((theta, peak2)) = self.response_peak() {
+            let rq = self.rayleigh_cosine(q, rho, theta);
+            if rq.is_finite() && rq > lo && rq < hi {
+                lo = rq;
+            }
+            let cand = (rho.max() + q.max() * peak2) * (1.0 + 1e-9) + f64::MIN_POSITIVE;
+            if cand.is_finite() && cand > lo && cand < hi {
+                let confirmed = self
+                    .sweep(q, rho, cand, Early::FirstNonNegative)
+                    .is_some_and(|s| s.negatives == self.n);
+                if confirmed {
+                    hi = cand;
+                }
+            }
+        }
         self.search(q, rho, self.n - 1, lo, hi, tol)
+    }
+
+    /// `(theta, |H(e^{j theta})|^2)` where the gain of `H(z) = D + C (zI -
+    /// A)^{-1} B` peaks on `theta in [0, pi]`: a grid of 1025 angles, the
+    /// peak refined by golden section between its neighbours. `None` when
+    /// `H` is not finite somewhere on the grid (a pole on the circle).
+    fn response_peak(&self) -> Option<(f64, f64)> {
+        let ns = self.states();
+        let a = faer::Mat::from_fn(ns, ns, |i, j| self.a[i * ns + j]);
+        let sys =
+            crate::model::DiscreteSs::from_parts(a, self.b.clone(), self.c.clone(), self.d, 1.0);
+        let h2 = |theta: f64| crate::freq::plant_response(&sys, theta).norm_sqr();
+        const POINTS: usize = 1024;
+        let at = |k: usize| std::f64::consts::PI * k as f64 / POINTS as f64;
+        let grid: Vec<f64> = (0..=POINTS).map(|k| h2(at(k))).collect();
+        if grid.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let k = (0..=POINTS).fold(0, |b, k| if grid[k] > grid[b] { k } else { b });
+        let (mut lo, mut hi) = (at(k.saturating_sub(1)), at((k + 1).min(POINTS)));
+        let phi = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..40 {
+            let c = hi - phi * (hi - lo);
+            let d = lo + phi * (hi - lo);
+            if h2(c) > h2(d) {
+                hi = d;
+            } else {
+                lo = c;
+            }
+        }
+        let mid = 0.5 * (lo + hi);
+        let peak = h2(mid);
+        Some(if peak > grid[k] {
+            (mid, peak)
+        } else {
+            (at(k), grid[k])
+        })
+    }
+
+    /// The Rayleigh quotient of `G^T diag(q) G + diag(rho)` at
+    /// `x_t = cos(theta t)`, `t = 0..N`: one forward pass, `O(N n^2)`.
+    fn rayleigh_cosine(&self, q: Diag<'_>, rho: Diag<'_>, theta: f64) -> f64 {
+        let ns = self.states();
+        let mut xi = vec![0.0; ns];
+        let mut next = vec![0.0; ns];
+        let (mut num, mut den) = (0.0, 0.0);
+        for t in 0..self.n {
+            let x = (theta * t as f64).cos();
+            let y = self.d * x + self.c.iter().zip(&xi).map(|(c, v)| c * v).sum::<f64>();
+            num += q.at(t) * y * y + rho.at(t) * x * x;
+            den += x * x;
+            for (i, ni) in next.iter_mut().enumerate() {
+                *ni = (0..ns).map(|m| self.a[i * ns + m] * xi[m]).sum::<f64>() + self.b[i] * x;
+            }
+            std::mem::swap(&mut xi, &mut next);
+        }
+        num / den
     }
 
     fn check(&self, q: Diag<'_>) -> Result<()> {
@@ -795,9 +879,11 @@ impl LiftedSs {
     /// bracketed to `tol` relative (`sigma_min` through the inverse system).
     pub fn extreme_singular_values(&self, tol: f64) -> Result<(Bracket, Bracket)> {
         let inv = self.inverse()?;
-        let (top, top_inv) = rayon::join(
-            || self.largest(Diag::Scalar(1.0), Diag::Scalar(0.0), tol),
+        // sigma_min first: it is the longer search, and this thread runs it
+        // while sigma_max is offered to an idle thread (see `spectrum`).
+        let (top_inv, top) = rayon::join(
             || inv.largest(Diag::Scalar(1.0), Diag::Scalar(0.0), tol),
+            || self.largest(Diag::Scalar(1.0), Diag::Scalar(0.0), tol),
         );
         let top = top?;
         let top_inv = top_inv.map_err(|_| {
