@@ -16,25 +16,33 @@ pub struct Figure {
     pub files: Vec<String>,
 }
 
-fn cell(v: Option<f64>) -> String {
-    v.map(|x| format!("{x:.12e}")).unwrap_or_default()
-}
-
 /// Writes a CSV with a header and rows of optional numbers (empty cell for none).
 pub fn write_csv(
     path: &Path,
     header: &[&str],
     rows: impl Iterator<Item = Vec<Option<f64>>>,
 ) -> Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(header)?;
-    for row in rows {
-        w.write_record(row.into_iter().map(cell))?;
-    }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
-    crate::fsio::atomic_write(path, &bytes, "output file")
+    crate::fsio::atomic_write_with(path, "output file", |out| {
+        let mut w = csv::Writer::from_writer(out);
+        w.write_record(header)?;
+        // Each number as `{:.12e}` (an empty cell for none), formatted into
+        // one reused buffer, not a String per cell (a long trial has
+        // millions), and streamed to the file.
+        let mut buf = String::new();
+        for row in rows {
+            for v in row {
+                buf.clear();
+                if let Some(x) = v {
+                    use std::fmt::Write as _;
+                    write!(buf, "{x:.12e}")?;
+                }
+                w.write_field(&buf)?;
+            }
+            w.write_record(None::<&[u8]>)?;
+        }
+        w.flush()?;
+        Ok(())
+    })
 }
 
 /// Writes an SVG figure atomically into `dir`.

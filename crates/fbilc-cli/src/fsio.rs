@@ -166,6 +166,19 @@ fn create_temp(dir: &Path, name: &str) -> Result<(File, PathBuf)> {
 
 /// Writes `bytes` to `path` atomically (see the module docs).
 pub fn atomic_write(path: &Path, bytes: &[u8], what: &str) -> Result<()> {
+    atomic_write_with(path, what, |w| w.write_all(bytes).map_err(Into::into))
+}
+
+/// Writes `path` atomically from `fill`, which streams the contents into a
+/// buffered writer on the temporary file: a long trial's CSV of hundreds of
+/// megabytes is never held in memory. The same guarantees as
+/// [`atomic_write`]: on any error (of `fill` too) the temporary file is
+/// removed and `path` keeps its old contents.
+pub fn atomic_write_with(
+    path: &Path,
+    what: &str,
+    fill: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<()> {
     check_write_target(path, what)?;
     let dir = parent_of(path);
     let name = path
@@ -173,10 +186,15 @@ pub fn atomic_write(path: &Path, bytes: &[u8], what: &str) -> Result<()> {
         .ok_or_else(|| anyhow::anyhow!("{what} {}: not a file path", path.display()))?
         .to_string_lossy()
         .into_owned();
-    let (mut f, tmp) = create_temp(dir, &name)?;
+    let (f, tmp) = create_temp(dir, &name)?;
     let mut guard = TempGuard(Some(tmp.clone()));
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+    fill(&mut w).with_context(|| format!("cannot write {}", tmp.display()))?;
+    let f = w
+        .into_inner()
+        .map_err(|e| e.into_error())
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.sync_all()
         .with_context(|| format!("cannot write {}", tmp.display()))?;
     drop(f);
     if fail_before_rename() {

@@ -21,30 +21,36 @@ pub fn write_signals(
     units: &Units,
     limited: bool,
 ) -> Result<()> {
-    let mut s = String::new();
-    writeln!(s, "{}", units.csv_comment())?;
-    s.push_str("trial,t,y_d,y,e,u_ff,u_fb,u");
-    s.push_str(if limited { ",u_applied\n" } else { "\n" });
-    for (k, r) in trials {
-        for i in 0..r.len() {
-            write!(
-                s,
-                "{k},{},{},{},{},{},{},{}",
-                i as f64 * r.ts,
-                r.y_d[i],
-                r.y[i],
-                r.e[i],
-                r.u_ff[i],
-                r.u_fb[i],
-                r.u[i]
-            )?;
-            if limited {
-                write!(s, ",{}", r.u_applied[i])?;
+    fsio::atomic_write_with(path, "output file", |out| {
+        // One line at a time into a reused buffer, streamed to the file.
+        let mut s = String::new();
+        writeln!(s, "{}", units.csv_comment())?;
+        s.push_str("trial,t,y_d,y,e,u_ff,u_fb,u");
+        s.push_str(if limited { ",u_applied\n" } else { "\n" });
+        out.write_all(s.as_bytes())?;
+        for (k, r) in trials {
+            for i in 0..r.len() {
+                s.clear();
+                write!(
+                    s,
+                    "{k},{},{},{},{},{},{},{}",
+                    i as f64 * r.ts,
+                    r.y_d[i],
+                    r.y[i],
+                    r.e[i],
+                    r.u_ff[i],
+                    r.u_fb[i],
+                    r.u[i]
+                )?;
+                if limited {
+                    write!(s, ",{}", r.u_applied[i])?;
+                }
+                s.push('\n');
+                out.write_all(s.as_bytes())?;
             }
-            s.push('\n');
         }
-    }
-    fsio::atomic_write(path, s.as_bytes(), "output file")
+        Ok(())
+    })
 }
 
 /// `feedforward.csv`: `# fbilc feedforward for trial K; experiment FP`, a
