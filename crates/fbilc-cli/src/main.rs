@@ -347,30 +347,63 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         v
     };
     let limited = exp.actual.actuator().is_some();
-    signals::write_signals(&out.join("signals.csv"), &records, units, limited)?;
-    signals::write_feedforward(
-        &out.join("feedforward.csv"),
-        &res.solution.next_u_ff,
-        exp.nominal.ts(),
-        res.solution.stats.len(),
-        &fbilc_fingerprint(&loaded),
-        units,
-    )?;
-    let mut figs = vec![
-        figures::fig4(out, &res, units)?,
-        figures::fig5(out, &res, units)?,
+    // Every output file is independent of the others: the writers run in
+    // parallel (each file is still written atomically), and the figures are
+    // collected in this order.
+    type Writer<'a> = Box<dyn Fn() -> Result<Vec<figures::Figure>> + Sync + 'a>;
+    let fingerprint = fbilc_fingerprint(&loaded);
+    let writers: Vec<Writer> = vec![
+        Box::new(|| {
+            signals::write_signals(&out.join("signals.csv"), &records, units, limited)?;
+            Ok(Vec::new())
+        }),
+        Box::new(|| {
+            signals::write_feedforward(
+                &out.join("feedforward.csv"),
+                &res.solution.next_u_ff,
+                exp.nominal.ts(),
+                res.solution.stats.len(),
+                &fingerprint,
+                units,
+            )?;
+            Ok(Vec::new())
+        }),
+        Box::new(|| Ok(vec![figures::fig4(out, &res, units)?])),
+        Box::new(|| Ok(vec![figures::fig5(out, &res, units)?])),
+        Box::new(|| {
+            Ok(figures::fig_inputs(out, &input_records, units)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| {
+            Ok(figures::fig_errors(out, &errors, units)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| Ok(figures::fig6(out, &res, units)?.into_iter().collect())),
+        Box::new(|| Ok(loop_figures::fig_poles(out, &res)?.into_iter().collect())),
+        Box::new(|| {
+            Ok(loop_figures::fig_bode(out, &res, &exp.actual)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| {
+            Ok(loop_figures::fig_nyquist(out, &res, &exp.actual)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| Ok(figures::fig10(out, &res, units)?.into_iter().collect())),
+        Box::new(|| Ok(figures::fig11(out, &res, units)?.into_iter().collect())),
+        Box::new(|| studies::figures(out, &study_results, units)),
     ];
-    figs.extend(figures::fig_inputs(out, &input_records, units)?);
-    figs.extend(figures::fig_errors(out, &errors, units)?);
-    if let Some(f) = figures::fig6(out, &res, units)? {
-        figs.push(f);
+    let written: Vec<Result<Vec<figures::Figure>>> = {
+        use rayon::prelude::*;
+        writers.par_iter().map(|w| w()).collect()
+    };
+    let mut figs = Vec::new();
+    for w in written {
+        figs.extend(w?);
     }
-    figs.extend(loop_figures::fig_poles(out, &res)?);
-    figs.extend(loop_figures::fig_bode(out, &res, &exp.actual)?);
-    figs.extend(loop_figures::fig_nyquist(out, &res, &exp.actual)?);
-    figs.extend(figures::fig10(out, &res, units)?);
-    figs.extend(figures::fig11(out, &res, units)?);
-    figs.extend(studies::figures(out, &study_results, units)?);
     if !loaded.paper {
         for f in &mut figs {
             figures::unnumber(out, f)?;
