@@ -265,3 +265,37 @@ impl Lock {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A streaming write that fails midway leaves the target as it was and
+    /// no temporary file behind; one that succeeds replaces it whole.
+    #[test]
+    fn a_failed_streaming_write_changes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.csv");
+        fs::write(&path, "old\n").unwrap();
+        let err = atomic_write_with(&path, "output file", |w| {
+            w.write_all(b"half a file")?;
+            bail!("the writer failed")
+        })
+        .unwrap_err();
+        assert!(format!("{err:#}").contains("the writer failed"), "{err:#}");
+        assert_eq!(fs::read_to_string(&path).unwrap(), "old\n");
+        let left: Vec<_> = fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("out.csv")]);
+        // More than the buffer's 1 MiB, so the writer flushes on the way.
+        let big = "x".repeat(3 << 20);
+        atomic_write_with(&path, "output file", |w| {
+            w.write_all(big.as_bytes())?;
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(fs::read_to_string(&path).unwrap(), big);
+    }
+}
