@@ -10,18 +10,15 @@ pub use summary::{summary, StudiesSummary};
 use anyhow::{Context, Result};
 use fbilc::experiment::Experiment;
 use fbilc::robust::{self, NoiseResult, SaturationResult, StepResult, UncertaintyRun};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 
 use crate::config::Studies;
 
-/// A progress bar on stderr when it is a terminal, silent otherwise.
-fn progress(len: usize, what: &str) -> ProgressBar {
-    let pb = if std::io::stderr().is_terminal() {
-        ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr())
-    } else {
-        ProgressBar::hidden()
-    };
+/// A progress bar in `multi` (on stderr when it is a terminal, silent
+/// otherwise).
+fn progress(multi: &MultiProgress, len: usize, what: &str) -> ProgressBar {
+    let pb = multi.add(ProgressBar::new(len as u64));
     pb.set_style(
         ProgressStyle::with_template("  {msg:<28} [{bar:30}] {pos}/{len} runs ({elapsed})")
             .expect("valid template")
@@ -39,43 +36,66 @@ pub struct StudyResults {
 }
 
 pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
-    let noise = match &studies.noise {
-        None => None,
-        Some(s) => {
-            let pb = progress(s.runs, "noise (Fig. 7)");
-            let r = robust::run_noise(exp, s, &|| pb.inc(1)).context("noise study")?;
-            pb.finish_and_clear();
-            Some((*s, r))
+    // The studies are independent: they run side by side (each is parallel
+    // inside too), their bars stacked in one display, and their errors are
+    // reported in this order.
+    let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    });
+    let noise = || -> Result<_> {
+        match &studies.noise {
+            None => Ok(None),
+            Some(s) => {
+                let pb = progress(&multi, s.runs, "noise (Fig. 7)");
+                let r = robust::run_noise(exp, s, &|| pb.inc(1)).context("noise study")?;
+                pb.finish_and_clear();
+                Ok(Some((*s, r)))
+            }
         }
     };
-    let step = match &studies.step {
-        None => None,
-        Some(s) => Some((
-            *s,
-            robust::run_step(exp, s).context("step-disturbance study")?,
-        )),
-    };
-    let uncertainty = match &studies.uncertainty {
-        None => None,
-        Some(s) => {
-            let pb = progress(s.runs * s.r_values.len(), "uncertainty (Fig. 9)");
-            let r = robust::run_uncertainty(exp, s, &|| pb.inc(1)).context("uncertainty study")?;
-            pb.finish_and_clear();
-            Some((s.clone(), r))
+    let step = || -> Result<_> {
+        match &studies.step {
+            None => Ok(None),
+            Some(s) => Ok(Some((
+                *s,
+                robust::run_step(exp, s).context("step-disturbance study")?,
+            ))),
         }
     };
-    let saturation = match &studies.saturation {
-        None => None,
-        Some(s) => Some((
-            *s,
-            robust::run_saturation(exp, s).context("saturation study")?,
-        )),
+    let uncertainty = || -> Result<_> {
+        match &studies.uncertainty {
+            None => Ok(None),
+            Some(s) => {
+                let pb = progress(&multi, s.runs * s.r_values.len(), "uncertainty (Fig. 9)");
+                let r =
+                    robust::run_uncertainty(exp, s, &|| pb.inc(1)).context("uncertainty study")?;
+                pb.finish_and_clear();
+                Ok(Some((s.clone(), r)))
+            }
+        }
     };
+    let saturation = || -> Result<_> {
+        match &studies.saturation {
+            None => Ok(None),
+            Some(s) => Ok(Some((
+                *s,
+                robust::run_saturation(exp, s).context("saturation study")?,
+            ))),
+        }
+    };
+    // The saturation study first in its pair: its constrained case is the
+    // longest sequential run.
+    let ((noise, step), (saturation, uncertainty)) = rayon::join(
+        || rayon::join(noise, step),
+        || rayon::join(saturation, uncertainty),
+    );
     Ok(StudyResults {
-        noise,
-        step,
-        uncertainty,
-        saturation,
+        noise: noise?,
+        step: step?,
+        uncertainty: uncertainty?,
+        saturation: saturation?,
     })
 }
 
