@@ -614,14 +614,14 @@ pub fn convergence_factor(
 
 /// Builds the learner for `exp` and analyses the initial loop.
 pub fn prepare(exp: &Experiment) -> Result<(NoilcLearner, LoopAnalysis, ClosedLoop)> {
-    let (learner, nominal, actual) = prepare_learner(exp)?;
-    let analysis = analyse_loop(exp, &nominal, &learner)?;
+    let (learner, nominal, actual, y_d) = prepare_learner(exp)?;
+    let analysis = analyse_loop(&nominal, &learner, &y_d)?;
     Ok((learner, analysis, actual))
 }
 
 /// The first half of [`prepare`]: the checked experiment's learner, with
-/// the nominal and the actual loop.
-fn prepare_learner(exp: &Experiment) -> Result<(NoilcLearner, ClosedLoop, ClosedLoop)> {
+/// the nominal and the actual loop and the sampled reference `y_d`.
+fn prepare_learner(exp: &Experiment) -> Result<(NoilcLearner, ClosedLoop, ClosedLoop, Vec<f64>)> {
     exp.check()?;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
@@ -630,18 +630,13 @@ fn prepare_learner(exp: &Experiment) -> Result<(NoilcLearner, ClosedLoop, Closed
     let learner = build_learner(exp.backend, &nominal, &y_d, &exp.weights, exp.memory_budget)?
         .with_constraints(exp.constraints, &nominal, &y_d, exp.memory_budget)?;
     let actual = ClosedLoop::new(exp.actual.clone(), exp.pid)?;
-    Ok((learner, nominal, actual))
+    Ok((learner, nominal, actual, y_d))
 }
 
 /// The second half of [`prepare`]: the analysis of the initial loop and the
 /// lifted problem, which no trial needs (so [`run_experiment`] runs it
 /// beside the learning).
-fn analyse_loop(
-    exp: &Experiment,
-    nominal: &ClosedLoop,
-    learner: &NoilcLearner,
-) -> Result<LoopAnalysis> {
-    let y_d = exp.reference.sample(exp.nominal.ts())?;
+fn analyse_loop(nominal: &ClosedLoop, learner: &NoilcLearner, y_d: &[f64]) -> Result<LoopAnalysis> {
     let max_pole_radius = nominal.require_stable()?;
     let poles = nominal.poles()?;
     let n = y_d.len() - 1;
@@ -651,7 +646,7 @@ fn analyse_loop(
         NoilcLearner::Dense(_) => Backend::Dense,
         _ => Backend::Riccati,
     };
-    let sys = crate::inertia::LiftedSs::from_loop(nominal, &y_d)?;
+    let sys = crate::inertia::LiftedSs::from_loop(nominal, y_d)?;
     let spectrum = sys.spectrum(learner.weights(), crate::inertia::TOL);
     let mut notes = Vec::new();
     let cond_gd = match spectrum.cond {
@@ -690,10 +685,9 @@ fn analyse_loop(
 
 /// Runs Algorithm 1 on the actual plant, Algorithm 2, and every task.
 pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result<ExperimentResult> {
-    let (learner, nominal, actual) = prepare_learner(exp)?;
+    let (learner, nominal, actual, y_d) = prepare_learner(exp)?;
     actual.require_stable()?;
     let ts = exp.nominal.ts();
-    let y_d = exp.reference.sample(ts)?;
     let y_d_known = y_d.clone();
     let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; y_d.len() - 1]);
     let mut plant = SimulatedPlant::new(actual, y_d)?;
@@ -701,7 +695,7 @@ pub fn run_experiment<O: Observer>(exp: &Experiment, observer: &mut O) -> Result
     // another thread while the trials run on this one (the observer stays here).
     let mut analysis = None;
     let solution = rayon::in_place_scope(|s| {
-        s.spawn(|_| analysis = Some(analyse_loop(exp, &nominal, &learner)));
+        s.spawn(|_| analysis = Some(analyse_loop(&nominal, &learner, &y_d_known)));
         run_ilc(&learner, &mut plant, u0, exp.trials, observer)
     });
     let analysis = analysis.expect("the scope waited for the analysis")?;

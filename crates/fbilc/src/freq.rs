@@ -170,7 +170,7 @@ impl PlantResponse {
     /// Margins of `H C(gains)`; see [`margins`].
     pub fn margins(&self, gains: PidGains) -> Result<Margins> {
         gains.check()?;
-        let l = self.loop_response(gains);
+        let l: Vec<c64> = self.loop_response(gains).collect();
         let c = self.crossovers_of(gains, l.iter().copied())?;
         Ok(sensitivity_peak(&self.plant, gains, &self.omega, &l, c))
     }
@@ -180,27 +180,18 @@ impl PlantResponse {
     /// its cost, for searches that evaluate them thousands of times.
     pub fn crossovers(&self, gains: PidGains) -> Result<Crossovers> {
         gains.check()?;
+        self.crossovers_of(gains, self.loop_response(gains))
+    }
+
+    /// `L` on the grid, point by point.
+    fn loop_response(&self, gains: PidGains) -> impl Iterator<Item = c64> + '_ {
         let ts = self.plant.ts();
         let (ki, kd) = (gains.ki * ts, gains.kd / ts);
         let kp = c64::new(gains.kp, 0.0);
-        self.crossovers_of(
-            gains,
-            self.h
-                .iter()
-                .zip(&self.pid_basis)
-                .map(|(h, (i, d))| h * (kp + i * ki + d * kd)),
-        )
-    }
-
-    /// `L` on the grid.
-    fn loop_response(&self, gains: PidGains) -> Vec<c64> {
-        let ts = self.plant.ts();
-        let (ki, kd) = (gains.ki * ts, gains.kd / ts);
         self.h
             .iter()
             .zip(&self.pid_basis)
-            .map(|(h, (i, d))| h * (c64::new(gains.kp, 0.0) + i * ki + d * kd))
-            .collect()
+            .map(move |(h, (i, d))| h * (kp + i * ki + d * kd))
     }
 
     /// The crossings of `L` (given on the grid by `l`), each bracketed by a

@@ -169,15 +169,9 @@ impl NoilcLearner {
             Constraints::Exact => {
                 let n = self.n();
                 let bytes = crate::constrained_ilc::qp_bytes(n, nominal.augmented().b_ff.len());
-                if let Some(budget) = memory_budget {
-                    if bytes > budget {
-                        return Err(Error::MemoryBudget {
-                            what: format!("the constrained update's QP for N = {n} lifted samples"),
-                            bytes,
-                            budget,
-                        });
-                    }
-                }
+                within_budget(bytes, memory_budget, || {
+                    format!("the constrained update's QP for N = {n} lifted samples")
+                })?;
                 NoilcLearner::Constrained(ConstrainedNoilc::new(nominal, y_d, self)?)
             }
         })
@@ -241,6 +235,19 @@ impl Learner for NoilcLearner {
 /// Cholesky factor, and one product temporary, `4 N^2` doubles (saturating).
 pub fn dense_bytes(n: usize) -> u64 {
     (n as u64).saturating_mul(n as u64).saturating_mul(32)
+}
+
+/// [`Error::MemoryBudget`] naming `what` when `bytes` exceed the budget
+/// (`None`: no budget).
+fn within_budget(bytes: u64, budget: Option<u64>, what: impl FnOnce() -> String) -> Result<()> {
+    match budget {
+        Some(budget) if bytes > budget => Err(Error::MemoryBudget {
+            what: what(),
+            bytes,
+            budget,
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// Bytes the Riccati backend holds for `N` samples and a loop of `n_states`
@@ -368,15 +375,9 @@ pub fn build_learner(
     };
     if use_riccati {
         let bytes = riccati_bytes(n, nominal.augmented().b_ff.len()).saturating_add(run_bytes(n));
-        if let Some(budget) = memory_budget {
-            if bytes > budget {
-                return Err(Error::MemoryBudget {
-                    what: format!("the Riccati backend for N = {n} lifted samples"),
-                    bytes,
-                    budget,
-                });
-            }
-        }
+        within_budget(bytes, memory_budget, || {
+            format!("the Riccati backend for N = {n} lifted samples")
+        })?;
         return Ok(NoilcLearner::Riccati(RiccatiNoilc::from_loop(
             nominal,
             y_d,
