@@ -1009,6 +1009,36 @@ mod tests {
         assert!(beta.relative_width() <= 2.0 * TOL && cond.relative_width() <= 4.0 * TOL);
     }
 
+    /// The same at N = 2000, the longest trial at which issue 15 asks the
+    /// count to equal the full decomposition: the clusters at both ends of
+    /// the spectrum tighten as N grows. Only the reference's length matters.
+    #[test]
+    fn the_papers_loop_at_n_2000_matches_the_dense_path() {
+        use crate::closed_loop::ClosedLoop;
+        use crate::experiment::paper_experiment;
+        use crate::noilc::DenseNoilc;
+        let exp = paper_experiment();
+        let y_d = vec![0.0; 2001];
+        let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid).unwrap();
+        let dense = DenseNoilc::from_loop(&cl, &y_d, exp.weights.clone()).unwrap();
+        let sp = LiftedSs::from_loop(&cl, &y_d)
+            .unwrap()
+            .spectrum(&exp.weights, TOL);
+        let (beta, cond) = (sp.beta.unwrap(), sp.cond.unwrap());
+        let (want_beta, want_cond) = (
+            dense.beta().unwrap(),
+            dense.lifted().condition_number().unwrap(),
+        );
+        assert!(
+            (beta.value() - want_beta).abs() <= 1e-8 * want_beta,
+            "{beta:?} vs {want_beta}"
+        );
+        assert!(
+            (cond.value() - want_cond).abs() <= 1e-8 * want_cond,
+            "{cond:?} vs {want_cond}"
+        );
+    }
+
     /// rho(M^-1 R) for a time-varying diagonal R equals the largest
     /// generalised eigenvalue from a dense solve, and beta for a scalar R.
     #[test]
