@@ -976,19 +976,16 @@ mod tests {
         }
     }
 
-    /// The paper's loop at N = 1000, whose extreme eigenvalues are
-    /// clustered (Lanczos stalls there): beta and cond equal the dense
-    /// eigensolve and SVD to 1e-8 relative.
-    #[test]
-    fn the_papers_clustered_loop_matches_the_dense_path() {
+    /// Counted beta and cond(G_d) of the paper's loop tracking `y_d`,
+    /// asserted equal to the dense eigensolve and SVD to 1e-8 relative.
+    fn paper_loop_matches_the_dense_path(y_d: &[f64]) -> (Bracket, Bracket) {
         use crate::closed_loop::ClosedLoop;
         use crate::experiment::paper_experiment;
         use crate::noilc::DenseNoilc;
         let exp = paper_experiment();
-        let y_d = exp.reference.sample(exp.nominal.ts()).unwrap();
         let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid).unwrap();
-        let dense = DenseNoilc::from_loop(&cl, &y_d, exp.weights.clone()).unwrap();
-        let sp = LiftedSs::from_loop(&cl, &y_d)
+        let dense = DenseNoilc::from_loop(&cl, y_d, exp.weights.clone()).unwrap();
+        let sp = LiftedSs::from_loop(&cl, y_d)
             .unwrap()
             .spectrum(&exp.weights, TOL);
         let (beta, cond) = (sp.beta.unwrap(), sp.cond.unwrap());
@@ -1004,6 +1001,17 @@ mod tests {
             (cond.value() - want_cond).abs() <= 1e-8 * want_cond,
             "{cond:?} vs {want_cond}"
         );
+        (beta, cond)
+    }
+
+    /// The paper's loop at N = 1000, whose extreme eigenvalues are
+    /// clustered (Lanczos stalls there): beta and cond equal the dense
+    /// eigensolve and SVD to 1e-8 relative, and beta numpy's value.
+    #[test]
+    fn the_papers_clustered_loop_matches_the_dense_path() {
+        let exp = crate::experiment::paper_experiment();
+        let y_d = exp.reference.sample(exp.nominal.ts()).unwrap();
+        let (beta, cond) = paper_loop_matches_the_dense_path(&y_d);
         // Independent numpy value (tools/reference_values.py).
         assert!((beta.value() - 0.9079493161840612).abs() < 1e-9);
         assert!(beta.relative_width() <= 2.0 * TOL && cond.relative_width() <= 4.0 * TOL);
@@ -1014,29 +1022,7 @@ mod tests {
     /// the spectrum tighten as N grows. Only the reference's length matters.
     #[test]
     fn the_papers_loop_at_n_2000_matches_the_dense_path() {
-        use crate::closed_loop::ClosedLoop;
-        use crate::experiment::paper_experiment;
-        use crate::noilc::DenseNoilc;
-        let exp = paper_experiment();
-        let y_d = vec![0.0; 2001];
-        let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid).unwrap();
-        let dense = DenseNoilc::from_loop(&cl, &y_d, exp.weights.clone()).unwrap();
-        let sp = LiftedSs::from_loop(&cl, &y_d)
-            .unwrap()
-            .spectrum(&exp.weights, TOL);
-        let (beta, cond) = (sp.beta.unwrap(), sp.cond.unwrap());
-        let (want_beta, want_cond) = (
-            dense.beta().unwrap(),
-            dense.lifted().condition_number().unwrap(),
-        );
-        assert!(
-            (beta.value() - want_beta).abs() <= 1e-8 * want_beta,
-            "{beta:?} vs {want_beta}"
-        );
-        assert!(
-            (cond.value() - want_cond).abs() <= 1e-8 * want_cond,
-            "{cond:?} vs {want_cond}"
-        );
+        paper_loop_matches_the_dense_path(&[0.0; 2001]);
     }
 
     /// rho(M^-1 R) for a time-varying diagonal R equals the largest
