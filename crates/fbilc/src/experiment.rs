@@ -637,8 +637,10 @@ fn prepare_learner(exp: &Experiment) -> Result<(NoilcLearner, ClosedLoop, Closed
 /// lifted problem, which no trial needs (so [`run_experiment`] runs it
 /// beside the learning).
 fn analyse_loop(nominal: &ClosedLoop, learner: &NoilcLearner, y_d: &[f64]) -> Result<LoopAnalysis> {
-    let max_pole_radius = nominal.require_stable()?;
+    // The loop was checked stable by prepare_learner: its radius is the
+    // first pole's modulus (ClosedLoop::max_pole_radius), no second solve.
     let poles = nominal.poles()?;
+    let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
     let n = y_d.len() - 1;
     let relative_degree = learner.relative_degree();
     let g1 = nominal.augmented().shifted(relative_degree).markov_uff(1)[0];
