@@ -2,12 +2,12 @@
 //! motor loop with a parabola reference of `N` samples.
 
 use anyhow::{bail, Result};
-use fbilc::closed_loop::{ClosedLoop, Disturbances};
-use fbilc::learn::{build_learner, Backend, Learner, NoilcLearner};
-use fbilc::model::dc_motor;
-use fbilc::noilc::NoilcWeights;
-use fbilc::pid::PidGains;
-use fbilc::reference::{Shape, Trajectory};
+use fbilc::ilc::NoilcWeights;
+use fbilc::ilc::{build_learner, Backend, Learner, NoilcLearner};
+use fbilc::plant::dc_motor;
+use fbilc::plant::reference::{Shape, Trajectory};
+use fbilc::plant::PidGains;
+use fbilc::plant::{ClosedLoop, Disturbances};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -89,7 +89,7 @@ fn run_one(backend: Backend, n: usize, trials: usize, budget: u64) -> Result<(Be
 
 pub fn bench(backend: &str, n: usize, trials: usize, json: bool, compare: bool) -> Result<()> {
     let budget = crate::config::default_dense_budget();
-    fbilc::learn::check_trials(trials).map_err(|e| anyhow::anyhow!("--trials: {e}"))?;
+    fbilc::error::check_trials(trials).map_err(|e| anyhow::anyhow!("--trials: {e}"))?;
     if compare {
         let (d, ud) = run_one(Backend::Dense, n, trials, budget)?;
         let (r, ur) = run_one(Backend::Riccati, n, trials, budget)?;
@@ -202,11 +202,11 @@ pub fn constrained_run(n: usize, repeats: usize) -> Result<ConstrainedRun> {
     let (u0, e0) = (rec.u_ff[..n].to_vec(), rec.lifted_error().to_vec());
     let (unconstrained_update_s, next) = best_of(repeats, || Ok(free.update(&u0, &e0)?))?;
     let peak = cl.simulate(&y_d, &next, &Disturbances::none())?.max_abs_u();
-    let limits = fbilc::actuator::Actuator::new(-0.7 * peak, 0.7 * peak)?;
-    let limited = ClosedLoop::new(cl.plant().clone().with_actuator(Some(limits))?, cl.gains())?;
+    let limits = fbilc::plant::Actuator::new(-0.7 * peak, 0.7 * peak)?;
+    let limited = cl.clone().with_actuator(Some(limits))?;
     let t = Instant::now();
     let learner = build_learner(Backend::Auto, &limited, &y_d, &weights, None)?;
-    let learner = fbilc::constrained_ilc::ConstrainedNoilc::new(&limited, &y_d, learner)?;
+    let learner = fbilc::ilc::ConstrainedNoilc::new(&limited, &y_d, learner)?;
     let setup_s = t.elapsed().as_secs_f64();
     let (constrained_update_s, sol) = best_of(repeats, || Ok(learner.solve(&u0, &e0)?))?;
     Ok(ConstrainedRun {
@@ -227,7 +227,7 @@ pub fn constrained_run(n: usize, repeats: usize) -> Result<ConstrainedRun> {
 pub fn constrained(ns: &[usize], json: bool) -> Result<()> {
     let mut runs = Vec::new();
     for &n in ns {
-        fbilc::learn::check_samples(n)?;
+        fbilc::error::check_samples(n)?;
         let repeats = if n <= 10_000 { 5 } else { 1 };
         let r = constrained_run(n, repeats)?;
         if !json {
@@ -269,15 +269,16 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, 
 /// The whole job at `n` the way a user runs it: the learner, beta and
 /// cond(G_d), 20 simulated trials with their updates, and the literal fit.
 fn whole_job(backend: Backend, n: usize, budget: u64) -> Result<()> {
-    use fbilc::inertia::{LiftedSs, TOL};
+    use fbilc::ilc::convergence::CountedLoop;
+    use fbilc::linalg::inertia::TOL;
     let (cl, y_d) = problem(n)?;
     let w = NoilcWeights::paper();
     let learner = build_learner(backend, &cl, &y_d, &w, Some(budget))?;
-    let sp = LiftedSs::from_loop(&cl, &y_d)?.spectrum(&w, TOL);
+    let sp = CountedLoop::from_loop(&cl, &y_d)?.spectrum(&w, TOL);
     sp.beta.map_err(|e| anyhow::anyhow!(e))?;
     sp.cond.map_err(|e| anyhow::anyhow!(e))?;
-    let mut plant = fbilc::runner::SimulatedPlant::new(cl.clone(), y_d)?;
-    let sol = fbilc::runner::run_ilc(&learner, &mut plant, vec![0.0; n], 20, &mut ())?;
+    let mut plant = fbilc::ilc::SimulatedPlant::new(cl.clone(), y_d)?;
+    let sol = fbilc::ilc::run_ilc(&learner, &mut plant, vec![0.0; n], 20, &mut ())?;
     fbilc::fit::learned_pid_literal(&dc_motor::printed_5_3(), &sol.last)?;
     Ok(())
 }
@@ -343,7 +344,7 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
     let all = crate::config::paper_reproduction()?;
     let (t, _) = best_of(1, || {
         let r = fbilc::experiment::run_experiment(&all.experiment, &mut ())?;
-        crate::studies::run(&all.experiment, &all.studies)?;
+        crate::studies::run(&all)?;
         Ok(r)
     })?;
     push(
@@ -355,8 +356,8 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
     let (t, _) = best_of(1, || {
         // Only the reference's length matters to the count.
         let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())?;
-        let sys = fbilc::inertia::LiftedSs::from_loop(&cl, &vec![0.0; 1_000_001])?;
-        let sp = sys.spectrum(&NoilcWeights::paper(), fbilc::inertia::TOL);
+        let sys = fbilc::ilc::convergence::CountedLoop::from_loop(&cl, &vec![0.0; 1_000_001])?;
+        let sp = sys.spectrum(&NoilcWeights::paper(), fbilc::linalg::inertia::TOL);
         sp.beta.map_err(|e| anyhow::anyhow!(e))?;
         sp.cond.map_err(|e| anyhow::anyhow!(e))?;
         Ok(())

@@ -244,7 +244,7 @@ fn task_panel(task: &TaskResult, res: &ExperimentResult, units: &Units) -> Panel
 
 /// The longest record of a task: its whole reference (a diverged run's
 /// record is truncated).
-fn longest_record(task: &TaskResult) -> &fbilc::closed_loop::TrialRecord {
+fn longest_record(task: &TaskResult) -> &fbilc::plant::TrialRecord {
     task.controllers
         .iter()
         .map(|(_, o)| &o.record)
@@ -523,7 +523,7 @@ pub fn input_trials(trials: usize) -> Vec<usize> {
 /// last, one panel each.
 pub fn fig_inputs(
     dir: &Path,
-    records: &[(usize, fbilc::closed_loop::TrialRecord)],
+    records: &[(usize, fbilc::plant::TrialRecord)],
     units: &Units,
 ) -> Result<Option<Figure>> {
     if records.is_empty() {
@@ -551,7 +551,7 @@ pub fn fig_inputs(
             row
         }),
     )?;
-    let panel = |title: &str, pick: fn(&fbilc::closed_loop::TrialRecord) -> &Vec<f64>| {
+    let panel = |title: &str, pick: fn(&fbilc::plant::TrialRecord) -> &Vec<f64>| {
         let series = records
             .iter()
             .enumerate()
@@ -624,7 +624,7 @@ impl ErrorMap {
     }
 
     /// Adds one trial's record.
-    pub fn push(&mut self, trial: usize, r: &fbilc::closed_loop::TrialRecord, rmse: f64) {
+    pub fn push(&mut self, trial: usize, r: &fbilc::plant::TrialRecord, rmse: f64) {
         if self.rows.is_empty() {
             self.ts = r.ts;
             self.len = r.len();

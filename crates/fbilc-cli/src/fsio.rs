@@ -13,80 +13,16 @@
 //!   is removed and the target is untouched.
 
 use anyhow::{bail, Context, Result};
-use std::fs::{self, File, Metadata, OpenOptions};
-use std::io::{Read, Write};
-use std::os::unix::fs::{FileTypeExt, MetadataExt, OpenOptionsExt};
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The largest experiment file read: 16 MiB (a dense N x N weight of
-/// N = 1000 in TOML is about 10 MB).
-pub const CONFIG_CAP: u64 = 16 << 20;
 /// The largest state file read: 2 GiB (five signals of N = 10^7 samples).
 pub const STATE_CAP: u64 = 2 << 30;
 
-/// What a path is, in words, for errors.
-pub fn kind(meta: &Metadata) -> &'static str {
-    let t = meta.file_type();
-    if t.is_symlink() {
-        "a symbolic link"
-    } else if t.is_dir() {
-        "a directory"
-    } else if t.is_fifo() {
-        "a FIFO"
-    } else if t.is_char_device() || t.is_block_device() {
-        "a device"
-    } else if t.is_socket() {
-        "a socket"
-    } else if t.is_file() {
-        "a regular file"
-    } else {
-        "not a regular file"
-    }
-}
-
-/// Reads `path` as UTF-8 text of at most `cap` bytes; `what` names the file
-/// in errors ("trial file", "experiment file", ...).
-pub fn read_text(path: &Path, what: &str, cap: u64) -> Result<String> {
-    let shown = path.display();
-    let meta = fs::metadata(path).with_context(|| format!("cannot read {what} {shown}"))?;
-    if !meta.is_file() {
-        bail!(
-            "{what} {shown} is {}, not a regular file; give a regular file",
-            kind(&meta)
-        );
-    }
-    if meta.len() > cap {
-        bail!(
-            "{what} {shown} has {} bytes, over the cap of {cap} bytes for this file",
-            meta.len()
-        );
-    }
-    let file = File::open(path).with_context(|| format!("cannot read {what} {shown}"))?;
-    // The path may have been swapped between the check and the open.
-    let meta = file
-        .metadata()
-        .with_context(|| format!("cannot read {what} {shown}"))?;
-    if !meta.is_file() {
-        bail!(
-            "{what} {shown} is {}, not a regular file; give a regular file",
-            kind(&meta)
-        );
-    }
-    let mut bytes = Vec::with_capacity(meta.len().min(cap) as usize);
-    file.take(cap + 1)
-        .read_to_end(&mut bytes)
-        .with_context(|| format!("cannot read {what} {shown}"))?;
-    if bytes.len() as u64 > cap {
-        bail!("{what} {shown} is over the cap of {cap} bytes for this file (it grew while read)");
-    }
-    String::from_utf8(bytes).map_err(|e| {
-        anyhow::anyhow!(
-            "{what} {shown} is not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        )
-    })
-}
+pub use fbilc_config::read::{kind, read_text, CONFIG_CAP};
 
 /// Errors unless `path` is absent or a regular file (not a symlink).
 pub fn check_write_target(path: &Path, what: &str) -> Result<()> {
@@ -110,12 +46,7 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// The folder a file path lives in (`.` for a bare name).
-pub fn parent_of(path: &Path) -> &Path {
-    path.parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."))
-}
+pub use fbilc_config::read::parent_of;
 
 /// Test hook: `FBILC_FAIL_BEFORE_RENAME=1` makes every atomic write stop
 /// after the temporary file is written and synced, as a crash would.

@@ -1,12 +1,11 @@
-//! The library behind the `fbilc` command line: experiment files, the
-//! between-trials rig workflow, `summary.json`, figures and the report.
-//! The binary (`src/main.rs`) and the Python binding (`crates/fbilc-py`) are
-//! thin faces over it; the numerics live in the `fbilc` crate.
+//! The `fbilc` command line's library: the between-trials rig workflow,
+//! figures, the report, output files and the terminal. The binary
+//! (`src/main.rs`) is a thin face over it; experiment files and
+//! `summary.json` are `fbilc-config`'s, the numerics the `fbilc` crate's.
 
 #[macro_use]
 pub mod out;
 pub mod bench;
-pub mod config;
 pub mod figures;
 pub mod fsio;
 pub mod loop_figures;
@@ -16,19 +15,5 @@ pub mod rig;
 pub mod signals;
 pub mod state;
 pub mod studies;
-pub mod summary;
-pub mod trialcsv;
 
-use anyhow::{Context, Result};
-
-/// Runs an experiment file as `fbilc run` does (learning, fits, tasks and
-/// its studies) and returns `summary.json`'s text, writing nothing.
-pub fn summary_json(path: &std::path::Path) -> Result<String> {
-    let loaded = config::ExperimentFile::load(path)?;
-    let res = fbilc::experiment::run_experiment(&loaded.experiment, &mut ())
-        .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
-    let study_results = studies::run(&loaded.experiment, &loaded.studies)
-        .with_context(|| format!("{}: a robustness study failed", loaded.origin))?;
-    let summary = summary::build(&loaded, &res, studies::summary(&study_results));
-    Ok(serde_json::to_string_pretty(&summary)?)
-}
+pub use fbilc_config::{config, summary, trialcsv};

@@ -5,8 +5,8 @@
 
 use anyhow::Result;
 use fbilc::experiment::{ControllerAnalysis, ControllerId, ExperimentResult};
-use fbilc::freq;
-use fbilc::model::DiscreteSs;
+use fbilc::plant::freq;
+use fbilc::plant::DiscreteSs;
 use std::path::Path;
 
 use crate::figures::{style_of, write_csv, write_svg, Figure};

@@ -11,9 +11,9 @@ use fbilc_cli::{
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use fbilc::closed_loop::ClosedLoop;
 use fbilc::experiment::{prepare, run_experiment, ExperimentResult};
-use fbilc::runner::TrialStats;
+use fbilc::ilc::TrialStats;
+use fbilc::plant::ClosedLoop;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -271,27 +271,31 @@ fn main() -> ExitCode {
 
 fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
     let (trials, runs, out) = (args.trials, args.runs, args.out.as_path());
+    // An override is checked before any work, so a bad one fails at once.
     if let Some(k) = trials {
-        loaded.experiment.trials = k;
+        let mut exp = loaded.experiment.clone().into_inner();
+        exp.trials = k;
+        loaded.experiment = exp.check().map_err(|e| match e {
+            fbilc::Error::Setting { source, .. } => config::at("--trials", *source),
+            other => config::at("--trials", other),
+        })?;
     }
     if let Some(r) = runs {
         anyhow::ensure!(r >= 1, "--runs must be at least 1");
         if let Some(n) = &mut loaded.studies.noise {
             n.runs = r;
-            n.check().map_err(|e| config::at("--runs (noise)", e))?;
         }
         if let Some(u) = &mut loaded.studies.uncertainty {
             u.runs = r;
-            u.check()
-                .map_err(|e| config::at("--runs (uncertainty)", e))?;
         }
     }
-    // An override is checked before any work, so a bad one fails at once.
-    if trials.is_some() {
-        loaded
-            .experiment
-            .check()
-            .map_err(|e| config::at("--trials", e))?;
+    if trials.is_some() || runs.is_some() {
+        loaded.studies = loaded
+            .studies
+            .clone()
+            .check(&loaded.experiment)
+            .map_err(|e| config::experiment_error(e, &loaded.task_names))
+            .context("with the command line's --trials and --runs")?;
     }
     let exp = &loaded.experiment;
     say!("fbilc: {}", loaded.name);
@@ -305,12 +309,12 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         exp.pid.ki,
         exp.pid.kd
     );
-    let mut all_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
+    let mut all_records: Vec<(usize, fbilc::plant::TrialRecord)> = Vec::new();
     let shown = figures::input_trials(exp.trials);
-    let mut input_records: Vec<(usize, fbilc::closed_loop::TrialRecord)> = Vec::new();
+    let mut input_records: Vec<(usize, fbilc::plant::TrialRecord)> = Vec::new();
     let mut errors = figures::ErrorMap::new();
     let unit = loaded.units.output.clone();
-    let mut progress = |s: &TrialStats, r: &fbilc::closed_loop::TrialRecord| {
+    let mut progress = |s: &TrialStats, r: &fbilc::plant::TrialRecord| {
         say!(
             "  trial {:>3}: RMSE = {:.6e} {unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
             s.trial,
@@ -330,13 +334,12 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     print_analysis(&res, &loaded.units);
     print_limits(&loaded.experiment, &res);
-    let study_results = studies::run(exp, &loaded.studies)
-        .with_context(|| format!("{}: a robustness study failed", loaded.origin))?;
+    let study_results = studies::run(&loaded)?;
     studies::print(&study_results);
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     let units = &loaded.units;
-    let records: Vec<(usize, &fbilc::closed_loop::TrialRecord)> = if args.all_trials {
+    let records: Vec<(usize, &fbilc::plant::TrialRecord)> = if args.all_trials {
         all_records.iter().map(|(k, r)| (*k, r)).collect()
     } else {
         let last = res.solution.stats.len() - 1;
@@ -346,7 +349,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
         }
         v
     };
-    let limited = exp.actual.actuator().is_some();
+    let limited = exp.actuator.is_some();
     // Every output file is independent of the others: the writers run in
     // parallel (each file is still written atomically), and the figures are
     // collected in this order.
@@ -409,7 +412,7 @@ fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
             figures::unnumber(out, f)?;
         }
     }
-    let summary = summary::build(&loaded, &res, studies::summary(&study_results));
+    let summary = summary::build(&loaded, &res, summary::studies::summary(&study_results));
     let json = serde_json::to_string_pretty(&summary)?;
     fsio::atomic_write(
         &out.join("summary.json"),
@@ -436,7 +439,7 @@ fn fbilc_fingerprint(loaded: &Loaded) -> String {
 
 /// The drive's limits and what learning did with them, when there are any.
 fn print_limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
-    let Some(a) = exp.actual.actuator() else {
+    let Some(a) = exp.actuator.as_ref() else {
         return;
     };
     let st = &res.solution.stats;

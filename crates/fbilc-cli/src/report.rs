@@ -2,12 +2,12 @@
 //! figures, the paper-vs-this-run table and the task table.
 
 use fbilc::experiment::{ControllerId, ExperimentResult};
-use fbilc::model::dc_motor;
+use fbilc::plant::dc_motor;
 use std::fmt::Write;
 
 use crate::config::Loaded;
 use crate::figures::Figure;
-use crate::studies::StudyResults;
+use fbilc::robust::StudyResults;
 
 /// What the paper reports for Section 5.2, quoted for comparison.
 pub mod paper {
@@ -601,16 +601,21 @@ fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
         );
     }
     h.push_str("</table>\n");
-    let mut warnings: Vec<&String> = r.warnings.iter().chain(&res.transfer_warnings).collect();
+    let mut warnings: Vec<String> = r
+        .warnings
+        .iter()
+        .chain(&res.transfer_warnings)
+        .map(crate::summary::warning_text)
+        .collect();
     if let Some(Ok(f)) = &res.feedforward {
-        warnings.extend(&f.warnings);
+        warnings.extend(f.warnings.iter().map(|w| w.to_string()));
     }
     if warnings.is_empty() {
         h.push_str("<p>No warnings.</p>\n");
     } else {
         h.push_str("<p><b>Warnings</b></p><ul class=\"warn\">\n");
         for w in warnings {
-            let _ = writeln!(h, "<li>{}</li>", esc(w));
+            let _ = writeln!(h, "<li>{}</li>", esc(&w));
         }
         h.push_str("</ul>\n");
     }
@@ -806,8 +811,13 @@ pub fn render(
                 row(&mut h, &[k, v]);
             }
             h.push_str("</table>\n");
-            for w in f.warnings.iter().chain(&res.transfer_warnings) {
-                let _ = writeln!(h, "<p><b>warning:</b> {}</p>", esc(w));
+            let texts = f.warnings.iter().map(|w| w.to_string()).chain(
+                res.transfer_warnings
+                    .iter()
+                    .map(crate::summary::warning_text),
+            );
+            for w in texts {
+                let _ = writeln!(h, "<p><b>warning:</b> {}</p>", esc(&w));
             }
         }
         (Some(Err(e)), _) => {

@@ -12,11 +12,11 @@
 //! the new pair. `status` says which.
 
 use anyhow::{bail, Context, Result};
-use fbilc::closed_loop::{rms, ClosedLoop, TrialRecord};
-use fbilc::constrained::{fit_pid_constrained, FitConstraints, FitOptions};
 use fbilc::experiment::LearnedPids;
 use fbilc::fit::{analyse_fit, fit_pid};
-use fbilc::learn::{build_learner, Learner, NoilcLearner};
+use fbilc::fit::{fit_pid_constrained, FitConstraints, FitOptions};
+use fbilc::ilc::{Learner, NoilcLearner};
+use fbilc::plant::{rms, TrialRecord};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -62,14 +62,11 @@ fn loaded_from(state: &State, dir: &Path) -> Result<Loaded> {
     Ok(loaded)
 }
 
-fn learner_for(loaded: &Loaded, y_d: &[f64]) -> Result<NoilcLearner> {
-    let exp = &loaded.experiment;
-    let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
-    nominal.require_stable()?;
-    Ok(
-        build_learner(exp.backend, &nominal, y_d, &exp.weights, exp.memory_budget)?
-            .with_constraints(exp.constraints, &nominal, y_d, exp.memory_budget)?,
-    )
+/// The state's learner: the one the stored experiment builds
+/// ([`fbilc::experiment::CheckedExperiment::learner`]); `loaded_from` checked
+/// that the state's reference is the experiment's.
+fn learner_for(loaded: &Loaded) -> Result<NoilcLearner> {
+    Ok(loaded.experiment.learner()?)
 }
 
 /// The saturated fraction of a logged applied input `u(0..N)` over
@@ -86,9 +83,9 @@ fn logged_saturation(
     ts: f64,
 ) -> Result<f64> {
     let n = u.len() - 1;
-    let Some(a) = loaded.experiment.nominal.actuator() else {
+    let Some(a) = loaded.experiment.actuator.as_ref() else {
         let clipped = (0..n)
-            .filter(|&t| fbilc::closed_loop::clipped(commanded[t], u[t]))
+            .filter(|&t| fbilc::plant::clipped(commanded[t], u[t]))
             .count();
         return Ok(clipped as f64 / n as f64);
     };
@@ -175,7 +172,7 @@ pub fn init(config: &Path, dir: &Path, force: bool) -> Result<()> {
     let exp = &loaded.experiment;
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
-    learner_for(&loaded, &y_d).with_context(|| format!("{origin}: cannot build the learner"))?;
+    learner_for(&loaded).with_context(|| format!("{origin}: cannot build the learner"))?;
     if std::fs::symlink_metadata(dir).is_err() {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create state folder {}", dir.display()))?;
@@ -361,7 +358,7 @@ pub fn learn(
         None => None,
     };
     let e = rec.e;
-    let learner = learner_for(&loaded, &state.y_d)?;
+    let learner = learner_for(&loaded)?;
     let next = learner.update_trial(&u_applied, &e)?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
     let cost = learner.cost(
@@ -487,13 +484,13 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
     let state = State::load(dir)?;
     check_config(&state, config)?;
     let loaded = loaded_from(&state, dir)?;
-    let learner = learner_for(&loaded, &state.y_d)?;
+    let learner = learner_for(&loaded)?;
     let backend = learner.backend_name();
-    let nominal = fbilc::closed_loop::ClosedLoop::new(
-        loaded.experiment.nominal.clone(),
-        loaded.experiment.pid,
+    let (beta, _) = fbilc::ilc::convergence::convergence_factor(
+        loaded.experiment.nominal_loop(),
+        &state.y_d,
+        &learner,
     )?;
-    let (beta, _) = fbilc::experiment::convergence_factor(&nominal, &state.y_d, &learner)?;
     let (agreement, ff_file) = feedforward_agreement(&state);
     let rmse: Vec<f64> = state.history.iter().map(|h| h.rmse).collect();
     let out = StatusJson {
@@ -618,11 +615,10 @@ fn fit_pid_json(
     let learned = match loaded {
         Some(l) => {
             let exp = &l.experiment;
-            let y_d = exp.reference.sample(exp.nominal.ts())?;
             Some(fbilc::experiment::learn_pids(
                 exp,
                 &fbilc::experiment::LearnedTrial {
-                    y_d: &y_d,
+                    y_d: exp.y_d(),
                     u,
                     e,
                     u_ff,
@@ -657,7 +653,12 @@ fn fit_pid_json(
             .map(|p| {
                 p.fit_warnings
                     .into_iter()
-                    .map(|(id, w)| (id.key(), w))
+                    .map(|(id, w)| {
+                        (
+                            id.key(),
+                            w.iter().map(crate::summary::warning_text).collect(),
+                        )
+                    })
                     .collect()
             })
             .unwrap_or_default(),
@@ -694,7 +695,7 @@ pub fn fit_pid_cmd(
                 l.experiment.actual.check_same_ts(ts)?;
             }
             // A logged trial of a rig: at most 10^8 samples.
-            let cap = trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
+            let cap = trialcsv::byte_cap(fbilc::error::MAX_SAMPLES);
             let text = fsio::read_text(t, "trial file", cap)?;
             let table = trialcsv::parse(&text, &origin, &["e", "u"], &["t", "u_ff"], None)?;
             if table.get("t").is_some() {
@@ -716,7 +717,9 @@ pub fn fit_pid_cmd(
     let plant = loaded.as_ref().map(|l| l.experiment.actual.clone());
     let initial = loaded
         .as_ref()
-        .map_or(fbilc::pid::PidGains::paper_initial(), |l| l.experiment.pid);
+        .map_or(fbilc::plant::PidGains::paper_initial(), |l| {
+            l.experiment.pid
+        });
     let stored_constrained = loaded
         .as_ref()
         .is_some_and(|l| l.experiment.fit.constrained.is_some());
@@ -861,14 +864,14 @@ pub fn feedforward_cmd(
         .as_ref()
         .expect("a fitted F gives a 2-DOF controller");
     let origin = reference.display().to_string();
-    let cap = trialcsv::byte_cap(fbilc::learn::MAX_SAMPLES);
+    let cap = trialcsv::byte_cap(fbilc::error::MAX_SAMPLES);
     let text = fsio::read_text(reference, "reference file", cap)?;
     let table = trialcsv::parse(
         &text,
         &origin,
         &["y_d"],
         &["t"],
-        Some(fbilc::learn::MAX_SAMPLES + 1),
+        Some(fbilc::error::MAX_SAMPLES + 1),
     )?;
     if table.get("t").is_some() {
         table.check_time(state.ts, &origin)?;
@@ -893,14 +896,16 @@ pub fn feedforward_cmd(
         &crate::state::short(&state.checksums.all),
         &loaded.units,
     )?;
-    let mut warnings = fit.warnings.clone();
+    // F's own warnings, then the recommendation's about F and the 2-DOF
+    // controller (selected by kind, not by wording).
+    let mut warnings: Vec<String> = fit.warnings.iter().map(|w| w.to_string()).collect();
     warnings.extend(
         learned
             .recommended
             .warnings
             .iter()
-            .filter(|w| w.contains("2-DOF") || w.contains("feedforward"))
-            .cloned(),
+            .filter(|w| w.topic() == fbilc::experiment::Topic::Feedforward)
+            .map(crate::summary::warning_text),
     );
     if json {
         let out = FeedforwardCmdJson {

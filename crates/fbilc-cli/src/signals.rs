@@ -3,7 +3,7 @@
 //! (the learned feedforward, in the format of the rig's `next_u_ff.csv`).
 
 use anyhow::Result;
-use fbilc::closed_loop::TrialRecord;
+use fbilc::plant::TrialRecord;
 use std::fmt::Write;
 use std::path::Path;
 

@@ -281,7 +281,7 @@ fn shortened_reproduce_runs_the_requested_trials() {
     let out = fbilc(&["reproduce", "--trials", "3", "--out", d]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
-        stderr(&out).contains("invalid trial: the run has trials 0..=3, got 10"),
+        stderr(&out).contains("step_disturbance.trial: the run has trials 0..=3, got 10"),
         "{}",
         stderr(&out)
     );
@@ -415,7 +415,7 @@ fn bad_experiment_files_are_clear_errors() {
         ),
         (
             paper_config().replace("u0 = 0.0", "u0 = [1.0, 2.0]"),
-            "learning.u0: expected 1000 values",
+            "learning.u0: initial feedforward u_0: expected 1000 entries, found 2",
         ),
         (
             paper_config().replace("kind = \"abs_sine\"", "kind = \"square\""),

@@ -108,12 +108,12 @@ fn learned_feedforward_on_new_references(
             .map(|x| x.as_f64().unwrap())
             .collect()
     };
-    let f = fbilc::feedforward::LearnedFeedforward {
-        structure: fbilc::feedforward::Structure::Fir {
+    let f = fbilc::fit::feedforward::LearnedFeedforward {
+        structure: fbilc::fit::feedforward::Structure::Fir {
             past: 0,
             preview: 0,
         },
-        data: fbilc::feedforward::FitData::Measured,
+        data: fbilc::fit::feedforward::FitData::Measured,
         ts: 0.01,
         a: nums(&coef["a"]),
         b: nums(&coef["b"]),
@@ -603,13 +603,11 @@ fn rig_with_actuator_limits() {
     let state = work.path().join("state");
     let out = fbilc(&["init", "--config", s(&config), "--state", s(&state)]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let limits = fbilc::actuator::Actuator::new(-3.6, 3.6).unwrap();
+    let limits = fbilc::plant::Actuator::new(-3.6, 3.6).unwrap();
     let y_d = reference::paper_known_task().sample(0.01).unwrap();
-    let drive = ClosedLoop::new(
-        dc_motor::printed_5_3().with_actuator(Some(limits)).unwrap(),
-        PidGains::paper_initial(),
-    )
-    .unwrap();
+    let drive = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
+        .and_then(|l| l.with_actuator(Some(limits)))
+        .unwrap();
     let next = work.path().join("next.csv");
     let mut u_ff = vec![0.0; 1000];
     for k in 0..3 {

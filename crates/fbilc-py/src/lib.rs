@@ -7,13 +7,13 @@
 //! layer (`python/fbilc/__init__.py`) adds python-control-style names and
 //! duck typing.
 
-use fbilc::closed_loop::{rms, ClosedLoop, Disturbances, TrialRecord};
-use fbilc::learn::{build_learner, Backend, Learner, NoilcLearner};
-use fbilc::model::{ContinuousSs, DiscreteSs};
-use fbilc::noilc::NoilcWeights;
-use fbilc::pid::{Pid as RustPid, PidGains};
-use fbilc::runner::{run_ilc as rust_run_ilc, SimulatedPlant, TrialPlant};
-use fbilc::weights::Weight;
+use fbilc::ilc::NoilcWeights;
+use fbilc::ilc::Weight;
+use fbilc::ilc::{build_learner, Backend, Learner, NoilcLearner};
+use fbilc::ilc::{run_ilc as rust_run_ilc, SimulatedPlant, TrialPlant};
+use fbilc::plant::{rms, ClosedLoop, Disturbances, TrialRecord};
+use fbilc::plant::{ContinuousSs, DiscreteSs};
+use fbilc::plant::{Pid as RustPid, PidGains};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, ToPyArray};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
@@ -168,7 +168,7 @@ impl StateSpace {
 
     /// Eigenvalues of `A`, decreasing modulus (the poles).
     fn poles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<numpy::Complex64>>> {
-        let ev = ok(fbilc::model::eigenvalues(self.parts().0))?;
+        let ev = ok(fbilc::plant::eigenvalues(self.parts().0))?;
         let v: Vec<numpy::Complex64> = ev
             .iter()
             .map(|z| numpy::Complex64::new(z.re, z.im))
@@ -396,7 +396,7 @@ impl PyClosedLoop {
         anti_windup: &str,
         tracking_time: Option<f64>,
     ) -> PyResult<Self> {
-        use fbilc::actuator::{Actuator, AntiWindup};
+        use fbilc::plant::{Actuator, AntiWindup};
         let p = plant.discrete("ClosedLoop")?;
         ok(p.check_same_ts(pid.ts))?;
         let aw = match (anti_windup, tracking_time) {
@@ -434,10 +434,7 @@ impl PyClosedLoop {
             }
         };
         Ok(PyClosedLoop {
-            cl: ok(ClosedLoop::new(
-                ok(p.clone().with_actuator(actuator))?,
-                pid.gains,
-            ))?,
+            cl: ok(ClosedLoop::new(p.clone(), pid.gains).and_then(|cl| cl.with_actuator(actuator)))?,
         })
     }
     /// Closed-loop poles, roots of (4.4), decreasing modulus.
@@ -457,7 +454,10 @@ impl PyClosedLoop {
     /// convention of `control.stability_margins` (inf without a crossover,
     /// nan frequencies; `sm = 1 / Ms`).
     fn margins(&self) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
-        let m = ok(fbilc::freq::margins(self.cl.plant(), self.cl.gains()))?;
+        let m = ok(fbilc::plant::freq::margins(
+            self.cl.plant(),
+            self.cl.gains(),
+        ))?;
         Ok((
             m.gain_margin.unwrap_or(f64::INFINITY),
             m.phase_margin_deg.unwrap_or(f64::INFINITY),
@@ -534,8 +534,14 @@ impl Noilc {
         constraints: &str,
     ) -> PyResult<Self> {
         let constraints = match constraints {
-            "none" => fbilc::constrained_ilc::Constraints::None,
-            "exact" => fbilc::constrained_ilc::Constraints::Exact,
+            "none" => fbilc::ilc::Constraints::None,
+            "exact" if r#loop.cl.actuator().is_none() => {
+                return Err(PyValueError::new_err(
+                    "constraints: \"exact\" keeps the drive's limits, and this loop has none: \
+                     build it with ClosedLoop(plant, pid, u_min=..., u_max=...)",
+                ))
+            }
+            "exact" => fbilc::ilc::Constraints::Exact,
             other => {
                 return Err(PyValueError::new_err(format!(
                     "constraints: expected \"none\" or \"exact\", got \"{other}\""
@@ -615,10 +621,10 @@ impl Noilc {
         Ok(ok(self.learner.update_trial(u, e))?.to_pyarray(py))
     }
     /// The convergence factor beta of (4.6)/(4.27), on either backend and at
-    /// any N (counted, fbilc::inertia); for a non-scalar R the dense
+    /// any N (counted, fbilc::ilc::convergence); for a non-scalar R the dense
     /// `||M^-1 R||` (dense backend only).
     fn beta(&self) -> PyResult<f64> {
-        let (beta, notes) = ok(fbilc::experiment::convergence_factor(
+        let (beta, notes) = ok(fbilc::ilc::convergence::convergence_factor(
             &self.cl,
             &self.y_d,
             &self.learner,
@@ -704,7 +710,7 @@ fn _run_ilc<'py>(
         Some(u) => slice(u, "u0")?.to_vec(),
         None => vec![0.0; n],
     };
-    ok(fbilc::learn::check_trials(trials))?;
+    ok(fbilc::error::check_trials(trials))?;
     let sol = if let Ok(cl) = plant.cast::<PyClosedLoop>() {
         let mut rig = ok(SimulatedPlant::new(
             cl.get().cl.clone(),
@@ -736,9 +742,8 @@ fn _run_ilc<'py>(
         ));
     };
     let d = PyDict::new(py);
-    let col = |f: fn(&fbilc::runner::TrialStats) -> f64| -> Vec<f64> {
-        sol.stats.iter().map(f).collect()
-    };
+    let col =
+        |f: fn(&fbilc::ilc::TrialStats) -> f64| -> Vec<f64> { sol.stats.iter().map(f).collect() };
     d.set_item("rmse", col(|s| s.rmse).to_pyarray(py))?;
     d.set_item("rmse_true", col(|s| s.rmse_true).to_pyarray(py))?;
     d.set_item("uff_norm", col(|s| s.uff_norm).to_pyarray(py))?;
@@ -800,18 +805,18 @@ fn fit_pid_constrained<'py>(
     phase_margin_min_deg: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = plant.discrete("fit_pid_constrained")?;
-    let c = fbilc::constrained::FitConstraints {
+    let c = fbilc::fit::FitConstraints {
         rho_max,
         gain_margin_min,
         phase_margin_min_deg,
     };
-    let f = ok(fbilc::constrained::fit_pid_constrained(
+    let f = ok(fbilc::fit::fit_pid_constrained(
         p,
         slice(&u, "u")?,
         slice(&e, "e")?,
         initial.gains,
         &c,
-        &fbilc::constrained::FitOptions::default(),
+        &fbilc::fit::FitOptions::default(),
     ))?;
     let d = gains_dict(py, f.pid.gains)?;
     d.set_item("max_pole_radius", f.pid.max_pole_radius)?;
@@ -819,10 +824,10 @@ fn fit_pid_constrained<'py>(
     Ok(d)
 }
 
-/// The learned feedforward `F` ([`fbilc::feedforward`]).
+/// The learned feedforward `F` ([`fbilc::fit::feedforward`]).
 #[pyclass(module = "fbilc", name = "Feedforward", frozen)]
 pub struct Feedforward {
-    ff: fbilc::feedforward::LearnedFeedforward,
+    ff: fbilc::fit::feedforward::LearnedFeedforward,
     warnings: Vec<String>,
 }
 
@@ -895,7 +900,7 @@ fn fit_feedforward(
     data: &str,
     rho_max: f64,
 ) -> PyResult<Feedforward> {
-    use fbilc::feedforward::{FeedforwardSettings, FitData, TrialData};
+    use fbilc::fit::feedforward::{FeedforwardSettings, FitData, TrialData};
     let data = match data {
         "measured" => FitData::Measured,
         "reference" => FitData::Reference,
@@ -905,7 +910,7 @@ fn fit_feedforward(
             )))
         }
     };
-    let f = ok(fbilc::feedforward::fit_feedforward(
+    let f = ok(fbilc::fit::feedforward::fit_feedforward(
         &TrialData {
             y_d: slice(&y_d, "y_d")?,
             y: slice(&y, "y")?,
@@ -922,14 +927,14 @@ fn fit_feedforward(
     ))?;
     Ok(Feedforward {
         ff: f.feedforward,
-        warnings: f.warnings,
+        warnings: f.warnings.iter().map(|w| w.to_string()).collect(),
     })
 }
 
 /// `summary.json` of `fbilc run PATH` as text (the Python layer parses it).
 #[pyfunction]
 fn _run_experiment_json(path: std::path::PathBuf) -> PyResult<String> {
-    fbilc_cli::summary_json(&path).map_err(|e| FbilcError::new_err(format!("{e:#}")))
+    fbilc_config::summary_json(&path).map_err(|e| FbilcError::new_err(format!("{e:#}")))
 }
 
 /// RMS of a signal (as the library computes RMSE).

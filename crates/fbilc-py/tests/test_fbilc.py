@@ -253,9 +253,9 @@ def test_a_limited_drive_and_constrained_learning():
     assert all(k is not None and k > 0 for k in sol["qp_iterations"][1:])
     assert np.all(sol["max_abs_u"][1:] <= 3.6 * (1 + 1e-9))
     assert np.all(sol["saturated_fraction"][1:] == 0.0)
-    with pytest.raises(ValueError, match="actuator.u_min: u_min = 1 is not below u_max = 0"):
+    with pytest.raises(ValueError, match="invalid u_min: u_min = 1 is not below u_max = 0"):
         fbilc.ClosedLoop(plant, pid, u_min=1.0, u_max=0.0)
     with pytest.raises(ValueError, match="tracking_time: required"):
         fbilc.ClosedLoop(plant, pid, u_min=-1.0, u_max=1.0, anti_windup="back_calculation")
-    with pytest.raises(ValueError, match="learning.constraints"):
+    with pytest.raises(ValueError, match="constraints: \"exact\" keeps the drive's limits, and this loop has none"):
         fbilc.Noilc(fbilc.ClosedLoop(plant, pid), y_d, constraints="exact")

@@ -1,8 +1,8 @@
 //! Kernel benchmarks (divan): the two NOILC backends' set-up and per-trial
 //! update, the Toeplitz Gram matrix, and one simulated trial, on the paper's
 //! motor loop. Run: `cargo bench -p fbilc --bench kernels`.
+use fbilc::ilc::RiccatiNoilc;
 use fbilc::prelude::*;
-use fbilc::riccati::RiccatiNoilc;
 
 fn main() {
     divan::main();
@@ -71,7 +71,7 @@ fn riccati_update(bencher: divan::Bencher, n: usize) {
 #[divan::bench(args = [1000, 2000])]
 fn toeplitz_gram(bencher: divan::Bencher, n: usize) {
     let h: Vec<f64> = (0..n).map(|i| 0.02 * 0.999f64.powi(i as i32)).collect();
-    bencher.bench(|| fbilc::noilc::toeplitz_gram(divan::black_box(&h), 1.0));
+    bencher.bench(|| fbilc::ilc::dense::toeplitz_gram(divan::black_box(&h), 1.0));
 }
 
 #[divan::bench(args = [1000, 100_000])]

@@ -3,8 +3,8 @@
 //!
 //! The limit is 70 % of the peak input of unconstrained learning's trial 1;
 //! the update is the one after trial 0.
-use fbilc::actuator::Actuator;
-use fbilc::constrained_ilc::ConstrainedNoilc;
+use fbilc::ilc::ConstrainedNoilc;
+use fbilc::plant::Actuator;
 use fbilc::prelude::*;
 use std::time::Instant;
 
@@ -31,10 +31,7 @@ fn main() -> fbilc::Result<()> {
         let next = free.update(&rec.u_ff[..n], rec.lifted_error())?;
         let peak = cl.simulate(&y_d, &next, &Disturbances::none())?.max_abs_u();
         let limits = Actuator::new(-0.7 * peak, 0.7 * peak)?;
-        let limited = ClosedLoop::new(
-            plant.with_actuator(Some(limits))?,
-            PidGains::paper_initial(),
-        )?;
+        let limited = cl.clone().with_actuator(Some(limits))?;
         let inner = build_learner(Backend::Auto, &limited, &y_d, &NoilcWeights::paper(), None)?;
         let l = ConstrainedNoilc::new(&limited, &y_d, inner)?;
         let t0 = Instant::now();

@@ -1,5 +1,5 @@
 //! Times the learned-feedforward fit at a long trial (issue 12 / 15).
-use fbilc::feedforward::{fit_feedforward, FeedforwardSettings, FitData, TrialData};
+use fbilc::fit::feedforward::{fit_feedforward, FeedforwardSettings, FitData, TrialData};
 use std::time::Instant;
 
 fn main() {

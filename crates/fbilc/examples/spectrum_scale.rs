@@ -1,10 +1,11 @@
-//! beta and cond(G_d) of the paper's loop by counting (fbilc::inertia) at
+//! beta and cond(G_d) of the paper's loop by counting (fbilc::ilc::convergence) at
 //! trial lengths up to 10^6, with time and sweeps:
 //! `cargo run --release --example spectrum_scale [N ...]`.
 
-use fbilc::closed_loop::ClosedLoop;
 use fbilc::experiment::paper_experiment;
-use fbilc::inertia::{LiftedSs, TOL};
+use fbilc::ilc::convergence::CountedLoop;
+use fbilc::linalg::inertia::TOL;
+use fbilc::plant::ClosedLoop;
 use std::time::Instant;
 
 fn main() {
@@ -26,7 +27,7 @@ fn main() {
     for n in ns {
         let y_d = vec![0.0; n + 1];
         let t = Instant::now();
-        let sys = LiftedSs::from_loop(&cl, &y_d).expect("lifted");
+        let sys = CountedLoop::from_loop(&cl, &y_d).expect("lifted");
         let sp = sys.spectrum(&exp.weights, TOL);
         let secs = t.elapsed().as_secs_f64();
         let (b, c) = (sp.beta.expect("beta"), sp.cond.expect("cond"));

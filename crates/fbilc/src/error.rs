@@ -46,6 +46,16 @@ pub enum Error {
         /// The bound, [`MAX_MAGNITUDE`].
         bound: f64,
     },
+    /// A setting inside a larger structure is invalid: `field` is its path
+    /// there, in the library's field names (`fit.compare[1]`, `tasks[0]`,
+    /// `actuator`), so that a face can name its own key for it.
+    #[error("{field}: {source}")]
+    Setting {
+        /// The field's path, e.g. `fit.compare[1]`.
+        field: String,
+        /// What is wrong with it.
+        source: Box<Error>,
+    },
     /// A parameter outside its valid range.
     #[error("invalid {name}: {reason}")]
     InvalidParameter {
@@ -201,19 +211,19 @@ pub enum Error {
         /// The best radius the search reached.
         best_radius: f64,
     },
-    /// An iterative eigenvalue solver stopped before its tolerance.
+    /// The eigenvalue count's bracket search stopped before its tolerance.
     #[error(
-        "{what}: Lanczos did not converge in {iterations} steps (largest Ritz value {value:e}, \
-         residual {bound:e})"
+        "{what}: the bracket search by eigenvalue counting did not reach its tolerance in \
+         {iterations} counts (midpoint {value:e}, bracket width {bound:e})"
     )]
     NotConverged {
         /// What was computed.
         what: &'static str,
-        /// Steps taken.
+        /// Counts (backward sweeps) spent.
         iterations: usize,
-        /// The last Ritz value.
+        /// The midpoint of the last bracket.
         value: f64,
-        /// Its residual bound.
+        /// The width of the last bracket.
         bound: f64,
     },
     /// A decomposition failed to converge.
@@ -237,6 +247,38 @@ pub enum Error {
         /// Its final dual residual.
         dual_residual: f64,
     },
+}
+
+impl Error {
+    /// This error as one about the setting `field` of a larger structure:
+    /// paths nest outward (`fit` around `compare[1]` gives `fit.compare[1]`).
+    pub fn in_field(self, field: impl Into<String>) -> Error {
+        let field = field.into();
+        match self {
+            Error::Setting {
+                field: inner,
+                source,
+            } => {
+                let sep = if inner.starts_with('[') { "" } else { "." };
+                Error::Setting {
+                    field: format!("{field}{sep}{inner}"),
+                    source,
+                }
+            }
+            other => Error::Setting {
+                field,
+                source: Box::new(other),
+            },
+        }
+    }
+
+    /// The error itself, without the field paths around it.
+    pub fn innermost(&self) -> &Error {
+        match self {
+            Error::Setting { source, .. } => source.innermost(),
+            other => other,
+        }
+    }
 }
 
 /// The largest magnitude accepted in any signal, model entry or weight.
@@ -291,6 +333,34 @@ pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<
             found: values.len(),
         })
     }
+}
+
+/// The most lifted samples fbilc accepts (a trial of 10^8 samples is over a
+/// day at 1 kHz; longer trials need a streaming formulation fbilc does not
+/// offer).
+pub const MAX_SAMPLES: usize = 100_000_000;
+
+/// The most learning trials a run accepts.
+pub const MAX_TRIALS: usize = 1_000_000;
+
+/// Errors unless `N <= MAX_SAMPLES`.
+pub fn check_samples(n: usize) -> Result<()> {
+    check_count(
+        "lifted samples N",
+        n,
+        MAX_SAMPLES,
+        "the signals of one trial alone would need gigabytes",
+    )
+}
+
+/// Errors unless `trials <= MAX_TRIALS`.
+pub fn check_trials(trials: usize) -> Result<()> {
+    check_count(
+        "trials",
+        trials,
+        MAX_TRIALS,
+        "each trial is a whole simulated run of the loop",
+    )
 }
 
 /// The shortest and the longest sample times accepted, seconds.

@@ -7,24 +7,26 @@
 //! equations cited by its numbers).
 //!
 //! ## Tour
-//! - [`model`]: continuous and discrete SISO state space, ZOH, the DC motor
-//!   of Section 5.1 in its two forms ([`model::dc_motor`]).
-//! - [`pid`]: the PID (2.2)/(2.5), per-sample and as a system.
-//! - [`actuator`]: input limits, rate limits and anti-windup of a real drive.
-//! - [`closed_loop`]: one trial of the loop of Fig. 1/2, closed-loop poles (4.4).
-//! - [`lifted`]: `y = G_d u_ff + d` (2.9)-(2.14).
-//! - [`weights`], [`noilc`]: the NOILC update (3.1)-(3.6) and `beta` (4.6)/(4.27);
-//!   [`riccati`]: the same update in linear time; [`learn`]: the [`learn::Learner`]
-//!   trait, the backend choice and the factory.
-//! - [`constrained_ilc`]: NOILC whose updates keep the actuator's limits (a QP).
-//! - [`runner`]: Algorithm 1 against an actual plant, with observers.
-//! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17); [`constrained`]: the
-//!   same fit under stability and margin constraints; [`freq`]: Bode data,
-//!   margins and the sensitivity peak.
-//! - [`reference`]: the known and varying tasks; [`experiment`]: the
-//!   Section 5.2 pipeline in one call.
+//! The modules are stages; each depends only on the ones above it
+//! (docs/architecture.md):
+//! - [`error`]: the one error type and the input checks every stage uses.
+//! - [`linalg`]: Toeplitz operators, extreme eigenvalues by counting, norms.
+//! - [`plant`]: continuous and discrete SISO state space, ZOH, the DC motor
+//!   of Section 5.1 in its two forms ([`plant::dc_motor`]), the PID
+//!   (2.2)/(2.5), the drive's limits and anti-windup, one trial of the loop
+//!   of Fig. 1/2 ([`plant::ClosedLoop`]), poles (4.4), margins and Bode data
+//!   ([`plant::freq`]), references ([`plant::reference`]).
+//! - [`ilc`]: the [`ilc::Learner`] trait; the lifted model (2.9)-(2.14); the
+//!   NOILC update (3.1)-(3.6) on dense matrices, in linear time (Riccati) and
+//!   under the drive's limits (a QP); the backend choice; Algorithm 1
+//!   ([`ilc::run_ilc`]); `beta` (4.6)/(4.27) at any trial length.
+//! - [`fit`]: Algorithm 2, the PID fit (3.10)-(3.17), the same fit under
+//!   stability and margin constraints, and the learned feedforward `F`.
+//! - [`baselines`]: Ziegler-Nichols, IFT / DL-IFT, PID-type ILC (Section 5.3).
+//! - [`experiment`]: the Section 5.2 pipeline in one call, the
+//!   recommendation policy, typed [`Warning`]s, controller identities.
 //! - [`robust`]: noise, step disturbance and model uncertainty (4.25)-(4.32),
-//!   with seeded, thread-count-independent Monte Carlo.
+//!   actuator saturation, with seeded, thread-count-independent Monte Carlo.
 //!
 //! ## Example
 //! ```
@@ -50,31 +52,17 @@
 //! sequential and gives the same bits on every thread count.
 #![warn(missing_docs)]
 
-pub mod actuator;
 pub mod baselines;
-pub mod closed_loop;
-pub mod constrained;
-pub mod constrained_ilc;
 pub mod error;
 pub mod experiment;
-pub mod feedforward;
 pub mod fit;
-pub mod freq;
-pub mod inertia;
-pub mod learn;
-pub mod lifted;
-pub mod model;
-pub mod noilc;
-pub mod pid;
-pub mod reference;
-pub mod riccati;
+pub mod ilc;
+pub mod linalg;
+pub mod plant;
 pub mod robust;
-pub mod runner;
-pub mod spectral;
-pub mod toeplitz;
-pub mod weights;
 
 pub use error::{Error, Result};
+pub use experiment::Warning;
 
 /// Complex numbers used for poles.
 pub use faer::c64;
@@ -85,15 +73,14 @@ pub use faer;
 
 /// The common imports.
 pub mod prelude {
-    pub use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
     pub use crate::experiment::{paper_experiment, run_experiment, Experiment, Task};
     pub use crate::fit;
-    pub use crate::learn::{build_learner, Backend, Learner, NoilcLearner};
-    pub use crate::lifted::LiftedSystem;
-    pub use crate::model::{dc_motor, ContinuousSs, DiscreteSs};
-    pub use crate::noilc::{DenseNoilc, NoilcWeights};
-    pub use crate::pid::{Pid, PidGains};
-    pub use crate::reference::{self, Shape, Trajectory};
-    pub use crate::runner::{run_ilc, Observer, SimulatedPlant, TrialPlant, TrialStats};
-    pub use crate::weights::Weight;
+    pub use crate::ilc::{
+        build_learner, run_ilc, Backend, DenseNoilc, Learner, LiftedSystem, NoilcLearner,
+        NoilcWeights, Observer, SimulatedPlant, TrialPlant, TrialStats, Weight,
+    };
+    pub use crate::plant::{
+        dc_motor, reference, ClosedLoop, ContinuousSs, DiscreteSs, Disturbances, Pid, PidGains,
+        Shape, Trajectory, TrialRecord,
+    };
 }

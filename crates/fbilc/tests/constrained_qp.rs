@@ -4,14 +4,14 @@
 //! unconstrained update when no limit binds, and its errors.
 #![allow(clippy::needless_range_loop)] // dense index algebra reads as the math
 
-use fbilc::actuator::{Actuator, AntiWindup};
-use fbilc::closed_loop::{ClosedLoop, Disturbances};
-use fbilc::constrained_ilc::{ConstrainedNoilc, Constraints};
-use fbilc::learn::{build_learner, Backend, Learner, NoilcLearner};
-use fbilc::model::{dc_motor, DiscreteSs};
-use fbilc::noilc::NoilcWeights;
-use fbilc::pid::PidGains;
-use fbilc::weights::Weight;
+use fbilc::ilc::NoilcWeights;
+use fbilc::ilc::Weight;
+use fbilc::ilc::{build_learner, Backend, Learner, NoilcLearner};
+use fbilc::ilc::{ConstrainedNoilc, Constraints};
+use fbilc::plant::PidGains;
+use fbilc::plant::{dc_motor, DiscreteSs};
+use fbilc::plant::{Actuator, AntiWindup};
+use fbilc::plant::{ClosedLoop, Disturbances};
 use proptest::prelude::*;
 
 fn parabola(duration: f64, ts: f64) -> Vec<f64> {
@@ -47,7 +47,7 @@ fn setup(
     let rec = linear
         .simulate(y_d, &vec![0.0; n], &Disturbances::none())
         .unwrap();
-    let limited = ClosedLoop::new(plant.with_actuator(Some(limits)).unwrap(), gains).unwrap();
+    let limited = linear.clone().with_actuator(Some(limits)).unwrap();
     let free = build_learner(Backend::Auto, &limited, y_d, weights, None).unwrap();
     let free2 = build_learner(Backend::Auto, &limited, y_d, weights, None).unwrap();
     let c = ConstrainedNoilc::new(&limited, y_d, free).unwrap();
@@ -95,7 +95,7 @@ fn constrained_update_equals_the_independent_qp() {
         // The learner's update is that solve (the limits bind here).
         let (next, report) = l.update_reported(&u0, &e0).unwrap();
         assert_eq!(next, sol.u_ff);
-        assert!(report.unwrap().iterations > 0);
+        assert!(report.qp.unwrap().iterations > 0);
         // And the predicted input keeps the limits.
         let u = l.predicted_input(&next).unwrap();
         let tol = 1e-7;
@@ -133,7 +133,7 @@ fn without_binding_limits_the_qp_is_the_unconstrained_update() {
     assert!(sol.upper.iter().chain(&sol.lower).all(|m| m.abs() < 1e-9));
     let (next, report) = l.update_reported(&u0, &e0).unwrap();
     assert_eq!(next, want);
-    assert_eq!(report.unwrap().iterations, 0);
+    assert_eq!(report.qp.unwrap().iterations, 0);
 }
 
 /// Dense `G_d` (window output `y(1..N)`) and `G_u` (input `u(0..N-1)`) of the
@@ -191,12 +191,14 @@ proptest! {
         let peak = cl.simulate(&y_d, &next, &Disturbances::none()).unwrap().max_abs_u();
         let step0 = rate.map_or(f64::INFINITY, |r| r * ts);
         let lim = limits(-frac * peak, frac * peak, rate);
-        let limited = ClosedLoop::new(plant.clone().with_actuator(Some(lim)).unwrap(), gains).unwrap();
+        let limited = ClosedLoop::new(plant.clone(), gains)
+            .and_then(|l| l.with_actuator(Some(lim)))
+            .unwrap();
         let l = match ConstrainedNoilc::new(&limited, &y_d, free) {
             Ok(l) => l,
             Err(e) => {
                 // Only the reachability check may refuse these limits.
-                prop_assert!(e.to_string().starts_with("invalid actuator.rate_max"), "{e}");
+                prop_assert!(e.to_string().starts_with("invalid rate_max"), "{e}");
                 return Ok(());
             }
         };
@@ -251,19 +253,18 @@ proptest! {
 }
 
 #[test]
-fn limits_the_reference_cannot_follow_are_refused_by_key() {
+fn limits_the_reference_cannot_follow_are_refused_by_name() {
     let y_d = parabola(10.0, 0.01);
     // At 0.05 per second the input cannot follow where the box could.
-    let plant = dc_motor::printed_5_3()
-        .with_actuator(Some(limits(-5.0, 5.0, Some(0.05))))
+    let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
+        .and_then(|l| l.with_actuator(Some(limits(-5.0, 5.0, Some(0.05)))))
         .unwrap();
-    let cl = ClosedLoop::new(plant, PidGains::paper_initial()).unwrap();
     let free = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None).unwrap();
     let err = ConstrainedNoilc::new(&cl, &y_d, free)
         .unwrap_err()
         .to_string();
     assert!(
-        err.starts_with("invalid actuator.rate_max: the reference's sample ")
+        err.starts_with("invalid rate_max: the reference's sample ")
             && err.contains("is out of reach: within the box the output could reach"),
         "{err}"
     );
@@ -276,7 +277,8 @@ fn limits_the_reference_cannot_follow_are_refused_by_key() {
         .to_string();
     assert_eq!(
         err,
-        "invalid learning.constraints: \"exact\" needs the actuator's limits ([actuator] u_min, u_max)"
+        "invalid constraints: Constraints::Exact keeps the drive's limits, and the loop has none \
+         (ClosedLoop::with_actuator)"
     );
 }
 
@@ -284,14 +286,12 @@ fn limits_the_reference_cannot_follow_are_refused_by_key() {
 /// constrained learner copes, and from trial 1 on the drive clips nothing.
 #[test]
 fn trial_zero_may_saturate_the_learner_copes() {
-    use fbilc::runner::{run_ilc, SimulatedPlant};
+    use fbilc::ilc::{run_ilc, SimulatedPlant};
     let y_d = parabola(10.0, 0.01);
     let lim = limits(-2.0, 2.0, None); // trial 0 asks for 2.44
-    let cl = ClosedLoop::new(
-        dc_motor::printed_5_3().with_actuator(Some(lim)).unwrap(),
-        PidGains::paper_initial(),
-    )
-    .unwrap();
+    let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
+        .and_then(|l| l.with_actuator(Some(lim)))
+        .unwrap();
     let learner = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None)
         .unwrap()
         .with_constraints(Constraints::Exact, &cl, &y_d, None)
@@ -312,15 +312,11 @@ fn trial_zero_may_saturate_the_learner_copes() {
 #[test]
 fn the_qp_must_fit_the_memory_budget() {
     let y_d = parabola(10.0, 0.01);
-    let cl = ClosedLoop::new(
-        dc_motor::printed_5_3()
-            .with_actuator(Some(limits(-3.6, 3.6, None)))
-            .unwrap(),
-        PidGains::paper_initial(),
-    )
-    .unwrap();
+    let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
+        .and_then(|l| l.with_actuator(Some(limits(-3.6, 3.6, None))))
+        .unwrap();
     let free = build_learner(Backend::Auto, &cl, &y_d, &NoilcWeights::paper(), None).unwrap();
-    assert_eq!(fbilc::constrained_ilc::qp_bytes(1000, 5), 9_216_000);
+    assert_eq!(fbilc::ilc::constrained::qp_bytes(1000, 5), 9_216_000);
     let err = free
         .with_constraints(Constraints::Exact, &cl, &y_d, Some(1 << 20))
         .unwrap_err()

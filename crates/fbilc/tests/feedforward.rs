@@ -1,10 +1,12 @@
 //! The learned feedforward F: recovery of a known inverse, the stability
 //! bound on any data, references of any length, and the paper's transfer.
 
-use fbilc::closed_loop::Disturbances;
 use fbilc::experiment::{learn_pids, paper_experiment, run_experiment, ControllerId, LearnedTrial};
-use fbilc::feedforward::{fit_feedforward, FeedforwardSettings, FitData, Structure, TrialData};
-use fbilc::runner::{run_ilc, SimulatedPlant};
+use fbilc::fit::feedforward::{
+    fit_feedforward, FeedforwardSettings, FeedforwardWarning, FitData, Structure, TrialData,
+};
+use fbilc::ilc::{run_ilc, SimulatedPlant};
+use fbilc::plant::Disturbances;
 use proptest::prelude::*;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -195,7 +197,7 @@ fn an_unstable_inverse_is_fitted_under_the_bound() {
     assert!(f
         .warnings
         .iter()
-        .any(|w| w.contains("fitted under that bound")));
+        .any(|w| matches!(w, FeedforwardWarning::PoleBound { .. })));
     // The search is a real minimum: no a on a fine grid of [-0.995, 0.995]
     // with its least-squares numerator does better.
     let cost = |a: f64| {
@@ -254,7 +256,7 @@ fn unidentifiable_structure_falls_back_with_a_warning() {
     assert!(f
         .warnings
         .iter()
-        .any(|w| w.contains("cannot be identified")));
+        .any(|w| matches!(w, FeedforwardWarning::Fallback { .. })));
 }
 
 #[test]
@@ -310,7 +312,7 @@ proptest! {
 /// ILC is reported, and DL-IFT's feedforward is run on the tasks.
 #[test]
 fn paper_two_dof_transfers_to_the_varying_tasks() {
-    let res = run_experiment(&paper_experiment(), &mut ()).unwrap();
+    let res = run_experiment(&paper_experiment().check().unwrap(), &mut ()).unwrap();
     let two = res.two_dof.as_ref().expect("a 2-DOF controller");
     assert!(two.feedforward.max_pole_radius < 0.995);
     for t in &res.tasks[1..] {
@@ -349,7 +351,9 @@ fn noisy_trial_never_silently_worse_than_the_pid_alone() {
     for (seed, std) in [(1u64, 0.001), (2, 0.05), (3, 0.2)] {
         let mut exp = paper_experiment();
         exp.fit = fbilc::experiment::FitSettings::recommended();
-        let (learner, _, actual) = fbilc::experiment::prepare(&exp).unwrap();
+        let exp = exp.check().unwrap();
+        let learner = exp.learner().unwrap();
+        let actual = exp.actual_loop().clone();
         let y_d = exp.reference.sample(0.01).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let normal = Normal::new(0.0, std).unwrap();
@@ -373,7 +377,10 @@ fn noisy_trial_never_silently_worse_than_the_pid_alone() {
         .unwrap();
         let r = &p.recommended;
         let two = p.two_dof.as_ref().unwrap();
-        let warned = r.warnings.iter().any(|w| w.contains("2-DOF"));
+        let warned = r
+            .warnings
+            .iter()
+            .any(|w| w.topic() == fbilc::experiment::Topic::Feedforward);
         eprintln!(
             "noise std {std}: F = {} from {:?} data; known task 2-DOF {:?} vs PID alone {:?}",
             two.feedforward.structure.describe(),
@@ -395,13 +402,13 @@ fn noisy_trial_never_silently_worse_than_the_pid_alone() {
 #[test]
 fn input_delay_plant_transfers_and_relearns() {
     let mut exp = paper_experiment();
-    let plant = fbilc::model::dc_motor::printed_5_3()
+    let plant = fbilc::plant::dc_motor::printed_5_3()
         .with_input_delay(2)
         .unwrap();
     exp.nominal = plant.clone();
     exp.actual = plant;
     exp.tasks.remove(0);
-    let res = run_experiment(&exp, &mut ()).unwrap();
+    let res = run_experiment(&exp.check().unwrap(), &mut ()).unwrap();
     assert_eq!(res.analysis.relative_degree, 3);
     let two = res.two_dof.as_ref().unwrap();
     assert!(

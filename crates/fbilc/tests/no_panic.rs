@@ -3,19 +3,19 @@
 //! magnitude bound 1e150) given to each, as a rig driver could.
 
 use fbilc::baselines::{ift_gradient, run_ift, run_pid_ilc, IftSettings, PidIlcSettings};
-use fbilc::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
-use fbilc::constrained::{best_tracking_pid, fit_pid_constrained, FitConstraints, FitOptions};
+use fbilc::fit::{best_tracking_pid, fit_pid_constrained, FitConstraints, FitOptions};
 use fbilc::fit::{fit_pid, learned_pid_literal};
-use fbilc::learn::{build_learner, Backend, Learner};
-use fbilc::lifted::LiftedSystem;
-use fbilc::model::{dc_motor, ContinuousSs, DiscreteSs};
-use fbilc::noilc::{DenseNoilc, NoilcWeights};
-use fbilc::pid::{Pid, PidGains};
-use fbilc::riccati::RiccatiNoilc;
+use fbilc::ilc::LiftedSystem;
+use fbilc::ilc::RiccatiNoilc;
+use fbilc::ilc::Weight;
+use fbilc::ilc::{build_learner, Backend, Learner};
+use fbilc::ilc::{run_ilc, SimulatedPlant, TrialPlant};
+use fbilc::ilc::{DenseNoilc, NoilcWeights};
+use fbilc::linalg::LowerToeplitz;
+use fbilc::plant::{dc_motor, ContinuousSs, DiscreteSs};
+use fbilc::plant::{ClosedLoop, Disturbances, TrialRecord};
+use fbilc::plant::{Pid, PidGains};
 use fbilc::robust::{Band, Lambda, UncertainPlant};
-use fbilc::runner::{run_ilc, SimulatedPlant, TrialPlant};
-use fbilc::toeplitz::LowerToeplitz;
-use fbilc::weights::Weight;
 use proptest::prelude::*;
 
 /// A value that is ordinary most of the time and hostile otherwise.
@@ -78,7 +78,7 @@ proptest! {
             let _ = ds.markov(10);
             let _ = ds.forced_response(&b);
             let _ = ClosedLoop::new(ds.clone(), PidGains::paper_initial()).and_then(|cl| cl.poles());
-            let _ = fbilc::freq::margins(&ds, PidGains::paper_initial());
+            let _ = fbilc::plant::freq::margins(&ds, PidGains::paper_initial());
             let _ = fbilc::baselines::ultimate_gain(&ds);
         }
     }
@@ -101,7 +101,7 @@ proptest! {
         let _ = SimulatedPlant::new(cl.clone(), y.clone());
         let _ = LiftedSystem::from_loop(&cl, &y);
         let _ = fit_pid(&u, &y, ts);
-        let _ = fbilc::freq::bode(&dc_motor::printed_5_3(), PidGains::paper_initial(), &u);
+        let _ = fbilc::plant::freq::bode(&dc_motor::printed_5_3(), PidGains::paper_initial(), &u);
     }
 
     #[test]
@@ -161,12 +161,12 @@ proptest! {
         let opts = FitOptions { ridge: rho, sample_weights: Some(u.clone()) };
         let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &c, &opts);
         let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &FitConstraints::default(), &FitOptions::default());
-        let r = best_tracking_pid(&plant, &y, PidGains::paper_initial(), &FitConstraints::default(), &[]);
+        let r = best_tracking_pid(&paper_loop(), &y, &FitConstraints::default(), &[]);
         if bad(&y) || y.len() < 2 { prop_assert!(r.is_err()); }
         let s = IftSettings { iterations: 1, gamma: rho, lambda: 0.0 };
-        let r = run_ift(&plant, PidGains::paper_initial(), &y, &s);
+        let r = run_ift(&paper_loop(), &y, &s);
         if bad(&y) || y.len() < 2 || !(rho.is_finite() && rho > 0.0) { prop_assert!(r.is_err()); }
-        let _ = ift_gradient(&plant, PidGains::paper_initial(), &y, rho);
+        let _ = ift_gradient(&paper_loop(), PidGains::paper_initial(), &y, rho);
         let p = PidIlcSettings { q: rho, r: 1.0, r_theta: None, trials: 1 };
         let _ = run_pid_ilc(&paper_loop(), &y, &p);
     }
@@ -189,8 +189,8 @@ proptest! {
         u in prop_oneof![vector(35), proptest::collection::vec(-10.0..10.0f64, 30)],
         e in prop_oneof![vector(35), proptest::collection::vec(-10.0..10.0f64, 30)],
     ) {
-        use fbilc::actuator::{Actuator, AntiWindup};
-        use fbilc::constrained_ilc::Constraints;
+        use fbilc::plant::{Actuator, AntiWindup};
+        use fbilc::ilc::Constraints;
         // Hostile limits are refused, never a panic.
         let get = |i: usize, d: f64| hostile.get(i).copied().unwrap_or(d);
         let a = Actuator {
@@ -199,13 +199,13 @@ proptest! {
             rate_max: hostile.get(2).copied(),
             anti_windup: AntiWindup::BackCalculation { tracking_time: get(3, 0.5) },
         };
-        let p = dc_motor::printed_5_3().with_actuator(Some(a));
+        let p = paper_loop().with_actuator(Some(a));
         if bad(&hostile[..hostile.len().min(4)]) { prop_assert!(p.is_err()); }
         let _ = a.at_limit(&u, 0.01, 1e-9);
         let _ = a.violation(&u, 0.01);
         // Sound limits with hostile signals.
         let a = Actuator { u_min: -u_max, u_max, rate_max: rate, anti_windup: AntiWindup::Clamping };
-        let cl = ClosedLoop::new(dc_motor::printed_5_3().with_actuator(Some(a)).unwrap(), PidGains::paper_initial()).unwrap();
+        let cl = paper_loop().with_actuator(Some(a)).unwrap();
         let rec = cl.simulate(&y_d(), &u, &Disturbances::none());
         if bad(&u) || u.len() != 30 { prop_assert!(rec.is_err()); }
         if let Ok(rec) = rec {
@@ -225,14 +225,14 @@ mod recommendation {
     use fbilc::experiment::{
         learn_pids, ControllerId, Experiment, FitSettings, LearnedTrial, Task,
     };
-    use fbilc::feedforward::FeedforwardSettings;
-    use fbilc::learn::Backend;
-    use fbilc::model::ContinuousSs;
-    use fbilc::noilc::NoilcWeights;
-    use fbilc::pid::PidGains;
-    use fbilc::reference::{Shape, Trajectory};
-    use fbilc::runner::{run_ilc, SimulatedPlant};
-    use fbilc::weights::Weight;
+    use fbilc::fit::feedforward::FeedforwardSettings;
+    use fbilc::ilc::Backend;
+    use fbilc::ilc::NoilcWeights;
+    use fbilc::ilc::Weight;
+    use fbilc::ilc::{run_ilc, SimulatedPlant};
+    use fbilc::plant::reference::{Shape, Trajectory};
+    use fbilc::plant::ContinuousSs;
+    use fbilc::plant::PidGains;
     use proptest::prelude::*;
 
     proptest! {
@@ -251,7 +251,7 @@ mod recommendation {
                 .c2d_zoh(0.02)
                 .unwrap();
             let pid = PidGains::new(kp, ki, 0.0);
-            let cl = fbilc::closed_loop::ClosedLoop::new(plant.clone(), pid).unwrap();
+            let cl = fbilc::plant::ClosedLoop::new(plant.clone(), pid).unwrap();
             prop_assume!(cl.max_pole_radius().unwrap() < 0.999);
             let reference = Trajectory::single(
                 3.0,
@@ -262,6 +262,7 @@ mod recommendation {
                 nominal: plant.clone(),
                 actual: plant,
                 pid,
+                actuator: None,
                 reference: reference.clone(),
                 weights: NoilcWeights { q: Weight::Scalar(1.0), r: Weight::Scalar(0.01), s: Weight::Scalar(0.0) },
                 trials: 8,
@@ -273,16 +274,17 @@ mod recommendation {
                 memory_budget: None,
                 feedforward: Some(FeedforwardSettings::default()),
                 relearn_tasks: false,
-                constraints: fbilc::constrained_ilc::Constraints::None,
+                constraints: fbilc::ilc::Constraints::None,
             };
             let y_d = reference.sample(0.02).unwrap();
-            let (learner, _, actual) = fbilc::experiment::prepare(&exp).unwrap();
-            let mut rig = SimulatedPlant::new(actual, y_d.clone()).unwrap();
+            let exp = exp.check().unwrap();
+            let learner = exp.learner().unwrap();
+            let mut rig = SimulatedPlant::new(exp.actual_loop().clone(), y_d.clone()).unwrap();
             let sol = run_ilc(&learner, &mut rig, vec![0.0; 150], exp.trials, &mut ()).unwrap();
             let trial = LearnedTrial { y_d: &y_d, u: &sol.last.u, e: &sol.last.e, u_ff: &sol.last.u_ff, ilc_final_rmse: sol.stats[8].rmse };
             let p = learn_pids(&exp, &trial).unwrap();
             let r = &p.recommended;
-            let said = |s: &str| r.warnings.iter().any(|w| w.contains(s));
+            let said = |s: &str| r.warnings.iter().any(|w| w.to_string().contains(s));
             prop_assert!(r.analysis.stable(), "{r:?}");
             let gm_ok = r.analysis.margins.gain_margin.is_none_or(|g| g.ln().abs() >= 2f64.ln() - 1e-9);
             let pm_ok = r.analysis.margins.phase_margin_deg.is_none_or(|p| p >= 30.0 - 1e-6);

@@ -1,9 +1,9 @@
 //! CSV and SVG of the robustness studies (Figures 7-9).
 
-use super::summary::structure_name;
-use super::StudyResults;
 use crate::config::Units;
+use crate::summary::studies::structure_name;
 use anyhow::Result;
+use fbilc::robust::StudyResults;
 use fbilc::robust::{Band, DisturbanceLocation};
 use std::path::Path;
 

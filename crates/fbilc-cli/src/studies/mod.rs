@@ -1,104 +1,85 @@
-//! The robustness studies (Figures 7-9): running them (here), their figures
-//! ([`figures`]) and their `summary.json` sections ([`summary`]).
+//! The robustness studies (Figures 7-9) on the terminal: their progress
+//! bars and printout, and their figures ([`figures`]). Running them is the
+//! library's ([`fbilc::robust::run_studies`]), their `summary.json`
+//! sections `fbilc-config`'s.
 
 mod figures;
-mod summary;
 
 pub use figures::figures;
-pub use summary::{summary, StudiesSummary};
 
 use anyhow::{Context, Result};
-use fbilc::experiment::Experiment;
-use fbilc::robust::{self, NoiseResult, SaturationResult, StepResult, UncertaintyRun};
+use fbilc::robust::{run_studies, Study, StudyProgress, StudyResults};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::HashMap;
 use std::io::IsTerminal;
+use std::sync::Mutex;
 
-use crate::config::Studies;
+use crate::config::Loaded;
 
-/// A progress bar in `multi` (on stderr when it is a terminal, silent
-/// otherwise).
-fn progress(multi: &MultiProgress, len: usize, what: &str) -> ProgressBar {
-    let pb = multi.add(ProgressBar::new(len as u64));
-    pb.set_style(
-        ProgressStyle::with_template("  {msg:<28} [{bar:30}] {pos}/{len} runs ({elapsed})")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    pb.set_message(what.to_string());
-    pb
+/// Progress bars for the Monte Carlo studies, stacked in one display (on
+/// stderr when it is a terminal, silent otherwise).
+struct Bars {
+    multi: MultiProgress,
+    bars: Mutex<HashMap<Study, ProgressBar>>,
 }
 
-pub struct StudyResults {
-    pub noise: Option<(robust::NoiseStudy, NoiseResult)>,
-    pub step: Option<(robust::StepStudy, StepResult)>,
-    pub uncertainty: Option<(robust::UncertaintyStudy, Vec<UncertaintyRun>)>,
-    pub saturation: Option<(robust::SaturationStudy, SaturationResult)>,
+impl Bars {
+    fn new() -> Self {
+        let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        });
+        Self {
+            multi,
+            bars: Mutex::new(HashMap::new()),
+        }
+    }
+
+    fn bar(&self, study: Study, total: usize) -> ProgressBar {
+        let mut bars = self.bars.lock().unwrap_or_else(|p| p.into_inner());
+        bars.entry(study)
+            .or_insert_with(|| {
+                let pb = self.multi.add(ProgressBar::new(total as u64));
+                pb.set_style(
+                    ProgressStyle::with_template(
+                        "  {msg:<28} [{bar:30}] {pos}/{len} runs ({elapsed})",
+                    )
+                    .expect("valid template")
+                    .progress_chars("=> "),
+                );
+                pb.set_message(match study {
+                    Study::Noise => "noise (Fig. 7)",
+                    Study::Uncertainty => "uncertainty (Fig. 9)",
+                    Study::Step => "step disturbance (Fig. 8)",
+                    Study::Saturation => "saturation",
+                });
+                pb
+            })
+            .clone()
+    }
 }
 
-pub fn run(exp: &Experiment, studies: &Studies) -> Result<StudyResults> {
-    // The studies are independent: they run side by side (each is parallel
-    // inside too), their bars stacked in one display, and their errors are
-    // reported in this order.
-    let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    });
-    let noise = || -> Result<_> {
-        match &studies.noise {
-            None => Ok(None),
-            Some(s) => {
-                let pb = progress(&multi, s.runs, "noise (Fig. 7)");
-                let r = robust::run_noise(exp, s, &|| pb.inc(1)).context("noise study")?;
-                pb.finish_and_clear();
-                Ok(Some((*s, r)))
-            }
+impl StudyProgress for Bars {
+    fn run_done(&self, study: Study, total: usize) {
+        self.bar(study, total).inc(1);
+    }
+
+    fn finished(&self, study: Study) {
+        let bars = self.bars.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(pb) = bars.get(&study) {
+            pb.finish_and_clear();
         }
-    };
-    let step = || -> Result<_> {
-        match &studies.step {
-            None => Ok(None),
-            Some(s) => Ok(Some((
-                *s,
-                robust::run_step(exp, s).context("step-disturbance study")?,
-            ))),
-        }
-    };
-    let uncertainty = || -> Result<_> {
-        match &studies.uncertainty {
-            None => Ok(None),
-            Some(s) => {
-                let pb = progress(&multi, s.runs * s.r_values.len(), "uncertainty (Fig. 9)");
-                let r =
-                    robust::run_uncertainty(exp, s, &|| pb.inc(1)).context("uncertainty study")?;
-                pb.finish_and_clear();
-                Ok(Some((s.clone(), r)))
-            }
-        }
-    };
-    let saturation = || -> Result<_> {
-        match &studies.saturation {
-            None => Ok(None),
-            Some(s) => Ok(Some((
-                *s,
-                robust::run_saturation(exp, s).context("saturation study")?,
-            ))),
-        }
-    };
-    // The saturation study first in its pair: its constrained case is the
-    // longest sequential run.
-    let ((noise, step), (saturation, uncertainty)) = rayon::join(
-        || rayon::join(noise, step),
-        || rayon::join(saturation, uncertainty),
-    );
-    Ok(StudyResults {
-        noise: noise?,
-        step: step?,
-        uncertainty: uncertainty?,
-        saturation: saturation?,
-    })
+    }
 }
 
+/// Runs the experiment's studies with progress bars; errors name the
+/// study's section.
+pub fn run(loaded: &Loaded) -> Result<StudyResults> {
+    run_studies(&loaded.experiment, &loaded.studies, &Bars::new())
+        .map_err(|e| crate::config::experiment_error(e, &loaded.task_names))
+        .with_context(|| format!("{}: a robustness study failed", loaded.origin))
+}
 pub fn print(res: &StudyResults) {
     if let Some((s, r)) = &res.noise {
         let b = r.band.clone();

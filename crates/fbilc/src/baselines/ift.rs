@@ -2,10 +2,9 @@
 
 use super::signals::*;
 use super::TuningResult;
-use crate::closed_loop::{rms, ClosedLoop, Disturbances};
 use crate::error::{Error, Result};
-use crate::model::DiscreteSs;
-use crate::pid::PidGains;
+use crate::plant::PidGains;
+use crate::plant::{rms, ClosedLoop, Disturbances};
 
 /// 2-DOF parameters `[kp, ki, kd, f_v, f_a]`.
 pub(super) type Rho = [f64; 5];
@@ -51,9 +50,9 @@ pub fn dl_ift_feedforward(ff: [f64; 2], ts: f64, r: &[f64]) -> Vec<f64> {
 }
 
 /// One run of the 2-DOF loop `u = F r + C (r - y)`: `(y, u)` over `t = 0..N`.
-pub(super) fn experiment(plant: &DiscreteSs, rho: &Rho, r: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-    let cl = ClosedLoop::new(plant.clone(), PidGains::new(rho[0], rho[1], rho[2]))?;
-    let rec = cl.simulate(r, &feedforward(rho, plant.ts(), r), &Disturbances::none())?;
+pub(super) fn experiment(base: &ClosedLoop, rho: &Rho, r: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+    let cl = base.with_gains(PidGains::new(rho[0], rho[1], rho[2]))?;
+    let rec = cl.simulate(r, &feedforward(rho, base.ts(), r), &Disturbances::none())?;
     if rec.diverged_at.is_some() {
         return Err(Error::Diverged {
             trial: 0,
@@ -145,13 +144,13 @@ pub(super) fn measured(
 
 /// The IFT estimate of `J`, `dJ/drho` and `R` for a PID, from two experiments.
 pub fn ift_gradient(
-    plant: &DiscreteSs,
+    base: &ClosedLoop,
     gains: PidGains,
     y_d: &[f64],
     lambda: f64,
 ) -> Result<IftGradient> {
     let rho: Rho = [gains.kp, gains.ki, gains.kd, 0.0, 0.0];
-    let ts = plant.ts();
+    let ts = base.ts();
     let (n_i, nc) = cr_parts(&rho, ts);
     if max_zero_modulus(&nc)? >= 1.0 {
         return Err(Error::InvalidParameter {
@@ -160,9 +159,9 @@ pub fn ift_gradient(
                 .into(),
         });
     }
-    let (y1, u1) = experiment(plant, &rho, y_d)?;
+    let (y1, u1) = experiment(base, &rho, y_d)?;
     let r2: Vec<f64> = y_d.iter().zip(&y1).map(|(r, y)| r - y).collect();
-    let (y2, u2) = experiment(plant, &rho, &r2)?;
+    let (y2, u2) = experiment(base, &rho, &r2)?;
     let dy: Vec<Vec<f64>> = (0..3).map(|i| filter(&n_i[i], &nc, &y2)).collect();
     let du: Vec<Vec<f64>> = (0..3).map(|i| filter(&n_i[i], &nc, &u2)).collect();
     Ok(measured(&y1, &u1, y_d, lambda, &dy, &du, 2))
@@ -170,12 +169,12 @@ pub fn ift_gradient(
 
 /// The same for the 2-DOF parameters `[kp, ki, kd, f_v, f_a]`, from three experiments.
 pub(super) fn dl_ift_gradient(
-    plant: &DiscreteSs,
+    base: &ClosedLoop,
     rho: &Rho,
     y_d: &[f64],
     lambda: f64,
 ) -> Result<IftGradient> {
-    let ts = plant.ts();
+    let ts = base.ts();
     let (n_i, nr) = cr_parts(rho, ts);
     if max_zero_modulus(&nr)? >= 1.0 {
         return Err(Error::InvalidParameter {
@@ -184,9 +183,9 @@ pub(super) fn dl_ift_gradient(
                 .into(),
         });
     }
-    let (y1, u1) = experiment(plant, rho, y_d)?;
-    let (y2, u2) = experiment(plant, rho, &y1)?;
-    let (y3, u3) = experiment(plant, rho, y_d)?;
+    let (y1, u1) = experiment(base, rho, y_d)?;
+    let (y2, u2) = experiment(base, rho, &y1)?;
+    let (y3, u3) = experiment(base, rho, y_d)?;
     let mut dy = Vec::with_capacity(5);
     let mut du = Vec::with_capacity(5);
     for (i, ni) in n_i.iter().enumerate() {
@@ -216,22 +215,23 @@ pub struct IftSettings {
     pub lambda: f64,
 }
 
-pub(super) fn admissible(plant: &DiscreteSs, rho: &Rho) -> bool {
-    let ok_loop = ClosedLoop::new(plant.clone(), PidGains::new(rho[0], rho[1], rho[2]))
+pub(super) fn admissible(base: &ClosedLoop, rho: &Rho) -> bool {
+    let ok_loop = base
+        .with_gains(PidGains::new(rho[0], rho[1], rho[2]))
         .and_then(|cl| cl.max_pole_radius())
         .is_ok_and(|r| r < 1.0);
-    let (_, nr) = cr_parts(rho, plant.ts());
+    let (_, nr) = cr_parts(rho, base.ts());
     ok_loop && max_zero_modulus(&nr).is_ok_and(|m| m < 1.0)
 }
 
 pub(super) fn tune(
-    plant: &DiscreteSs,
+    base: &ClosedLoop,
     initial: PidGains,
     y_d: &[f64],
     settings: &IftSettings,
     two_dof: bool,
 ) -> Result<TuningResult> {
-    ClosedLoop::new(plant.clone(), initial)?.require_stable()?;
+    base.with_gains(initial)?.require_stable()?;
     let mut rho: Rho = [initial.kp, initial.ki, initial.kd, 0.0, 0.0];
     let p = if two_dof { 5 } else { 3 };
     let mut out = TuningResult {
@@ -244,10 +244,10 @@ pub(super) fn tune(
     let mut used = 0;
     for it in 0..=settings.iterations {
         let g = if two_dof {
-            dl_ift_gradient(plant, &rho, y_d, settings.lambda)?
+            dl_ift_gradient(base, &rho, y_d, settings.lambda)?
         } else {
             ift_gradient(
-                plant,
+                base,
                 PidGains::new(rho[0], rho[1], rho[2]),
                 y_d,
                 settings.lambda,
@@ -268,7 +268,7 @@ pub(super) fn tune(
             for i in 0..p {
                 next[i] -= gamma * step[i];
             }
-            if admissible(plant, &next) {
+            if admissible(base, &next) {
                 rho = next;
                 accepted = true;
                 break;
@@ -292,7 +292,7 @@ pub const MAX_IFT_ITERATIONS: usize = 100_000;
 impl IftSettings {
     /// Checks the settings: `gamma` finite and `> 0`, `lambda` finite and
     /// `>= 0`, `iterations <= MAX_IFT_ITERATIONS`.
-    pub fn check(&self) -> Result<()> {
+    pub fn check(self) -> Result<Self> {
         if !(self.gamma.is_finite() && self.gamma > 0.0) {
             return Err(Error::InvalidParameter {
                 name: "gamma",
@@ -310,28 +310,20 @@ impl IftSettings {
             self.iterations,
             MAX_IFT_ITERATIONS,
             "each iteration runs two or three plant experiments",
-        )
+        )?;
+        Ok(self)
     }
 }
 
-/// Iterative feedback tuning of the PID on the reference `y_d`.
-pub fn run_ift(
-    plant: &DiscreteSs,
-    initial: PidGains,
-    y_d: &[f64],
-    settings: &IftSettings,
-) -> Result<TuningResult> {
-    settings.check()?;
-    tune(plant, initial, y_d, settings, false)
+/// Iterative feedback tuning of the PID of `base` on the reference `y_d`:
+/// every experiment runs `base` (its plant and drive) with the current gains.
+pub fn run_ift(base: &ClosedLoop, y_d: &[f64], settings: &IftSettings) -> Result<TuningResult> {
+    let settings = settings.check()?;
+    tune(base, base.gains(), y_d, &settings, false)
 }
 
-/// 2-DOF IFT ("DL-IFT") of the PID and the feedforward together.
-pub fn run_dl_ift(
-    plant: &DiscreteSs,
-    initial: PidGains,
-    y_d: &[f64],
-    settings: &IftSettings,
-) -> Result<TuningResult> {
-    settings.check()?;
-    tune(plant, initial, y_d, settings, true)
+/// 2-DOF IFT ("DL-IFT") of the PID of `base` and the feedforward together.
+pub fn run_dl_ift(base: &ClosedLoop, y_d: &[f64], settings: &IftSettings) -> Result<TuningResult> {
+    let settings = settings.check()?;
+    tune(base, base.gains(), y_d, &settings, true)
 }

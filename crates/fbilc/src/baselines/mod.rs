@@ -53,7 +53,7 @@ pub use ift::{dl_ift_feedforward, ift_gradient, run_dl_ift, run_ift, IftGradient
 pub use pid_ilc::{run_pid_ilc, PidIlcSettings};
 pub use zn::{ultimate_gain, zn_gains, UltimateGain, ZnRule};
 
-use crate::pid::PidGains;
+use crate::plant::PidGains;
 
 /// The course of a tuning method, one entry per iteration (0 = initial).
 #[derive(Debug, Clone, PartialEq)]
@@ -74,12 +74,12 @@ pub struct TuningResult {
 mod tests {
     use super::ift::*;
     use super::*;
-    use crate::closed_loop::ClosedLoop;
     use crate::error::Error;
-    use crate::model::dc_motor;
-    use crate::model::DiscreteSs;
-    use crate::pid::PidGains;
-    use crate::reference;
+    use crate::plant::dc_motor;
+    use crate::plant::reference;
+    use crate::plant::ClosedLoop;
+    use crate::plant::DiscreteSs;
+    use crate::plant::PidGains;
     use approx::assert_relative_eq;
 
     /// Closed form: H(z) = 1 / (z (z - 0.5)) under P control has the
@@ -117,7 +117,7 @@ mod tests {
     }
 
     fn central_difference(
-        plant: &DiscreteSs,
+        plant: &ClosedLoop,
         g: PidGains,
         y_d: &[f64],
         lambda: f64,
@@ -136,7 +136,7 @@ mod tests {
     /// finite difference of J to 1e-6 relative.
     #[test]
     fn ift_gradient_equals_finite_differences() {
-        let plant = dc_motor::printed_5_3();
+        let plant = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
         let y_d = reference::paper_known_task().sample(0.01).unwrap();
         for lambda in [0.0, 1e-3] {
             let g = PidGains::paper_initial();
@@ -170,38 +170,34 @@ mod tests {
 
     #[test]
     fn ift_lowers_the_cost_and_counts_experiments() {
-        let plant = dc_motor::printed_5_3();
+        let plant = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
         let y_d = reference::paper_known_task().sample(0.01).unwrap();
         let s = IftSettings {
             iterations: 5,
             gamma: 1.0,
             lambda: 0.0,
         };
-        let ift = run_ift(&plant, PidGains::paper_initial(), &y_d, &s).unwrap();
+        let ift = run_ift(&plant, &y_d, &s).unwrap();
         assert_eq!(ift.experiments, vec![2, 4, 6, 8, 10, 12]);
         assert!(ift.cost[5] < ift.cost[0]);
-        let dl = run_dl_ift(&plant, PidGains::paper_initial(), &y_d, &s).unwrap();
+        let dl = run_dl_ift(&plant, &y_d, &s).unwrap();
         assert_eq!(dl.experiments[1], 6);
         assert!(dl.cost[5] < dl.cost[0]);
     }
 
     #[test]
     fn every_baseline_refuses_an_unstable_start() {
-        let plant = dc_motor::printed_5_3();
         let y_d = reference::paper_known_task().sample(0.01).unwrap();
         let bad = PidGains::new(-5.0, 0.0, 0.0);
+        let cl = ClosedLoop::new(dc_motor::printed_5_3(), bad).unwrap();
         let s = IftSettings {
             iterations: 2,
             gamma: 1.0,
             lambda: 0.0,
         };
-        for r in [
-            run_ift(&plant, bad, &y_d, &s),
-            run_dl_ift(&plant, bad, &y_d, &s),
-        ] {
+        for r in [run_ift(&cl, &y_d, &s), run_dl_ift(&cl, &y_d, &s)] {
             assert!(matches!(r, Err(Error::UnstableLoop { .. })), "{r:?}");
         }
-        let cl = ClosedLoop::new(plant, bad).unwrap();
         let r = run_pid_ilc(
             &cl,
             &y_d,

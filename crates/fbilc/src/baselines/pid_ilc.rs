@@ -2,9 +2,9 @@
 
 use super::signals::solve_small;
 use super::TuningResult;
-use crate::closed_loop::{ClosedLoop, Disturbances};
 use crate::error::{Error, Result};
-use crate::lifted::LiftedSystem;
+use crate::ilc::LiftedSystem;
+use crate::plant::{ClosedLoop, Disturbances};
 
 /// Settings of the PID-type ILC.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,8 +21,8 @@ pub struct PidIlcSettings {
 
 impl PidIlcSettings {
     /// Checks the settings: `q` finite and `> 0`, `r` and every `r_theta`
-    /// entry finite and `>= 0`, `trials` within [`crate::learn::MAX_TRIALS`].
-    pub fn check(&self) -> Result<()> {
+    /// entry finite and `>= 0`, `trials` within [`crate::error::MAX_TRIALS`].
+    pub fn check(self) -> Result<Self> {
         if !(self.q.is_finite() && self.q > 0.0) {
             return Err(Error::InvalidParameter {
                 name: "q",
@@ -43,7 +43,8 @@ impl PidIlcSettings {
                 });
             }
         }
-        crate::learn::check_trials(self.trials)
+        crate::error::check_trials(self.trials)?;
+        Ok(self)
     }
 }
 
@@ -53,7 +54,7 @@ pub fn run_pid_ilc(
     y_d: &[f64],
     settings: &PidIlcSettings,
 ) -> Result<TuningResult> {
-    settings.check()?;
+    let settings = &settings.check()?;
     loop_.require_stable()?;
     let lifted = LiftedSystem::from_loop(loop_, y_d)?;
     if lifted.relative_degree() != 1 {

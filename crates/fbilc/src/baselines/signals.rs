@@ -64,7 +64,7 @@ pub(super) fn max_zero_modulus(p: &[f64]) -> Result<f64> {
             0.0
         }
     });
-    Ok(crate::model::eigenvalues(&comp)?[0].norm())
+    Ok(crate::plant::eigenvalues(&comp)?[0].norm())
 }
 
 /// `(1 - q)^k`.

@@ -1,8 +1,8 @@
 //! Ziegler-Nichols from the ultimate gain of the discrete loop.
 
 use crate::error::{Error, Result};
-use crate::model::DiscreteSs;
-use crate::pid::PidGains;
+use crate::plant::DiscreteSs;
+use crate::plant::PidGains;
 use faer::{c64, Mat};
 
 /// The ultimate gain and period of a discrete plant under P control.
@@ -20,7 +20,7 @@ fn p_radius(plant: &DiscreteSs, k: f64) -> Result<(f64, c64)> {
     let (a, b, c) = (plant.a(), plant.b(), plant.c());
     let n = plant.order();
     let acl = Mat::from_fn(n, n, |i, j| a[(i, j)] - k * b[i] * c[j]);
-    let ev = crate::model::eigenvalues(&acl)?;
+    let ev = crate::plant::eigenvalues(&acl)?;
     Ok((ev[0].norm(), ev[0]))
 }
 

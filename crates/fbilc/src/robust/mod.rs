@@ -37,6 +37,7 @@ mod noise;
 mod saturation;
 mod stats;
 mod step;
+mod studies;
 mod uncertainty;
 
 pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
@@ -45,6 +46,7 @@ pub use saturation::{
 };
 pub use stats::Band;
 pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
+pub use studies::{run_studies, Studies, Study, StudyProgress, StudyResults};
 pub use uncertainty::{
     draw_lambda, robust_conditions, robust_conditions_counted, run_uncertainty, CausalFilter,
     Lambda, RobustConditions, UncertainPlant, UncertaintyRun, UncertaintyStructure,
@@ -52,9 +54,9 @@ pub use uncertainty::{
 };
 
 use crate::error::{Error, Result};
-use crate::learn::Learner;
-use crate::noilc::DenseNoilc;
-use crate::runner::TrialPlant;
+use crate::ilc::DenseNoilc;
+use crate::ilc::Learner;
+use crate::ilc::TrialPlant;
 use faer::Mat;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -68,7 +70,7 @@ pub const MAX_RUNS: usize = 100_000;
 /// lockstep: each trial's updates (3.5) for all runs are one product
 /// `G_d^T Q E` and one multi-RHS solve with `M`'s Cholesky factor, instead of
 /// a Toeplitz product and two triangular solves per run. The same numbers as
-/// [`crate::runner::run_ilc`] per run (to rounding; the RMSE and the true
+/// [`crate::ilc::run_ilc`] per run (to rounding; the RMSE and the true
 /// RMSE per trial are what is kept) and
 /// the same errors: a trial that leaves its bound or an update that is not
 /// finite is [`Error::Diverged`].
@@ -169,9 +171,9 @@ pub(crate) fn check_runs(runs: usize) -> Result<()> {
 mod tests {
     use super::*;
     use crate::experiment::{paper_experiment, run_experiment};
-    use crate::lifted::LiftedSystem;
-    use crate::noilc::{DenseNoilc, NoilcWeights};
-    use crate::weights::Weight;
+    use crate::ilc::LiftedSystem;
+    use crate::ilc::Weight;
+    use crate::ilc::{DenseNoilc, NoilcWeights};
     use approx::assert_relative_eq;
     use faer::{Mat, Side};
 
@@ -255,12 +257,12 @@ mod tests {
     /// (4.28) counted on the state-space loop equals the dense solve and SVD.
     #[test]
     fn condition_4_28_counted_equals_dense() {
-        use crate::closed_loop::ClosedLoop;
+        use crate::plant::ClosedLoop;
         let exp = paper_experiment();
         let y_d = exp.reference.sample(exp.nominal.ts()).unwrap();
         let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid).unwrap();
         let learner = DenseNoilc::from_loop(&cl, &y_d, NoilcWeights::paper()).unwrap();
-        let sys = crate::inertia::LiftedSs::from_loop(&cl, &y_d).unwrap();
+        let sys = crate::ilc::convergence::CountedLoop::from_loop(&cl, &y_d).unwrap();
         let lambda = draw_lambda(UncertaintyStructure::Causal, y_d.len() - 1, 0.67, 5, 0).unwrap();
         let dense = robust_conditions(&learner, 0.53, &lambda).unwrap();
         let counted = robust_conditions_counted(&learner, 0.53, &lambda, Some(&sys)).unwrap();
@@ -276,6 +278,9 @@ mod tests {
     fn zero_uncertainty_reproduces_the_core_run_exactly() {
         let mut exp = paper_experiment();
         exp.trials = 4;
+        exp.fit = crate::experiment::FitSettings::default();
+        exp.tasks.clear();
+        let exp = exp.check().unwrap();
         let core = run_experiment(&exp, &mut ()).unwrap();
         let study = UncertaintyStudy {
             lambda_norm: 0.0,
@@ -301,6 +306,7 @@ mod tests {
     fn monte_carlo_is_deterministic_for_any_thread_count() {
         let mut exp = paper_experiment();
         exp.trials = 3;
+        let exp = exp.check().unwrap();
         let study = NoiseStudy {
             std: 0.2,
             seed: 42,
@@ -327,7 +333,7 @@ mod tests {
 
     #[test]
     fn step_rejected_within_trial_and_recovered_after() {
-        let exp = paper_experiment();
+        let exp = paper_experiment().check().unwrap();
         let study = StepStudy {
             trial: 10,
             start_time: 3.0,

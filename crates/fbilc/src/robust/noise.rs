@@ -1,12 +1,11 @@
 //! Measurement noise on every trial (Fig. 7).
 
 use super::{check_runs, rng, Band};
-use crate::closed_loop::Disturbances;
 use crate::error::{Error, Result};
-use crate::experiment::{prepare, run_task, Experiment, TaskOutcome};
+use crate::experiment::{run_task, CheckedExperiment, ReferenceFeedforward, TaskOutcome};
 use crate::fit::{learned_pid_literal, LearnedPid};
-use crate::learn::NoilcLearner;
-use crate::runner::{run_ilc, IlcSolution, SimulatedPlant};
+use crate::ilc::{run_ilc, IlcSolution, NoilcLearner, SimulatedPlant};
+use crate::plant::Disturbances;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
@@ -43,14 +42,15 @@ pub struct NoiseStudy {
 
 impl NoiseStudy {
     /// Checks the settings: `std` finite and `>= 0`, `1 <= runs <= MAX_RUNS`.
-    pub fn check(&self) -> Result<()> {
+    pub fn check(self) -> Result<Self> {
         if !(self.std.is_finite() && self.std >= 0.0) {
             return Err(Error::InvalidParameter {
                 name: "std",
                 reason: format!("must be finite and >= 0, got {}", self.std),
             });
         }
-        check_runs(self.runs)
+        check_runs(self.runs)?;
+        Ok(self)
     }
 }
 
@@ -78,19 +78,19 @@ pub struct NoiseResult {
 /// The actual loop with the measurement noise of Monte Carlo run `run`
 /// (stream `(run << 32) | k` in trial `k`), as [`run_noise`] draws it.
 struct NoisyPlant {
-    loop_: crate::closed_loop::ClosedLoop,
+    loop_: crate::plant::ClosedLoop,
     y_d: Vec<f64>,
     std: f64,
     seed: u64,
     run: usize,
 }
 
-impl crate::runner::TrialPlant for NoisyPlant {
+impl crate::ilc::TrialPlant for NoisyPlant {
     fn n(&self) -> usize {
         self.y_d.len() - 1
     }
 
-    fn run_trial(&mut self, trial: usize, u_ff: &[f64]) -> Result<crate::closed_loop::TrialRecord> {
+    fn run_trial(&mut self, trial: usize, u_ff: &[f64]) -> Result<crate::plant::TrialRecord> {
         let noise = gaussian_noise(
             self.std,
             self.y_d.len(),
@@ -107,16 +107,16 @@ impl crate::runner::TrialPlant for NoisyPlant {
 
 /// Runs the learning experiment with Gaussian measurement noise on every trial.
 pub fn run_noise(
-    exp: &Experiment,
+    exp: &CheckedExperiment,
     study: &NoiseStudy,
     progress: &(dyn Fn() + Sync),
 ) -> Result<NoiseResult> {
-    study.check()?;
-    let (learner, analysis, actual) = prepare(exp)?;
-    let ts = exp.nominal.ts();
-    let y_d = exp.reference.sample(ts)?;
+    let study = &study.check()?;
+    let learner = exp.learner()?;
+    let actual = exp.actual_loop();
+    let y_d = exp.y_d().to_vec();
     let len = y_d.len();
-    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
+    let u0 = exp.u0().to_vec();
     let one = |run: usize| -> Result<IlcSolution> {
         let mut plant =
             SimulatedPlant::new(actual.clone(), y_d.clone())?.with_disturbances(|k| Disturbances {
@@ -182,9 +182,16 @@ pub fn run_noise(
         )?),
         ..Disturbances::none()
     };
-    let initial_pid = run_task(&exp.actual, exp.pid, &y_d, None, &task_noise)?;
+    let none = ReferenceFeedforward::None;
+    let initial_pid = run_task(actual, &none, &y_d, None, &task_noise)?;
     let learned_pid = match &learned {
-        Ok(l) => Some(run_task(&exp.actual, l.fit.gains, &y_d, None, &task_noise)?),
+        Ok(l) => Some(run_task(
+            &actual.with_gains(l.fit.gains)?,
+            &none,
+            &y_d,
+            None,
+            &task_noise,
+        )?),
         Err(_) => None,
     };
     Ok(NoiseResult {

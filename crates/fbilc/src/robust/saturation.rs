@@ -6,8 +6,8 @@
 //! number of trials:
 //! - (a) unconstrained NOILC (3.5) while the drive clips the input, with no
 //!   anti-windup, with clamping and with back-calculation
-//!   ([`crate::actuator`]);
-//! - (b) constrained NOILC ([`crate::constrained_ilc`]), whose updates keep
+//!   ([`crate::plant::actuator`]);
+//! - (b) constrained NOILC ([`crate::ilc::constrained`]), whose updates keep
 //!   the limit on the predicted trial.
 //!
 //! Each case reports RMSE, `max |u|` and the clipped fraction per trial,
@@ -15,14 +15,11 @@
 //! the one before) or diverges, and Algorithm 2's fits (literal (3.17) and
 //! stability-constrained) on its last, possibly saturated, trial.
 
-use crate::actuator::{Actuator, AntiWindup};
-use crate::closed_loop::ClosedLoop;
-use crate::constrained::{fit_pid_constrained, FitOptions};
-use crate::constrained_ilc::Constraints;
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
-use crate::learn::{build_learner, Backend};
-use crate::runner::{run_ilc, SimulatedPlant};
+use crate::experiment::{CheckedExperiment, LearnerOptions};
+use crate::fit::{fit_pid_constrained, FitOptions};
+use crate::ilc::{run_ilc, Backend, Constraints, SimulatedPlant};
+use crate::plant::{Actuator, AntiWindup};
 use rayon::prelude::*;
 
 /// The study's settings.
@@ -45,22 +42,22 @@ impl SaturationStudy {
     }
 
     /// Errors unless `0 < fraction <= 1` and a tracking time is positive.
-    pub fn check(&self) -> Result<()> {
+    pub fn check(self) -> Result<Self> {
         if !(self.fraction > 0.0 && self.fraction <= 1.0) {
             return Err(Error::InvalidParameter {
-                name: "saturation_study.fraction",
+                name: "fraction",
                 reason: format!("must lie in (0, 1], got {}", self.fraction),
             });
         }
         if let Some(t) = self.tracking_time {
             if !(t.is_finite() && t > 0.0) {
                 return Err(Error::InvalidParameter {
-                    name: "saturation_study.tracking_time",
+                    name: "tracking_time",
                     reason: format!("must be a positive number of seconds, got {t}"),
                 });
             }
         }
-        Ok(())
+        Ok(self)
     }
 }
 
@@ -126,63 +123,50 @@ fn fit_of<T>(r: Result<T>, gains: impl Fn(&T) -> ([f64; 3], f64)) -> SaturatedFi
     }
 }
 
-/// Runs the study on `exp`'s loop, reference, weights and trial count (its
-/// own `[actuator]`, if any, is replaced by the study's limits).
-pub fn run_saturation(exp: &Experiment, study: &SaturationStudy) -> Result<SaturationResult> {
-    study.check()?;
-    exp.check()?;
-    let ts = exp.nominal.ts();
-    let y_d = exp.reference.sample(ts)?;
-    let n = y_d.len() - 1;
-    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; n]);
-    let plain = |plant: &crate::model::DiscreteSs| plant.clone().with_actuator(None);
-    let (nominal, actual) = (plain(&exp.nominal)?, plain(&exp.actual)?);
-    // The learning the limits are measured against.
-    let run = |limits: Option<Actuator>, constraints: Constraints| -> Result<_> {
-        let nom = ClosedLoop::new(nominal.clone().with_actuator(limits)?, exp.pid)?;
-        let act = ClosedLoop::new(actual.clone().with_actuator(limits)?, exp.pid)?;
-        // Beyond the paper: the linear-time backend when the weights allow
-        // (equal to the dense update to 1e-9, crate::riccati).
-        let learner = build_learner(Backend::Auto, &nom, &y_d, &exp.weights, exp.memory_budget)?
-            .with_constraints(constraints, &nom, &y_d, exp.memory_budget)?;
-        let mut records = Vec::new();
-        let mut keep = |_: &crate::runner::TrialStats, r: &crate::closed_loop::TrialRecord| {
-            records.push((r.rmse(), r.max_abs_u(), r.saturated_fraction()));
-        };
-        let mut plant = SimulatedPlant::new(act, y_d.clone())?;
-        let sol = run_ilc(&learner, &mut plant, u0.clone(), exp.trials, &mut keep);
-        Ok((sol, records))
+/// What one case's learning produced: the run (or why it stopped) and per
+/// trial `(RMSE, max |u|, saturated fraction)`.
+type Run = (Result<crate::ilc::IlcSolution>, Vec<(f64, f64, f64)>);
+
+/// One case: its key, label, the drive's limits and the learning's constraints.
+type Spec = (&'static str, &'static str, Option<Actuator>, Constraints);
+
+/// Learns on `exp` behind the drive `limits`, keeping each trial's figures.
+fn learn_behind(
+    exp: &CheckedExperiment,
+    limits: Option<Actuator>,
+    constraints: Constraints,
+) -> Result<Run> {
+    let act = exp.actual_loop().linear().with_actuator(limits)?;
+    // Beyond the paper: the linear-time backend when the weights allow
+    // (equal to the dense update to 1e-9, crate::ilc::riccati).
+    let learner = exp.learner_with(LearnerOptions {
+        backend: Some(Backend::Auto),
+        actuator: Some(limits),
+        constraints: Some(constraints),
+        ..LearnerOptions::default()
+    })?;
+    let mut records = Vec::new();
+    let mut keep = |_: &crate::ilc::TrialStats, r: &crate::plant::TrialRecord| {
+        records.push((r.rmse(), r.max_abs_u(), r.saturated_fraction()));
     };
-    let (free, free_records) = run(None, Constraints::None)?;
-    let free = free?;
-    let peak_input = free_records.iter().fold(0.0f64, |m, r| m.max(r.1));
-    if peak_input <= 0.0 || peak_input.is_nan() {
-        return Err(Error::InvalidParameter {
-            name: "saturation_study",
-            reason: "the unconstrained learning needs no input at all: nothing to saturate".into(),
-        });
-    }
-    let u_max = study.fraction * peak_input;
-    let tracking_time = study.tracking_time.unwrap_or_else(|| {
-        let g = exp.pid;
-        if g.ki != 0.0 && g.kd != 0.0 {
-            (g.kd / g.ki).abs().sqrt()
-        } else {
-            1.0
-        }
-    });
-    let base = Actuator {
-        u_min: -u_max,
-        u_max,
-        rate_max: None,
-        anti_windup: AntiWindup::None,
-    }
-    .check()?;
+    let mut plant = SimulatedPlant::new(act, exp.y_d().to_vec())?;
+    let sol = run_ilc(
+        &learner,
+        &mut plant,
+        exp.u0().to_vec(),
+        exp.trials,
+        &mut keep,
+    );
+    Ok((sol, records))
+}
+
+/// The five cases of the module docs for the limit `base` (`|u| <= u_max`).
+fn specs(base: Actuator, tracking_time: f64) -> [Spec; 5] {
     let with = |aw| Actuator {
         anti_windup: aw,
         ..base
     };
-    let specs: [(&'static str, &'static str, Option<Actuator>, Constraints); 5] = [
+    [
         ("unlimited", "no limit (reference)", None, Constraints::None),
         (
             "clipped_none",
@@ -208,63 +192,102 @@ pub fn run_saturation(exp: &Experiment, study: &SaturationStudy) -> Result<Satur
             Some(base),
             Constraints::Exact,
         ),
-    ];
+    ]
+}
+
+/// One case's outcome from its run: the figures per trial and Algorithm 2
+/// (literal and constrained) on its last trial.
+fn case_of(exp: &CheckedExperiment, spec: &Spec, run: Run) -> Result<SaturationCase> {
+    let (key, label, _, _) = *spec;
+    let (sol, records) = run;
+    let (diverged, last) = match sol {
+        Ok(s) => (None, Some(s.last)),
+        Err(Error::Diverged { trial, detail }) => (Some(format!("trial {trial}: {detail}")), None),
+        Err(e) => return Err(e),
+    };
+    let rmse: Vec<f64> = records.iter().map(|r| r.0).collect();
+    let stalled_at = (1..rmse.len()).find(|&k| rmse[k] > 0.99 * rmse[k - 1]);
     let constraints = exp.fit.constrained.unwrap_or_default();
-    let options = FitOptions::default();
-    let cases = specs
+    let (literal, constrained) = match &last {
+        Some(last) => (
+            fit_of(crate::fit::learned_pid_literal(&exp.actual, last), |f| {
+                (f.fit.gains.to_array(), f.max_pole_radius)
+            }),
+            fit_of(
+                fit_pid_constrained(
+                    &exp.actual,
+                    &last.u_applied,
+                    &last.e,
+                    exp.pid,
+                    &constraints,
+                    &FitOptions::default(),
+                ),
+                |f| (f.pid.gains.to_array(), f.pid.max_pole_radius),
+            ),
+        ),
+        None => {
+            let none = SaturatedFit {
+                gains: Err("the run diverged".into()),
+                max_pole_radius: None,
+            };
+            (none.clone(), none)
+        }
+    };
+    Ok(SaturationCase {
+        key,
+        label,
+        max_abs_u: records.iter().map(|r| r.1).collect(),
+        saturated_fraction: records.iter().map(|r| r.2).collect(),
+        rmse,
+        stalled_at,
+        diverged,
+        literal,
+        constrained,
+    })
+}
+
+/// Runs the study on `exp`'s loop, reference, weights and trial count (its
+/// own limits, if any, are replaced by the study's).
+pub fn run_saturation(
+    exp: &CheckedExperiment,
+    study: &SaturationStudy,
+) -> Result<SaturationResult> {
+    let study = &study.check()?;
+    let (free, free_records) = learn_behind(exp, None, Constraints::None)?;
+    let free = free?;
+    let peak_input = free_records.iter().fold(0.0f64, |m, r| m.max(r.1));
+    if peak_input <= 0.0 || peak_input.is_nan() {
+        return Err(Error::InvalidParameter {
+            name: "fraction",
+            reason: "the unconstrained learning needs no input at all: nothing to saturate".into(),
+        });
+    }
+    let u_max = study.fraction * peak_input;
+    let tracking_time = study.tracking_time.unwrap_or_else(|| {
+        let g = exp.pid;
+        if g.ki != 0.0 && g.kd != 0.0 {
+            (g.kd / g.ki).abs().sqrt()
+        } else {
+            1.0
+        }
+    });
+    let base = Actuator {
+        u_min: -u_max,
+        u_max,
+        rate_max: None,
+        anti_windup: AntiWindup::None,
+    }
+    .check()?;
+    let cases = specs(base, tracking_time)
         .par_iter()
         .enumerate()
-        .map(|(i, &(key, label, limits, cons))| {
-            let (sol, records) = if i == 0 {
+        .map(|(i, spec)| {
+            let run = if i == 0 {
                 (Ok(free.clone()), free_records.clone())
             } else {
-                run(limits, cons)?
+                learn_behind(exp, spec.2, spec.3)?
             };
-            let (diverged, last) = match sol {
-                Ok(s) => (None, Some(s.last)),
-                Err(Error::Diverged { trial, detail }) => {
-                    (Some(format!("trial {trial}: {detail}")), None)
-                }
-                Err(e) => return Err(e),
-            };
-            let rmse: Vec<f64> = records.iter().map(|r| r.0).collect();
-            let stalled_at = (1..rmse.len()).find(|&k| rmse[k] > 0.99 * rmse[k - 1]);
-            let (literal, constrained) = match &last {
-                Some(last) => (
-                    fit_of(crate::fit::learned_pid_literal(&actual, last), |f| {
-                        (f.fit.gains.to_array(), f.max_pole_radius)
-                    }),
-                    fit_of(
-                        fit_pid_constrained(
-                            &actual,
-                            &last.u_applied,
-                            &last.e,
-                            exp.pid,
-                            &constraints,
-                            &options,
-                        ),
-                        |f| (f.pid.gains.to_array(), f.pid.max_pole_radius),
-                    ),
-                ),
-                None => {
-                    let none = SaturatedFit {
-                        gains: Err("the run diverged".into()),
-                        max_pole_radius: None,
-                    };
-                    (none.clone(), none)
-                }
-            };
-            Ok(SaturationCase {
-                key,
-                label,
-                max_abs_u: records.iter().map(|r| r.1).collect(),
-                saturated_fraction: records.iter().map(|r| r.2).collect(),
-                rmse,
-                stalled_at,
-                diverged,
-                literal,
-                constrained,
-            })
+            case_of(exp, spec, run)
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(SaturationResult {

@@ -1,9 +1,9 @@
 //! A step disturbance during one trial (Fig. 8).
 
-use crate::closed_loop::{Disturbances, TrialRecord};
 use crate::error::{Error, Result};
-use crate::experiment::{prepare, Experiment};
-use crate::runner::{run_ilc, SimulatedPlant, TrialStats};
+use crate::experiment::CheckedExperiment;
+use crate::ilc::{run_ilc, SimulatedPlant, TrialStats};
+use crate::plant::{Disturbances, TrialRecord};
 
 /// Where a disturbance enters the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,9 +28,11 @@ pub struct StepStudy {
 }
 
 impl StepStudy {
-    /// Checks the settings against a trial of `duration` seconds and a run
-    /// of trials `0..=trials`.
-    pub fn check(&self, duration: f64, trials: usize) -> Result<()> {
+    /// Checks the settings against the experiment: the step starts inside
+    /// its trial (`[0, duration]` s), in one of its trials `0..=trials`, with a
+    /// finite height.
+    pub fn check(self, exp: &CheckedExperiment) -> Result<Self> {
+        let (duration, trials) = (exp.reference.duration(), exp.trials);
         if !(self.start_time.is_finite() && self.start_time >= 0.0 && self.start_time <= duration) {
             return Err(Error::InvalidParameter {
                 name: "start_time",
@@ -55,7 +57,7 @@ impl StepStudy {
                 ),
             });
         }
-        Ok(())
+        Ok(self)
     }
 }
 
@@ -71,11 +73,11 @@ pub struct StepResult {
 }
 
 /// Runs the learning experiment with a step disturbance in one trial only.
-pub fn run_step(exp: &Experiment, study: &StepStudy) -> Result<StepResult> {
-    study.check(exp.reference.duration(), exp.trials)?;
-    let (learner, analysis, actual) = prepare(exp)?;
-    let ts = exp.nominal.ts();
-    let y_d = exp.reference.sample(ts)?;
+pub fn run_step(exp: &CheckedExperiment, study: &StepStudy) -> Result<StepResult> {
+    let study = &study.check(exp)?;
+    let learner = exp.learner()?;
+    let ts = exp.ts();
+    let y_d = exp.y_d().to_vec();
     let len = y_d.len();
     let start_sample = (study.start_time / ts - 1e-9).ceil() as usize;
     let step: Vec<f64> = (0..len)
@@ -87,7 +89,7 @@ pub fn run_step(exp: &Experiment, study: &StepStudy) -> Result<StepResult> {
             }
         })
         .collect();
-    let mut plant = SimulatedPlant::new(actual, y_d)?.with_disturbances(|k| {
+    let mut plant = SimulatedPlant::new(exp.actual_loop().clone(), y_d)?.with_disturbances(|k| {
         if k != study.trial {
             return Disturbances::none();
         }
@@ -109,8 +111,13 @@ pub fn run_step(exp: &Experiment, study: &StepStudy) -> Result<StepResult> {
             records.push((s.trial, r.clone()));
         }
     };
-    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; analysis.n]);
-    let sol = run_ilc(&learner, &mut plant, u0, exp.trials, &mut obs)?;
+    let sol = run_ilc(
+        &learner,
+        &mut plant,
+        exp.u0().to_vec(),
+        exp.trials,
+        &mut obs,
+    )?;
     Ok(StepResult {
         stats: sol.stats,
         records,

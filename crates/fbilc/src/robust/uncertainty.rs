@@ -1,16 +1,14 @@
 //! Model uncertainty `G_d (I + W Lambda)` (4.25)-(4.32) (Fig. 9).
 
 use super::{check_runs, rng, Band};
-use crate::closed_loop::{ClosedLoop, Disturbances, TrialRecord};
 use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
-use crate::experiment::{prepare, Experiment};
-use crate::learn::Learner;
-use crate::learn::{build_learner, dense_bytes, NoilcLearner};
-use crate::lifted::LiftedSystem;
-use crate::noilc::{DenseNoilc, NoilcWeights};
-use crate::runner::{run_ilc, TrialPlant};
-use crate::toeplitz::LowerToeplitz;
-use crate::weights::Weight;
+use crate::experiment::{CheckedExperiment, LearnerOptions};
+use crate::ilc::backend::dense_bytes;
+use crate::ilc::convergence::CountedLoop;
+use crate::ilc::{run_ilc, DenseNoilc, Learner, LiftedSystem, NoilcLearner, NoilcWeights};
+use crate::ilc::{TrialPlant, Weight};
+use crate::linalg::LowerToeplitz;
+use crate::plant::{ClosedLoop, Disturbances, TrialRecord};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use rand_distr::{Distribution, Uniform};
@@ -51,11 +49,11 @@ pub struct CausalFilter {
 }
 
 impl CausalFilter {
-    /// The filter as a system for [`crate::inertia`] (direct form II,
+    /// The filter as a system for [`crate::linalg::inertia`] (direct form II,
     /// state `(w(t-1), w(t-2))`), without `gain`.
-    fn system(&self) -> crate::inertia::LiftedSs {
+    fn system(&self) -> crate::linalg::inertia::LiftedSs {
         let ([b0, b1], [a1, a2]) = (self.b, self.a);
-        crate::inertia::LiftedSs {
+        crate::linalg::inertia::LiftedSs {
             a: vec![a1, a2, 1.0, 0.0],
             b: vec![1.0, 0.0],
             c: vec![b0 * a1 + b1, b0 * a2],
@@ -128,7 +126,7 @@ impl Lambda {
             Lambda::Diagonal(l) => Ok(l.iter().fold(0.0, |m, v| m.max(v.abs()))),
             Lambda::Toeplitz(t) => t.spectral_norm(),
             Lambda::Filter(f) => {
-                use crate::inertia::Diag;
+                use crate::linalg::inertia::Diag;
                 let sq = f
                     .system()
                     .largest(Diag::Scalar(1.0), Diag::Scalar(0.0), 1e-14)?
@@ -168,7 +166,7 @@ pub fn draw_lambda(
             let (a1, a2) = (2.0 * radius * angle.cos(), -radius * radius);
             // (b0 + b1 z^-1) / (1 - a1 z^-1 - a2 z^-2) in direct form II,
             // state (w(t-1), w(t-2)): its lifted matrix is Lambda, so the
-            // spectral norm is counted in O(N) (crate::inertia), not from a
+            // spectral norm is counted in O(N) (crate::linalg::inertia), not from a
             // dense N x N eigensolve.
             let filter = CausalFilter {
                 b: [b0, b1],
@@ -304,7 +302,7 @@ pub struct UncertaintyRun {
     /// Conditions for run 0's draw; `None` when the dense lifted matrices
     /// are over the memory budget.
     pub conditions: Option<RobustConditions>,
-    /// Nominal beta (4.27) for this R, counted ([`crate::inertia`]) at any
+    /// Nominal beta (4.27) for this R, counted ([`crate::linalg::inertia`]) at any
     /// N; `None` only when the weights are dense matrices.
     pub beta: Option<f64>,
 }
@@ -325,7 +323,7 @@ pub fn robust_conditions_counted(
     learner: &DenseNoilc,
     w: f64,
     lambda: &Lambda,
-    sys: Option<&crate::inertia::LiftedSs>,
+    sys: Option<&CountedLoop>,
 ) -> Result<RobustConditions> {
     let n = learner.n();
     let weights = learner.weights();
@@ -354,14 +352,15 @@ pub fn robust_conditions_counted(
     };
     let mut x = weights.r.to_dense(n) - gtqg_delta;
     learner.solve_in_place(x.as_mut())?;
-    let c426 = crate::spectral::dense_norm2(x.as_ref())?;
+    let c426 = crate::linalg::dense_norm2(x.as_ref())?;
     // For scalar Q = q I and S = s I the matrices of (4.28) commute:
     // ||(A + s I)^{-1} A w|| = w mu / (mu + s) with mu = lambda_max(q G^T G)
-    // (mu / (mu + s) increases with mu), counted in O(N) (crate::inertia).
+    // (mu / (mu + s) increases with mu), counted in O(N) (crate::linalg::inertia).
     if let (Some(q), Some(s), Some(sys)) = (weights.q.as_scalar(), weights.s.as_scalar(), sys) {
-        use crate::inertia::Diag;
+        use crate::linalg::inertia::Diag;
         let c428 = if s > 0.0 {
             let mu = sys
+                .system()
                 .largest(Diag::Scalar(q), Diag::Scalar(0.0), 1e-13)?
                 .value();
             Some(w.abs() * mu / (mu + s))
@@ -376,7 +375,7 @@ pub fn robust_conditions_counted(
         Ok(llt) => {
             let mut y = gtqg.clone() * faer::Scale(w);
             llt.solve_in_place(y.as_mut());
-            Some(crate::spectral::dense_norm2(y.as_ref())?)
+            Some(crate::linalg::dense_norm2(y.as_ref())?)
         }
         Err(_) => None,
     };
@@ -387,7 +386,7 @@ impl UncertaintyStudy {
     /// Checks the settings: `0 <= lambda_norm <= 1` (Section 4.3),
     /// `w_norm` finite and `>= 0`, one or more finite `r >= 0`, and
     /// `1 <= runs <= MAX_RUNS`.
-    pub fn check(&self) -> Result<()> {
+    pub fn check(self) -> Result<Self> {
         if !(self.lambda_norm.is_finite() && (0.0..=1.0).contains(&self.lambda_norm)) {
             return Err(Error::InvalidParameter {
                 name: "lambda_norm",
@@ -410,14 +409,15 @@ impl UncertaintyStudy {
             });
         }
         for (i, r) in self.r_values.iter().enumerate() {
-            crate::weights::Weight::Scalar(*r)
+            crate::ilc::Weight::Scalar(*r)
                 .validate("R", 1)
                 .map_err(|e| Error::InvalidParameter {
                     name: "r_values",
                     reason: format!("entry {i}: {e}"),
                 })?;
         }
-        check_runs(self.runs)
+        check_runs(self.runs)?;
+        Ok(self)
     }
 }
 
@@ -429,28 +429,25 @@ impl UncertaintyStudy {
 /// conditions (4.26)/(4.28) need the dense lifted matrices and are computed
 /// when the dense backend fits the memory budget (else `None`).
 pub fn run_uncertainty(
-    exp: &Experiment,
+    exp: &CheckedExperiment,
     study: &UncertaintyStudy,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<UncertaintyRun>> {
-    study.check()?;
-    let (_, analysis, actual) = prepare(exp)?;
-    if analysis.relative_degree != 1 {
+    let study = &study.clone().check()?;
+    let rdeg = exp.nominal_loop().relative_degree(exp.n())?;
+    if rdeg != 1 {
         return Err(Error::InvalidParameter {
             name: "uncertainty study",
-            reason: format!(
-                "(4.25)-(4.32) are stated for relative degree 1; this loop has {}",
-                analysis.relative_degree
-            ),
+            reason: format!("(4.25)-(4.32) are stated for relative degree 1; this loop has {rdeg}"),
         });
     }
-    let ts = exp.nominal.ts();
-    let y_d = exp.reference.sample(ts)?;
-    let n = analysis.n;
-    let nominal = ClosedLoop::new(exp.nominal.clone(), exp.pid)?;
+    let actual = exp.actual_loop();
+    let y_d = exp.y_d().to_vec();
+    let n = exp.n();
+    let nominal = exp.nominal_loop();
     let dense_fits = exp.memory_budget.is_none_or(|b| dense_bytes(n) <= b);
     let lifted = if dense_fits {
-        Some(LiftedSystem::from_loop(&nominal, &y_d)?)
+        Some(LiftedSystem::from_loop(nominal, &y_d)?)
     } else {
         None
     };
@@ -466,8 +463,8 @@ pub fn run_uncertainty(
             )
         })
         .collect::<Result<_>>()?;
-    let u0 = exp.u0.clone().unwrap_or_else(|| vec![0.0; n]);
-    let counted = crate::inertia::LiftedSs::from_loop(&nominal, &y_d)?;
+    let u0 = exp.u0().to_vec();
+    let counted = CountedLoop::from_loop(nominal, &y_d)?;
     study
         .r_values
         .par_iter()
@@ -476,7 +473,11 @@ pub fn run_uncertainty(
                 r: Weight::Scalar(r),
                 ..exp.weights.clone()
             };
-            let learner = build_learner(exp.backend, &nominal, &y_d, &weights, exp.memory_budget)?;
+            let learner = exp.learner_with(LearnerOptions {
+                weights: Some(&weights),
+                constraints: Some(crate::ilc::Constraints::None),
+                ..LearnerOptions::default()
+            })?;
             let dense = match (&learner, &lifted) {
                 (NoilcLearner::Dense(_), _) => None,
                 (_, Some(l)) => Some(DenseNoilc::new(l.clone(), weights.clone())?),
@@ -490,7 +491,7 @@ pub fn run_uncertainty(
                 .map(|d| robust_conditions_counted(d, study.w_norm, &lambdas[0], Some(&counted)))
                 .transpose()?;
             let beta = counted
-                .beta(&weights, crate::inertia::TOL)
+                .beta(&weights, crate::linalg::inertia::TOL)
                 .ok()
                 .map(|b| b.value());
             let plants = lambdas

@@ -1,0 +1,132 @@
+//! `[pid]`, `[actuator]`, `[weights]` and `[learning]`.
+
+use anyhow::{bail, Result};
+use fbilc::plant::PidGains;
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidSpec {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// `none` (default), `clamping` or `back_calculation`; acts only when
+    /// the drive saturates ([actuator]).
+    #[serde(default)]
+    pub anti_windup: AntiWindupSpec,
+    /// Seconds, for `back_calculation`.
+    pub tracking_time: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AntiWindupSpec {
+    #[default]
+    None,
+    Clamping,
+    BackCalculation,
+}
+
+/// `[actuator]`: limits of the applied total input `u = u_ff + u_fb`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    pub u_min: f64,
+    pub u_max: f64,
+    /// Per second, on `u(t) - u(t-1)`.
+    pub rate_max: Option<f64>,
+    /// How far a rig's logged input `u` may pass the limits before `learn`
+    /// refuses the trial (default: 0.1 % of `u_max - u_min`).
+    pub tolerance: Option<f64>,
+}
+
+impl PidSpec {
+    /// The anti-windup, erroring on a tracking time that does not fit it.
+    pub(super) fn anti_windup(&self, gains: PidGains) -> Result<fbilc::plant::AntiWindup> {
+        use fbilc::plant::AntiWindup;
+        match (self.anti_windup, self.tracking_time) {
+            (AntiWindupSpec::BackCalculation, Some(t)) => {
+                Ok(AntiWindup::BackCalculation { tracking_time: t })
+            }
+            (AntiWindupSpec::BackCalculation, None) => {
+                let hint = if gains.kp != 0.0 && gains.ki != 0.0 && gains.kd != 0.0 {
+                    format!(
+                        " (a common choice is sqrt(Ti Td) = sqrt(Kd / Ki) = {:.4} s)",
+                        (gains.kd / gains.ki).abs().sqrt()
+                    )
+                } else {
+                    String::new()
+                };
+                bail!("pid.tracking_time: required with anti_windup = \"back_calculation\"{hint}")
+            }
+            (_, Some(_)) => {
+                bail!("pid.tracking_time: only used with anti_windup = \"back_calculation\"")
+            }
+            (AntiWindupSpec::None, None) => Ok(AntiWindup::None),
+            (AntiWindupSpec::Clamping, None) => Ok(AntiWindup::Clamping),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WeightsSpec {
+    /// A number (`w I`), an array (per-sample diagonal) or an array of arrays (dense).
+    pub q: toml::Value,
+    pub r: toml::Value,
+    pub s: toml::Value,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearningSpec {
+    /// `kappa`: learning trials after trial 0.
+    pub trials: usize,
+    /// Initial feedforward: a number (constant) or an array of N values; default 0.
+    pub u0: Option<toml::Value>,
+    /// `dense`, `riccati` or `auto` (default).
+    #[serde(default)]
+    pub backend: BackendSpec,
+    /// Refuse a learner (any backend) and its trial records above this many
+    /// MiB (default: half the physical memory). The old name
+    /// `dense_memory_budget_mib` is accepted.
+    #[serde(alias = "dense_memory_budget_mib")]
+    pub memory_budget_mib: Option<u64>,
+    /// `none` (default) or `exact`: whether each update keeps the
+    /// actuator's limits on the predicted trial (a QP).
+    #[serde(default)]
+    pub constraints: ConstraintsSpec,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintsSpec {
+    #[default]
+    None,
+    Exact,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendSpec {
+    Dense,
+    Riccati,
+    #[default]
+    Auto,
+}
+
+/// `MemTotal` from /proc/meminfo in bytes, or 16 GiB where that cannot be read.
+pub fn physical_memory() -> u64 {
+    let total_kib = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("MemTotal:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+    });
+    total_kib.map_or(16 << 30, |k| k.saturating_mul(1024))
+}
+
+/// The memory budget when the experiment sets none: half the physical memory.
+pub fn default_dense_budget() -> u64 {
+    physical_memory() / 2
+}

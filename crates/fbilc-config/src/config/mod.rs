@@ -1,0 +1,370 @@
+//! Experiment files (TOML) and their translation into the library's types.
+//!
+//! Every table rejects unknown keys, naming the key. This layer maps TOML
+//! onto the library's settings and nothing more: every rule on a value lives
+//! in the library's one check ([`fbilc::experiment::Experiment::check`],
+//! [`fbilc::robust::Studies::check`]), whose errors name the field; this
+//! layer names the TOML key for it ([`errors`]). The rules that are about
+//! the file itself (a key that only applies with another, a section that
+//! needs another) are checked here. `extends` chains and reference files
+//! are resolved first ([`extends`], [`reference`]).
+
+pub mod errors;
+pub mod extends;
+pub mod fit;
+pub mod learning;
+pub mod model;
+pub mod reference;
+pub mod studies;
+pub mod units;
+pub mod values;
+
+pub use errors::{at, experiment_error};
+pub use extends::{
+    resolve, PAPER_COMPARISON, PAPER_NOISE, PAPER_NOMINAL, PAPER_STEP, PAPER_UNCERTAINTY,
+};
+pub use learning::{default_dense_budget, physical_memory};
+pub use units::Units;
+pub use values::weight;
+
+use anyhow::{bail, Context, Result};
+use fbilc::experiment::{CheckedExperiment, Experiment, FitSettings, Task};
+use fbilc::ilc::NoilcWeights;
+use fbilc::plant::PidGains;
+use fbilc::robust;
+use fit::{ComparisonSpec, FeedforwardSpec, FitSpec};
+use learning::{ActuatorSpec, BackendSpec, ConstraintsSpec, LearningSpec, PidSpec, WeightsSpec};
+use model::ModelSpec;
+use reference::{TaskSpec, TrajectorySpec};
+use serde::Deserialize;
+use std::path::Path;
+use studies::{NoiseSpec, SaturationSpec, StepSpec, UncertaintySpec};
+use values::{number, numbers};
+
+/// A whole experiment file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// Name shown in reports; defaults to the file stem.
+    pub name: Option<String>,
+    /// One-line description shown in reports.
+    pub description: Option<String>,
+    /// True for the shipped configs that reproduce the paper: the report
+    /// then compares with the paper's claims.
+    #[serde(default)]
+    pub paper: bool,
+    pub model: ModelSpec,
+    /// The plant that is actually run, when it differs from `model`.
+    pub actual_model: Option<ModelSpec>,
+    pub pid: PidSpec,
+    /// The drive's limits on the total input (none by default).
+    pub actuator: Option<ActuatorSpec>,
+    pub reference: TrajectorySpec,
+    pub weights: WeightsSpec,
+    pub learning: LearningSpec,
+    #[serde(default)]
+    pub tasks: Vec<TaskSpec>,
+    /// Measurement-noise study (Fig. 7).
+    pub noise: Option<NoiseSpec>,
+    /// Step-disturbance study (Fig. 8).
+    pub step_disturbance: Option<StepSpec>,
+    /// Model-uncertainty study (Fig. 9).
+    pub uncertainty: Option<UncertaintySpec>,
+    /// What actuator saturation does to learning (beyond the paper).
+    pub saturation_study: Option<SaturationSpec>,
+    /// How the learned PID is fitted.
+    pub fit: Option<FitSpec>,
+    /// The Section 5.3 baselines.
+    pub comparison: Option<ComparisonSpec>,
+    /// The learned feedforward F and the 2-DOF controller (on by default).
+    pub feedforward: Option<FeedforwardSpec>,
+    /// Units of the output, the input and time, used in every printout,
+    /// CSV header comment and figure label.
+    pub units: Option<Units>,
+}
+
+/// Everything the faces need besides the library's checked experiment.
+pub struct Loaded {
+    /// Where the experiment came from (a path, or the built-in config's name).
+    pub origin: String,
+    pub name: String,
+    /// The experiment reproduces the paper (`paper = true`).
+    pub paper: bool,
+    /// `[units]` (defaults: output, input, s).
+    pub units: Units,
+    pub description: String,
+    pub model_description: String,
+    pub actual_description: Option<String>,
+    pub experiment: CheckedExperiment,
+    pub studies: robust::Studies,
+    /// The experiment's resolved text (what a rig state stores).
+    pub resolved: String,
+    /// `[actuator] tolerance`: how far a logged input may pass the limits.
+    pub log_tolerance: Option<f64>,
+    /// The tasks' names, in order (errors name a task by its name).
+    pub task_names: Vec<String>,
+}
+
+/// Parses, resolves and builds an experiment from its text; errors name
+/// `origin`.
+pub fn load_text(
+    text: &str,
+    origin: &str,
+    dir: Option<&Path>,
+    default_name: &str,
+) -> Result<Loaded> {
+    let (file, resolved) = ExperimentFile::parse_in(text, origin, dir)?;
+    file.build(default_name, origin, resolved)
+        .with_context(|| format!("{origin}: invalid experiment"))
+}
+
+impl ExperimentFile {
+    /// Parses an experiment's text, applying `extends` (relative paths in
+    /// `dir`; `None` finds only the built-in configs). Returns the file and
+    /// its resolved text (TOML with the chain applied; the text itself when
+    /// there is no `extends`).
+    pub fn parse_in(text: &str, origin: &str, dir: Option<&Path>) -> Result<(Self, String)> {
+        let table = resolve(text, origin, dir)?;
+        let resolved = toml::to_string(&table)
+            .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
+        // Parse the file's own text when resolving changed nothing, so
+        // errors keep its line and column.
+        let unchanged = toml::from_str::<toml::Table>(text).is_ok_and(|t| t == table);
+        let file = if unchanged {
+            toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?
+        } else {
+            toml::from_str(&resolved).with_context(|| {
+                format!("{origin}: invalid experiment file (lines of the experiment resolved from its `extends` chain and reference files)")
+            })?
+        };
+        Ok((file, resolved))
+    }
+
+    /// [`ExperimentFile::parse_in`] without a folder (built-in bases only).
+    #[cfg(test)]
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
+        Ok(Self::parse_in(text, origin, None)?.0)
+    }
+
+    /// Reads (bounded, regular files only), resolves and builds an experiment file.
+    pub fn load(path: &Path) -> Result<Loaded> {
+        let text = crate::read::read_text(path, "experiment file", crate::read::CONFIG_CAP)?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "experiment".into());
+        let origin = path.display().to_string();
+        load_text(&text, &origin, Some(crate::read::parent_of(path)), &stem)
+    }
+
+    /// The library's experiment and studies from this file, checked once
+    /// ([`fbilc::experiment::Experiment::check`], [`robust::Studies::check`]),
+    /// with every error named by its TOML key.
+    pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
+        let studies = studies::studies(
+            self.noise.as_ref(),
+            self.step_disturbance.as_ref(),
+            self.uncertainty.as_ref(),
+            self.saturation_study.as_ref(),
+        );
+        let comparison = self.comparison.as_ref().map(|c| c.build()).transpose()?;
+        // Without [fit], the constrained fit with margins (a learned PID
+        // that is safe by default); the literal fit (3.17) is always computed.
+        let fit = match &self.fit {
+            Some(f) => f.build()?,
+            None => FitSettings::recommended(),
+        };
+        let (nominal, model_description) = self.model.build("[model]")?;
+        let (actual, actual_description) = match &self.actual_model {
+            Some(m) => {
+                let (a, d) = m.build("[actual_model]")?;
+                (a, Some(d))
+            }
+            None => (nominal.clone(), None),
+        };
+        let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd);
+        let anti_windup = self.pid.anti_windup(pid)?;
+        let actuator = match &self.actuator {
+            Some(a) => Some(fbilc::plant::Actuator {
+                u_min: a.u_min,
+                u_max: a.u_max,
+                rate_max: a.rate_max,
+                anti_windup,
+            }),
+            None if anti_windup != fbilc::plant::AntiWindup::None => bail!(
+                "pid.anti_windup: \"{}\" needs the drive's limits: add an [actuator] section \
+                 with u_min and u_max",
+                anti_windup.name()
+            ),
+            None => None,
+        };
+        let constraints = match self.learning.constraints {
+            ConstraintsSpec::None => fbilc::ilc::Constraints::None,
+            ConstraintsSpec::Exact if actuator.is_none() => bail!(
+                "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] \
+                 section with u_min and u_max"
+            ),
+            ConstraintsSpec::Exact => fbilc::ilc::Constraints::Exact,
+        };
+        let reference = self.reference.build(nominal.ts()).context("[reference]")?;
+        let weights = NoilcWeights {
+            q: weight("weights.q", &self.weights.q)?,
+            r: weight("weights.r", &self.weights.r)?,
+            s: weight("weights.s", &self.weights.s)?,
+        };
+        let u0 = match &self.learning.u0 {
+            None => None,
+            Some(v) => Some(match (number(v), v) {
+                (Some(c), _) => {
+                    let n = reference.samples(nominal.ts()).context("[reference]")?;
+                    vec![c; n]
+                }
+                (None, toml::Value::Array(items)) => numbers("learning.u0", items)?,
+                _ => bail!("learning.u0: expected a number or an array of numbers, found {v}"),
+            }),
+        };
+        // A budget above the machine's memory would let an allocation fail
+        // (an abort, not an error): the budget is at most the physical memory.
+        let memory_budget = match self.learning.memory_budget_mib {
+            None => default_dense_budget(),
+            Some(m) => match m.checked_mul(1 << 20) {
+                Some(b) if m >= 1 => b.min(physical_memory()),
+                _ => bail!(
+                    "learning.memory_budget_mib: must lie in [1, {}] MiB, got {m}",
+                    u64::MAX >> 20
+                ),
+            },
+        };
+        let tasks = self
+            .tasks
+            .iter()
+            .map(|t| {
+                let trajectory = t
+                    .trajectory(nominal.ts())
+                    .with_context(|| format!("task `{}`", t.name))?;
+                Ok(Task {
+                    name: t.name.clone(),
+                    trajectory,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let task_names: Vec<String> = tasks.iter().map(|t| t.name.clone()).collect();
+        let mut seen = std::collections::BTreeSet::new();
+        for t in &task_names {
+            if !seen.insert(t.as_str()) {
+                bail!("two tasks are named `{t}`; task names must be unique");
+            }
+        }
+        let (feedforward, relearn_tasks) = self.feedforward.clone().unwrap_or_default().build()?;
+        let experiment = Experiment {
+            nominal,
+            actual,
+            pid,
+            actuator,
+            reference,
+            weights,
+            trials: self.learning.trials,
+            u0,
+            tasks,
+            fit,
+            comparison,
+            backend: match self.learning.backend {
+                BackendSpec::Dense => fbilc::ilc::Backend::Dense,
+                BackendSpec::Riccati => fbilc::ilc::Backend::Riccati,
+                BackendSpec::Auto => fbilc::ilc::Backend::Auto,
+            },
+            memory_budget: Some(memory_budget),
+            feedforward,
+            relearn_tasks,
+            constraints,
+        }
+        .check()
+        .map_err(|e| experiment_error(e, &task_names))?;
+        let studies = studies
+            .check(&experiment)
+            .map_err(|e| experiment_error(e, &task_names))?;
+        // A rig's log may pass the (now checked) limits by this much.
+        let log_tolerance = match (&self.actuator, &experiment.actuator) {
+            (Some(spec), Some(a)) => {
+                let tol = spec.tolerance.unwrap_or(1e-3 * (a.u_max - a.u_min));
+                if !(tol.is_finite() && tol >= 0.0) {
+                    bail!("actuator.tolerance: must be a finite number >= 0, got {tol}");
+                }
+                Some(tol)
+            }
+            _ => None,
+        };
+        Ok(Loaded {
+            origin: origin.to_string(),
+            name: self.name.unwrap_or_else(|| default_name.to_string()),
+            paper: self.paper,
+            units: self.units.clone().unwrap_or_default(),
+            description: self.description.unwrap_or_default(),
+            model_description,
+            actual_description,
+            studies,
+            experiment,
+            resolved,
+            log_tolerance,
+            task_names,
+        })
+    }
+}
+
+/// `configs/paper-nominal.toml` plus the study sections of the shipped
+/// noise, step and uncertainty configs (all compiled into the binary).
+pub fn paper_reproduction() -> Result<Loaded> {
+    let builtin = |text: &str, name: &str| -> Result<Loaded> {
+        let origin = format!("configs/{name}.toml (built in)");
+        load_text(text, &origin, None, name)
+    };
+    let mut loaded = builtin(PAPER_NOMINAL, "paper-nominal")?;
+    loaded.studies.noise = builtin(PAPER_NOISE, "paper-noise")?.studies.noise;
+    loaded.studies.step = builtin(PAPER_STEP, "paper-step")?.studies.step;
+    loaded.studies.uncertainty = builtin(PAPER_UNCERTAINTY, "paper-uncertainty")?
+        .studies
+        .uncertainty;
+    let comparison = builtin(PAPER_COMPARISON, "paper-comparison")?
+        .experiment
+        .comparison;
+    let mut exp = loaded.experiment.into_inner();
+    exp.comparison = comparison;
+    loaded.experiment = exp.check()?;
+    // Beyond the paper: what a drive limit at 70 % of the peak input does.
+    loaded.studies.saturation = Some(fbilc::robust::SaturationStudy::paper());
+    loaded.studies = loaded.studies.check(&loaded.experiment)?;
+    Ok(loaded)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// Arbitrary bytes never panic the experiment parser.
+        #[test]
+        fn config_parser_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let text = String::from_utf8_lossy(&bytes);
+            if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
+                let _ = f.build("fuzz", "fuzz", String::new());
+            }
+        }
+
+        /// One byte of the shipped config replaced, or the file cut short,
+        /// gives a config or an error, never a panic.
+        #[test]
+        fn mutated_paper_config_never_panics(pos in 0usize..4000, byte in 32u8..127, cut in 0usize..4000) {
+            let mut text = PAPER_NOMINAL.as_bytes().to_vec();
+            if pos < text.len() {
+                text[pos] = byte;
+            }
+            text.truncate(cut.max(1).min(text.len()));
+            let text = String::from_utf8_lossy(&text);
+            if let Ok(f) = ExperimentFile::parse(&text, "fuzz") {
+                let _ = f.build("fuzz", "fuzz", String::new());
+            }
+        }
+    }
+}

@@ -1,0 +1,179 @@
+//! `[reference]` and `[[tasks]]`: references from segments, values or a
+//! CSV file (inlined as values when the experiment is read, so a resolved
+//! experiment needs no file).
+
+use anyhow::{anyhow, bail, Context, Result};
+use fbilc::plant::{Shape, Trajectory};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// Seconds; `duration / Ts` must be a whole number (with `segments`).
+    pub duration: Option<f64>,
+    pub segments: Option<Vec<SegmentSpec>>,
+    /// A CSV file `t,y_d` (relative to the experiment file), rows t = 0..N;
+    /// replaced by `values` and `sample_time` when the file is resolved.
+    pub file: Option<String>,
+    /// `y_d(0..N)`, one value per sample.
+    pub values: Option<Vec<f64>>,
+    /// The spacing of `values` in seconds (default: the model's Ts).
+    pub sample_time: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    /// Start time in seconds (the first segment starts at 0).
+    pub start: f64,
+    pub shape: ShapeSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    Parabola { amplitude: f64, period: f64 },
+    AbsSine { amplitude: f64, omega: f64 },
+    PaperYr2,
+    PiecewiseLinear { points: Vec<[f64; 2]> },
+    Constant { value: f64 },
+}
+
+impl TrajectorySpec {
+    /// The trajectory; `ts` is the model's sample time (the default spacing
+    /// of `values`).
+    pub fn build(&self, ts: f64) -> Result<Trajectory> {
+        self.build_with(self.segments.as_deref(), ts)
+    }
+
+    fn build_with(&self, segments: Option<&[SegmentSpec]>, ts: f64) -> Result<Trajectory> {
+        match (segments, &self.values, &self.file) {
+            (Some(segments), None, None) => {
+                let Some(duration) = self.duration else {
+                    bail!("duration: required with segments");
+                };
+                if self.sample_time.is_some() {
+                    bail!("sample_time: only used with values");
+                }
+                build_trajectory(duration, segments)
+            }
+            (None, Some(values), None) => {
+                let spacing = self.sample_time.unwrap_or(ts);
+                let t = Trajectory::from_samples(spacing, values.clone())
+                    .map_err(|e| anyhow!("values: {e}"))?;
+                if let Some(d) = self.duration {
+                    if (d - t.duration()).abs() > 1e-9 * d.max(1.0) {
+                        bail!(
+                            "duration: {d} s, but the {} values span {} s",
+                            values.len(),
+                            t.duration()
+                        );
+                    }
+                }
+                Ok(t)
+            }
+            (None, None, Some(f)) => bail!("file: `{f}` was not resolved (internal)"),
+            _ => bail!("give exactly one of segments (with duration), values or file"),
+        }
+    }
+}
+
+/// Replaces `file = "ref.csv"` in a reference table by `values` and
+/// `sample_time` read from the CSV (header `t,y_d`, rows t = 0..N, evenly
+/// spaced), so a resolved experiment (what a rig state stores) needs no file.
+fn inline_reference_file(table: &mut toml::Table, key: &str, dir: Option<&Path>) -> Result<()> {
+    let Some(toml::Value::String(name)) = table.get("file").cloned() else {
+        return Ok(());
+    };
+    let path = match dir {
+        Some(d) => d.join(&name),
+        None => PathBuf::from(&name),
+    };
+    let cap = crate::trialcsv::byte_cap(fbilc::error::MAX_SAMPLES);
+    let text = crate::read::read_text(&path, "reference file", cap)
+        .with_context(|| format!("{key}.file"))?;
+    let origin = path.display().to_string();
+    let csv = crate::trialcsv::parse(&text, &origin, &["t", "y_d"], &[], None)?;
+    let (t, y) = (csv.column("t")?, csv.column("y_d")?);
+    if t.len() < 2 {
+        bail!("{origin}: a reference needs at least 2 rows (t = 0..N)");
+    }
+    let spacing = t[1] - t[0];
+    if spacing.is_nan() || spacing <= 0.0 {
+        bail!("{origin}: line {}: t must increase", csv.lines[1]);
+    }
+    csv.check_time(spacing, &origin)?;
+    table.remove("file");
+    table.insert(
+        "values".into(),
+        toml::Value::Array(y.iter().map(|v| toml::Value::Float(*v)).collect()),
+    );
+    table.insert("sample_time".into(), toml::Value::Float(spacing));
+    Ok(())
+}
+
+/// Inlines the reference files of one file's tables (see
+/// [`inline_reference_file`]), relative to that file's folder.
+pub(super) fn inline_files(table: &mut toml::Table, dir: Option<&Path>) -> Result<()> {
+    if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
+        inline_reference_file(r, "reference", dir)?;
+    }
+    if let Some(toml::Value::Array(tasks)) = table.get_mut("tasks") {
+        for (i, t) in tasks.iter_mut().enumerate() {
+            if let toml::Value::Table(t) = t {
+                inline_reference_file(t, &format!("tasks[{i}]"), dir)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn build_trajectory(duration: f64, segments: &[SegmentSpec]) -> Result<Trajectory> {
+    let segments = segments
+        .iter()
+        .map(|s| {
+            let shape = match &s.shape {
+                ShapeSpec::Parabola { amplitude, period } => Shape::Parabola {
+                    amplitude: *amplitude,
+                    period: *period,
+                },
+                ShapeSpec::AbsSine { amplitude, omega } => Shape::AbsSine {
+                    amplitude: *amplitude,
+                    omega: *omega,
+                },
+                ShapeSpec::PaperYr2 => Shape::PaperYr2,
+                ShapeSpec::PiecewiseLinear { points } => {
+                    Shape::PiecewiseLinear(points.iter().map(|p| (p[0], p[1])).collect())
+                }
+                ShapeSpec::Constant { value } => Shape::Constant(*value),
+            };
+            (s.start, shape)
+        })
+        .collect();
+    Ok(Trajectory::new(duration, segments)?)
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    pub name: String,
+    pub duration: Option<f64>,
+    pub segments: Option<Vec<SegmentSpec>>,
+    pub file: Option<String>,
+    pub values: Option<Vec<f64>>,
+    pub sample_time: Option<f64>,
+}
+
+impl TaskSpec {
+    pub(super) fn trajectory(&self, ts: f64) -> Result<Trajectory> {
+        TrajectorySpec {
+            duration: self.duration,
+            segments: None,
+            file: self.file.clone(),
+            values: self.values.clone(),
+            sample_time: self.sample_time,
+        }
+        .build_with(self.segments.as_deref(), ts)
+    }
+}

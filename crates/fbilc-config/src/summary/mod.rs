@@ -1,0 +1,420 @@
+//! `summary.json`: the documented contract users script against (README,
+//! "summary.json"). Field names here are that contract; add, never rename.
+
+use fbilc::experiment::{ExperimentResult, LoopAnalysis, TaskOutcome};
+use fbilc::ilc::Weight;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+use crate::config::Loaded;
+use pid::{constrained_summary, fit_constrained_summary};
+
+#[derive(Serialize)]
+pub struct Summary {
+    pub fbilc_version: &'static str,
+    pub experiment: String,
+    pub description: String,
+    pub settings: Settings,
+    /// The drive's limits (`[actuator]`), null without them.
+    pub actuator: Option<ActuatorSummary>,
+    pub nominal: Nominal,
+    pub learned_pid: LearnedPids,
+    /// task name -> controller name -> outcome.
+    pub tasks: BTreeMap<String, BTreeMap<String, TaskSummary>>,
+    /// The Section 5.3 baselines, when the experiment runs them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<BTreeMap<String, MethodSummary>>,
+    /// Every controller run on the tasks: gains, poles, margins.
+    pub controllers: BTreeMap<String, ControllerSummary>,
+    /// The PID to deploy (see the README, "Reading the outputs").
+    pub recommended_pid: RecommendedPid,
+    /// Warnings per learned PID, by controller key.
+    pub fit_warnings: BTreeMap<String, Vec<String>>,
+    /// Every learned PID judged on the known task through the nominal
+    /// model (no feedforward) beside the initial PID and the ILC.
+    pub learned_pid_evaluation: BTreeMap<String, Evaluation>,
+    /// The learned feedforward F (`enabled = false`: absent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned_feedforward: Option<FeedforwardSummary>,
+    /// The learned 2-DOF controller: the recommended PID plus F.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned_2dof: Option<TwoDofSummary>,
+    /// Tasks on which the 2-DOF controller is worse than its PID alone.
+    pub transfer_warnings: Vec<String>,
+    /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
+    #[serde(flatten)]
+    pub studies: StudiesSummary,
+}
+
+#[derive(Serialize)]
+pub struct Evaluation {
+    /// null when the loop diverged.
+    pub known_task_rmse: Option<f64>,
+    pub initial_pid_known_task_rmse: Option<f64>,
+    pub ilc_final_rmse: f64,
+}
+
+#[derive(Serialize)]
+pub struct DiscreteTf {
+    /// `[b0, b1, b2]` of `C(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 - z^-1)`.
+    pub num: [f64; 3],
+    /// `[1, -1]`.
+    pub den: [f64; 2],
+}
+
+#[derive(Serialize)]
+pub struct RecommendedPid {
+    pub label: String,
+    pub key: String,
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// `kp / ki` (null when `ki = 0`).
+    pub ti: Option<f64>,
+    /// `kd / kp` (null when `kp = 0`).
+    pub td: Option<f64>,
+    pub max_pole_radius: f64,
+    pub gain_margin: Option<f64>,
+    pub phase_margin_deg: Option<f64>,
+    pub sensitivity_peak: f64,
+    pub known_task_rmse: Option<f64>,
+    pub initial_pid_known_task_rmse: Option<f64>,
+    pub ilc_final_rmse: f64,
+    pub discrete_tf: DiscreteTf,
+    pub difference_equation: String,
+    pub warnings: Vec<String>,
+}
+
+/// The `recommended_pid` object (also printed by `fit-pid --json`).
+pub fn recommended_pid(r: &fbilc::experiment::Recommendation, ts: f64) -> RecommendedPid {
+    let g = r.gains;
+    let (num, den) = g.discrete_tf(ts);
+    let stable = r.analysis.stable();
+    RecommendedPid {
+        label: r.id.label(),
+        key: r.id.key(),
+        kp: g.kp,
+        ki: g.ki,
+        kd: g.kd,
+        ti: (g.ki != 0.0).then(|| g.kp / g.ki),
+        td: (g.kp != 0.0).then(|| g.kd / g.kp),
+        max_pole_radius: r.analysis.max_pole_radius,
+        gain_margin: r.analysis.margins.gain_margin.filter(|_| stable),
+        phase_margin_deg: r.analysis.margins.phase_margin_deg.filter(|_| stable),
+        sensitivity_peak: r.analysis.margins.sensitivity_peak,
+        known_task_rmse: r.known_task_rmse,
+        initial_pid_known_task_rmse: r.initial_pid_known_task_rmse,
+        ilc_final_rmse: r.ilc_final_rmse,
+        discrete_tf: DiscreteTf { num, den },
+        difference_equation: g.difference_equation(ts),
+        warnings: r.warnings.iter().map(warning_text).collect(),
+    }
+}
+
+#[derive(Serialize)]
+pub struct Settings {
+    pub model: String,
+    pub actual_model: Option<String>,
+    pub ts: f64,
+    pub n: usize,
+    pub trials: usize,
+    pub pid: Gains,
+    pub weights: BTreeMap<&'static str, String>,
+}
+
+#[derive(Serialize, Clone, Copy)]
+pub struct Gains {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+}
+
+#[derive(Serialize)]
+pub struct Nominal {
+    /// RMSE of the measured error per trial, k = 0..=kappa.
+    pub rmse: Vec<f64>,
+    /// ||u_k^ff||_2 per trial.
+    pub uff_norm: Vec<f64>,
+    /// Cost (3.1) per trial.
+    pub cost: Vec<f64>,
+    /// By eigenvalue counting at any N on either backend (scalar R); null
+    /// only when it could not be computed, with why in `spectral_notes`.
+    pub beta: Option<f64>,
+    pub beta_below_one: Option<bool>,
+    /// rho(M^-1 R), the update's contraction factor in the M-norm: equal to
+    /// beta for a scalar R, counted for a per-sample diagonal R.
+    pub beta_m: Option<f64>,
+    pub initial_max_pole_radius: f64,
+    pub initial_poles: Vec<[f64; 2]>,
+    pub g1: f64,
+    /// The relative degree the lifted window is shifted by (1: no shift).
+    pub relative_degree: usize,
+    pub cond_gd: Option<f64>,
+    /// Why `beta` or `cond_gd` is null, or how it was computed when not by
+    /// counting (fbilc::linalg::inertia).
+    pub spectral_notes: Vec<String>,
+    /// `dense` or `riccati`.
+    pub backend: &'static str,
+    /// `none` or `exact` (`[learning] constraints`).
+    pub constraints: &'static str,
+    /// max_t |u(t)| of the commanded total input per trial (t = 0..N-1).
+    pub max_abs_u: Vec<f64>,
+    /// Per trial, the fraction of samples t = 0..N-1 the drive clipped (0
+    /// without [actuator]).
+    pub saturated_fraction: Vec<f64>,
+    /// Per trial, how the constrained update that produced its feedforward
+    /// was solved (null for trial 0; 0 iterations: the unconstrained update
+    /// already kept the limits). Only with `constraints = "exact"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qp: Option<QpSummary>,
+}
+
+#[derive(Serialize)]
+pub struct QpSummary {
+    pub iterations: Vec<Option<u32>>,
+    pub primal_residual: Vec<Option<f64>>,
+    pub dual_residual: Vec<Option<f64>>,
+}
+
+/// `actuator`: the drive's limits as configured (null without [actuator]).
+#[derive(Serialize)]
+pub struct ActuatorSummary {
+    pub u_min: f64,
+    pub u_max: f64,
+    pub rate_max: Option<f64>,
+    pub anti_windup: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking_time: Option<f64>,
+}
+
+pub fn actuator(a: Option<&fbilc::plant::Actuator>) -> Option<ActuatorSummary> {
+    a.map(|a| ActuatorSummary {
+        u_min: a.u_min,
+        u_max: a.u_max,
+        rate_max: a.rate_max,
+        anti_windup: a.anti_windup.name(),
+        tracking_time: match a.anti_windup {
+            fbilc::plant::AntiWindup::BackCalculation { tracking_time } => Some(tracking_time),
+            _ => None,
+        },
+    })
+}
+
+pub mod baselines;
+pub mod feedforward;
+pub mod pid;
+pub mod studies;
+
+pub use baselines::{zn_summary, MethodSummary};
+pub use feedforward::{
+    feedforward_json, feedforward_summary, two_dof_summary, FeedforwardJson, FeedforwardSummary,
+    TwoDofSummary,
+};
+pub use pid::{fit_summary, ConstrainedSummary, ControllerSummary, FitSummary, LearnedPids};
+pub use studies::StudiesSummary;
+
+/// A warning's text for users of experiment files: the library's, with the
+/// experiment file's key where a warning is about one.
+pub fn warning_text(w: &fbilc::Warning) -> String {
+    match w {
+        fbilc::Warning::NoConstrainedFit => "no constrained fit was asked for ([fit] method = \"literal\"): the recommendation is the initial PID".into(),
+        other => other.to_string(),
+    }
+}
+
+#[derive(Serialize)]
+pub struct TaskSummary {
+    /// RMSE over the whole run; null when diverged.
+    pub rmse: Option<f64>,
+    /// RMSE over the new part (after the last segment start); null when
+    /// diverged or when the task has one segment.
+    pub rmse_new: Option<f64>,
+    pub diverged: bool,
+    pub max_pole_radius: f64,
+    /// Time (s) at which the output left its bound, if it did.
+    pub diverged_at_s: Option<f64>,
+}
+
+pub fn poles(p: &[fbilc::c64]) -> Vec<[f64; 2]> {
+    p.iter().map(|z| [z.re, z.im]).collect()
+}
+
+pub fn describe_weight(w: &Weight) -> String {
+    match w {
+        Weight::Scalar(s) => format!("{s} I"),
+        Weight::Diagonal(d) => format!("diagonal ({} entries)", d.len()),
+        Weight::Dense(m) => format!("dense {} x {}", m.nrows(), m.ncols()),
+    }
+}
+
+pub fn task_summary(o: &TaskOutcome) -> TaskSummary {
+    TaskSummary {
+        rmse: o.rmse,
+        rmse_new: o.rmse_new,
+        diverged: o.diverged,
+        max_pole_radius: o.max_pole_radius,
+        diverged_at_s: o.record.diverged_at.map(|t| t as f64 * o.record.ts),
+    }
+}
+
+pub fn nominal(
+    a: &LoopAnalysis,
+    res: &ExperimentResult,
+    constraints: fbilc::ilc::Constraints,
+) -> Nominal {
+    let st = &res.solution.stats;
+    Nominal {
+        rmse: st.iter().map(|s| s.rmse).collect(),
+        uff_norm: st.iter().map(|s| s.uff_norm).collect(),
+        cost: st.iter().map(|s| s.cost).collect(),
+        beta: a.beta,
+        beta_below_one: a.converges(),
+        beta_m: a.beta_m,
+        initial_max_pole_radius: a.max_pole_radius,
+        initial_poles: poles(&a.poles),
+        g1: a.g1,
+        relative_degree: a.relative_degree,
+        cond_gd: a.cond_gd,
+        spectral_notes: a.notes.clone(),
+        backend: a.backend.name(),
+        constraints: constraints.name(),
+        max_abs_u: st.iter().map(|s| s.max_abs_u).collect(),
+        saturated_fraction: st.iter().map(|s| s.saturated_fraction).collect(),
+        qp: (constraints == fbilc::ilc::Constraints::Exact).then(|| QpSummary {
+            iterations: st.iter().map(|s| s.qp.map(|q| q.iterations)).collect(),
+            primal_residual: st.iter().map(|s| s.qp.map(|q| q.primal_residual)).collect(),
+            dual_residual: st.iter().map(|s| s.qp.map(|q| q.dual_residual)).collect(),
+        }),
+    }
+}
+
+pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -> Summary {
+    let exp = &loaded.experiment;
+    let g = exp.pid;
+    let mut weights = BTreeMap::new();
+    weights.insert("q", describe_weight(&exp.weights.q));
+    weights.insert("r", describe_weight(&exp.weights.r));
+    weights.insert("s", describe_weight(&exp.weights.s));
+    let tasks = res
+        .tasks
+        .iter()
+        .map(|t| {
+            let mut per: BTreeMap<String, TaskSummary> = t
+                .controllers
+                .iter()
+                .map(|(id, o)| (id.key(), task_summary(o)))
+                .collect();
+            if let Some(r) = &t.relearned {
+                per.insert(
+                    "relearned_ilc".into(),
+                    match r {
+                        Ok(r) => TaskSummary {
+                            rmse: Some(r.rmse),
+                            rmse_new: r.rmse_new,
+                            diverged: false,
+                            max_pole_radius: res.analysis.max_pole_radius,
+                            diverged_at_s: None,
+                        },
+                        Err(_) => TaskSummary {
+                            rmse: None,
+                            rmse_new: None,
+                            diverged: true,
+                            max_pole_radius: res.analysis.max_pole_radius,
+                            diverged_at_s: None,
+                        },
+                    },
+                );
+            }
+            (t.name.clone(), per)
+        })
+        .collect();
+    Summary {
+        fbilc_version: env!("CARGO_PKG_VERSION"),
+        experiment: loaded.name.clone(),
+        description: loaded.description.clone(),
+        settings: Settings {
+            model: loaded.model_description.clone(),
+            actual_model: loaded.actual_description.clone(),
+            ts: exp.nominal.ts(),
+            n: res.analysis.n,
+            trials: exp.trials,
+            pid: Gains {
+                kp: g.kp,
+                ki: g.ki,
+                kd: g.kd,
+            },
+            weights,
+        },
+        actuator: actuator(exp.actuator.as_ref()),
+        nominal: nominal(&res.analysis, res, exp.constraints),
+        recommended_pid: recommended_pid(&res.recommended, exp.nominal.ts()),
+        learned_pid_evaluation: res
+            .recommended
+            .evaluations
+            .iter()
+            .map(|(id, r)| {
+                (
+                    id.key(),
+                    Evaluation {
+                        known_task_rmse: *r,
+                        initial_pid_known_task_rmse: res.recommended.initial_pid_known_task_rmse,
+                        ilc_final_rmse: res.recommended.ilc_final_rmse,
+                    },
+                )
+            })
+            .collect(),
+        fit_warnings: res
+            .fit_warnings
+            .iter()
+            .map(|(id, w)| (id.key(), w.iter().map(warning_text).collect()))
+            .collect(),
+        learned_pid: LearnedPids {
+            literal: fit_summary(&res.literal),
+            constrained: exp
+                .fit
+                .constrained
+                .as_ref()
+                .zip(res.constrained.as_ref())
+                .map(|(c, r)| fit_constrained_summary(c.rho_max, r)),
+            constrained_variants: res
+                .constrained_variants
+                .iter()
+                .map(|(c, r)| (c.label(), fit_constrained_summary(c.rho_max, r)))
+                .collect(),
+            model_based_reference: exp
+                .fit
+                .constrained
+                .as_ref()
+                .zip(res.model_based.as_ref())
+                .map(|(c, r)| constrained_summary(c.rho_max, r, None)),
+        },
+        comparison: baselines::comparison(res),
+        controllers: res
+            .controllers
+            .iter()
+            .map(|c| {
+                (
+                    c.id.key(),
+                    ControllerSummary {
+                        kp: c.gains.kp,
+                        ki: c.gains.ki,
+                        kd: c.gains.kd,
+                        max_pole_radius: c.max_pole_radius,
+                        stable: c.stable(),
+                        poles: poles(&c.poles),
+                        gain_margin: c.margins.gain_margin,
+                        phase_crossover: c.margins.phase_crossover,
+                        phase_margin_deg: c.margins.phase_margin_deg,
+                        gain_crossover: c.margins.gain_crossover,
+                        sensitivity_peak: c.margins.sensitivity_peak,
+                    },
+                )
+            })
+            .collect(),
+        tasks,
+        learned_feedforward: res.feedforward.as_ref().map(feedforward_summary),
+        learned_2dof: res.two_dof.as_ref().map(two_dof_summary),
+        transfer_warnings: res.transfer_warnings.iter().map(warning_text).collect(),
+        studies,
+    }
+}

@@ -1,0 +1,237 @@
+//! The `summary.json` sections of the robustness studies.
+
+use fbilc::experiment::ControllerId;
+use fbilc::robust::StudyResults;
+use fbilc::robust::{DisturbanceLocation, UncertaintyStructure};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+use crate::summary::{task_summary, TaskSummary};
+
+pub fn structure_name(s: UncertaintyStructure) -> &'static str {
+    match s {
+        UncertaintyStructure::Diagonal => "diagonal",
+        UncertaintyStructure::Causal => "causal",
+    }
+}
+
+#[derive(Serialize)]
+pub struct NoiseSummary {
+    pub std: f64,
+    pub seed: u64,
+    pub runs: usize,
+    /// Mean over runs of the measured-error RMSE, per trial.
+    pub rmse: Vec<f64>,
+    pub rmse_min: Vec<f64>,
+    pub rmse_max: Vec<f64>,
+    /// Mean over runs of the true-error RMSE, per trial.
+    pub rmse_true: Vec<f64>,
+    pub learned_pid_literal: crate::summary::FitSummary,
+    /// The initial and learned PIDs on the known task with noise (run 0's generator).
+    pub known_task: BTreeMap<String, TaskSummary>,
+}
+
+#[derive(Serialize)]
+pub struct StepSummary {
+    pub trial: usize,
+    pub start_time: f64,
+    pub amplitude: f64,
+    pub location: &'static str,
+    pub rmse: Vec<f64>,
+    /// RMSE of the disturbed trial and the two after it, keyed by trial.
+    pub rmse_trials: BTreeMap<String, f64>,
+}
+
+#[derive(Serialize)]
+pub struct UncertaintySummary {
+    pub lambda_norm: f64,
+    pub w_norm: f64,
+    pub structure: &'static str,
+    pub seed: u64,
+    pub runs: usize,
+    /// ||L_u - L_e G_Lambda|| (4.26) for run 0's Lambda, keyed by R.
+    pub condition_4_26: BTreeMap<String, Option<f64>>,
+    pub holds_4_26: BTreeMap<String, Option<bool>>,
+    /// (4.28), independent of R; null if G^T Q G + S is singular.
+    pub condition_4_28: Option<f64>,
+    pub holds_4_28: Option<bool>,
+    pub beta_by_r: BTreeMap<String, Option<f64>>,
+    /// Mean RMSE per trial over the draws, keyed by R.
+    pub rmse_by_r: BTreeMap<String, Vec<f64>>,
+    pub rmse_min_by_r: BTreeMap<String, Vec<f64>>,
+    pub rmse_max_by_r: BTreeMap<String, Vec<f64>>,
+}
+
+#[derive(Serialize, Default)]
+pub struct StudiesSummary {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_disturbance: Option<StepSummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintySummary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub saturation_study: Option<SaturationSummary>,
+}
+
+/// `saturation_study`: unconstrained NOILC behind a clipping drive (without
+/// and with anti-windup) against constrained NOILC, at `u_max = fraction *
+/// peak_input`.
+#[derive(Serialize)]
+pub struct SaturationSummary {
+    pub fraction: f64,
+    pub peak_input: f64,
+    pub u_min: f64,
+    pub u_max: f64,
+    /// Of the back-calculation case, seconds.
+    pub tracking_time: f64,
+    /// By case key: `unlimited`, `clipped_none`, `clipped_clamping`,
+    /// `clipped_back_calculation`, `constrained`.
+    pub cases: BTreeMap<String, SaturationCaseSummary>,
+}
+
+#[derive(Serialize)]
+pub struct SaturationCaseSummary {
+    pub label: &'static str,
+    pub rmse: Vec<f64>,
+    pub final_rmse: Option<f64>,
+    pub max_abs_u: Vec<f64>,
+    pub saturated_fraction: Vec<f64>,
+    /// First trial whose RMSE is not 1 % below the trial before.
+    pub stalled_at: Option<usize>,
+    /// Why the run stopped early (null: it ran every trial).
+    pub diverged: Option<String>,
+    pub learned_pid_literal: SaturatedFitSummary,
+    pub learned_pid_constrained: SaturatedFitSummary,
+}
+
+#[derive(Serialize)]
+pub struct SaturatedFitSummary {
+    pub gains: Option<[f64; 3]>,
+    pub max_pole_radius: Option<f64>,
+    pub stable: Option<bool>,
+    pub error: Option<String>,
+}
+
+fn saturated_fit(f: &fbilc::robust::SaturatedFit) -> SaturatedFitSummary {
+    SaturatedFitSummary {
+        gains: f.gains.as_ref().ok().copied(),
+        max_pole_radius: f.max_pole_radius,
+        stable: f.max_pole_radius.map(|r| r < 1.0),
+        error: f.gains.as_ref().err().cloned(),
+    }
+}
+
+fn r_key(r: f64) -> String {
+    format!("{r}")
+}
+
+pub fn summary(res: &StudyResults) -> StudiesSummary {
+    let saturation_study = res.saturation.as_ref().map(|(s, r)| SaturationSummary {
+        fraction: s.fraction,
+        peak_input: r.peak_input,
+        u_min: r.limits.u_min,
+        u_max: r.limits.u_max,
+        tracking_time: r.tracking_time,
+        cases: r
+            .cases
+            .iter()
+            .map(|c| {
+                (
+                    c.key.to_string(),
+                    SaturationCaseSummary {
+                        label: c.label,
+                        final_rmse: c
+                            .diverged
+                            .is_none()
+                            .then(|| c.rmse.last().copied())
+                            .flatten(),
+                        rmse: c.rmse.clone(),
+                        max_abs_u: c.max_abs_u.clone(),
+                        saturated_fraction: c.saturated_fraction.clone(),
+                        stalled_at: c.stalled_at,
+                        diverged: c.diverged.clone(),
+                        learned_pid_literal: saturated_fit(&c.literal),
+                        learned_pid_constrained: saturated_fit(&c.constrained),
+                    },
+                )
+            })
+            .collect(),
+    });
+    let noise = res.noise.as_ref().map(|(s, r)| {
+        let b = r.band.clone();
+        let mut known_task = BTreeMap::new();
+        known_task.insert(ControllerId::InitialPid.key(), task_summary(&r.initial_pid));
+        if let Some(o) = &r.learned_pid {
+            known_task.insert(ControllerId::LearnedLiteral.key(), task_summary(o));
+        }
+        NoiseSummary {
+            std: s.std,
+            seed: s.seed,
+            runs: s.runs,
+            rmse: b.mean,
+            rmse_min: b.min,
+            rmse_max: b.max,
+            rmse_true: r.band_true.clone().mean,
+            learned_pid_literal: crate::summary::fit_summary(&r.learned),
+            known_task,
+        }
+    });
+    let step_disturbance = res.step.as_ref().map(|(s, r)| StepSummary {
+        trial: s.trial,
+        start_time: s.start_time,
+        amplitude: s.amplitude,
+        location: match s.location {
+            DisturbanceLocation::Output => "output",
+            DisturbanceLocation::Input => "input",
+        },
+        rmse: r.stats.iter().map(|st| st.rmse).collect(),
+        rmse_trials: r
+            .records
+            .iter()
+            .map(|(k, rec)| (k.to_string(), rec.rmse()))
+            .collect(),
+    });
+    let uncertainty = res.uncertainty.as_ref().map(|(s, runs)| {
+        let c428 = runs
+            .first()
+            .and_then(|u| u.conditions.as_ref())
+            .and_then(|c| c.c428);
+        UncertaintySummary {
+            lambda_norm: s.lambda_norm,
+            w_norm: s.w_norm,
+            structure: structure_name(s.structure),
+            seed: s.seed,
+            runs: s.runs,
+            condition_4_26: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426)))
+                .collect(),
+            holds_4_26: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.conditions.as_ref().map(|c| c.c426 < 1.0)))
+                .collect(),
+            condition_4_28: c428,
+            holds_4_28: c428.map(|c| c < 1.0),
+            beta_by_r: runs.iter().map(|u| (r_key(u.r), u.beta)).collect(),
+            rmse_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().mean))
+                .collect(),
+            rmse_min_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().min))
+                .collect(),
+            rmse_max_by_r: runs
+                .iter()
+                .map(|u| (r_key(u.r), u.band.clone().max))
+                .collect(),
+        }
+    });
+    StudiesSummary {
+        noise,
+        step_disturbance,
+        uncertainty,
+        saturation_study,
+    }
+}

@@ -1,0 +1,283 @@
+//! The whole pipeline of Section 5.2 as one call: analyse the initial loop,
+//! learn for `kappa` trials (Algorithm 1), fit the learned PIDs
+//! (Algorithm 2), run the baselines when asked, and run every controller
+//! on every task (3.21).
+
+use super::analysis::{analyse_loop, ControllerAnalysis, LoopAnalysis};
+use super::id::ControllerId;
+use super::learned::{learn_pids, LearnedPids, LearnedTrial, TwoDof};
+use super::recommend::{FitWarnings, Recommendation};
+use super::settings::{CheckedExperiment, ComparisonSettings};
+use super::tasks::{relearn, run_task, transfer_warnings, ReferenceFeedforward, TaskResult};
+use super::warning::Warning;
+use crate::baselines::{
+    run_dl_ift, run_ift, run_pid_ilc, ultimate_gain, zn_gains, PidIlcSettings, TuningResult,
+    UltimateGain, ZnRule,
+};
+use crate::error::{Error, Result};
+use crate::fit::feedforward::FeedforwardFit;
+use crate::fit::{best_tracking_pid, ConstrainedFit, ConstrainedPid, FitConstraints, LearnedPid};
+use crate::ilc::{run_ilc, IlcSolution, Observer, SimulatedPlant};
+use crate::plant::{Disturbances, PidGains};
+use rayon::prelude::*;
+
+/// Outcomes of the baselines; each is the method's result or why it failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComparisonResult {
+    /// Ziegler-Nichols on the actual plant: ultimate gain and PID gains.
+    pub zn: std::result::Result<(UltimateGain, PidGains), Error>,
+    /// IFT.
+    pub ift: std::result::Result<TuningResult, Error>,
+    /// DL-IFT.
+    pub dl_ift: std::result::Result<TuningResult, Error>,
+    /// PID-type ILC.
+    pub pid_ilc: std::result::Result<TuningResult, Error>,
+}
+
+/// The outcome of [`run_experiment`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentResult {
+    /// The initial loop and lifted problem.
+    pub analysis: LoopAnalysis,
+    /// Algorithm 1's trials.
+    pub solution: IlcSolution,
+    /// Algorithm 2's literal fit, or why it failed.
+    pub literal: std::result::Result<LearnedPid, Error>,
+    /// The constrained fit, when asked for, or why none was found.
+    pub constrained: Option<std::result::Result<ConstrainedFit, Error>>,
+    /// Constrained fits for the comparison constraint sets.
+    pub constrained_variants: Vec<(FitConstraints, std::result::Result<ConstrainedFit, Error>)>,
+    /// The model-based reference, when asked for.
+    pub model_based: Option<std::result::Result<ConstrainedPid, Error>>,
+    /// Every controller that was run on the tasks, in task order.
+    pub controllers: Vec<ControllerAnalysis>,
+    /// The Section 5.3 baselines, when asked for.
+    pub comparison: Option<ComparisonResult>,
+    /// Every controller on every task.
+    pub tasks: Vec<TaskResult>,
+    /// The PID to deploy, with its evidence and warnings.
+    pub recommended: Recommendation,
+    /// Warnings about each learned PID (the literal fit included).
+    pub fit_warnings: FitWarnings,
+    /// The learned feedforward `F`, when asked for, or why it failed.
+    pub feedforward: Option<std::result::Result<FeedforwardFit, Error>>,
+    /// The learned 2-DOF controller (recommended PID + `F`).
+    pub two_dof: Option<TwoDof>,
+    /// Tasks on which the 2-DOF controller tracks worse than its PID alone.
+    pub transfer_warnings: Vec<Warning>,
+}
+
+/// A controller run on the tasks: its identity, gains and reference feedforward.
+type Controller = (ControllerId, PidGains, ReferenceFeedforward);
+
+/// Runs Algorithm 1 on the actual plant, Algorithm 2, the baselines when
+/// asked, and every controller on every task.
+pub fn run_experiment<O: Observer>(
+    exp: &CheckedExperiment,
+    observer: &mut O,
+) -> Result<ExperimentResult> {
+    let learner = exp.learner()?;
+    exp.actual_loop().require_stable()?;
+    let y_d = exp.y_d();
+    let mut plant = SimulatedPlant::new(exp.actual_loop().clone(), y_d.to_vec())?;
+    // The loop analysis (poles, beta, cond(G_d)) needs no trial: it runs on
+    // another thread while the trials run on this one (the observer stays here).
+    let mut analysis = None;
+    let solution = rayon::in_place_scope(|s| {
+        s.spawn(|_| analysis = Some(analyse_loop(exp.nominal_loop(), &learner, y_d)));
+        run_ilc(
+            &learner,
+            &mut plant,
+            exp.u0().to_vec(),
+            exp.trials,
+            observer,
+        )
+    });
+    let analysis = analysis.expect("the scope waited for the analysis")?;
+    let solution = solution?;
+    let last = &solution.last;
+    let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
+    let learned = learn_pids(
+        exp,
+        &LearnedTrial {
+            y_d,
+            u: &last.u_applied,
+            e: &last.e,
+            u_ff: &last.u_ff,
+            ilc_final_rmse: ilc_final,
+        },
+    )?;
+    let mut controllers = learned_controllers(exp, &learned);
+    let learned_starts: Vec<PidGains> = controllers.iter().skip(1).map(|(_, g, _)| *g).collect();
+    if let Some(t) = &learned.two_dof {
+        controllers.push((
+            ControllerId::Learned2Dof,
+            t.gains,
+            ReferenceFeedforward::Learned(t.feedforward.clone()),
+        ));
+    }
+    // The model-based reference and the baselines are independent searches.
+    let (model_based, comparison) = rayon::join(
+        || match (&exp.fit.constrained, exp.fit.model_based_reference) {
+            (Some(c), true) => Some(best_tracking_pid(
+                exp.actual_loop(),
+                y_d,
+                c,
+                &learned_starts,
+            )),
+            _ => None,
+        },
+        || exp.comparison.as_ref().map(|c| baselines(exp, c)),
+    );
+    push_references(&mut controllers, &model_based, &comparison);
+    let analyses = controllers
+        .par_iter()
+        .map(|(id, g, _)| ControllerAnalysis::new(*id, &exp.actual, *g))
+        .collect::<Result<Vec<_>>>()?;
+    let tasks = run_tasks(exp, &controllers)?;
+    let transfer_warnings = learned
+        .two_dof
+        .as_ref()
+        .map(|two| transfer_warnings(&tasks, two.pid_id))
+        .unwrap_or_default();
+    let LearnedPids {
+        literal,
+        constrained,
+        constrained_variants,
+        recommended,
+        fit_warnings,
+        feedforward,
+        two_dof,
+    } = learned;
+    Ok(ExperimentResult {
+        transfer_warnings,
+        analysis,
+        solution,
+        literal,
+        constrained,
+        constrained_variants,
+        model_based,
+        controllers: analyses,
+        comparison,
+        tasks,
+        recommended,
+        fit_warnings,
+        feedforward,
+        two_dof,
+    })
+}
+
+/// The initial PID and the learned PIDs that were fitted, in report order.
+fn learned_controllers(exp: &CheckedExperiment, learned: &LearnedPids) -> Vec<Controller> {
+    let none = ReferenceFeedforward::None;
+    let mut controllers = vec![(ControllerId::InitialPid, exp.pid, none.clone())];
+    if let Ok(l) = &learned.literal {
+        controllers.push((ControllerId::LearnedLiteral, l.fit.gains, none.clone()));
+    }
+    if let Some(Ok(f)) = &learned.constrained {
+        controllers.push((ControllerId::LearnedConstrained, f.pid.gains, none.clone()));
+    }
+    for (c, f) in &learned.constrained_variants {
+        if let Ok(f) = f {
+            controllers.push((
+                ControllerId::LearnedConstrainedVariant(*c),
+                f.pid.gains,
+                none.clone(),
+            ));
+        }
+    }
+    controllers
+}
+
+/// The Section 5.3 baselines on the actual loop: Ziegler-Nichols from the
+/// ultimate gain, IFT, DL-IFT and PID-type ILC, side by side.
+fn baselines(exp: &CheckedExperiment, c: &ComparisonSettings) -> ComparisonResult {
+    let y_d = exp.y_d();
+    let actual = exp.actual_loop();
+    let zn = ultimate_gain(&exp.actual).map(|u| (u, zn_gains(&u, ZnRule::Pid)));
+    let ((ift, dl_ift), pid_ilc) = rayon::join(
+        || {
+            rayon::join(
+                || run_ift(actual, y_d, &c.ift),
+                || run_dl_ift(actual, y_d, &c.dl_ift),
+            )
+        },
+        || {
+            let settings = PidIlcSettings {
+                trials: exp.trials,
+                ..c.pid_ilc
+            };
+            run_pid_ilc(actual, y_d, &settings)
+        },
+    );
+    ComparisonResult {
+        zn,
+        ift,
+        dl_ift,
+        pid_ilc,
+    }
+}
+
+/// Appends the model-based reference and the baselines that succeeded.
+fn push_references(
+    controllers: &mut Vec<Controller>,
+    model_based: &Option<Result<ConstrainedPid>>,
+    comparison: &Option<ComparisonResult>,
+) {
+    let none = ReferenceFeedforward::None;
+    if let Some(Ok(m)) = model_based {
+        controllers.push((ControllerId::ModelBasedBest, m.gains, none.clone()));
+    }
+    let Some(c) = comparison else { return };
+    if let Ok((_, g)) = &c.zn {
+        controllers.push((ControllerId::ZieglerNichols, *g, none.clone()));
+    }
+    if let Ok(t) = &c.ift {
+        controllers.push((ControllerId::Ift, t.gains, none.clone()));
+    }
+    if let Ok(t) = &c.dl_ift {
+        controllers.push((ControllerId::DlIft, t.gains, none.clone()));
+        if let Some(ff) = t.feedforward {
+            controllers.push((
+                ControllerId::DlIftWithFeedforward,
+                t.gains,
+                ReferenceFeedforward::DlIft(ff),
+            ));
+        }
+    }
+}
+
+/// Every controller on every task; tasks, and the controllers on each, are
+/// independent: in parallel, collected in order (the same numbers on any
+/// number of threads).
+fn run_tasks(exp: &CheckedExperiment, controllers: &[Controller]) -> Result<Vec<TaskResult>> {
+    let ts = exp.ts();
+    exp.tasks
+        .par_iter()
+        .map(|task| {
+            let y_d = task.trajectory.sample(ts)?;
+            let start = task.trajectory.last_segment_start();
+            let new_from = (start > 0.0).then(|| (start / ts).round() as usize + 1);
+            let outcomes = controllers
+                .par_iter()
+                .map(|(id, gains, ff)| {
+                    let cl = exp.actual_loop().with_gains(*gains)?;
+                    Ok((
+                        *id,
+                        run_task(&cl, ff, &y_d, new_from, &Disturbances::none())?,
+                    ))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            // Relearning is the reference for transfer: every task other
+            // than the known one.
+            let relearned =
+                (exp.relearn_tasks && y_d != exp.y_d()).then(|| relearn(exp, &y_d, new_from));
+            Ok(TaskResult {
+                name: task.name.clone(),
+                new_from,
+                controllers: outcomes,
+                relearned,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,291 @@
+//! What an experiment is made of, and its one check.
+//!
+//! [`Experiment`] holds settings as a user writes them; [`Experiment::check`]
+//! applies every rule once (sample times, trial lengths, weights, limits,
+//! fits, baselines, tasks) and returns a [`CheckedExperiment`], the only
+//! input the pipeline, the studies and the rig workflow take. An error names
+//! the field it concerns by its path in these structs (`fit.compare[1]`,
+//! `tasks[2]`, `actuator`), so a face can translate it to its own keys.
+
+use crate::baselines::{IftSettings, PidIlcSettings};
+use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_samples, check_trials};
+use crate::fit::feedforward::FeedforwardSettings;
+use crate::fit::{FitConstraints, FitOptions};
+use crate::ilc::{Backend, Constraints, NoilcWeights};
+use crate::plant::{Actuator, ClosedLoop, DiscreteSs, PidGains, Trajectory};
+
+/// A named reference to run controllers on without learning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// Name used in reports (`known`, `varying_yr1`, ...).
+    pub name: String,
+    /// The reference.
+    pub trajectory: Trajectory,
+}
+
+/// Everything Algorithm 1 and 2 need, plus the tasks to evaluate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Experiment {
+    /// The model the learner lifts (2.9).
+    pub nominal: DiscreteSs,
+    /// The plant that is actually run (equal to `nominal` unless studying mismatch).
+    pub actual: DiscreteSs,
+    /// The initial PID.
+    pub pid: PidGains,
+    /// The drive's limits and the PID's anti-windup, for every loop of the
+    /// experiment (`None`: an unlimited drive).
+    pub actuator: Option<Actuator>,
+    /// The known task that is learned.
+    pub reference: Trajectory,
+    /// NOILC weights.
+    pub weights: NoilcWeights,
+    /// `kappa`, the number of learning trials after trial 0.
+    pub trials: usize,
+    /// `u_0^ff(0..N-1)`; `None` means zero.
+    pub u0: Option<Vec<f64>>,
+    /// Tasks on which the initial and learned PIDs are run.
+    pub tasks: Vec<Task>,
+    /// How the learned PID is fitted besides the literal (3.17).
+    pub fit: FitSettings,
+    /// The Section 5.3 baselines to run, if any.
+    pub comparison: Option<ComparisonSettings>,
+    /// The NOILC backend.
+    pub backend: Backend,
+    /// Refuse a learner or a study that would need more bytes than this
+    /// (`None`: no limit).
+    pub memory_budget: Option<u64>,
+    /// The learned feedforward `F` and the 2-DOF controller, if wanted.
+    pub feedforward: Option<FeedforwardSettings>,
+    /// Also run NOILC on every task with a new part for `trials` trials
+    /// (what relearning would reach; the upper reference for transfer).
+    pub relearn_tasks: bool,
+    /// Whether the updates keep the drive's limits (`actuator`,
+    /// [`crate::ilc::constrained`]).
+    pub constraints: Constraints,
+}
+
+/// Which fits to compute after learning. The literal fit (3.17) is always
+/// computed and reported as measured.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FitSettings {
+    /// The stability-constrained fit ([`crate::fit::constrained`]), if wanted.
+    pub constrained: Option<FitConstraints>,
+    /// Ridge and sample weights of the constrained fit.
+    pub options: FitOptions,
+    /// Further constraint sets to compare (same options).
+    pub compare: Vec<FitConstraints>,
+    /// Also compute the model-based reference PID that minimises the known
+    /// task's tracking RMSE directly under the same constraints.
+    pub model_based_reference: bool,
+}
+
+impl FitSettings {
+    /// The constraints fbilc recommends when an experiment names none:
+    /// closed-loop spectral radius `<= 0.995`, gain margin `>= 2`, phase
+    /// margin `>= 30` deg (a robust loop, not only a stable one: a radius
+    /// bound alone can leave GM 1.01 and PM 1 deg).
+    pub fn recommended() -> Self {
+        Self {
+            constrained: Some(FitConstraints {
+                rho_max: 0.995,
+                gain_margin_min: Some(2.0),
+                phase_margin_min_deg: Some(30.0),
+            }),
+            ..Self::default()
+        }
+    }
+}
+
+/// Settings of the Section 5.3 baselines ([`crate::baselines`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComparisonSettings {
+    /// Iterative feedback tuning.
+    pub ift: IftSettings,
+    /// 2-DOF IFT.
+    pub dl_ift: IftSettings,
+    /// Norm-optimal PID-type ILC (its trials are the experiment's `trials`).
+    pub pid_ilc: PidIlcSettings,
+}
+
+impl ComparisonSettings {
+    /// Checks every method's settings; the error names the method's field
+    /// (`ift`, `dl_ift`, `pid_ilc`).
+    pub fn check(self) -> Result<Self> {
+        Ok(Self {
+            ift: self.ift.check().map_err(|e| e.in_field("ift"))?,
+            dl_ift: self.dl_ift.check().map_err(|e| e.in_field("dl_ift"))?,
+            pid_ilc: self.pid_ilc.check().map_err(|e| e.in_field("pid_ilc"))?,
+        })
+    }
+}
+
+/// An experiment whose every setting passed [`Experiment::check`], with
+/// what the check derived once: the sampled reference, the initial
+/// feedforward, and the nominal and actual loops behind the drive's limits.
+/// Only `check` makes one, so nothing downstream checks again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedExperiment {
+    exp: Experiment,
+    y_d: Vec<f64>,
+    u0: Vec<f64>,
+    nominal: ClosedLoop,
+    actual: ClosedLoop,
+}
+
+impl std::ops::Deref for CheckedExperiment {
+    type Target = Experiment;
+    fn deref(&self) -> &Experiment {
+        &self.exp
+    }
+}
+
+impl CheckedExperiment {
+    /// The settings.
+    pub fn experiment(&self) -> &Experiment {
+        &self.exp
+    }
+
+    /// The settings, to change and check again.
+    pub fn into_inner(self) -> Experiment {
+        self.exp
+    }
+
+    /// Sample time, seconds.
+    pub fn ts(&self) -> f64 {
+        self.exp.nominal.ts()
+    }
+
+    /// Trial length `N` (samples `t = 0..N`).
+    pub fn n(&self) -> usize {
+        self.y_d.len() - 1
+    }
+
+    /// The known task sampled, `y_d(0..N)`.
+    pub fn y_d(&self) -> &[f64] {
+        &self.y_d
+    }
+
+    /// The initial feedforward `u_0^ff(0..N-1)` (zero unless given).
+    pub fn u0(&self) -> &[f64] {
+        &self.u0
+    }
+
+    /// The nominal model under the initial PID, behind the drive's limits.
+    pub fn nominal_loop(&self) -> &ClosedLoop {
+        &self.nominal
+    }
+
+    /// The actual plant under the initial PID, behind the drive's limits.
+    pub fn actual_loop(&self) -> &ClosedLoop {
+        &self.actual
+    }
+}
+
+impl Experiment {
+    /// Checks every setting once, before any work: the plants share one
+    /// sample time, the PID and the limits are valid (and the limits
+    /// reachable from rest), the reference and every task sample to whole
+    /// trials at it, `N` and the trial count are within
+    /// [`crate::error::MAX_SAMPLES`] and [`crate::error::MAX_TRIALS`],
+    /// the weights fit `N`, `u0` has `N` finite values, and the fit,
+    /// baseline and feedforward settings are valid; constrained learning
+    /// needs limits. Errors name the field ([`Error::Setting`]).
+    pub fn check(self) -> Result<CheckedExperiment> {
+        let ts = self.nominal.ts();
+        self.actual
+            .check_same_ts(ts)
+            .map_err(|e| e.in_field("actual"))?;
+        let pid = self.pid.check().map_err(|e| e.in_field("pid"))?;
+        let actuator = self
+            .actuator
+            .map(|a| a.check().and_then(|a| a.check_start(ts).map(|_| a)))
+            .transpose()
+            .map_err(|e| e.in_field("actuator"))?;
+        let n = self
+            .reference
+            .samples(ts)
+            .and_then(|n| check_samples(n).map(|_| n))
+            .map_err(|e| e.in_field("reference"))?;
+        check_trials(self.trials).map_err(|e| e.in_field("trials"))?;
+        self.weights
+            .validate(n)
+            .map_err(|e| e.in_field("weights"))?;
+        let u0 = match &self.u0 {
+            Some(u0) => {
+                check_len("initial feedforward u_0", u0, n)
+                    .and_then(|_| check_finite("initial feedforward u_0", u0))
+                    .map_err(|e| e.in_field("u0"))?;
+                u0.clone()
+            }
+            None => vec![0.0; n],
+        };
+        for (i, t) in self.tasks.iter().enumerate() {
+            t.trajectory
+                .samples(ts)
+                .map_err(|e| e.in_field(format!("tasks[{i}]")))?;
+        }
+        self.check_fit(n)?;
+        if let Some(c) = self.comparison {
+            c.check().map_err(|e| e.in_field("comparison"))?;
+        }
+        if let Some(f) = &self.feedforward {
+            f.check().map_err(|e| e.in_field("feedforward"))?;
+        }
+        if self.constraints == Constraints::Exact && actuator.is_none() {
+            return Err(Error::InvalidParameter {
+                name: "constraints",
+                reason: "Constraints::Exact keeps the drive's limits, and the experiment has none \
+                         (Experiment::actuator is None)"
+                    .into(),
+            });
+        }
+        let y_d = self
+            .reference
+            .sample(ts)
+            .map_err(|e| e.in_field("reference"))?;
+        let loop_of = |plant: &DiscreteSs, field: &str| {
+            ClosedLoop::new(plant.clone(), pid)
+                .and_then(|l| l.with_actuator(actuator))
+                .map_err(|e| e.in_field(field))
+        };
+        let nominal = loop_of(&self.nominal, "nominal")?;
+        let actual = loop_of(&self.actual, "actual")?;
+        if let (Constraints::Exact, Some(a)) = (self.constraints, &actuator) {
+            // The constrained QP needs a reference the rate limit can follow.
+            let rdeg = nominal
+                .relative_degree(n)
+                .map_err(|e| e.in_field("nominal"))?;
+            crate::ilc::constrained::check_reachable(&self.nominal, a, &y_d, rdeg)
+                .map_err(|e| e.in_field("actuator"))?;
+        }
+        Ok(CheckedExperiment {
+            exp: Experiment {
+                pid,
+                actuator,
+                ..self
+            },
+            y_d,
+            u0,
+            nominal,
+            actual,
+        })
+    }
+
+    fn check_fit(&self, n: usize) -> Result<()> {
+        if let Some(c) = self.fit.constrained {
+            c.check().map_err(|e| e.in_field("fit.constrained"))?;
+            for (i, c) in self.fit.compare.iter().enumerate() {
+                c.check()
+                    .map_err(|e| e.in_field(format!("fit.compare[{i}]")))?;
+            }
+            let options = self.fit.options.clone().check();
+            let options = options.and_then(|o| match &o.sample_weights {
+                Some(w) => check_len("sample weights (j = 1..N)", w, n),
+                None => Ok(()),
+            });
+            options.map_err(|e| e.in_field("fit.options"))?;
+        }
+        Ok(())
+    }
+}

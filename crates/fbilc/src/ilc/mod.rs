@@ -1,0 +1,23 @@
+//! Learning from trial to trial: the [`Learner`] trait and its report, the
+//! NOILC weights and lifted model (2.7)-(2.14), the dense, linear-time
+//! (Riccati) and constrained NOILC backends (3.1)-(3.6), the backend choice,
+//! the runner of Algorithm 1 and the convergence figures (4.6)/(4.27).
+
+pub mod backend;
+pub mod constrained;
+pub mod convergence;
+pub mod dense;
+pub mod learner;
+pub mod lifted;
+pub mod riccati;
+pub mod runner;
+pub mod weights;
+
+pub use backend::{build_learner, Backend, NoilcLearner};
+pub use constrained::{ConstrainedNoilc, Constraints};
+pub use dense::DenseNoilc;
+pub use learner::{Learner, QpReport, UpdateReport};
+pub use lifted::LiftedSystem;
+pub use riccati::RiccatiNoilc;
+pub use runner::{run_ilc, IlcSolution, Observer, SimulatedPlant, TrialPlant, TrialStats};
+pub use weights::{NoilcWeights, Weight};

@@ -1,0 +1,22 @@
+//! The plant and its loop: models and their discretisation, the PID, the
+//! drive's limits, the closed loop and one trial of it, frequency analysis
+//! and references. Everything here is one trial of a fixed loop; nothing
+//! here learns.
+
+pub mod actuator;
+pub mod closed_loop;
+pub mod dc_motor;
+pub mod expm;
+pub mod freq;
+pub mod model;
+pub mod pid;
+mod realise;
+pub mod record;
+pub mod reference;
+
+pub use actuator::{Actuator, AntiWindup};
+pub use closed_loop::{AugmentedLoop, ClosedLoop};
+pub use model::{eigenvalues, ContinuousSs, DiscreteSs};
+pub use pid::{Pid, PidGains};
+pub use record::{clipped, rms, Disturbances, TrialRecord, CLIP_TOL};
+pub use reference::{Shape, Trajectory};
