@@ -288,27 +288,7 @@ fn whole_job(backend: Backend, n: usize, budget: u64) -> Result<()> {
 /// `tools/bench_numpy.py 4000 --json`) against numpy.
 pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
     let budget = crate::config::default_dense_budget();
-    let peer: Option<serde_json::Value> = match peer {
-        None => None,
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("--peer {}: {e}", p.display()))?;
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                anyhow::anyhow!(
-                    "--peer {}: not the JSON of tools/bench_numpy.py: {e}",
-                    p.display()
-                )
-            })?;
-            if v["n"] != 4000 {
-                bail!(
-                    "--peer {}: measured at n = {}, the suite compares at 4000",
-                    p.display(),
-                    v["n"]
-                );
-            }
-            Some(v)
-        }
-    };
+    let peer = load_peer(peer)?;
     let peer_s = |key: &str| peer.as_ref().and_then(|v| v[key].as_f64());
     let mut rows = Vec::new();
     let mut push =
@@ -407,6 +387,36 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
         None,
         None,
     );
+    print_suite(&rows, peer.as_ref(), json)
+}
+
+/// The numpy peer's JSON (`tools/bench_numpy.py 4000 --json`), checked.
+fn load_peer(peer: Option<&std::path::Path>) -> Result<Option<serde_json::Value>> {
+    Ok(match peer {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--peer {}: {e}", p.display()))?;
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "--peer {}: not the JSON of tools/bench_numpy.py: {e}",
+                    p.display()
+                )
+            })?;
+            if v["n"] != 4000 {
+                bail!(
+                    "--peer {}: measured at n = {}, the suite compares at 4000",
+                    p.display(),
+                    v["n"]
+                );
+            }
+            Some(v)
+        }
+    })
+}
+
+/// The suite's table (or JSON) on standard output.
+fn print_suite(rows: &[SuiteRow], peer: Option<&serde_json::Value>, json: bool) -> Result<()> {
     if json {
         #[derive(Serialize)]
         struct Suite<'a> {
@@ -416,8 +426,8 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
         say!(
             "{}",
             serde_json::to_string_pretty(&Suite {
-                rows: &rows,
-                peer_blas: peer.as_ref().map(|v| &v["blas"]),
+                rows,
+                peer_blas: peer.map(|v| &v["blas"]),
             })?
         );
     } else {
@@ -431,7 +441,7 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
             "speed-up"
         );
         let f = |v: Option<f64>, p: usize| v.map_or("—".to_string(), |x| format!("{x:.p$}"));
-        for r in &rows {
+        for r in rows {
             say!(
                 "{:<76} {:>10.4} {:>8} {:>9} {:>10} {:>9}",
                 r.name,
@@ -442,7 +452,7 @@ pub fn suite(json: bool, peer: Option<&std::path::Path>) -> Result<()> {
                 f(r.speedup_vs_peer, 1)
             );
         }
-        if let Some(v) = &peer {
+        if let Some(v) = peer {
             say!("numpy peer: {}", v["blas"]);
         }
     }

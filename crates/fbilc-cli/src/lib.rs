@@ -5,13 +5,15 @@
 
 #[macro_use]
 pub mod out;
+pub mod analyze;
 pub mod bench;
 pub mod figures;
 pub mod fsio;
-pub mod loop_figures;
 pub mod plot;
+pub mod print;
 pub mod report;
 pub mod rig;
+pub mod run;
 pub mod signals;
 pub mod state;
 pub mod studies;

@@ -4,21 +4,13 @@
 //! codes (0 success, 1 any error, 2 bad command-line usage).
 
 use fbilc_cli::out;
-use fbilc_cli::{
-    bench, config, figures, fsio, loop_figures, report, rig, say, signals, state, studies, summary,
-    warn,
-};
+use fbilc_cli::{analyze, bench, config, rig, run, warn};
 
-use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use fbilc::experiment::{prepare, run_experiment, ExperimentResult};
-use fbilc::ilc::TrialStats;
-use fbilc::plant::ClosedLoop;
-use serde::Serialize;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use config::{ExperimentFile, Loaded};
+use config::ExperimentFile;
 
 #[derive(Parser)]
 #[command(
@@ -46,6 +38,17 @@ struct RunArgs {
     /// Write every trial's signals to signals.csv (default: trial 0 and the last).
     #[arg(long)]
     all_trials: bool,
+}
+
+impl RunArgs {
+    fn options(&self) -> run::RunOptions {
+        run::RunOptions {
+            out: self.out.clone(),
+            trials: self.trials,
+            runs: self.runs,
+            all_trials: self.all_trials,
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -186,12 +189,10 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { run } => {
-            config::paper_reproduction().and_then(|loaded| run_and_write(loaded, &run))
-        }
-        Command::Run { config, run } => {
-            ExperimentFile::load(&config).and_then(|loaded| run_and_write(loaded, &run))
-        }
+        Command::Reproduce { run } => config::paper_reproduction()
+            .and_then(|loaded| run::run_and_write(loaded, &run.options())),
+        Command::Run { config, run } => ExperimentFile::load(&config)
+            .and_then(|loaded| run::run_and_write(loaded, &run.options())),
         Command::Bench {
             backend,
             n,
@@ -251,7 +252,7 @@ fn main() -> ExitCode {
             json,
         } => rig::feedforward_cmd(&state, &reference, &out, config.as_deref(), json),
         Command::Analyze { config, json } => {
-            ExperimentFile::load(&config).and_then(|l| analyze(&l, json))
+            ExperimentFile::load(&config).and_then(|l| analyze::analyze(&l, json))
         }
     };
     match result {
@@ -267,410 +268,4 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-fn run_and_write(mut loaded: Loaded, args: &RunArgs) -> Result<()> {
-    let (trials, runs, out) = (args.trials, args.runs, args.out.as_path());
-    // An override is checked before any work, so a bad one fails at once.
-    if let Some(k) = trials {
-        let mut exp = loaded.experiment.clone().into_inner();
-        exp.trials = k;
-        loaded.experiment = exp.check().map_err(|e| match e {
-            fbilc::Error::Setting { source, .. } => config::at("--trials", *source),
-            other => config::at("--trials", other),
-        })?;
-    }
-    if let Some(r) = runs {
-        anyhow::ensure!(r >= 1, "--runs must be at least 1");
-        if let Some(n) = &mut loaded.studies.noise {
-            n.runs = r;
-        }
-        if let Some(u) = &mut loaded.studies.uncertainty {
-            u.runs = r;
-        }
-    }
-    if trials.is_some() || runs.is_some() {
-        loaded.studies = loaded
-            .studies
-            .clone()
-            .check(&loaded.experiment)
-            .map_err(|e| config::experiment_error(e, &loaded.task_names))
-            .context("with the command line's --trials and --runs")?;
-    }
-    let exp = &loaded.experiment;
-    say!("fbilc: {}", loaded.name);
-    say!("  model: {}", loaded.model_description);
-    if let Some(a) = &loaded.actual_description {
-        say!("  actual plant: {a}");
-    }
-    say!(
-        "  PID: Kp = {}, Ki = {}, Kd = {}",
-        exp.pid.kp,
-        exp.pid.ki,
-        exp.pid.kd
-    );
-    let mut all_records: Vec<(usize, fbilc::plant::TrialRecord)> = Vec::new();
-    let shown = figures::input_trials(exp.trials);
-    let mut input_records: Vec<(usize, fbilc::plant::TrialRecord)> = Vec::new();
-    let mut errors = figures::ErrorMap::new();
-    let unit = loaded.units.output.clone();
-    let mut progress = |s: &TrialStats, r: &fbilc::plant::TrialRecord| {
-        say!(
-            "  trial {:>3}: RMSE = {:.6e} {unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
-            s.trial,
-            s.rmse,
-            s.uff_norm,
-            s.cost
-        );
-        if args.all_trials {
-            all_records.push((s.trial, r.clone()));
-        }
-        if shown.contains(&s.trial) {
-            input_records.push((s.trial, r.clone()));
-        }
-        errors.push(s.trial, r, s.rmse);
-    };
-    let res = run_experiment(exp, &mut progress)
-        .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
-    print_analysis(&res, &loaded.units);
-    print_limits(&loaded.experiment, &res);
-    let study_results = studies::run(&loaded)?;
-    studies::print(&study_results);
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let units = &loaded.units;
-    let records: Vec<(usize, &fbilc::plant::TrialRecord)> = if args.all_trials {
-        all_records.iter().map(|(k, r)| (*k, r)).collect()
-    } else {
-        let last = res.solution.stats.len() - 1;
-        let mut v = vec![(0, &res.solution.first)];
-        if last > 0 {
-            v.push((last, &res.solution.last));
-        }
-        v
-    };
-    let limited = exp.actuator.is_some();
-    // Every output file is independent of the others: the writers run in
-    // parallel (each file is still written atomically), and the figures are
-    // collected in this order.
-    type Writer<'a> = Box<dyn Fn() -> Result<Vec<figures::Figure>> + Sync + 'a>;
-    let fingerprint = fbilc_fingerprint(&loaded);
-    let writers: Vec<Writer> = vec![
-        Box::new(|| {
-            signals::write_signals(&out.join("signals.csv"), &records, units, limited)?;
-            Ok(Vec::new())
-        }),
-        Box::new(|| {
-            signals::write_feedforward(
-                &out.join("feedforward.csv"),
-                &res.solution.next_u_ff,
-                exp.nominal.ts(),
-                res.solution.stats.len(),
-                &fingerprint,
-                units,
-            )?;
-            Ok(Vec::new())
-        }),
-        Box::new(|| Ok(vec![figures::fig4(out, &res, units)?])),
-        Box::new(|| Ok(vec![figures::fig5(out, &res, units)?])),
-        Box::new(|| {
-            Ok(figures::fig_inputs(out, &input_records, units)?
-                .into_iter()
-                .collect())
-        }),
-        Box::new(|| {
-            Ok(figures::fig_errors(out, &errors, units)?
-                .into_iter()
-                .collect())
-        }),
-        Box::new(|| Ok(figures::fig6(out, &res, units)?.into_iter().collect())),
-        Box::new(|| Ok(loop_figures::fig_poles(out, &res)?.into_iter().collect())),
-        Box::new(|| {
-            Ok(loop_figures::fig_bode(out, &res, &exp.actual)?
-                .into_iter()
-                .collect())
-        }),
-        Box::new(|| {
-            Ok(loop_figures::fig_nyquist(out, &res, &exp.actual)?
-                .into_iter()
-                .collect())
-        }),
-        Box::new(|| Ok(figures::fig10(out, &res, units)?.into_iter().collect())),
-        Box::new(|| Ok(figures::fig11(out, &res, units)?.into_iter().collect())),
-        Box::new(|| studies::figures(out, &study_results, units)),
-    ];
-    let written: Vec<Result<Vec<figures::Figure>>> = {
-        use rayon::prelude::*;
-        writers.par_iter().map(|w| w()).collect()
-    };
-    let mut figs = Vec::new();
-    for w in written {
-        figs.extend(w?);
-    }
-    if !loaded.paper {
-        for f in &mut figs {
-            figures::unnumber(out, f)?;
-        }
-    }
-    let summary = summary::build(&loaded, &res, summary::studies::summary(&study_results));
-    let json = serde_json::to_string_pretty(&summary)?;
-    fsio::atomic_write(
-        &out.join("summary.json"),
-        (json + "\n").as_bytes(),
-        "output file",
-    )?;
-    fsio::atomic_write(
-        &out.join("report.html"),
-        report::render(&loaded, &res, &study_results, &figs).as_bytes(),
-        "output file",
-    )?;
-    let ids: Vec<&str> = figs.iter().map(|f| f.id.as_str()).collect();
-    say!(
-        "  wrote {}/summary.json, report.html, signals.csv, feedforward.csv and {} (.csv, .svg)",
-        out.display(),
-        ids.join(", ")
-    );
-    Ok(())
-}
-
-fn fbilc_fingerprint(loaded: &Loaded) -> String {
-    state::fingerprint(&loaded.resolved)
-}
-
-/// The drive's limits and what learning did with them, when there are any.
-fn print_limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
-    let Some(a) = exp.actuator.as_ref() else {
-        return;
-    };
-    let st = &res.solution.stats;
-    let most = st
-        .iter()
-        .map(|s| s.saturated_fraction)
-        .fold(0.0f64, f64::max);
-    say!(
-        "  actuator: u in [{}, {}]{}, anti-windup {}; learning constraints {}; the drive clipped {:.2} % of trial 0's samples, at most {:.2} % of a trial's, {:.2} % of the last",
-        a.u_min,
-        a.u_max,
-        a.rate_max.map_or(String::new(), |r| format!(", |du/dt| <= {r}/s")),
-        a.anti_windup.name(),
-        exp.constraints.name(),
-        100.0 * st.first().map_or(0.0, |s| s.saturated_fraction),
-        100.0 * most,
-        100.0 * st.last().map_or(0.0, |s| s.saturated_fraction),
-    );
-    let iters: Vec<u32> = st
-        .iter()
-        .filter_map(|s| s.qp.map(|q| q.iterations))
-        .collect();
-    if !iters.is_empty() {
-        let solved = iters.iter().filter(|&&k| k > 0).count();
-        say!(
-            "  constrained updates: {solved} of {} needed the QP (the rest kept the limits unconstrained), {} interior-point iterations at most",
-            iters.len(),
-            iters.iter().max().copied().unwrap_or(0)
-        );
-    }
-}
-
-fn print_analysis(res: &ExperimentResult, units: &config::Units) {
-    let unit = &units.output;
-    let a = &res.analysis;
-    if a.relative_degree > 1 {
-        say!(
-            "  relative degree r = {}: g_1..g_{} are zero (a delay or a discrete relative degree); the learner acts on u_ff(0..N-{}) against y({}..N)",
-            a.relative_degree,
-            a.relative_degree - 1,
-            a.relative_degree,
-            a.relative_degree
-        );
-    }
-    say!(
-        "  initial loop: largest pole |z| = {:.6} (stable); leading Markov parameter g_{} = {:.6e}; cond(G_d) = {}; backend {}",
-        a.max_pole_radius,
-        a.relative_degree,
-        a.g1,
-        a.cond_gd.map_or("not computed".into(), |c| format!("{c:.4e}")),
-        a.backend.name()
-    );
-    match a.beta {
-        Some(b) => say!("  convergence factor beta (4.27) = {b:.6}"),
-        None => say!("  convergence factor beta (4.27): not computed"),
-    }
-    for note in &a.notes {
-        say!("  note: {note}");
-    }
-    if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
-        warn!(
-            "warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R"
-        );
-    }
-    match &res.literal {
-        Ok(l) => say!(
-            "  learned PID (literal fit 3.17): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
-            l.fit.gains.kp,
-            l.fit.gains.ki,
-            l.fit.gains.kd,
-            l.max_pole_radius,
-            if l.stable { "stable" } else { "UNSTABLE" }
-        ),
-        Err(e) => say!("  learned PID (literal fit 3.17) failed: {e}"),
-    }
-    match &res.constrained {
-        Some(Ok(f)) => say!(
-            "  learned PID (constrained fit): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
-            f.pid.gains.kp,
-            f.pid.gains.ki,
-            f.pid.gains.kd,
-            f.pid.max_pole_radius,
-            if f.pid.max_pole_radius < 1.0 { "stable" } else { "UNSTABLE" }
-        ),
-        Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
-        None => {}
-    }
-    let r = &res.recommended;
-    say!(
-        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} {unit} (initial PID {}, ILC final trial {:.4e})",
-        r.id.label(),
-        r.gains.kp,
-        r.gains.ki,
-        r.gains.kd,
-        r.analysis.max_pole_radius,
-        r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
-        r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
-        r.ilc_final_rmse
-    );
-    for w in &r.warnings {
-        warn!("warning: {w}");
-    }
-    match (&res.feedforward, &res.two_dof) {
-        (Some(Ok(f)), Some(two)) => {
-            let ff = &f.feedforward;
-            say!(
-                "  learned feedforward F: {} from {} data, largest pole |z| = {:.6}, relative residual {:.3e}; 2-DOF (PID {} + F) known-task RMSE {} {unit}",
-                ff.structure.describe(),
-                ff.data.key(),
-                ff.max_pole_radius,
-                ff.fit_relative_residual,
-                two.pid_id.key(),
-                two.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}"))
-            );
-            for w in &f.warnings {
-                warn!("warning: {w}");
-            }
-        }
-        (Some(Err(e)), _) => say!("  learned feedforward F failed: {e}"),
-        _ => {}
-    }
-    for w in &res.transfer_warnings {
-        warn!("warning: {w}");
-    }
-    for t in &res.tasks {
-        for (id, o) in &t.controllers {
-            let rmse = o
-                .rmse
-                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6} {unit}"));
-            let new = o
-                .rmse_new
-                .map_or(String::new(), |r| format!(", new part {r:.6} {unit}"));
-            say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
-        }
-        match &t.relearned {
-            Some(Ok(r)) => {
-                let new = r
-                    .rmse_new
-                    .map_or(String::new(), |v| format!(", new part {v:.6} {unit}"));
-                say!(
-                    "  task {:<14} {:<16} RMSE {:.6} {unit}{new} (NOILC run on this task itself)",
-                    t.name,
-                    "relearned_ilc",
-                    r.rmse
-                );
-            }
-            Some(Err(e)) => say!("  task {:<14} relearned_ilc     failed: {e}", t.name),
-            None => {}
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct AnalyzeJson {
-    ad: Vec<Vec<f64>>,
-    bd: Vec<f64>,
-    cd: Vec<f64>,
-    ts: f64,
-    poles: Vec<[f64; 2]>,
-    max_pole_radius: f64,
-    stable: bool,
-    g1: Option<f64>,
-    cond_gd: Option<f64>,
-    beta: Option<f64>,
-    n: usize,
-}
-
-fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
-    let exp = &loaded.experiment;
-    let origin = &loaded.origin;
-    let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid)
-        .with_context(|| format!("{origin}: [pid]"))?;
-    let poles = cl.poles()?;
-    let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
-    let stable = max_pole_radius < 1.0;
-    let lifted = if stable {
-        Some(
-            prepare(exp)
-                .with_context(|| format!("{origin}: cannot lift the problem"))?
-                .1,
-        )
-    } else {
-        None
-    };
-    let out = AnalyzeJson {
-        ad: exp.nominal.a_rows(),
-        bd: exp.nominal.b().to_vec(),
-        cd: exp.nominal.c().to_vec(),
-        ts: exp.nominal.ts(),
-        poles: summary::poles(&poles),
-        max_pole_radius,
-        stable,
-        g1: lifted.as_ref().map(|a| a.g1),
-        cond_gd: lifted.as_ref().and_then(|a| a.cond_gd),
-        beta: lifted.as_ref().and_then(|a| a.beta),
-        n: exp.reference.samples(exp.nominal.ts())?,
-    };
-    if json {
-        say!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    say!("{}: {}", loaded.name, loaded.model_description);
-    say!("  Ts = {} s, N = {}", out.ts, out.n);
-    for (i, r) in out.ad.iter().enumerate() {
-        say!("  A_d[{i}] = {r:?}   B_d[{i}] = {:e}", out.bd[i]);
-    }
-    say!("  C_d = {:?}", out.cd);
-    say!("  closed-loop poles (roots of (4.4)):");
-    for p in &poles {
-        say!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
-    }
-    say!(
-        "  largest |z| = {max_pole_radius:.9} ({})",
-        if stable {
-            "stable"
-        } else {
-            "UNSTABLE: learning is refused"
-        }
-    );
-    if let Some(a) = &lifted {
-        say!(
-            "  g1 = {:.6e}, cond(G_d) = {}, beta = {} (backend {})",
-            a.g1,
-            a.cond_gd
-                .map_or("not computed".into(), |c| format!("{c:.6e}")),
-            a.beta.map_or("not computed".into(), |b| format!("{b:.9}")),
-            a.backend.name()
-        );
-        if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
-            warn!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
-        }
-    }
-    Ok(())
 }

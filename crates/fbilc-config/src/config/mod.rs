@@ -157,6 +157,69 @@ impl ExperimentFile {
         load_text(&text, &origin, Some(crate::read::parent_of(path)), &stem)
     }
 
+    /// The drive's limits with the PID's anti-windup, and whether learning
+    /// keeps them.
+    fn drive(
+        &self,
+        pid: PidGains,
+    ) -> Result<(Option<fbilc::plant::Actuator>, fbilc::ilc::Constraints)> {
+        let anti_windup = self.pid.anti_windup(pid)?;
+        let actuator = match &self.actuator {
+            Some(a) => Some(fbilc::plant::Actuator {
+                u_min: a.u_min,
+                u_max: a.u_max,
+                rate_max: a.rate_max,
+                anti_windup,
+            }),
+            None if anti_windup != fbilc::plant::AntiWindup::None => bail!(
+                "pid.anti_windup: \"{}\" needs the drive's limits: add an [actuator] section \
+                 with u_min and u_max",
+                anti_windup.name()
+            ),
+            None => None,
+        };
+        let constraints = match self.learning.constraints {
+            ConstraintsSpec::None => fbilc::ilc::Constraints::None,
+            ConstraintsSpec::Exact if actuator.is_none() => bail!(
+                "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] \
+                 section with u_min and u_max"
+            ),
+            ConstraintsSpec::Exact => fbilc::ilc::Constraints::Exact,
+        };
+        Ok((actuator, constraints))
+    }
+
+    /// `[learning] u0`: a number (every sample) or `N` values.
+    fn u0(&self, reference: &fbilc::plant::Trajectory, ts: f64) -> Result<Option<Vec<f64>>> {
+        Ok(match &self.learning.u0 {
+            None => None,
+            Some(v) => Some(match (number(v), v) {
+                (Some(c), _) => {
+                    let n = reference.samples(ts).context("[reference]")?;
+                    vec![c; n]
+                }
+                (None, toml::Value::Array(items)) => numbers("learning.u0", items)?,
+                _ => bail!("learning.u0: expected a number or an array of numbers, found {v}"),
+            }),
+        })
+    }
+
+    /// `[learning] memory_budget_mib` in bytes (default: half the machine's
+    /// memory). A budget above the machine's memory would let an allocation
+    /// fail (an abort, not an error): it is at most the physical memory.
+    fn memory_budget(&self) -> Result<u64> {
+        Ok(match self.learning.memory_budget_mib {
+            None => default_dense_budget(),
+            Some(m) => match m.checked_mul(1 << 20) {
+                Some(b) if m >= 1 => b.min(physical_memory()),
+                _ => bail!(
+                    "learning.memory_budget_mib: must lie in [1, {}] MiB, got {m}",
+                    u64::MAX >> 20
+                ),
+            },
+        })
+    }
+
     /// The library's experiment and studies from this file, checked once
     /// ([`fbilc::experiment::Experiment::check`], [`robust::Studies::check`]),
     /// with every error named by its TOML key.
@@ -183,58 +246,15 @@ impl ExperimentFile {
             None => (nominal.clone(), None),
         };
         let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd);
-        let anti_windup = self.pid.anti_windup(pid)?;
-        let actuator = match &self.actuator {
-            Some(a) => Some(fbilc::plant::Actuator {
-                u_min: a.u_min,
-                u_max: a.u_max,
-                rate_max: a.rate_max,
-                anti_windup,
-            }),
-            None if anti_windup != fbilc::plant::AntiWindup::None => bail!(
-                "pid.anti_windup: \"{}\" needs the drive's limits: add an [actuator] section \
-                 with u_min and u_max",
-                anti_windup.name()
-            ),
-            None => None,
-        };
-        let constraints = match self.learning.constraints {
-            ConstraintsSpec::None => fbilc::ilc::Constraints::None,
-            ConstraintsSpec::Exact if actuator.is_none() => bail!(
-                "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] \
-                 section with u_min and u_max"
-            ),
-            ConstraintsSpec::Exact => fbilc::ilc::Constraints::Exact,
-        };
+        let (actuator, constraints) = self.drive(pid)?;
         let reference = self.reference.build(nominal.ts()).context("[reference]")?;
         let weights = NoilcWeights {
             q: weight("weights.q", &self.weights.q)?,
             r: weight("weights.r", &self.weights.r)?,
             s: weight("weights.s", &self.weights.s)?,
         };
-        let u0 = match &self.learning.u0 {
-            None => None,
-            Some(v) => Some(match (number(v), v) {
-                (Some(c), _) => {
-                    let n = reference.samples(nominal.ts()).context("[reference]")?;
-                    vec![c; n]
-                }
-                (None, toml::Value::Array(items)) => numbers("learning.u0", items)?,
-                _ => bail!("learning.u0: expected a number or an array of numbers, found {v}"),
-            }),
-        };
-        // A budget above the machine's memory would let an allocation fail
-        // (an abort, not an error): the budget is at most the physical memory.
-        let memory_budget = match self.learning.memory_budget_mib {
-            None => default_dense_budget(),
-            Some(m) => match m.checked_mul(1 << 20) {
-                Some(b) if m >= 1 => b.min(physical_memory()),
-                _ => bail!(
-                    "learning.memory_budget_mib: must lie in [1, {}] MiB, got {m}",
-                    u64::MAX >> 20
-                ),
-            },
-        };
+        let u0 = self.u0(&reference, nominal.ts())?;
+        let memory_budget = self.memory_budget()?;
         let tasks = self
             .tasks
             .iter()

@@ -295,39 +295,7 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
     weights.insert("q", describe_weight(&exp.weights.q));
     weights.insert("r", describe_weight(&exp.weights.r));
     weights.insert("s", describe_weight(&exp.weights.s));
-    let tasks = res
-        .tasks
-        .iter()
-        .map(|t| {
-            let mut per: BTreeMap<String, TaskSummary> = t
-                .controllers
-                .iter()
-                .map(|(id, o)| (id.key(), task_summary(o)))
-                .collect();
-            if let Some(r) = &t.relearned {
-                per.insert(
-                    "relearned_ilc".into(),
-                    match r {
-                        Ok(r) => TaskSummary {
-                            rmse: Some(r.rmse),
-                            rmse_new: r.rmse_new,
-                            diverged: false,
-                            max_pole_radius: res.analysis.max_pole_radius,
-                            diverged_at_s: None,
-                        },
-                        Err(_) => TaskSummary {
-                            rmse: None,
-                            rmse_new: None,
-                            diverged: true,
-                            max_pole_radius: res.analysis.max_pole_radius,
-                            diverged_at_s: None,
-                        },
-                    },
-                );
-            }
-            (t.name.clone(), per)
-        })
-        .collect();
+    let tasks = tasks(res);
     Summary {
         fbilc_version: env!("CARGO_PKG_VERSION"),
         experiment: loaded.name.clone(),
@@ -389,32 +357,72 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
                 .map(|(c, r)| constrained_summary(c.rho_max, r, None)),
         },
         comparison: baselines::comparison(res),
-        controllers: res
-            .controllers
-            .iter()
-            .map(|c| {
-                (
-                    c.id.key(),
-                    ControllerSummary {
-                        kp: c.gains.kp,
-                        ki: c.gains.ki,
-                        kd: c.gains.kd,
-                        max_pole_radius: c.max_pole_radius,
-                        stable: c.stable(),
-                        poles: poles(&c.poles),
-                        gain_margin: c.margins.gain_margin,
-                        phase_crossover: c.margins.phase_crossover,
-                        phase_margin_deg: c.margins.phase_margin_deg,
-                        gain_crossover: c.margins.gain_crossover,
-                        sensitivity_peak: c.margins.sensitivity_peak,
-                    },
-                )
-            })
-            .collect(),
+        controllers: controllers(res),
         tasks,
         learned_feedforward: res.feedforward.as_ref().map(feedforward_summary),
         learned_2dof: res.two_dof.as_ref().map(two_dof_summary),
         transfer_warnings: res.transfer_warnings.iter().map(warning_text).collect(),
         studies,
     }
+}
+
+/// `tasks`: task name -> controller key -> outcome, with NOILC relearned.
+fn tasks(res: &ExperimentResult) -> BTreeMap<String, BTreeMap<String, TaskSummary>> {
+    res.tasks
+        .iter()
+        .map(|t| {
+            let mut per: BTreeMap<String, TaskSummary> = t
+                .controllers
+                .iter()
+                .map(|(id, o)| (id.key(), task_summary(o)))
+                .collect();
+            if let Some(r) = &t.relearned {
+                per.insert(
+                    "relearned_ilc".into(),
+                    match r {
+                        Ok(r) => TaskSummary {
+                            rmse: Some(r.rmse),
+                            rmse_new: r.rmse_new,
+                            diverged: false,
+                            max_pole_radius: res.analysis.max_pole_radius,
+                            diverged_at_s: None,
+                        },
+                        Err(_) => TaskSummary {
+                            rmse: None,
+                            rmse_new: None,
+                            diverged: true,
+                            max_pole_radius: res.analysis.max_pole_radius,
+                            diverged_at_s: None,
+                        },
+                    },
+                );
+            }
+            (t.name.clone(), per)
+        })
+        .collect()
+}
+
+/// `controllers`: every controller run on the tasks, by key.
+fn controllers(res: &ExperimentResult) -> BTreeMap<String, ControllerSummary> {
+    res.controllers
+        .iter()
+        .map(|c| {
+            (
+                c.id.key(),
+                ControllerSummary {
+                    kp: c.gains.kp,
+                    ki: c.gains.ki,
+                    kd: c.gains.kd,
+                    max_pole_radius: c.max_pole_radius,
+                    stable: c.stable(),
+                    poles: poles(&c.poles),
+                    gain_margin: c.margins.gain_margin,
+                    phase_crossover: c.margins.phase_crossover,
+                    phase_margin_deg: c.margins.phase_margin_deg,
+                    gain_crossover: c.margins.gain_crossover,
+                    sensitivity_peak: c.margins.sensitivity_peak,
+                },
+            )
+        })
+        .collect()
 }

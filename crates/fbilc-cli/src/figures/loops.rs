@@ -56,90 +56,12 @@ pub fn fig_poles(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
         }),
     )?;
     let loops = loops(res);
-    let pts = |c: &ControllerAnalysis| c.poles.iter().map(|z| (z.re, z.im)).collect::<Vec<_>>();
-    let mut full_names = vec!["|z| = 1".to_string()];
-    let mut whole = vec![Series::line(
-        "|z| = 1",
-        arc((0.0, 0.0), 1.0, 0.0, std::f64::consts::TAU, 360),
-        plot::GREY,
-    )
-    .dashed()];
-    for c in &loops {
-        let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
-        let mut label = format!(
-            "{}: max |z| = {}",
-            c.id.label(),
-            fmt_radius(c.max_pole_radius)
-        );
-        if outside > 0 {
-            label.push_str(&format!(", {outside} off the plot"));
-        }
-        whole.push(Series::points(c.id.label(), pts(c), style_of(&c.id, res).0));
-        full_names.push(label);
-    }
-    // The zoom: a window on z = 1 wide and tall enough for every pole
-    // within 0.1 of it, with a 20 % margin.
-    let near: Vec<fbilc::c64> = loops
-        .iter()
-        .flat_map(|c| c.poles.iter().copied())
-        .filter(|z| (z - fbilc::c64::new(1.0, 0.0)).norm() < 0.1)
-        .collect();
-    let left = near.iter().map(|z| 1.0 - z.re).fold(0.0, f64::max) * 1.2;
-    let high = near.iter().map(|z| z.im.abs()).fold(0.0, f64::max) * 1.2;
-    let d = left.max(high / 0.65).max(0.01);
-    let (xr, yr) = ((1.0 - d, 1.0 + 0.35 * d), (-0.65 * d, 0.65 * d));
-    let half = d.min(1.0).asin();
-    let mut zoom = vec![Series::line(
-        "|z| = 1",
-        arc((0.0, 0.0), 1.0, -half, half, 400),
-        plot::GREY,
-    )
-    .dashed()];
-    let mut labels = Vec::new();
-    for (c, name) in loops.iter().zip(&full_names[1..]) {
-        let color = style_of(&c.id, res).0;
-        zoom.push(Series::points(name.clone(), pts(c), color));
-        for z in &c.poles {
-            let inside = z.re >= xr.0 && z.re <= xr.1 && z.im >= yr.0 && z.im <= yr.1;
-            if inside && (1.0 - z.norm()).abs() <= LABEL_NEAR_CIRCLE && z.im >= -1e-12 {
-                labels.push(Label {
-                    x: z.re,
-                    y: z.im,
-                    text: format!("{}: |z| = {}", c.id.label(), fmt_radius(z.norm())),
-                    color,
-                });
-            }
-        }
-    }
-    // Stack the labels downwards from their pole so none overlaps another;
-    // they start left of the pole (the window's right part is outside the circle).
-    labels.sort_by(|a, b| b.y.total_cmp(&a.y));
-    let step = 0.07 * (yr.1 - yr.0);
-    let mut next = f64::INFINITY;
-    for l in &mut labels {
-        let y = (l.y + 0.5 * step).min(next);
-        l.y = y;
-        l.x = xr.0 + 0.03 * (xr.1 - xr.0);
-        next = y - step;
-    }
-    // Poles near the circle but outside the zoom are labelled on the whole plane.
-    let mut whole_labels = Vec::new();
-    for c in &loops {
-        for z in &c.poles {
-            let in_zoom = z.re >= xr.0 && z.re <= xr.1 && z.im >= yr.0 && z.im <= yr.1;
-            if !in_zoom && (1.0 - z.norm()).abs() <= LABEL_NEAR_CIRCLE && z.im >= -1e-12 {
-                whole_labels.push(Label {
-                    x: z.re + 0.04,
-                    y: z.im + 0.12 * (1 + whole_labels.len()) as f64,
-                    text: format!("|z| = {}", fmt_radius(z.norm())),
-                    color: style_of(&c.id, res).0,
-                });
-            }
-        }
-    }
+    let (whole, names) = whole_plane(res, &loops);
+    let window = ZoomWindow::around_one(&loops);
+    let zoom = zoom_panel(res, &loops, &names, &window);
     let mut whole = Panel {
         title: "closed-loop poles (z-plane)".into(),
-        labels: whole_labels,
+        labels: labels_outside(res, &loops, &window),
         x_label: "Re z".into(),
         y_label: "Im z".into(),
         series: whole,
@@ -150,18 +72,6 @@ pub fn fig_poles(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
         ..Default::default()
     };
     crate::figures::make_distinct(&mut whole);
-    let mut zoom = Panel {
-        title: format!("zoom on z = 1 (±{d:.2})"),
-        x_label: "Re z".into(),
-        y_label: "Im z".into(),
-        series: zoom,
-        y_range: Some(yr),
-        x_range: Some(xr),
-        labels,
-        equal_aspect: true,
-        ..Default::default()
-    };
-    crate::figures::make_distinct(&mut zoom);
     let zoom_width = 540 + plot::legend_width(&zoom, u32::MAX);
     let svg = plot::render_row(&[(whole, 540), (zoom, zoom_width)], 600)?;
     write_svg(dir, "poles.svg", &svg)?;
@@ -177,6 +87,154 @@ pub fn fig_poles(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
         svg,
         files: vec!["poles.csv".into(), "poles.svg".into()],
     }))
+}
+
+fn pole_points(c: &ControllerAnalysis) -> Vec<(f64, f64)> {
+    c.poles.iter().map(|z| (z.re, z.im)).collect()
+}
+
+/// The whole plane: the unit circle and every loop's poles, with each
+/// loop's legend text (its largest radius, and how many poles are off the
+/// plot).
+fn whole_plane(
+    res: &ExperimentResult,
+    loops: &[&ControllerAnalysis],
+) -> (Vec<Series>, Vec<String>) {
+    let mut names = vec!["|z| = 1".to_string()];
+    let mut whole = vec![Series::line(
+        "|z| = 1",
+        arc((0.0, 0.0), 1.0, 0.0, std::f64::consts::TAU, 360),
+        plot::GREY,
+    )
+    .dashed()];
+    for c in loops {
+        let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
+        let mut label = format!(
+            "{}: max |z| = {}",
+            c.id.label(),
+            fmt_radius(c.max_pole_radius)
+        );
+        if outside > 0 {
+            label.push_str(&format!(", {outside} off the plot"));
+        }
+        whole.push(Series::points(
+            c.id.label(),
+            pole_points(c),
+            style_of(&c.id, res).0,
+        ));
+        names.push(label);
+    }
+    (whole, names)
+}
+
+/// The zoom's window on z = 1: wide and tall enough for every pole within
+/// 0.1 of it, with a 20 % margin.
+struct ZoomWindow {
+    x: (f64, f64),
+    y: (f64, f64),
+    half_width: f64,
+}
+
+impl ZoomWindow {
+    fn around_one(loops: &[&ControllerAnalysis]) -> Self {
+        let near: Vec<fbilc::c64> = loops
+            .iter()
+            .flat_map(|c| c.poles.iter().copied())
+            .filter(|z| (z - fbilc::c64::new(1.0, 0.0)).norm() < 0.1)
+            .collect();
+        let left = near.iter().map(|z| 1.0 - z.re).fold(0.0, f64::max) * 1.2;
+        let high = near.iter().map(|z| z.im.abs()).fold(0.0, f64::max) * 1.2;
+        let d = left.max(high / 0.65).max(0.01);
+        Self {
+            x: (1.0 - d, 1.0 + 0.35 * d),
+            y: (-0.65 * d, 0.65 * d),
+            half_width: d,
+        }
+    }
+
+    fn contains(&self, z: &fbilc::c64) -> bool {
+        z.re >= self.x.0 && z.re <= self.x.1 && z.im >= self.y.0 && z.im <= self.y.1
+    }
+}
+
+/// True for a pole in the upper half plane within [`LABEL_NEAR_CIRCLE`] of
+/// the unit circle: it gets its radius written beside it.
+fn near_circle(z: &fbilc::c64) -> bool {
+    (1.0 - z.norm()).abs() <= LABEL_NEAR_CIRCLE && z.im >= -1e-12
+}
+
+/// The zoom on z = 1: the arc, every loop's poles, and a label with the
+/// radius of every pole near the circle, stacked so none overlaps another.
+fn zoom_panel(
+    res: &ExperimentResult,
+    loops: &[&ControllerAnalysis],
+    names: &[String],
+    w: &ZoomWindow,
+) -> Panel {
+    let half = w.half_width.min(1.0).asin();
+    let mut zoom = vec![Series::line(
+        "|z| = 1",
+        arc((0.0, 0.0), 1.0, -half, half, 400),
+        plot::GREY,
+    )
+    .dashed()];
+    let mut labels = Vec::new();
+    for (c, name) in loops.iter().zip(&names[1..]) {
+        let color = style_of(&c.id, res).0;
+        zoom.push(Series::points(name.clone(), pole_points(c), color));
+        for z in c.poles.iter().filter(|z| w.contains(z) && near_circle(z)) {
+            labels.push(Label {
+                x: z.re,
+                y: z.im,
+                text: format!("{}: |z| = {}", c.id.label(), fmt_radius(z.norm())),
+                color,
+            });
+        }
+    }
+    // Stack the labels downwards from their pole so none overlaps another;
+    // they start left of the pole (the window's right part is outside the circle).
+    labels.sort_by(|a, b| b.y.total_cmp(&a.y));
+    let step = 0.07 * (w.y.1 - w.y.0);
+    let mut next = f64::INFINITY;
+    for l in &mut labels {
+        let y = (l.y + 0.5 * step).min(next);
+        l.y = y;
+        l.x = w.x.0 + 0.03 * (w.x.1 - w.x.0);
+        next = y - step;
+    }
+    let mut zoom = Panel {
+        title: format!("zoom on z = 1 (±{:.2})", w.half_width),
+        x_label: "Re z".into(),
+        y_label: "Im z".into(),
+        series: zoom,
+        y_range: Some(w.y),
+        x_range: Some(w.x),
+        labels,
+        equal_aspect: true,
+        ..Default::default()
+    };
+    crate::figures::make_distinct(&mut zoom);
+    zoom
+}
+
+/// Labels for the poles near the circle but outside the zoom, on the whole plane.
+fn labels_outside(
+    res: &ExperimentResult,
+    loops: &[&ControllerAnalysis],
+    w: &ZoomWindow,
+) -> Vec<Label> {
+    let mut labels = Vec::new();
+    for c in loops {
+        for z in c.poles.iter().filter(|z| !w.contains(z) && near_circle(z)) {
+            labels.push(Label {
+                x: z.re + 0.04,
+                y: z.im + 0.12 * (1 + labels.len()) as f64,
+                text: format!("|z| = {}", fmt_radius(z.norm())),
+                color: style_of(&c.id, res).0,
+            });
+        }
+    }
+    labels
 }
 
 /// `arg` of `v` in degrees shifted by whole turns into (−360, 0] at the
@@ -249,71 +307,13 @@ pub fn fig_bode(dir: &Path, res: &ExperimentResult, plant: &DiscreteSs) -> Resul
         }),
     )?;
     let (w0, w1) = (omega[0], *omega.last().expect("grid"));
-    let mut mag = Vec::new();
-    let mut phase = Vec::new();
-    let mut marks_mag = Vec::new();
-    let mut marks_phase = Vec::new();
-    let shown = loops(res);
-    for (c, b) in res.controllers.iter().zip(&bodes) {
-        if !shown.iter().any(|l| l.id == c.id) {
-            continue;
-        }
-        let (color, dash) = style_of(&c.id, res);
-        let m = &c.margins;
-        let label = if c.stable() {
-            let gm = m
-                .gain_margin
-                .map_or("GM ∞".into(), |g| format!("GM {:.1} dB", db(g)));
-            let pm = m
-                .phase_margin_deg
-                .map_or("PM ∞".into(), |p| format!("PM {p:.0}°"));
-            format!("{}: {gm}, {pm}", c.id.label())
-        } else {
-            format!("{}: unstable loop", c.id.label())
-        };
-        let mag_db: Vec<f64> = b.magnitude.iter().map(|v| db(*v)).collect();
-        let ph = shift_phase(&b.phase_deg);
-        mag.push(
-            Series::line(
-                label,
-                omega.iter().copied().zip(mag_db.iter().copied()).collect(),
-                color,
-            )
-            .styled(dash),
-        );
-        phase.push(
-            Series::line(
-                c.id.label(),
-                omega.iter().copied().zip(ph.iter().copied()).collect(),
-                color,
-            )
-            .styled(dash),
-        );
-        if !c.stable() {
-            continue;
-        }
-        if let Some(w) = m.phase_crossover {
-            marks_mag.push(
-                Series::points(
-                    "",
-                    vec![(w, db(freq::loop_gain(plant, c.gains, w).norm()))],
-                    color,
-                )
-                .unlisted(),
-            );
-        }
-        if let Some(w) = m.gain_crossover {
-            let near = interp_log(&omega, &ph, w);
-            marks_phase
-                .push(Series::points("", vec![(w, phase_at(plant, c, w, near))], color).unlisted());
-        }
-    }
+    let (mut mag, mut phase) = bode_series(res, plant, &omega, &bodes);
     mag.push(Series::line("0 dB", vec![(w0, 0.0), (w1, 0.0)], plot::GREY).styled(Dash::Dotted));
     phase.push(
         Series::line("−180°", vec![(w0, -180.0), (w1, -180.0)], plot::GREY).styled(Dash::Dotted),
     );
-    mag.extend(marks_mag);
-    phase.extend(marks_phase);
+    mag.sort_by_key(|s| !s.in_legend);
+    phase.sort_by_key(|s| !s.in_legend);
     let mut mag = Panel {
         title: "loop gain |L| = |H C| (dots: phase crossovers, where the gain margin is read)"
             .into(),
@@ -348,6 +348,64 @@ pub fn fig_bode(dir: &Path, res: &ExperimentResult, plant: &DiscreteSs) -> Resul
         svg,
         files: vec!["bode.csv".into(), "bode.svg".into()],
     }))
+}
+
+/// The magnitude and phase curves of every loop shown, with its margins in
+/// the legend, then the markers at the crossovers (unlisted).
+fn bode_series(
+    res: &ExperimentResult,
+    plant: &DiscreteSs,
+    omega: &[f64],
+    bodes: &[freq::Bode],
+) -> (Vec<Series>, Vec<Series>) {
+    let (mut mag, mut phase) = (Vec::new(), Vec::new());
+    let (mut marks_mag, mut marks_phase) = (Vec::new(), Vec::new());
+    let shown = loops(res);
+    for (c, b) in res.controllers.iter().zip(bodes) {
+        if !shown.iter().any(|l| l.id == c.id) {
+            continue;
+        }
+        let (color, dash) = style_of(&c.id, res);
+        let m = &c.margins;
+        let label = if c.stable() {
+            let gm = m
+                .gain_margin
+                .map_or("GM ∞".into(), |g| format!("GM {:.1} dB", db(g)));
+            let pm = m
+                .phase_margin_deg
+                .map_or("PM ∞".into(), |p| format!("PM {p:.0}°"));
+            format!("{}: {gm}, {pm}", c.id.label())
+        } else {
+            format!("{}: unstable loop", c.id.label())
+        };
+        let mag_db: Vec<f64> = b.magnitude.iter().map(|v| db(*v)).collect();
+        let ph = shift_phase(&b.phase_deg);
+        let curve = |name: String, ys: &[f64]| {
+            Series::line(
+                name,
+                omega.iter().copied().zip(ys.iter().copied()).collect(),
+                color,
+            )
+            .styled(dash)
+        };
+        mag.push(curve(label, &mag_db));
+        phase.push(curve(c.id.label(), &ph));
+        if !c.stable() {
+            continue;
+        }
+        if let Some(w) = m.phase_crossover {
+            let at = (w, db(freq::loop_gain(plant, c.gains, w).norm()));
+            marks_mag.push(Series::points("", vec![at], color).unlisted());
+        }
+        if let Some(w) = m.gain_crossover {
+            let near = interp_log(omega, &ph, w);
+            let at = (w, phase_at(plant, c, w, near));
+            marks_phase.push(Series::points("", vec![at], color).unlisted());
+        }
+    }
+    mag.extend(marks_mag);
+    phase.extend(marks_phase);
+    (mag, phase)
 }
 
 /// The Nyquist plot of every loop near −1: the curve `L(e^{jωTs})` for

@@ -1,0 +1,92 @@
+//! `fbilc analyze`: the discrete model, the closed loop's poles and the
+//! lifted problem (g1, cond(G_d), beta), without running trials.
+
+use crate::config::Loaded;
+use crate::summary;
+use anyhow::{Context, Result};
+use fbilc::experiment::prepare;
+use fbilc::plant::ClosedLoop;
+use serde::Serialize;
+
+#[derive(Serialize)]
+struct AnalyzeJson {
+    ad: Vec<Vec<f64>>,
+    bd: Vec<f64>,
+    cd: Vec<f64>,
+    ts: f64,
+    poles: Vec<[f64; 2]>,
+    max_pole_radius: f64,
+    stable: bool,
+    g1: Option<f64>,
+    cond_gd: Option<f64>,
+    beta: Option<f64>,
+    n: usize,
+}
+
+pub fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
+    let exp = &loaded.experiment;
+    let origin = &loaded.origin;
+    let cl = ClosedLoop::new(exp.nominal.clone(), exp.pid)
+        .with_context(|| format!("{origin}: [pid]"))?;
+    let poles = cl.poles()?;
+    let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
+    let stable = max_pole_radius < 1.0;
+    let lifted = if stable {
+        Some(
+            prepare(exp)
+                .with_context(|| format!("{origin}: cannot lift the problem"))?
+                .1,
+        )
+    } else {
+        None
+    };
+    let out = AnalyzeJson {
+        ad: exp.nominal.a_rows(),
+        bd: exp.nominal.b().to_vec(),
+        cd: exp.nominal.c().to_vec(),
+        ts: exp.nominal.ts(),
+        poles: summary::poles(&poles),
+        max_pole_radius,
+        stable,
+        g1: lifted.as_ref().map(|a| a.g1),
+        cond_gd: lifted.as_ref().and_then(|a| a.cond_gd),
+        beta: lifted.as_ref().and_then(|a| a.beta),
+        n: exp.reference.samples(exp.nominal.ts())?,
+    };
+    if json {
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    say!("{}: {}", loaded.name, loaded.model_description);
+    say!("  Ts = {} s, N = {}", out.ts, out.n);
+    for (i, r) in out.ad.iter().enumerate() {
+        say!("  A_d[{i}] = {r:?}   B_d[{i}] = {:e}", out.bd[i]);
+    }
+    say!("  C_d = {:?}", out.cd);
+    say!("  closed-loop poles (roots of (4.4)):");
+    for p in &poles {
+        say!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
+    }
+    say!(
+        "  largest |z| = {max_pole_radius:.9} ({})",
+        if stable {
+            "stable"
+        } else {
+            "UNSTABLE: learning is refused"
+        }
+    );
+    if let Some(a) = &lifted {
+        say!(
+            "  g1 = {:.6e}, cond(G_d) = {}, beta = {} (backend {})",
+            a.g1,
+            a.cond_gd
+                .map_or("not computed".into(), |c| format!("{c:.6e}")),
+            a.beta.map_or("not computed".into(), |b| format!("{b:.9}")),
+            a.backend.name()
+        );
+        if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
+            warn!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,160 @@
+//! The terminal summary of a run: the initial loop, the fits, the
+//! recommendation, the learned feedforward, the tasks and the drive's limits.
+
+use crate::config;
+use fbilc::experiment::ExperimentResult;
+
+/// The drive's limits and what learning did with them, when there are any.
+pub fn limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
+    let Some(a) = exp.actuator.as_ref() else {
+        return;
+    };
+    let st = &res.solution.stats;
+    let most = st
+        .iter()
+        .map(|s| s.saturated_fraction)
+        .fold(0.0f64, f64::max);
+    say!(
+        "  actuator: u in [{}, {}]{}, anti-windup {}; learning constraints {}; the drive clipped {:.2} % of trial 0's samples, at most {:.2} % of a trial's, {:.2} % of the last",
+        a.u_min,
+        a.u_max,
+        a.rate_max.map_or(String::new(), |r| format!(", |du/dt| <= {r}/s")),
+        a.anti_windup.name(),
+        exp.constraints.name(),
+        100.0 * st.first().map_or(0.0, |s| s.saturated_fraction),
+        100.0 * most,
+        100.0 * st.last().map_or(0.0, |s| s.saturated_fraction),
+    );
+    let iters: Vec<u32> = st
+        .iter()
+        .filter_map(|s| s.qp.map(|q| q.iterations))
+        .collect();
+    if !iters.is_empty() {
+        let solved = iters.iter().filter(|&&k| k > 0).count();
+        say!(
+            "  constrained updates: {solved} of {} needed the QP (the rest kept the limits unconstrained), {} interior-point iterations at most",
+            iters.len(),
+            iters.iter().max().copied().unwrap_or(0)
+        );
+    }
+}
+
+pub fn analysis(res: &ExperimentResult, units: &config::Units) {
+    let unit = &units.output;
+    let a = &res.analysis;
+    if a.relative_degree > 1 {
+        say!(
+            "  relative degree r = {}: g_1..g_{} are zero (a delay or a discrete relative degree); the learner acts on u_ff(0..N-{}) against y({}..N)",
+            a.relative_degree,
+            a.relative_degree - 1,
+            a.relative_degree,
+            a.relative_degree
+        );
+    }
+    say!(
+        "  initial loop: largest pole |z| = {:.6} (stable); leading Markov parameter g_{} = {:.6e}; cond(G_d) = {}; backend {}",
+        a.max_pole_radius,
+        a.relative_degree,
+        a.g1,
+        a.cond_gd.map_or("not computed".into(), |c| format!("{c:.4e}")),
+        a.backend.name()
+    );
+    match a.beta {
+        Some(b) => say!("  convergence factor beta (4.27) = {b:.6}"),
+        None => say!("  convergence factor beta (4.27): not computed"),
+    }
+    for note in &a.notes {
+        say!("  note: {note}");
+    }
+    if let Some(b) = a.beta.filter(|b| *b >= 1.0) {
+        warn!(
+            "warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R"
+        );
+    }
+    match &res.literal {
+        Ok(l) => say!(
+            "  learned PID (literal fit 3.17): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
+            l.fit.gains.kp,
+            l.fit.gains.ki,
+            l.fit.gains.kd,
+            l.max_pole_radius,
+            if l.stable { "stable" } else { "UNSTABLE" }
+        ),
+        Err(e) => say!("  learned PID (literal fit 3.17) failed: {e}"),
+    }
+    match &res.constrained {
+        Some(Ok(f)) => say!(
+            "  learned PID (constrained fit): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
+            f.pid.gains.kp,
+            f.pid.gains.ki,
+            f.pid.gains.kd,
+            f.pid.max_pole_radius,
+            if f.pid.max_pole_radius < 1.0 { "stable" } else { "UNSTABLE" }
+        ),
+        Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
+        None => {}
+    }
+    let r = &res.recommended;
+    say!(
+        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} {unit} (initial PID {}, ILC final trial {:.4e})",
+        r.id.label(),
+        r.gains.kp,
+        r.gains.ki,
+        r.gains.kd,
+        r.analysis.max_pole_radius,
+        r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+        r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+        r.ilc_final_rmse
+    );
+    for w in &r.warnings {
+        warn!("warning: {w}");
+    }
+    match (&res.feedforward, &res.two_dof) {
+        (Some(Ok(f)), Some(two)) => {
+            let ff = &f.feedforward;
+            say!(
+                "  learned feedforward F: {} from {} data, largest pole |z| = {:.6}, relative residual {:.3e}; 2-DOF (PID {} + F) known-task RMSE {} {unit}",
+                ff.structure.describe(),
+                ff.data.key(),
+                ff.max_pole_radius,
+                ff.fit_relative_residual,
+                two.pid_id.key(),
+                two.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}"))
+            );
+            for w in &f.warnings {
+                warn!("warning: {w}");
+            }
+        }
+        (Some(Err(e)), _) => say!("  learned feedforward F failed: {e}"),
+        _ => {}
+    }
+    for w in &res.transfer_warnings {
+        warn!("warning: {w}");
+    }
+    for t in &res.tasks {
+        for (id, o) in &t.controllers {
+            let rmse = o
+                .rmse
+                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6} {unit}"));
+            let new = o
+                .rmse_new
+                .map_or(String::new(), |r| format!(", new part {r:.6} {unit}"));
+            say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
+        }
+        match &t.relearned {
+            Some(Ok(r)) => {
+                let new = r
+                    .rmse_new
+                    .map_or(String::new(), |v| format!(", new part {v:.6} {unit}"));
+                say!(
+                    "  task {:<14} {:<16} RMSE {:.6} {unit}{new} (NOILC run on this task itself)",
+                    t.name,
+                    "relearned_ilc",
+                    r.rmse
+                );
+            }
+            Some(Err(e)) => say!("  task {:<14} relearned_ilc     failed: {e}", t.name),
+            None => {}
+        }
+    }
+}

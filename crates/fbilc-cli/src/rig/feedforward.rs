@@ -1,0 +1,140 @@
+//! `fbilc feedforward`: the learned F of a state's last trial on a new
+//! reference.
+
+use super::*;
+
+/// The learned PIDs and F from a state's last trial (what `feedforward`
+/// prints).
+fn learned_from_state(dir: &Path, config: Option<&Path>) -> Result<(State, Loaded, LearnedPids)> {
+    let last = last_trial(dir, config)?;
+    let learned = fbilc::experiment::learn_pids(
+        &last.loaded.experiment,
+        &fbilc::experiment::LearnedTrial {
+            y_d: &last.state.y_d,
+            u: &last.u,
+            e: &last.e,
+            u_ff: &last.u_ff,
+            ilc_final_rmse: last.ilc_final,
+        },
+    )?;
+    Ok((last.state, last.loaded, learned))
+}
+
+#[derive(Serialize)]
+struct FeedforwardCmdJson {
+    /// The PID to run beside the feedforward (the recommended one).
+    pid: crate::summary::Gains,
+    pid_key: String,
+    feedforward: crate::summary::FeedforwardJson,
+    /// Data rows written (`u_ff(0..M-1)`).
+    rows: usize,
+    out: String,
+    warnings: Vec<String>,
+}
+
+/// `fbilc feedforward`: the learned F applied to a new reference.
+pub fn feedforward_cmd(
+    dir: &Path,
+    reference: &Path,
+    out: &Path,
+    config: Option<&Path>,
+    json: bool,
+) -> Result<()> {
+    let (state, loaded, learned) = learned_from_state(dir, config)?;
+    let fit = match learned.feedforward {
+        None => {
+            bail!("the stored experiment has [feedforward] enabled = false: no learned feedforward")
+        }
+        Some(Err(e)) => bail!("no learned feedforward could be fitted to the last trial: {e}"),
+        Some(Ok(f)) => f,
+    };
+    let two = learned
+        .two_dof
+        .as_ref()
+        .expect("a fitted F gives a 2-DOF controller");
+    let origin = reference.display().to_string();
+    let cap = trialcsv::byte_cap(fbilc::error::MAX_SAMPLES);
+    let text = fsio::read_text(reference, "reference file", cap)?;
+    let table = trialcsv::parse(
+        &text,
+        &origin,
+        &["y_d"],
+        &["t"],
+        Some(fbilc::error::MAX_SAMPLES + 1),
+    )?;
+    if table.get("t").is_some() {
+        table.check_time(state.ts, &origin)?;
+    }
+    let y_d = table.column("y_d")?;
+    if y_d.len() < 2 {
+        bail!(
+            "{origin}: the reference needs at least 2 rows (t = 0 and one more), found {}",
+            y_d.len()
+        );
+    }
+    let abs = check_output(out, dir, reference, "reference file", None)?;
+    let u_ff = fit
+        .feedforward
+        .apply(y_d)
+        .with_context(|| format!("{origin}: column y_d"))?;
+    crate::signals::write_reference_feedforward(
+        &abs,
+        &u_ff,
+        state.ts,
+        &origin,
+        &crate::state::short(&state.checksums.all),
+        &loaded.units,
+    )?;
+    // F's own warnings, then the recommendation's about F and the 2-DOF
+    // controller (selected by kind, not by wording).
+    let mut warnings: Vec<String> = fit.warnings.iter().map(|w| w.to_string()).collect();
+    warnings.extend(
+        learned
+            .recommended
+            .warnings
+            .iter()
+            .filter(|w| w.topic() == fbilc::experiment::Topic::Feedforward)
+            .map(crate::summary::warning_text),
+    );
+    if json {
+        let out = FeedforwardCmdJson {
+            pid: crate::summary::Gains {
+                kp: two.gains.kp,
+                ki: two.gains.ki,
+                kd: two.gains.kd,
+            },
+            pid_key: two.pid_id.key(),
+            feedforward: crate::summary::feedforward_json(&fit),
+            rows: u_ff.len(),
+            out: abs.display().to_string(),
+            warnings,
+        };
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    let ff = &fit.feedforward;
+    say!(
+        "learned feedforward F: {} from {} data (largest pole |z| = {:.6}, relative residual {:.3e})",
+        ff.structure.describe(),
+        ff.data.key(),
+        ff.max_pole_radius,
+        ff.fit_relative_residual
+    );
+    say!(
+        "wrote {} rows of u_ff = F(y_d) to {}",
+        u_ff.len(),
+        abs.display()
+    );
+    say!(
+        "run it with the PID {} ({}): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}",
+        two.pid_id.key(),
+        two.pid_id.label(),
+        two.gains.kp,
+        two.gains.ki,
+        two.gains.kd
+    );
+    for w in &warnings {
+        warn!("warning: {w}");
+    }
+    Ok(())
+}

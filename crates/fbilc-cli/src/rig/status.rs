@@ -1,0 +1,158 @@
+//! `fbilc status`: trials so far, RMSE per trial, beta, the feedforward's state.
+
+use super::*;
+
+fn sparkline(values: &[f64]) -> String {
+    const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+    let logs: Vec<f64> = values.iter().map(|v| v.max(1e-300).log10()).collect();
+    let (lo, hi) = logs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    logs.iter()
+        .map(|v| {
+            let f = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+            BARS[((f * 7.0).round() as usize).min(7)]
+        })
+        .collect()
+}
+
+/// How the feedforward file on disk relates to the state.
+#[derive(Serialize, Debug, PartialEq)]
+#[serde(rename_all = "snake_case")]
+enum FeedforwardAgreement {
+    /// The file is the state's next feedforward.
+    Agrees,
+    /// The file is one learn ahead: the last `learn` stopped between its
+    /// two writes; rerun it with the same trial.
+    AheadOfState,
+    /// The file is for an older trial or another state.
+    Stale,
+    /// The file is missing or unreadable.
+    Missing,
+}
+
+fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>) {
+    let Some(path) = &state.feedforward_file else {
+        return (FeedforwardAgreement::Missing, None);
+    };
+    let cap = trialcsv::byte_cap(state.n);
+    let Ok(text) = fsio::read_text(Path::new(path), "feedforward file", cap) else {
+        return (FeedforwardAgreement::Missing, Some(path.clone()));
+    };
+    let verdict = match parse_feedforward_tag(&text) {
+        Some((trial, sum))
+            if trial == state.next_trial() && state.checksums.all.starts_with(&sum) =>
+        {
+            let values = trialcsv::parse(&text, path, &["t", "u_ff"], &[], Some(state.n));
+            match values {
+                Ok(t) if t.get("u_ff") == Some(&state.u_ff[..]) => FeedforwardAgreement::Agrees,
+                _ => FeedforwardAgreement::Stale,
+            }
+        }
+        Some((trial, _)) if trial == state.next_trial() + 1 => FeedforwardAgreement::AheadOfState,
+        _ => FeedforwardAgreement::Stale,
+    };
+    (verdict, Some(path.clone()))
+}
+
+#[derive(Serialize)]
+struct StatusJson {
+    trials: usize,
+    next_trial: usize,
+    rmse: Vec<f64>,
+    beta: Option<f64>,
+    uff_norm: f64,
+    n: usize,
+    ts: f64,
+    fingerprint: String,
+    checksum: String,
+    backend: &'static str,
+    /// `none` or `exact`.
+    constraints: &'static str,
+    /// Per trial, when its log had the applied input `u`.
+    saturated_fraction: Vec<Option<f64>>,
+    feedforward_file: Option<String>,
+    feedforward: FeedforwardAgreement,
+}
+
+pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
+    check_state_dir(dir)?;
+    let state = State::load(dir)?;
+    check_config(&state, config)?;
+    let loaded = loaded_from(&state, dir)?;
+    let learner = learner_for(&loaded)?;
+    let backend = learner.backend_name();
+    let (beta, _) = fbilc::ilc::convergence::convergence_factor(
+        loaded.experiment.nominal_loop(),
+        &state.y_d,
+        &learner,
+    )?;
+    let (agreement, ff_file) = feedforward_agreement(&state);
+    let rmse: Vec<f64> = state.history.iter().map(|h| h.rmse).collect();
+    let out = StatusJson {
+        trials: state.history.len(),
+        next_trial: state.next_trial(),
+        rmse: rmse.clone(),
+        beta,
+        uff_norm: state.u_ff.iter().map(|v| v * v).sum::<f64>().sqrt(),
+        n: state.n,
+        ts: state.ts,
+        fingerprint: state.fingerprint.clone(),
+        checksum: state.checksums.all.clone(),
+        backend,
+        constraints: learner.constraints().name(),
+        saturated_fraction: state.history.iter().map(|h| h.saturated_fraction).collect(),
+        feedforward_file: ff_file.clone(),
+        feedforward: agreement,
+    };
+    if json {
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    say!(
+        "state {}: {} trials, N = {}, Ts = {} s, {} backend, constraints {}",
+        dir.display(),
+        out.trials,
+        out.n,
+        out.ts,
+        backend,
+        out.constraints
+    );
+    if !rmse.is_empty() {
+        say!("  RMSE per trial (log scale): {}", sparkline(&rmse));
+        for h in &state.history {
+            let sat = h.saturated_fraction.map_or(String::new(), |f| {
+                format!("   saturated {:.2} %", 100.0 * f)
+            });
+            say!(
+                "    trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}{sat}",
+                h.trial,
+                h.rmse,
+                h.uff_norm,
+                h.cost
+            );
+        }
+    }
+    match beta {
+        Some(b) => say!("  beta (4.27) = {b:.6}"),
+        None => say!("  beta (4.27): not computed"),
+    }
+    say!("  ||u_ff|| of the next trial = {:.6e}", out.uff_norm);
+    let file = ff_file.unwrap_or_else(|| "(none recorded)".into());
+    match out.feedforward {
+        FeedforwardAgreement::Agrees => say!(
+            "  feedforward file {file}: for trial {}, agrees with the state",
+            out.next_trial
+        ),
+        FeedforwardAgreement::AheadOfState => say!(
+            "  feedforward file {file}: one trial ahead of the state (the last `learn` stopped between its two writes); rerun `fbilc learn` with the same trial"
+        ),
+        FeedforwardAgreement::Stale => say!(
+            "  feedforward file {file}: does NOT hold the state's next feedforward (an older trial or another state); do not apply it"
+        ),
+        FeedforwardAgreement::Missing => say!("  feedforward file {file}: missing"),
+    }
+    Ok(())
+}

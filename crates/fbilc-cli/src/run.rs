@@ -1,0 +1,227 @@
+//! `fbilc run` and `fbilc reproduce`: the pipeline on an experiment, its
+//! terminal summary and every output file.
+
+use crate::config::{self, Loaded};
+use crate::{figures, fsio, report, signals, state, studies, summary};
+use anyhow::{Context, Result};
+use fbilc::experiment::{run_experiment, ExperimentResult};
+use fbilc::ilc::TrialStats;
+use fbilc::plant::TrialRecord;
+use std::path::PathBuf;
+
+/// Options shared by `reproduce` and `run`.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Override of the learning trials.
+    pub trials: Option<usize>,
+    /// Override of the Monte Carlo runs.
+    pub runs: Option<usize>,
+    /// Write every trial's signals.
+    pub all_trials: bool,
+}
+
+/// The command line's `--trials` and `--runs` laid over the experiment,
+/// checked before any work so that a bad one fails at once.
+fn apply_overrides(loaded: &mut Loaded, args: &RunOptions) -> Result<()> {
+    if let Some(k) = args.trials {
+        let mut exp = loaded.experiment.clone().into_inner();
+        exp.trials = k;
+        loaded.experiment = exp.check().map_err(|e| match e {
+            fbilc::Error::Setting { source, .. } => config::at("--trials", *source),
+            other => config::at("--trials", other),
+        })?;
+    }
+    if let Some(r) = args.runs {
+        anyhow::ensure!(r >= 1, "--runs must be at least 1");
+        if let Some(n) = &mut loaded.studies.noise {
+            n.runs = r;
+        }
+        if let Some(u) = &mut loaded.studies.uncertainty {
+            u.runs = r;
+        }
+    }
+    if args.trials.is_some() || args.runs.is_some() {
+        loaded.studies = loaded
+            .studies
+            .clone()
+            .check(&loaded.experiment)
+            .map_err(|e| config::experiment_error(e, &loaded.task_names))
+            .context("with the command line's --trials and --runs")?;
+    }
+    Ok(())
+}
+
+/// What the run keeps of its trials for the output files, as they happen.
+struct Kept {
+    all: Vec<(usize, TrialRecord)>,
+    inputs: Vec<(usize, TrialRecord)>,
+    errors: figures::ErrorMap,
+}
+
+/// Runs the experiment (printing each trial), its studies, and writes every
+/// output file into `args.out`.
+pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
+    apply_overrides(&mut loaded, args)?;
+    let exp = &loaded.experiment;
+    say!("fbilc: {}", loaded.name);
+    say!("  model: {}", loaded.model_description);
+    if let Some(a) = &loaded.actual_description {
+        say!("  actual plant: {a}");
+    }
+    say!(
+        "  PID: Kp = {}, Ki = {}, Kd = {}",
+        exp.pid.kp,
+        exp.pid.ki,
+        exp.pid.kd
+    );
+    let shown = figures::input_trials(exp.trials);
+    let mut kept = Kept {
+        all: Vec::new(),
+        inputs: Vec::new(),
+        errors: figures::ErrorMap::new(),
+    };
+    let unit = loaded.units.output.clone();
+    let mut progress = |s: &TrialStats, r: &TrialRecord| {
+        say!(
+            "  trial {:>3}: RMSE = {:.6e} {unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
+            s.trial,
+            s.rmse,
+            s.uff_norm,
+            s.cost
+        );
+        if args.all_trials {
+            kept.all.push((s.trial, r.clone()));
+        }
+        if shown.contains(&s.trial) {
+            kept.inputs.push((s.trial, r.clone()));
+        }
+        kept.errors.push(s.trial, r, s.rmse);
+    };
+    let res = run_experiment(exp, &mut progress)
+        .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
+    crate::print::analysis(&res, &loaded.units);
+    crate::print::limits(&loaded.experiment, &res);
+    let study_results = studies::run(&loaded)?;
+    studies::print(&study_results);
+    write_outputs(&loaded, &res, &study_results, &kept, args)
+}
+
+/// Every output file: the signals, the feedforward, the figures (written in
+/// parallel, each atomically), `summary.json` and `report.html`.
+fn write_outputs(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    study_results: &fbilc::robust::StudyResults,
+    kept: &Kept,
+    args: &RunOptions,
+) -> Result<()> {
+    let out = args.out.as_path();
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let mut figs = write_files(loaded, res, study_results, kept, args)?;
+    if !loaded.paper {
+        for f in &mut figs {
+            figures::unnumber(out, f)?;
+        }
+    }
+    let summary = summary::build(loaded, res, summary::studies::summary(study_results));
+    let json = serde_json::to_string_pretty(&summary)?;
+    fsio::atomic_write(
+        &out.join("summary.json"),
+        (json + "\n").as_bytes(),
+        "output file",
+    )?;
+    fsio::atomic_write(
+        &out.join("report.html"),
+        report::render(loaded, res, study_results, &figs).as_bytes(),
+        "output file",
+    )?;
+    let ids: Vec<&str> = figs.iter().map(|f| f.id.as_str()).collect();
+    say!(
+        "  wrote {}/summary.json, report.html, the signals, feedforward.csv and {} (.csv, .svg)",
+        out.display(),
+        ids.join(", ")
+    );
+    Ok(())
+}
+
+/// The signals, the feedforward and the figures, each file independent of
+/// the others: the writers run in parallel and the figures are collected in
+/// this order.
+fn write_files(
+    loaded: &Loaded,
+    res: &ExperimentResult,
+    study_results: &fbilc::robust::StudyResults,
+    kept: &Kept,
+    args: &RunOptions,
+) -> Result<Vec<figures::Figure>> {
+    let (exp, units, out) = (&loaded.experiment, &loaded.units, args.out.as_path());
+    let records: Vec<(usize, &TrialRecord)> = if args.all_trials {
+        kept.all.iter().map(|(k, r)| (*k, r)).collect()
+    } else {
+        let last = res.solution.stats.len() - 1;
+        let mut v = vec![(0, &res.solution.first)];
+        if last > 0 {
+            v.push((last, &res.solution.last));
+        }
+        v
+    };
+    let limited = exp.actuator.is_some();
+    type Writer<'a> = Box<dyn Fn() -> Result<Vec<figures::Figure>> + Sync + 'a>;
+    let fingerprint = state::fingerprint(&loaded.resolved);
+    let writers: Vec<Writer> = vec![
+        Box::new(|| {
+            signals::write_signals(out, &records, units, limited)?;
+            Ok(Vec::new())
+        }),
+        Box::new(|| {
+            signals::write_feedforward(
+                &out.join("feedforward.csv"),
+                &res.solution.next_u_ff,
+                exp.ts(),
+                res.solution.stats.len(),
+                &fingerprint,
+                units,
+            )?;
+            Ok(Vec::new())
+        }),
+        Box::new(|| Ok(vec![figures::fig4(out, res, units)?])),
+        Box::new(|| Ok(vec![figures::fig5(out, res, units)?])),
+        Box::new(|| {
+            Ok(figures::fig_inputs(out, &kept.inputs, units)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| {
+            Ok(figures::fig_errors(out, &kept.errors, units)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| Ok(figures::fig6(out, res, units)?.into_iter().collect())),
+        Box::new(|| Ok(figures::fig_poles(out, res)?.into_iter().collect())),
+        Box::new(|| {
+            Ok(figures::fig_bode(out, res, &exp.actual)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| {
+            Ok(figures::fig_nyquist(out, res, &exp.actual)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| Ok(figures::fig10(out, res, units)?.into_iter().collect())),
+        Box::new(|| Ok(figures::fig11(out, res, units)?.into_iter().collect())),
+        Box::new(|| studies::figures(out, study_results, units)),
+    ];
+    let written: Vec<Result<Vec<figures::Figure>>> = {
+        use rayon::prelude::*;
+        writers.par_iter().map(|w| w()).collect()
+    };
+    let mut figs = Vec::new();
+    for w in written {
+        figs.extend(w?);
+    }
+    Ok(figs)
+}
