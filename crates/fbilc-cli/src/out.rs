@@ -3,7 +3,7 @@
 //!
 //! `println!` panics when stdout is gone (`fbilc status | head -c0`). The
 //! macros [`say!`](crate::say) and [`warn!`](crate::warn) write instead and
-//! remember the first stdout failure; [`exit_code`] then decides: a broken
+//! remember the first stdout failure; [`stdout_error`] then decides: a broken
 //! pipe means the reader left and is not an error; any other failure is an
 //! error (exit 1) unless the command had already committed its work (a
 //! `learn` whose state is saved exits 0, so a retrying rig script never

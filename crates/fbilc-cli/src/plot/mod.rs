@@ -1,6 +1,6 @@
 //! SVG line charts (plotters, SVG backend only: no system fonts needed):
 //! the [`Panel`] and [`Series`] a figure is made of ([`render`]), their axes
-//! ([`axes`]) and the drawing itself ([`draw`]). Long series are reduced to
+//! (`axes`) and the drawing itself (`draw`). Long series are reduced to
 //! what a panel can show ([`envelope`]): the minimum and maximum of every
 //! pixel column, so a peak is never lost.
 

@@ -11,7 +11,7 @@ pub struct PidSpec {
     pub ki: f64,
     pub kd: f64,
     /// `none` (default), `clamping` or `back_calculation`; acts only when
-    /// the drive saturates ([actuator]).
+    /// the drive saturates (`[actuator]`).
     #[serde(default)]
     pub anti_windup: AntiWindupSpec,
     /// Seconds, for `back_calculation`.

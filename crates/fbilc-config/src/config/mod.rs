@@ -7,7 +7,7 @@
 //! layer names the TOML key for it ([`errors`]). The rules that are about
 //! the file itself (a key that only applies with another, a section that
 //! needs another) are checked here. `extends` chains and reference files
-//! are resolved first ([`extends`], [`reference`]).
+//! are resolved first ([`extends`], [`mod@reference`]).
 
 pub mod errors;
 pub mod extends;

@@ -1,4 +1,4 @@
-//! `summary.json`: the documented contract users script against (README,
+//! `summary.json`: the documented contract users script against (docs/outputs.md,
 //! "summary.json"). Field names here are that contract; add, never rename.
 
 use fbilc::experiment::{ExperimentResult, LoopAnalysis, TaskOutcome};
@@ -26,7 +26,7 @@ pub struct Summary {
     pub comparison: Option<BTreeMap<String, MethodSummary>>,
     /// Every controller run on the tasks: gains, poles, margins.
     pub controllers: BTreeMap<String, ControllerSummary>,
-    /// The PID to deploy (see the README, "Reading the outputs").
+    /// The PID to deploy (docs/outputs.md, "Which PID is recommended").
     pub recommended_pid: RecommendedPid,
     /// Warnings per learned PID, by controller key.
     pub fit_warnings: BTreeMap<String, Vec<String>>,

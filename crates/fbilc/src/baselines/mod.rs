@@ -1,5 +1,5 @@
 //! Baselines of Section 5.3, reconstructed from the standard literature (the
-//! paper's references [28], [29] are not reproduced in its text):
+//! paper's references \[28\], \[29\] are not reproduced in its text):
 //!
 //! - [`ultimate_gain`], [`zn_gains`]: Ziegler-Nichols from the ultimate gain
 //!   of the discrete loop. `Ku` by bisection on a pure P gain until the

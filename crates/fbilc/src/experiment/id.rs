@@ -17,7 +17,7 @@ pub enum ControllerId {
     LearnedConstrained,
     /// The constrained fit under one of the comparison constraint sets.
     LearnedConstrainedVariant(FitConstraints),
-    /// The model-based reference PID ([`best_tracking_pid`]).
+    /// The model-based reference PID ([`crate::fit::best_tracking_pid`]).
     ModelBasedBest,
     /// Ziegler-Nichols from the ultimate gain.
     ZieglerNichols,

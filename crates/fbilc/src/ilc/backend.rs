@@ -194,7 +194,7 @@ pub const RECORD_SIGNALS: u64 = 8;
 pub const ILL_POSED_RATIO: f64 = 1e-10;
 
 /// The relative degree `r` of the loop over a trial of `n` samples
-/// ([`crate::ilc::lifted::relative_degree`]), after refusing a loop whose leading
+/// ([`crate::plant::ClosedLoop::relative_degree`]), after refusing a loop whose leading
 /// Markov parameter `g_r` is tiny against the later ones (over the first
 /// `min(N - r + 1, 400)`): numerically zero for another reason than a delay.
 pub fn check_well_posed(nominal: &ClosedLoop, n: usize) -> Result<usize> {

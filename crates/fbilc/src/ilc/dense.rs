@@ -134,11 +134,8 @@ impl DenseNoilc {
     ///
     /// For `R = r I` this is `r / lambda_min(M)` (M is symmetric), from a
     /// symmetric eigenvalue solve; otherwise the largest singular value of
-    /// `M^{-1} R`. Both are `O(N^3)`. Shift-invert Lanczos
-    /// ([`crate::linalg::norms`]) was measured as the replacement and stalls on
-    /// the paper's loop: the top of `M^{-1}` is clustered near `1 / (r + s)`
-    /// (the weakly observable low frequencies), and after 400 steps the
-    /// residual is still 9e-7 relative; it needs a restarted or block variant.
+    /// `M^{-1} R`. Both are `O(N^3)`; [`crate::ilc::convergence`] counts
+    /// `beta` at any `N` instead (scalar `R`).
     pub fn beta(&self) -> Result<f64> {
         let n = self.n();
         if let Some(r) = self.weights.r.as_scalar() {

@@ -149,12 +149,8 @@ impl LiftedSystem {
     }
 
     /// 2-norm condition number of `G_d`, from its singular values (a
-    /// dense SVD, `O(N^3)`; see [`crate::experiment::COND_GD_MAX_N`]).
-    ///
-    /// Lanczos on `G^-1 G^-T` (triangular solves) was tried for
-    /// `sigma_min` and stalls on the paper's loop: the smallest singular
-    /// values cluster (weakly observable low frequencies), and after 400
-    /// steps the residual is still 4e-5 relative.
+    /// dense SVD, `O(N^3)`); [`crate::ilc::convergence::CountedLoop`] counts
+    /// it at any `N`.
     pub fn condition_number(&self) -> Result<f64> {
         let sv = self
             .dense()

@@ -7,10 +7,11 @@
 //! `u_a(t) = clamp(u(t), max(u_min, u_a(t-1) - rate_max Ts), min(u_max, u_a(t-1) + rate_max Ts))`,
 //!
 //! with `u_a(-1) = 0` (the plant starts from rest every trial, as Theorem 4.1
-//! assumes). The limits belong to the plant ([`crate::plant::DiscreteSs::with_actuator`]):
-//! every simulated trial of that plant applies them, while every linear
-//! analysis (lifting, poles, margins) uses the linear plant, which is what the
-//! drive is inside its limits.
+//! assumes). The limits belong to the loop
+//! ([`crate::plant::ClosedLoop::with_actuator`]): every simulated trial of
+//! that loop applies them, while every linear analysis (lifting, poles,
+//! margins) uses the linear loop, which is what the drive is inside its
+//! limits.
 //!
 //! ## Anti-windup (discrete forms next to (2.5))
 //! With the PID's integral term `I(t) = Ki Ts sum_{j<=t} e(j)` of (2.5):

@@ -45,7 +45,7 @@ impl Disturbances {
 /// state to `N + 1`); the record holds `u_ff(N) = u_ff(N-1)` there, as a drive
 /// holds its last set-point, so that `u(N)` is defined for Algorithm 2.
 ///
-/// If the simulation diverged (see [`ClosedLoop::simulate`]) the vectors stop
+/// If the simulation diverged (see [`crate::plant::ClosedLoop::simulate`]) the vectors stop
 /// before the sample at which it did, and `diverged_at` names that sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialRecord {
@@ -76,7 +76,7 @@ pub struct TrialRecord {
 impl TrialRecord {
     /// The record of a trial run on a rig, rebuilt from its logged output:
     /// `y(0..N)` measured, `u_ff(0..N-1)` applied, `e = y_d - y`, and the
-    /// drive's PID `gains` applied to `e` as in [`ClosedLoop::simulate`]
+    /// drive's PID `gains` applied to `e` as in [`crate::plant::ClosedLoop::simulate`]
     /// (`u = u_ff + u_fb`, `u_ff(N)` held at `u_ff(N-1)`).
     pub fn from_measured(
         y_d: &[f64],

@@ -424,7 +424,7 @@ impl UncertaintyStudy {
 /// Runs the uncertain plant for every `R` and every draw of `Lambda`.
 ///
 /// The learner is built from the nominal model with the experiment's backend
-/// rules ([`build_learner`]: well-posedness, memory budget); the uncertain
+/// rules ([`crate::ilc::build_learner`]: well-posedness, memory budget); the uncertain
 /// plant is the experiment's *actual* plant with the perturbation (4.25). The
 /// conditions (4.26)/(4.28) need the dense lifted matrices and are computed
 /// when the dense backend fits the memory budget (else `None`).

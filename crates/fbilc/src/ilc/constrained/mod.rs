@@ -124,7 +124,7 @@ impl ConstrainedNoilc {
     /// The constrained learner for the nominal loop tracking `y_d(0..N)`,
     /// around the unconstrained learner `inner` built for the same loop,
     /// reference and weights. The limits are the nominal plant's
-    /// ([`crate::plant::DiscreteSs::with_actuator`]).
+    /// ([`crate::plant::ClosedLoop::with_actuator`]).
     ///
     /// Errors unless the plant has limits, every weight is a scalar or a
     /// diagonal, and the rate limit can follow the reference's first samples.
