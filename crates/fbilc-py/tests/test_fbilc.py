@@ -210,12 +210,29 @@ def test_pid_faces():
     assert "u_fb(t)" in pid.difference_equation()
 
 
-def test_the_readme_python_example_runs(monkeypatch):
-    text = (ROOT / "README.md").read_text()
-    block = text.split("## From Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+def _first_python_block(path, after=None):
+    text = (ROOT / path).read_text()
+    if after is not None:
+        text = text.split(after, 1)[1]
+    return text.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def _exec_block(block, name, monkeypatch):
     monkeypatch.chdir(ROOT)
     env = {}
-    exec(compile(block, "README.md", "exec"), env)
+    exec(compile(block, name, "exec"), env)
+    return env
+
+
+def test_the_readme_python_example_runs(monkeypatch):
+    env = _exec_block(_first_python_block("README.md", "## From Python"), "README.md", monkeypatch)
+    assert env["loop"].stable
+    assert env["res"]["rmse"][10] < env["res"]["rmse"][0]
+    assert env["summary"]["nominal"]["rmse"][20] == pytest.approx(0.012617527045510037, rel=1e-9)
+
+
+def test_the_python_guide_example_runs(monkeypatch):
+    env = _exec_block(_first_python_block("docs/python.md"), "docs/python.md", monkeypatch)
     assert env["loop"].stable
     assert env["res"]["rmse"][10] < env["res"]["rmse"][0]
     assert env["u_ff_new"].shape == (600,)
