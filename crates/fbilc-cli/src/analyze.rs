@@ -21,6 +21,8 @@ struct AnalyzeJson {
     cond_gd: Option<f64>,
     beta: Option<f64>,
     n: usize,
+    /// What `fbilc run` holds at most ([`crate::run::memory_estimate`]).
+    memory_estimate_bytes: u64,
 }
 
 pub fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
@@ -52,6 +54,7 @@ pub fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
         cond_gd: lifted.as_ref().and_then(|a| a.cond_gd),
         beta: lifted.as_ref().and_then(|a| a.beta),
         n: exp.reference.samples(exp.nominal.ts())?,
+        memory_estimate_bytes: crate::run::memory_estimate(loaded, false).total(),
     };
     if json {
         say!("{}", serde_json::to_string_pretty(&out)?);
@@ -88,5 +91,12 @@ pub fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
             warn!("warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence");
         }
     }
+    let memory = crate::run::memory_estimate(loaded, false);
+    say!(
+        "  memory: `fbilc run` needs at most about {} MiB of the budget of {} MiB (largest part: {})",
+        memory.total().div_ceil(1 << 20),
+        exp.memory_budget.map_or("no".into(), |b| (b >> 20).to_string()),
+        memory.largest().map_or("none", |p| p.what.as_str())
+    );
     Ok(())
 }

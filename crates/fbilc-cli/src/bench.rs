@@ -53,7 +53,34 @@ fn problem(n: usize) -> Result<(ClosedLoop, Vec<f64>)> {
     ))
 }
 
+/// Refuses `n` samples on `backend` unless the learner and the run fit the
+/// budget, before the reference is sampled (`--n` may be anything).
+fn check_size(backend: Backend, n: usize, budget: u64) -> Result<()> {
+    use fbilc::ilc::backend::{learner_bytes, run_bytes};
+    fbilc::error::check_samples(n).map_err(|e| anyhow::anyhow!("--n: {e}"))?;
+    // The paper's loop: 2 plant states and the PID's.
+    let bytes = learner_bytes(
+        backend,
+        &NoilcWeights::paper(),
+        n,
+        4,
+        fbilc::ilc::Constraints::None,
+    )
+    .saturating_add(run_bytes(n))
+    .saturating_add(fbilc::experiment::budget::BASE_BYTES);
+    if bytes > budget {
+        bail!(
+            "--n: {n} samples on the {} backend need about {} MiB, over the memory budget of {} MiB",
+            backend.name(),
+            bytes >> 20,
+            budget >> 20
+        );
+    }
+    Ok(())
+}
+
 fn run_one(backend: Backend, n: usize, trials: usize, budget: u64) -> Result<(BenchRun, Vec<f64>)> {
+    check_size(backend, n, budget)?;
     let (cl, y_d) = problem(n)?;
     let start = Instant::now();
     let learner: NoilcLearner =

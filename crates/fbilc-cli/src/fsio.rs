@@ -110,6 +110,43 @@ pub fn atomic_write_with(
     what: &str,
     fill: impl FnOnce(&mut dyn Write) -> Result<()>,
 ) -> Result<()> {
+    stage(path, what, fill)?.commit()
+}
+
+/// Writes several files as one: every target is checked, then every
+/// temporary file is written and synced, and only then are they renamed
+/// over their targets. A failure before the renames (a bad target, a full
+/// disk) leaves every target as it was; a command whose files belong
+/// together (a state and the feedforward it proposes) writes them so.
+pub fn write_all(files: &[(&Path, &[u8], &str)]) -> Result<()> {
+    for (path, _, what) in files {
+        check_write_target(path, what)?;
+    }
+    let staged = files
+        .iter()
+        .map(|(path, bytes, what)| stage(path, what, |w| w.write_all(bytes).map_err(Into::into)))
+        .collect::<Result<Vec<_>>>()?;
+    for s in staged {
+        s.commit()?;
+    }
+    Ok(())
+}
+
+/// A written and synced temporary file waiting to replace its target
+/// ([`Staged::commit`]); dropped uncommitted, it is removed.
+pub struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    guard: TempGuard,
+}
+
+/// Writes the temporary file of `path` from `fill` (the first half of an
+/// atomic write).
+pub fn stage(
+    path: &Path,
+    what: &str,
+    fill: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<Staged> {
     check_write_target(path, what)?;
     let dir = parent_of(path);
     let name = path
@@ -118,7 +155,7 @@ pub fn atomic_write_with(
         .to_string_lossy()
         .into_owned();
     let (f, tmp) = create_temp(dir, &name)?;
-    let mut guard = TempGuard(Some(tmp.clone()));
+    let guard = TempGuard(Some(tmp.clone()));
     let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
     fill(&mut w).with_context(|| format!("cannot write {}", tmp.display()))?;
     let f = w
@@ -127,20 +164,34 @@ pub fn atomic_write_with(
         .with_context(|| format!("cannot write {}", tmp.display()))?;
     f.sync_all()
         .with_context(|| format!("cannot write {}", tmp.display()))?;
-    drop(f);
-    if fail_before_rename() {
-        bail!(
-            "injected failure before renaming {} (FBILC_FAIL_BEFORE_RENAME)",
-            tmp.display()
-        );
+    Ok(Staged {
+        tmp,
+        path: path.to_path_buf(),
+        guard,
+    })
+}
+
+impl Staged {
+    /// Renames the temporary file over its target and syncs the folder.
+    pub fn commit(mut self) -> Result<()> {
+        let (tmp, path) = (&self.tmp, &self.path);
+        if fail_before_rename() {
+            bail!(
+                "injected failure before renaming {} (FBILC_FAIL_BEFORE_RENAME)",
+                tmp.display()
+            );
+        }
+        // The target may have been replaced since it was checked.
+        check_write_target(path, "output file")?;
+        fs::rename(tmp, path)
+            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+        self.guard.0 = None;
+        let dir = parent_of(path);
+        File::open(dir)
+            .and_then(|d| d.sync_all())
+            .with_context(|| format!("cannot sync folder {}", dir.display()))?;
+        Ok(())
     }
-    fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
-    guard.0 = None;
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .with_context(|| format!("cannot sync folder {}", dir.display()))?;
-    Ok(())
 }
 
 /// Removes fbilc's temporary files for `name` left in `dir` by a process

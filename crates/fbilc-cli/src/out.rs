@@ -16,15 +16,24 @@ use std::sync::Mutex;
 static STDOUT_FAILURE: Mutex<Option<(ErrorKind, String)>> = Mutex::new(None);
 static COMMITTED: AtomicBool = AtomicBool::new(false);
 
+/// What a line shows on a terminal: its control and invisible formatting
+/// characters (an ESC, a BEL, a NUL or a bidi override in a path the user
+/// typed) as `\u{XXXX}`, its line breaks kept. Labels from a config never
+/// hold them ([`fbilc_config::text`]); paths and quoted input can.
+fn terminal_safe(args: std::fmt::Arguments<'_>) -> String {
+    fbilc_config::text::escape_keeping_lines(&args.to_string())
+}
+
 /// Writes one line to stdout; after the first failure, writes nothing more.
 pub fn line(args: std::fmt::Arguments<'_>) {
     let mut failure = STDOUT_FAILURE.lock().unwrap_or_else(|p| p.into_inner());
     if failure.is_some() {
         return;
     }
+    let text = terminal_safe(args);
     let mut out = std::io::stdout().lock();
     if let Err(e) = out
-        .write_fmt(args)
+        .write_all(text.as_bytes())
         .and_then(|_| out.write_all(b"\n"))
         .and_then(|_| out.flush())
     {
@@ -35,8 +44,11 @@ pub fn line(args: std::fmt::Arguments<'_>) {
 /// Writes one line to stderr, ignoring any failure (there is nowhere left
 /// to report it).
 pub fn warn_line(args: std::fmt::Arguments<'_>) {
+    let text = terminal_safe(args);
     let mut err = std::io::stderr().lock();
-    let _ = err.write_fmt(args).and_then(|_| err.write_all(b"\n"));
+    let _ = err
+        .write_all(text.as_bytes())
+        .and_then(|_| err.write_all(b"\n"));
 }
 
 /// Marks the command's work as done (its files are written): from here on

@@ -53,6 +53,120 @@ fn apply_overrides(loaded: &mut Loaded, args: &RunOptions) -> Result<()> {
     Ok(())
 }
 
+/// The files `run` and `reproduce` may write into `--out` besides the
+/// tasks' (`fig6_NAME.csv`, [`planned_outputs`]).
+pub const FIXED_OUTPUTS: &[&str] = &[
+    "summary.json",
+    "report.html",
+    "signals.csv",
+    "signals.npy",
+    "signals.index.csv",
+    "feedforward.csv",
+    "fig4.csv",
+    "fig4.svg",
+    "fig5.csv",
+    "fig5.svg",
+    "fig6.svg",
+    "fig7.svg",
+    "fig7_rmse.csv",
+    "fig7_outputs.csv",
+    "fig8.svg",
+    "fig8.csv",
+    "fig8_rmse.csv",
+    "fig9.svg",
+    "fig9.csv",
+    "fig10.svg",
+    "fig10.csv",
+    "fig11.svg",
+    "inputs.svg",
+    "inputs.csv",
+    "errors.svg",
+    "errors.csv",
+    "poles.svg",
+    "poles.csv",
+    "bode.svg",
+    "bode.csv",
+    "nyquist.svg",
+    "nyquist.csv",
+    "saturation.svg",
+    "saturation.csv",
+];
+
+/// Every file the run of `loaded` may write into its output folder, by
+/// name: [`FIXED_OUTPUTS`] and one `fig6_NAME.csv` per task (a task name is
+/// never a path: [`fbilc::experiment::check_task_name`]).
+pub fn planned_outputs(loaded: &Loaded) -> Vec<String> {
+    let mut names: Vec<String> = FIXED_OUTPUTS.iter().map(|s| s.to_string()).collect();
+    names.extend(
+        loaded
+            .experiment
+            .tasks
+            .iter()
+            .map(|t| figures::tasks::task_csv(&t.name)),
+    );
+    names
+}
+
+/// Bytes per sample of the output files' text held in memory while written
+/// (`feedforward.csv` is formatted whole, about 30 bytes a row).
+const OUTPUT_BYTES_PER_SAMPLE: u64 = 64;
+
+/// The memory the whole command holds: the experiment's and the studies'
+/// estimate ([`fbilc::robust::Studies::memory_estimate`]) and what `run`
+/// keeps for its files: the records of the trials whose inputs are drawn,
+/// every trial's with `--all-trials`, and the output text.
+pub fn memory_estimate(loaded: &Loaded, all_trials: bool) -> fbilc::experiment::MemoryEstimate {
+    use fbilc::experiment::budget::{record_bytes, Phase};
+    let exp = &loaded.experiment;
+    let n = exp.n();
+    let mut m = loaded.studies.memory_estimate(exp);
+    let shown = figures::input_trials(exp.trials).len() as u64;
+    let kept = if all_trials { exp.trials as u64 + 1 } else { 0 } + shown;
+    m.add(
+        format!("the {kept} trial records kept for the output files"),
+        record_bytes(n).saturating_mul(kept),
+        Phase::Learning,
+        Phase::Outputs,
+    );
+    m.add(
+        "the output files' text",
+        (n as u64 + 1).saturating_mul(OUTPUT_BYTES_PER_SAMPLE),
+        Phase::Outputs,
+        Phase::Outputs,
+    );
+    m
+}
+
+/// Checks, before any work, that every planned output can be written: the
+/// output folder is absent or a folder, and each file in it is absent or a
+/// regular file, named by one plain file name (no folder, not hidden). A
+/// run that would fail at its end for one of these fails at once, having
+/// written nothing.
+pub fn preflight(out: &std::path::Path, names: &[String]) -> Result<()> {
+    match std::fs::metadata(out) {
+        Ok(m) if m.is_dir() => {}
+        Ok(m) => anyhow::bail!(
+            "output folder {} is {}, not a folder (remove it or choose another --out)",
+            out.display(),
+            fsio::kind(&m)
+        ),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => {
+            return Err(e)
+                .with_context(|| format!("cannot inspect output folder {}", out.display()))
+        }
+    }
+    for name in names {
+        let plain = std::path::Path::new(name).file_name() == Some(std::ffi::OsStr::new(name));
+        anyhow::ensure!(
+            plain && !name.starts_with('.'),
+            "internal: output {name:?} is not a plain file name"
+        );
+        fsio::check_write_target(&out.join(name), "output file")?;
+    }
+    Ok(())
+}
+
 /// What the run keeps of its trials for the output files, as they happen.
 struct Kept {
     all: Vec<(usize, TrialRecord)>,
@@ -64,6 +178,11 @@ struct Kept {
 /// output file into `args.out`.
 pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
     apply_overrides(&mut loaded, args)?;
+    let memory = memory_estimate(&loaded, args.all_trials);
+    memory
+        .check(loaded.experiment.memory_budget)
+        .map_err(|e| config::at("learning.memory_budget_mib", e))?;
+    preflight(&args.out, &planned_outputs(&loaded))?;
     let exp = &loaded.experiment;
     say!("fbilc: {}", loaded.name);
     say!("  model: {}", loaded.model_description);
@@ -75,6 +194,12 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
         exp.pid.kp,
         exp.pid.ki,
         exp.pid.kd
+    );
+    say!(
+        "  memory: at most about {} MiB (estimate; budget {})",
+        memory.total().div_ceil(1 << 20),
+        exp.memory_budget
+            .map_or("none".into(), |b| format!("{} MiB", b >> 20))
     );
     let shown = figures::input_trials(exp.trials);
     let mut kept = Kept {

@@ -223,6 +223,8 @@ pub fn write_reference_feedforward(
     checksum: &str,
     units: &Units,
 ) -> Result<()> {
+    // The reference is a path as the user typed it: one line, whatever it holds.
+    let reference = fbilc_config::text::escape(reference);
     let tag =
         format!("# fbilc learned feedforward F(y_d) for reference {reference}; state {checksum}");
     write_uff(path, &tag, u_ff, ts, units)

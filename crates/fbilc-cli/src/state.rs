@@ -144,10 +144,14 @@ impl State {
         let probe: serde_json::Value = serde_json::from_str(text).with_context(|| {
             format!("{origin}: the state file is not valid JSON (truncated or corrupted?)")
         })?;
-        match probe.get("format_version").and_then(|v| v.as_u64()) {
-            Some(v) if v == FORMAT_VERSION as u64 => {}
-            Some(v) => bail!(
+        match probe.get("format_version") {
+            Some(v) if v.as_u64() == Some(FORMAT_VERSION as u64) => {}
+            Some(v) if v.as_u64().is_some() => bail!(
                 "{origin}: state format version {v} is not supported by this fbilc (it reads version {FORMAT_VERSION}); create a new state with `fbilc init`"
+            ),
+            Some(v) => bail!(
+                "{origin}: format_version is {v}, not a whole number; this fbilc writes and reads \
+                 format_version {FORMAT_VERSION} (the file was edited or is not an fbilc state)"
             ),
             None => bail!("{origin}: not an fbilc state (no format_version)"),
         }
@@ -254,11 +258,16 @@ impl State {
         Ok(())
     }
 
-    /// Seals and writes the state atomically ([`fsio::atomic_write`]).
-    pub fn save(&mut self, dir: &Path) -> Result<()> {
+    /// Checks and seals the state, and returns the text of its file.
+    pub fn to_text(&mut self) -> Result<String> {
         self.check_finite()?;
         self.seal();
-        let text = serde_json::to_string(self)? + "\n";
+        Ok(serde_json::to_string(self)? + "\n")
+    }
+
+    /// Seals and writes the state atomically ([`fsio::atomic_write`]).
+    pub fn save(&mut self, dir: &Path) -> Result<()> {
+        let text = self.to_text()?;
         fsio::atomic_write(&dir.join(STATE_FILE), text.as_bytes(), "state")
     }
 }

@@ -22,6 +22,22 @@ fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// Every entry of `dir` is a regular file named in `planned`.
+fn assert_only_planned(dir: &Path, planned: &[String]) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        assert!(
+            planned.contains(&name),
+            "{name} was written but not planned"
+        );
+        assert!(
+            e.file_type().unwrap().is_file(),
+            "{name} is not a regular file"
+        );
+    }
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -66,6 +82,9 @@ fn reproduce_writes_every_artifact_with_the_measured_numbers() {
     ] {
         assert!(dir.path().join(f).is_file(), "{f} missing");
     }
+    // Every file written is one the run planned and checked before any work.
+    let loaded = fbilc_cli::config::paper_reproduction().unwrap();
+    assert_only_planned(dir.path(), &fbilc_cli::run::planned_outputs(&loaded));
     // Issue 14: the y-axis of every task figure covers its reference (0 to
     // 60 on y_r2), whatever a diverged controller does: the tick labels of
     // fig11 and fig6 span it.

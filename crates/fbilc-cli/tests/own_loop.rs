@@ -9,9 +9,21 @@ use serde_json::Value;
 use std::fs;
 use std::path::Path;
 
+/// Runs `config` into `out`; every file written is one the run planned
+/// and checked before any work ([`fbilc_cli::run::preflight`]).
 fn run(config: &Path, out: &Path) -> Value {
     let o = fbilc(&["run", s(config), "--out", s(out)]);
     assert!(o.status.success(), "{}: {}", config.display(), stderr(&o));
+    let loaded = fbilc_cli::config::ExperimentFile::load(config).unwrap();
+    let planned = fbilc_cli::run::planned_outputs(&loaded);
+    for e in fs::read_dir(out).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(
+            planned.contains(&name),
+            "{}: {name} not planned",
+            config.display()
+        );
+    }
     serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 

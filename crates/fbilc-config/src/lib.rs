@@ -9,12 +9,14 @@
 //!   against.
 //! - [`trialcsv`]: the CSV tables of references and logged trials.
 //! - [`read`]: bounded reading of regular files.
+//! - [`text`]: the rule for labels and names, and escaping for every sink.
 //!
 //! The numerics are the `fbilc` crate's; nothing here writes a file.
 
 pub mod config;
 pub mod read;
 pub mod summary;
+pub mod text;
 pub mod trialcsv;
 
 use anyhow::{Context, Result};

@@ -89,7 +89,7 @@ pub fn fig6(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option<
     }
     let mut files = Vec::new();
     for task in &res.tasks {
-        let name = format!("fig6_{}.csv", task.name);
+        let name = task_csv(&task.name);
         let len = task.controllers[0].1.record.y_d.len();
         let rec0 = &task.controllers[0].1.record;
         let t = rec0.time();
@@ -312,6 +312,11 @@ pub fn fig11(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Option
             task.name
         ),
         svg,
-        files: vec!["fig11.svg".into(), format!("fig6_{}.csv", task.name)],
+        files: vec!["fig11.svg".into(), task_csv(&task.name)],
     }))
+}
+
+/// The CSV of one task's Fig. 6 panel, `fig6_NAME.csv`.
+pub fn task_csv(name: &str) -> String {
+    format!("fig6_{name}.csv")
 }

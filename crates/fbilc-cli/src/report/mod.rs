@@ -22,6 +22,7 @@ pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Four decimals, or four significant digits below 1e-3 (an RMSE of 1e-12

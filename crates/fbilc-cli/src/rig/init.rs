@@ -43,18 +43,21 @@ pub fn init(config: &Path, dir: &Path, force: bool) -> Result<()> {
     };
     state.check_finite()?;
     state.seal();
-    fsio::atomic_write(
-        &dir.join(REFERENCE_FILE),
-        reference_csv(&state.y_d, ts).as_bytes(),
-        "reference file",
-    )?;
+    // The reference, the feedforward for trial 0 and the state are one
+    // write: a bad target among them changes none of them.
     let tag = feedforward_tag(0, &state.checksums.all);
-    fsio::atomic_write(
-        &ff_path,
-        feedforward_csv(&state.u_ff, ts, &tag).as_bytes(),
-        "feedforward file",
-    )?;
-    state.save(dir)?;
+    let reference = reference_csv(&state.y_d, ts);
+    let feedforward = feedforward_csv(&state.u_ff, ts, &tag);
+    let state_text = state.to_text()?;
+    fsio::write_all(&[
+        (
+            &dir.join(REFERENCE_FILE),
+            reference.as_bytes(),
+            "reference file",
+        ),
+        (&ff_path, feedforward.as_bytes(), "feedforward file"),
+        (&state_path, state_text.as_bytes(), "state"),
+    ])?;
     crate::out::commit();
     say!(
         "initialised {} for N = {} samples at Ts = {} s ({} backend); fingerprint {}",

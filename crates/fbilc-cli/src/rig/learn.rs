@@ -20,32 +20,7 @@ pub fn learn(
     let n = state.n;
     let out_path = check_out_path(out.unwrap_or(&dir.join(FEEDFORWARD_FILE)), dir, trial)?;
     let origin = trial.display().to_string();
-    let text = fsio::read_text(trial, "trial file", trialcsv::byte_cap(n + 1))?;
-    let table = trialcsv::parse(
-        &text,
-        &origin,
-        &["t", "y"],
-        &["u_ff", "y_d", "u"],
-        Some(n + 1),
-    )?;
-    if table.rows != n + 1 {
-        bail!(
-            "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
-            table.rows,
-            n + 1
-        );
-    }
-    table.check_time(state.ts, &origin)?;
-    if let Some(yd) = table.get("y_d") {
-        for (k, (a, b)) in yd.iter().zip(&state.y_d).enumerate() {
-            if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {
-                bail!(
-                    "{origin}: line {}: y_d = {a} differs from the state's reference {b} at sample {k}: this trial tracked another reference",
-                    table.lines[k]
-                );
-            }
-        }
-    }
+    let table = read_trial(trial, &origin, &state)?;
     let u_applied: Vec<f64> = match table.get("u_ff") {
         Some(u) => u[..n].to_vec(),
         None => state.u_ff.clone(),
@@ -72,7 +47,9 @@ pub fn learn(
     };
     let e = rec.e;
     let learner = learner_for(&loaded)?;
-    let next = learner.update_trial(&u_applied, &e)?;
+    let next = learner
+        .update_trial(&u_applied, &e)
+        .with_context(|| format!("{origin}: the learning update from this trial failed"))?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
     let cost = learner.cost(
         learner.window_error(&e)?,
@@ -96,15 +73,15 @@ pub fn learn(
     state.last_u = Some(last_u);
     state.last_e = Some(e);
     state.feedforward_file = Some(out_path.display().to_string());
-    state.check_finite()?;
-    state.seal();
+    let state_text = state.to_text()?;
     let tag = feedforward_tag(k + 1, &state.checksums.all);
-    fsio::atomic_write(
-        &out_path,
-        feedforward_csv(&state.u_ff, state.ts, &tag).as_bytes(),
-        "--out",
-    )?;
-    state.save(dir)?;
+    let feedforward = feedforward_csv(&state.u_ff, state.ts, &tag);
+    // The feedforward, then the state, both checked and staged first: a bad
+    // target changes neither.
+    fsio::write_all(&[
+        (&out_path, feedforward.as_bytes(), "--out"),
+        (&dir.join(STATE_FILE), state_text.as_bytes(), "state"),
+    ])?;
     crate::out::commit();
     say!(
         "trial {k}: RMSE = {rmse:.6e}; feedforward for trial {} written to {}",
@@ -115,4 +92,51 @@ pub fn learn(
         say!("  the drive saturated on {:.2} % of the samples", 100.0 * f);
     }
     Ok(())
+}
+
+/// The logged trial, checked against the state: N + 1 rows at its sample
+/// time, its reference if it has one, and every output within the
+/// divergence bound.
+fn read_trial(trial: &Path, origin: &str, state: &State) -> Result<trialcsv::Table> {
+    let n = state.n;
+    let text = fsio::read_text(trial, "trial file", trialcsv::byte_cap(n + 1))?;
+    let table = trialcsv::parse(
+        &text,
+        origin,
+        &["t", "y"],
+        &["u_ff", "y_d", "u"],
+        Some(n + 1),
+    )?;
+    if table.rows != n + 1 {
+        bail!(
+            "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
+            table.rows,
+            n + 1
+        );
+    }
+    table.check_time(state.ts, origin)?;
+    if let Some(yd) = table.get("y_d") {
+        for (k, (a, b)) in yd.iter().zip(&state.y_d).enumerate() {
+            if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {
+                bail!(
+                    "{origin}: line {}: y_d = {a} differs from the state's reference {b} at sample {k}: this trial tracked another reference",
+                    table.lines[k]
+                );
+            }
+        }
+    }
+    let y = table.column("y")?;
+    // A trial that left the divergence bound is a failed run or a sensor
+    // fault: an update from it would be as wild as it is.
+    let bound = fbilc::plant::divergence_bound(&state.y_d);
+    if let Some(k) = y.iter().position(|v| v.abs() > bound) {
+        bail!(
+            "{origin}: line {}, column `y`: {:e} is beyond the divergence bound {bound:e} \
+             (10^6 times the reference's largest value): the trial diverged or the sensor \
+             failed; nothing was learned from it",
+            table.lines[k],
+            y[k]
+        );
+    }
+    Ok(table)
 }

@@ -265,3 +265,47 @@ pub fn check_dir(dir: &std::path::Path) -> usize {
     assert!(problems.is_empty(), "{}", problems.join("\n"));
     checked
 }
+
+/// Panics unless `svg` is well-formed XML as far as a text can be checked
+/// without a parser: every tag closes in order, no text or attribute holds
+/// a raw `<` or an `&` that does not start an entity, and no character XML
+/// 1.0 forbids (controls other than tab, newline and carriage return).
+pub fn assert_well_formed(svg: &str, path: &std::path::Path) {
+    let shown = path.display();
+    if let Some(c) = svg
+        .chars()
+        .find(|c| c.is_control() && !matches!(c, '\t' | '\n' | '\r'))
+    {
+        panic!("{shown}: U+{:04X} is not allowed in XML", c as u32);
+    }
+    let entity_ok = |rest: &str| {
+        let end = rest.find(';').unwrap_or(usize::MAX);
+        end < 12
+            && (rest[1..end]
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '#'))
+    };
+    let mut stack: Vec<String> = Vec::new();
+    let mut rest = svg;
+    while let Some(open) = rest.find('<') {
+        let text = &rest[..open];
+        for (i, _) in text.match_indices('&') {
+            assert!(entity_ok(&text[i..]), "{shown}: a raw & in text: {text:?}");
+        }
+        let close = rest[open..].find('>').expect("an unclosed tag") + open;
+        let tag = &rest[open + 1..close];
+        assert!(!tag.contains('<'), "{shown}: a raw < in a tag: {tag:?}");
+        for (i, _) in tag.match_indices('&') {
+            assert!(entity_ok(&tag[i..]), "{shown}: a raw & in a tag: {tag:?}");
+        }
+        if let Some(name) = tag.strip_prefix('/') {
+            let top = stack.pop().unwrap_or_default();
+            assert_eq!(top, name.trim(), "{shown}: </{name}> closes <{top}>");
+        } else if !(tag.starts_with('?') || tag.starts_with('!') || tag.ends_with('/')) {
+            let name = tag.split_whitespace().next().unwrap_or("").to_string();
+            stack.push(name);
+        }
+        rest = &rest[close + 1..];
+    }
+    assert!(stack.is_empty(), "{shown}: unclosed {stack:?}");
+}

@@ -49,15 +49,18 @@ pub fn experiment_error(e: fbilc::Error, tasks: &[String]) -> anyhow::Error {
         "pid" => anyhow!("[pid]: {source}"),
         "reference" => anyhow!("[reference]: {source}"),
         "tasks" => {
-            let name = rest
+            let index = rest
                 .trim_start_matches('[')
                 .split(']')
                 .next()
-                .and_then(|i| i.parse::<usize>().ok())
-                .and_then(|i| tasks.get(i));
-            match name {
-                Some(n) => anyhow!("task `{n}`: {source}"),
-                None => anyhow!("tasks{rest}: {source}"),
+                .and_then(|i| i.parse::<usize>().ok());
+            match (index, &source) {
+                // The name itself is wrong: name the entry by its index.
+                (Some(i), fbilc::Error::InvalidParameter { name, reason }) if *name == "name" => {
+                    anyhow!("tasks[{i}].name: {reason}")
+                }
+                (Some(i), _) if i < tasks.len() => anyhow!("task `{}`: {source}", tasks[i]),
+                _ => anyhow!("tasks{rest}: {source}"),
             }
         }
         // The tracking time of back-calculation is a key of [pid].
@@ -65,6 +68,7 @@ pub fn experiment_error(e: fbilc::Error, tasks: &[String]) -> anyhow::Error {
             at("pid", source)
         }
         "trials" | "constraints" | "backend" => at("learning", source),
+        "memory_budget" => anyhow!("learning.memory_budget_mib: {source}"),
         "u0" => at("learning.u0", source),
         "fit" if rest == "constrained" || rest == "options" => at("fit", source),
         "step" => at(&sub("step_disturbance"), source),
@@ -79,6 +83,8 @@ pub(super) fn model_at(section: &str, e: fbilc::Error) -> anyhow::Error {
     let key = |what: &str| match what {
         "A" | "B" | "C" | "D" => Some(what.to_lowercase()),
         "num" | "den" => Some(what.to_string()),
+        // ZOH of Ts A: the sample time is the key a user changes.
+        "Ts A" | "sample time Ts" => Some("ts".to_string()),
         _ => None,
     };
     match &e {
@@ -93,6 +99,7 @@ pub(super) fn model_at(section: &str, e: fbilc::Error) -> anyhow::Error {
             ),
             None => anyhow!("{section}: {e}"),
         },
+        fbilc::Error::NotStrictlyProper { .. } => anyhow!("{section}.d: {e}"),
         fbilc::Error::InvalidParameter { name, reason } => match key(name) {
             Some(k) => anyhow!("{section}.{k}: {reason}"),
             None => anyhow!("{section}: {e}"),

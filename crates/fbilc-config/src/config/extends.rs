@@ -43,10 +43,35 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
+/// The reference files an experiment's chain inlined: `(key, path)` with
+/// `key` the table (`reference`, `tasks[2]`), the files of a file before
+/// those of its bases; errors about a reference name its file.
+pub type ReferenceFiles = Vec<(String, String)>;
+
 /// Parses `text` and applies its `extends` chain (see the module docs).
 /// `dir` is the folder relative paths resolve in (`None`: built-ins only).
-pub fn resolve(text: &str, origin: &str, dir: Option<&Path>) -> Result<toml::Table> {
-    resolve_depth(text, origin, dir, &mut Vec::new())
+pub fn resolve(
+    text: &str,
+    origin: &str,
+    dir: Option<&Path>,
+) -> Result<(toml::Table, ReferenceFiles)> {
+    let mut files = ReferenceFiles::new();
+    // The budget the reference files are read within: the file's own
+    // `[learning] memory_budget_mib` (the largest a base could set is the
+    // machine's memory), else the default.
+    let budget = toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| {
+            t.get("learning")?
+                .get("memory_budget_mib")?
+                .as_integer()
+                .and_then(|m| u64::try_from(m).ok())
+        })
+        .map_or(super::default_dense_budget(), |m| {
+            m.saturating_mul(1 << 20).min(super::physical_memory())
+        });
+    let table = resolve_depth(text, origin, dir, &mut Vec::new(), &mut files, budget)?;
+    Ok((table, files))
 }
 
 fn resolve_depth(
@@ -54,10 +79,13 @@ fn resolve_depth(
     origin: &str,
     dir: Option<&Path>,
     chain: &mut Vec<String>,
+    files: &mut ReferenceFiles,
+    budget: u64,
 ) -> Result<toml::Table> {
     let mut table: toml::Table =
         toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?;
-    inline_files(&mut table, dir).with_context(|| format!("{origin}: a reference file"))?;
+    inline_files(&mut table, dir, files, budget)
+        .with_context(|| format!("{origin}: a reference file"))?;
     let Some(ext) = table.remove("extends") else {
         return Ok(table);
     };
@@ -70,7 +98,12 @@ fn resolve_depth(
             chain.join(" -> ")
         );
     }
-    let on_disk = dir.map(|d| d.join(&name)).filter(|p| p.is_file());
+    // Anything at the path is the user's file (a folder, a FIFO or a
+    // symlink loop gets read_text's own error); only an absent one may be
+    // a built-in base.
+    let on_disk = dir
+        .map(|d| d.join(&name))
+        .filter(|p| std::fs::symlink_metadata(p).is_ok());
     let (base_text, base_origin, base_dir) = match on_disk {
         Some(p) => {
             let t = crate::read::read_text(&p, "experiment file", crate::read::CONFIG_CAP)?;
@@ -92,7 +125,14 @@ fn resolve_depth(
         );
     }
     chain.push(base_origin.clone());
-    let mut base = resolve_depth(&base_text, &base_origin, base_dir.as_deref(), chain)?;
+    let mut base = resolve_depth(
+        &base_text,
+        &base_origin,
+        base_dir.as_deref(),
+        chain,
+        files,
+        budget,
+    )?;
     merge(&mut base, table);
     Ok(base)
 }

@@ -41,6 +41,9 @@ use std::path::Path;
 use studies::{NoiseSpec, SaturationSpec, StepSpec, UncertaintySpec};
 use values::{number, numbers};
 
+/// The largest `[actuator] tolerance`, as a fraction of `u_max - u_min`.
+pub const TOLERANCE_MAX: f64 = 0.1;
+
 /// A whole experiment file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -81,6 +84,9 @@ pub struct ExperimentFile {
     /// Units of the output, the input and time, used in every printout,
     /// CSV header comment and figure label.
     pub units: Option<Units>,
+    /// The reference files inlined while resolving (not a key).
+    #[serde(skip)]
+    pub reference_files: extends::ReferenceFiles,
 }
 
 /// Everything the faces need besides the library's checked experiment.
@@ -124,19 +130,20 @@ impl ExperimentFile {
     /// its resolved text (TOML with the chain applied; the text itself when
     /// there is no `extends`).
     pub fn parse_in(text: &str, origin: &str, dir: Option<&Path>) -> Result<(Self, String)> {
-        let table = resolve(text, origin, dir)?;
+        let (table, files) = resolve(text, origin, dir)?;
         let resolved = toml::to_string(&table)
             .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
         // Parse the file's own text when resolving changed nothing, so
         // errors keep its line and column.
         let unchanged = toml::from_str::<toml::Table>(text).is_ok_and(|t| t == table);
-        let file = if unchanged {
+        let mut file: Self = if unchanged {
             toml::from_str(text).with_context(|| format!("{origin}: invalid experiment file"))?
         } else {
             toml::from_str(&resolved).with_context(|| {
                 format!("{origin}: invalid experiment file (lines of the experiment resolved from its `extends` chain and reference files)")
             })?
         };
+        file.reference_files = files;
         Ok((file, resolved))
     }
 
@@ -220,10 +227,53 @@ impl ExperimentFile {
         })
     }
 
+    /// [`experiment_error`], naming the reference file a reference's or a
+    /// task's values were read from when the error concerns them.
+    fn blame(&self, e: fbilc::Error, tasks: &[String]) -> anyhow::Error {
+        let key = match &e {
+            fbilc::Error::Setting { field, .. } => {
+                field.split('.').next().unwrap_or("").to_string()
+            }
+            _ => String::new(),
+        };
+        let file = self.reference_files.iter().find(|(k, _)| *k == key);
+        let err = experiment_error(e, tasks);
+        match file {
+            Some((_, path)) => err.context(format!("the values of {key} were read from {path}")),
+            None => err,
+        }
+    }
+
+    /// `shown`, with the file its values were read from, if any.
+    fn section_of(&self, key: &str, shown: &str) -> String {
+        match self.reference_files.iter().find(|(k, _)| k == key) {
+            Some((_, path)) => format!("{shown} (values read from {path})"),
+            None => shown.to_string(),
+        }
+    }
+
+    /// The text that reaches outputs keeps [`crate::text`]'s rule.
+    fn check_text(&self) -> Result<()> {
+        use crate::text::{check_label, DESCRIPTION_MAX, LABEL_MAX, UNIT_MAX};
+        if let Some(n) = &self.name {
+            check_label("name", n, LABEL_MAX)?;
+        }
+        if let Some(d) = &self.description {
+            check_label("description", d, DESCRIPTION_MAX)?;
+        }
+        if let Some(u) = &self.units {
+            check_label("units.output", &u.output, UNIT_MAX)?;
+            check_label("units.input", &u.input, UNIT_MAX)?;
+            check_label("units.time", &u.time, UNIT_MAX)?;
+        }
+        Ok(())
+    }
+
     /// The library's experiment and studies from this file, checked once
     /// ([`fbilc::experiment::Experiment::check`], [`robust::Studies::check`]),
     /// with every error named by its TOML key.
     pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
+        self.check_text()?;
         let studies = studies::studies(
             self.noise.as_ref(),
             self.step_disturbance.as_ref(),
@@ -247,7 +297,10 @@ impl ExperimentFile {
         };
         let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd);
         let (actuator, constraints) = self.drive(pid)?;
-        let reference = self.reference.build(nominal.ts()).context("[reference]")?;
+        let reference = self
+            .reference
+            .build(nominal.ts())
+            .with_context(|| self.section_of("reference", "[reference]"))?;
         let weights = NoilcWeights {
             q: weight("weights.q", &self.weights.q)?,
             r: weight("weights.r", &self.weights.r)?,
@@ -255,13 +308,19 @@ impl ExperimentFile {
         };
         let u0 = self.u0(&reference, nominal.ts())?;
         let memory_budget = self.memory_budget()?;
+        // The count and the names first: a task's trajectory may read a
+        // file, and its errors name the task.
+        fbilc::experiment::check_task_count(self.tasks.len()).map_err(|e| at("tasks", e))?;
         let tasks = self
             .tasks
             .iter()
-            .map(|t| {
-                let trajectory = t
-                    .trajectory(nominal.ts())
-                    .with_context(|| format!("task `{}`", t.name))?;
+            .enumerate()
+            .map(|(i, t)| {
+                fbilc::experiment::check_task_name(&t.name)
+                    .map_err(|e| at(&format!("tasks[{i}]"), e))?;
+                let trajectory = t.trajectory(nominal.ts()).with_context(|| {
+                    self.section_of(&format!("tasks[{i}]"), &format!("task `{}`", t.name))
+                })?;
                 Ok(Task {
                     name: t.name.clone(),
                     trajectory,
@@ -269,12 +328,6 @@ impl ExperimentFile {
             })
             .collect::<Result<Vec<_>>>()?;
         let task_names: Vec<String> = tasks.iter().map(|t| t.name.clone()).collect();
-        let mut seen = std::collections::BTreeSet::new();
-        for t in &task_names {
-            if !seen.insert(t.as_str()) {
-                bail!("two tasks are named `{t}`; task names must be unique");
-            }
-        }
         let (feedforward, relearn_tasks) = self.feedforward.clone().unwrap_or_default().build()?;
         let experiment = Experiment {
             nominal,
@@ -299,16 +352,21 @@ impl ExperimentFile {
             constraints,
         }
         .check()
-        .map_err(|e| experiment_error(e, &task_names))?;
+        .map_err(|e| self.blame(e, &task_names))?;
         let studies = studies
             .check(&experiment)
-            .map_err(|e| experiment_error(e, &task_names))?;
+            .map_err(|e| self.blame(e, &task_names))?;
         // A rig's log may pass the (now checked) limits by this much.
         let log_tolerance = match (&self.actuator, &experiment.actuator) {
             (Some(spec), Some(a)) => {
-                let tol = spec.tolerance.unwrap_or(1e-3 * (a.u_max - a.u_min));
-                if !(tol.is_finite() && tol >= 0.0) {
-                    bail!("actuator.tolerance: must be a finite number >= 0, got {tol}");
+                let range = a.u_max - a.u_min;
+                let tol = spec.tolerance.unwrap_or(1e-3 * range);
+                if !(tol >= 0.0 && tol <= TOLERANCE_MAX * range) {
+                    bail!(
+                        "actuator.tolerance: must lie in [0, {TOLERANCE_MAX} (u_max - u_min)] = \
+                         [0, {}], got {tol:e}: a log past the limits by more is not this drive's",
+                        TOLERANCE_MAX * range
+                    );
                 }
                 Some(tol)
             }
@@ -316,7 +374,10 @@ impl ExperimentFile {
         };
         Ok(Loaded {
             origin: origin.to_string(),
-            name: self.name.unwrap_or_else(|| default_name.to_string()),
+            // The file stem is a path's part: shown escaped if it breaks the rule.
+            name: self
+                .name
+                .unwrap_or_else(|| crate::text::escape(default_name)),
             paper: self.paper,
             units: self.units.clone().unwrap_or_default(),
             description: self.description.unwrap_or_default(),

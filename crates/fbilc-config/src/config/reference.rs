@@ -82,19 +82,75 @@ impl TrajectorySpec {
 /// Replaces `file = "ref.csv"` in a reference table by `values` and
 /// `sample_time` read from the CSV (header `t,y_d`, rows t = 0..N, evenly
 /// spaced), so a resolved experiment (what a rig state stores) needs no file.
-fn inline_reference_file(table: &mut toml::Table, key: &str, dir: Option<&Path>) -> Result<()> {
-    let Some(toml::Value::String(name)) = table.get("file").cloned() else {
+/// The most bytes a row of a reference file may take (`t,y_d` with two
+/// numbers in full precision is under 50).
+pub const REFERENCE_ROW_BYTES: u64 = 128;
+
+/// The most rows a reference file may have for a run within `budget`
+/// bytes: every sample of a run holds at least its trial records and the
+/// learner's gains ([`fbilc::experiment::budget::MIN_BYTES_PER_SAMPLE`]).
+pub fn max_reference_rows(budget: u64) -> usize {
+    let rows = budget / fbilc::experiment::budget::MIN_BYTES_PER_SAMPLE;
+    (rows.min(fbilc::error::MAX_SAMPLES as u64) as usize + 1).max(2)
+}
+
+/// The byte cap of a reference file of at most `rows` rows.
+pub fn reference_byte_cap(rows: usize) -> u64 {
+    (rows as u64)
+        .saturating_mul(REFERENCE_ROW_BYTES)
+        .saturating_add(64 << 10)
+}
+
+fn inline_reference_file(
+    table: &mut toml::Table,
+    key: &str,
+    dir: Option<&Path>,
+    files: &mut super::extends::ReferenceFiles,
+    budget: u64,
+) -> Result<()> {
+    let Some(file) = table.get("file").cloned() else {
         return Ok(());
     };
+    let toml::Value::String(name) = file else {
+        bail!("{key}.file: expected a file name (a string), found {file}");
+    };
+    for other in ["values", "segments", "sample_time"] {
+        if table.contains_key(other) {
+            bail!(
+                "{key}: has both `file` and `{other}`; give exactly one of segments (with \
+                 duration), values or file"
+            );
+        }
+    }
     let path = match dir {
         Some(d) => d.join(&name),
         None => PathBuf::from(&name),
     };
-    let cap = crate::trialcsv::byte_cap(fbilc::error::MAX_SAMPLES);
+    let origin = path.display().to_string();
+    // Bounded before it is read, from its size: a run of more rows than
+    // the memory budget can hold is refused without parsing them.
+    let max_rows = max_reference_rows(budget);
+    let cap = reference_byte_cap(max_rows);
+    if let Ok(meta) = std::fs::metadata(&path) {
+        if meta.is_file() && meta.len() > cap {
+            bail!(
+                "{key}.file: {origin} has {} bytes: over the {cap} bytes of the {max_rows} rows \
+                 (at {REFERENCE_ROW_BYTES} bytes a row) that a run within the memory budget of \
+                 {} MiB can hold",
+                meta.len(),
+                budget >> 20
+            );
+        }
+    }
     let text = crate::read::read_text(&path, "reference file", cap)
         .with_context(|| format!("{key}.file"))?;
-    let origin = path.display().to_string();
-    let csv = crate::trialcsv::parse(&text, &origin, &["t", "y_d"], &[], None)?;
+    let csv = crate::trialcsv::parse(&text, &origin, &["t", "y_d"], &[], Some(max_rows))
+        .with_context(|| {
+            format!(
+                "{key}.file: a run within the memory budget of {} MiB holds at most {max_rows} samples",
+                budget >> 20
+            )
+        })?;
     let (t, y) = (csv.column("t")?, csv.column("y_d")?);
     if t.len() < 2 {
         bail!("{origin}: a reference needs at least 2 rows (t = 0..N)");
@@ -105,6 +161,7 @@ fn inline_reference_file(table: &mut toml::Table, key: &str, dir: Option<&Path>)
     }
     csv.check_time(spacing, &origin)?;
     table.remove("file");
+    files.push((key.to_string(), origin.clone()));
     table.insert(
         "values".into(),
         toml::Value::Array(y.iter().map(|v| toml::Value::Float(*v)).collect()),
@@ -115,14 +172,19 @@ fn inline_reference_file(table: &mut toml::Table, key: &str, dir: Option<&Path>)
 
 /// Inlines the reference files of one file's tables (see
 /// [`inline_reference_file`]), relative to that file's folder.
-pub(super) fn inline_files(table: &mut toml::Table, dir: Option<&Path>) -> Result<()> {
+pub(super) fn inline_files(
+    table: &mut toml::Table,
+    dir: Option<&Path>,
+    files: &mut super::extends::ReferenceFiles,
+    budget: u64,
+) -> Result<()> {
     if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
-        inline_reference_file(r, "reference", dir)?;
+        inline_reference_file(r, "reference", dir, files, budget)?;
     }
     if let Some(toml::Value::Array(tasks)) = table.get_mut("tasks") {
         for (i, t) in tasks.iter_mut().enumerate() {
             if let toml::Value::Table(t) = t {
-                inline_reference_file(t, &format!("tasks[{i}]"), dir)?;
+                inline_reference_file(t, &format!("tasks[{i}]"), dir, files, budget)?;
             }
         }
     }

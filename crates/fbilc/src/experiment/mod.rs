@@ -11,12 +11,15 @@
 //!   controller's loop; [`tasks`]: task evaluation and relearning.
 //! - [`recommend`]: which learned PID to deploy; [`learned`]: the fits of a
 //!   learned trial, the learned feedforward and the 2-DOF controller.
+//! - [`budget`]: the one memory estimate of a whole run, checked against
+//!   the budget before anything is allocated.
 //! - [`id`]: controller identities; [`warning`]: typed warnings.
 //! - [`paper`]: the paper's experiment.
 //!
 //! This is plain numerics: configs, files and plots belong to the faces.
 
 pub mod analysis;
+pub mod budget;
 pub mod id;
 pub mod learned;
 pub mod learner;
@@ -30,12 +33,16 @@ mod tests;
 pub mod warning;
 
 pub use analysis::{analyse_loop, prepare, ControllerAnalysis, LoopAnalysis};
+pub use budget::MemoryEstimate;
 pub use id::ControllerId;
 pub use learned::{learn_pids, LearnedPids, LearnedTrial, TwoDof};
 pub use learner::LearnerOptions;
 pub use paper::paper_experiment;
 pub use recommend::{pid_warnings, FitWarnings, Recommendation};
 pub use run::{run_experiment, ComparisonResult, ExperimentResult};
-pub use settings::{CheckedExperiment, ComparisonSettings, Experiment, FitSettings, Task};
+pub use settings::{
+    check_task_count, check_task_name, CheckedExperiment, ComparisonSettings, Experiment,
+    FitSettings, Task, MAX_TASKS, TASK_NAME_MAX,
+};
 pub use tasks::{run_task, ReferenceFeedforward, Relearned, TaskOutcome, TaskResult};
 pub use warning::{Gain, Topic, Warning};

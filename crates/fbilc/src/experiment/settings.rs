@@ -8,8 +8,8 @@
 //! `tasks[2]`, `actuator`), so a face can translate it to its own keys.
 
 use crate::baselines::{IftSettings, PidIlcSettings};
+use crate::error::{check_count, check_samples, check_trials};
 use crate::error::{check_finite, check_len, Error, Result};
-use crate::error::{check_samples, check_trials};
 use crate::fit::feedforward::FeedforwardSettings;
 use crate::fit::{FitConstraints, FitOptions};
 use crate::ilc::{Backend, Constraints, NoilcWeights};
@@ -18,10 +18,64 @@ use crate::plant::{Actuator, ClosedLoop, DiscreteSs, PidGains, Trajectory};
 /// A named reference to run controllers on without learning.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
-    /// Name used in reports (`known`, `varying_yr1`, ...).
+    /// Name used in reports and in the faces' file names (`known`,
+    /// `varying_yr1`, ...): see [`check_task_name`].
     pub name: String,
     /// The reference.
     pub trajectory: Trajectory,
+}
+
+/// The longest task name, in characters.
+pub const TASK_NAME_MAX: usize = 64;
+
+/// The most tasks an experiment holds: each is a simulated run of every
+/// controller (and, with relearning, a learning run), so thousands of them
+/// are a batch job for a script, not one experiment.
+pub const MAX_TASKS: usize = 100;
+
+/// Errors unless an experiment's `n` tasks are at most [`MAX_TASKS`].
+pub fn check_task_count(n: usize) -> Result<()> {
+    check_count(
+        "tasks",
+        n,
+        MAX_TASKS,
+        "each task is a run of every controller",
+    )
+}
+
+/// Errors unless `name` is a task name: 1 to [`TASK_NAME_MAX`] ASCII
+/// letters, digits, `_`, `-` and `.`, starting with a letter, a digit or
+/// `_`. A task name becomes part of file names (`fig6_NAME.csv`), so it can
+/// never name a folder, climb out of one, hide a file or start an option.
+pub fn check_task_name(name: &str) -> Result<()> {
+    let invalid = |reason: String| {
+        Err(Error::InvalidParameter {
+            name: "name",
+            reason,
+        })
+    };
+    let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.');
+    if name.is_empty() {
+        return invalid("is empty; a task name is 1 to 64 of A-Z a-z 0-9 _ - .".into());
+    }
+    if name.chars().count() > TASK_NAME_MAX {
+        return invalid(format!(
+            "has {} characters, over the limit of {TASK_NAME_MAX}",
+            name.chars().count()
+        ));
+    }
+    if let Some((i, c)) = name.chars().enumerate().find(|(_, c)| !allowed(*c)) {
+        return invalid(format!(
+            "character {} is U+{:04X}; a task name is 1 to 64 of A-Z a-z 0-9 _ - . \
+             (it is part of file names)",
+            i + 1,
+            c as u32
+        ));
+    }
+    if name.starts_with(['-', '.']) {
+        return invalid("starts with `-` or `.`; start it with a letter, a digit or `_`".into());
+    }
+    Ok(())
 }
 
 /// Everything Algorithm 1 and 2 need, plus the tasks to evaluate.
@@ -208,6 +262,8 @@ impl Experiment {
             .and_then(|n| check_samples(n).map(|_| n))
             .map_err(|e| e.in_field("reference"))?;
         check_trials(self.trials).map_err(|e| e.in_field("trials"))?;
+        // The learning run's records alone, before the reference is sampled.
+        super::budget::check_records(n, self.memory_budget)?;
         self.weights
             .validate(n)
             .map_err(|e| e.in_field("weights"))?;
@@ -220,9 +276,23 @@ impl Experiment {
             }
             None => vec![0.0; n],
         };
+        check_task_count(self.tasks.len()).map_err(|e| e.in_field("tasks"))?;
+        let mut names = std::collections::BTreeSet::new();
         for (i, t) in self.tasks.iter().enumerate() {
+            check_task_name(&t.name).map_err(|e| e.in_field(format!("tasks[{i}]")))?;
+            if !names.insert(t.name.as_str()) {
+                return Err(Error::InvalidParameter {
+                    name: "name",
+                    reason: format!(
+                        "two tasks are named `{}`; task names must be unique",
+                        t.name
+                    ),
+                }
+                .in_field(format!("tasks[{i}]")));
+            }
             t.trajectory
                 .samples(ts)
+                .and_then(|n| check_samples(n).map(|_| n))
                 .map_err(|e| e.in_field(format!("tasks[{i}]")))?;
         }
         self.check_fit(n)?;
@@ -251,15 +321,16 @@ impl Experiment {
         };
         let nominal = loop_of(&self.nominal, "nominal")?;
         let actual = loop_of(&self.actual, "actual")?;
-        if let (Constraints::Exact, Some(a)) = (self.constraints, &actuator) {
-            // The constrained QP needs a reference the rate limit can follow.
+        if let Some(a) = actuator.as_ref().filter(|a| a.rate_max.is_some()) {
+            // Learning, constrained or not, needs a reference the rate limit
+            // can follow.
             let rdeg = nominal
                 .relative_degree(n)
                 .map_err(|e| e.in_field("nominal"))?;
             crate::ilc::constrained::check_reachable(&self.nominal, a, &y_d, rdeg)
                 .map_err(|e| e.in_field("actuator"))?;
         }
-        Ok(CheckedExperiment {
+        let checked = CheckedExperiment {
             exp: Experiment {
                 pid,
                 actuator,
@@ -269,7 +340,9 @@ impl Experiment {
             u0,
             nominal,
             actual,
-        })
+        };
+        checked.check_budget()?;
+        Ok(checked)
     }
 
     fn check_fit(&self, n: usize) -> Result<()> {

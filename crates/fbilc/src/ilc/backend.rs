@@ -148,6 +148,65 @@ impl Learner for NoilcLearner {
     }
 }
 
+/// Whether [`build_learner`] builds the Riccati backend for `backend` and
+/// these weights over `n` samples (`Auto`: when every weight is diagonal).
+pub fn uses_riccati(backend: Backend, weights: &NoilcWeights, n: usize) -> bool {
+    match backend {
+        Backend::Riccati => true,
+        Backend::Dense => false,
+        Backend::Auto => [&weights.q, &weights.r, &weights.s]
+            .iter()
+            .all(|w| w.diagonal(n).is_some()),
+    }
+}
+
+/// Checks that the learner of `backend` for `n` samples and the run's
+/// trial records fit `memory_budget` (`None`: no limit); returns whether it
+/// is the Riccati backend. The dense backend's error names the Riccati one
+/// as the way out ([`Error::DenseTooLarge`]).
+pub fn check_learner_budget(
+    backend: Backend,
+    weights: &NoilcWeights,
+    n: usize,
+    n_states: usize,
+    memory_budget: Option<u64>,
+) -> Result<bool> {
+    if uses_riccati(backend, weights, n) {
+        let bytes = riccati_bytes(n, n_states).saturating_add(run_bytes(n));
+        within_budget(bytes, memory_budget, || {
+            format!("the Riccati backend for N = {n} lifted samples")
+        })?;
+        return Ok(true);
+    }
+    let bytes = dense_bytes(n).saturating_add(run_bytes(n));
+    match memory_budget {
+        Some(budget) if bytes > budget => Err(Error::DenseTooLarge { n, bytes, budget }),
+        _ => Ok(false),
+    }
+}
+
+/// Bytes the learner [`build_learner`] and
+/// [`NoilcLearner::with_constraints`] would build holds, for a loop of
+/// `n_states` states over `n` samples (saturating): the run's records are
+/// [`run_bytes`]'s.
+pub fn learner_bytes(
+    backend: Backend,
+    weights: &NoilcWeights,
+    n: usize,
+    n_states: usize,
+    constraints: Constraints,
+) -> u64 {
+    let base = if uses_riccati(backend, weights, n) {
+        riccati_bytes(n, n_states)
+    } else {
+        dense_bytes(n)
+    };
+    match constraints {
+        Constraints::None => base,
+        Constraints::Exact => base.saturating_add(crate::ilc::constrained::qp_bytes(n, n_states)),
+    }
+}
+
 /// Bytes the dense backend needs for `N` lifted samples: `G_d`, `M` and its
 /// Cholesky factor, and one product temporary, `4 N^2` doubles (saturating).
 pub fn dense_bytes(n: usize) -> u64 {
@@ -254,30 +313,18 @@ pub fn build_learner(
     weights.validate(n)?;
     let r = check_well_posed(nominal, n)?;
     let weights = &window_weights(weights, n, r)?;
-    let all_diagonal = [&weights.q, &weights.r, &weights.s]
-        .iter()
-        .all(|w| w.diagonal(n).is_some());
-    let use_riccati = match backend {
-        Backend::Riccati => true,
-        Backend::Dense => false,
-        Backend::Auto => all_diagonal,
-    };
-    if use_riccati {
-        let bytes = riccati_bytes(n, nominal.augmented().b_ff.len()).saturating_add(run_bytes(n));
-        within_budget(bytes, memory_budget, || {
-            format!("the Riccati backend for N = {n} lifted samples")
-        })?;
+    if check_learner_budget(
+        backend,
+        weights,
+        n,
+        nominal.augmented().b_ff.len(),
+        memory_budget,
+    )? {
         return Ok(NoilcLearner::Riccati(RiccatiNoilc::from_loop(
             nominal,
             y_d,
             weights.clone(),
         )?));
-    }
-    let bytes = dense_bytes(n).saturating_add(run_bytes(n));
-    if let Some(budget) = memory_budget {
-        if bytes > budget {
-            return Err(Error::DenseTooLarge { n, bytes, budget });
-        }
     }
     Ok(NoilcLearner::Dense(DenseNoilc::from_loop(
         nominal,

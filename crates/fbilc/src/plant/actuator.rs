@@ -69,6 +69,10 @@ pub struct Actuator {
     pub anti_windup: AntiWindup,
 }
 
+/// The most samples a rate limit may take to cross the box
+/// ([`Actuator::check_start`]).
+pub const MAX_RATE_CROSSING: f64 = 1e9;
+
 impl Actuator {
     /// Box limits only, without anti-windup.
     pub fn new(u_min: f64, u_max: f64) -> Result<Self> {
@@ -126,9 +130,40 @@ impl Actuator {
     /// Errors unless the first applied input can be inside the box: with
     /// `u_a(-1) = 0`, `u_a(0)` must lie in `[u_min, u_max]` and within
     /// `rate_max Ts` of 0.
+    ///
+    /// With the sample time known, also: a rate limit crosses the box in at
+    /// most [`MAX_RATE_CROSSING`] samples (`rate_max Ts >= (u_max − u_min) /
+    /// 10^9`: a slower one is a unit mistake, and the reachability check
+    /// would not end), and a back-calculation tracking time is at least one
+    /// sample (`T_t >= Ts`: below it the correction `(Ts / T_t)(u_a − u)`
+    /// overshoots the saturation it corrects and the integral oscillates).
     pub fn check_start(&self, ts: f64) -> Result<()> {
+        if let AntiWindup::BackCalculation { tracking_time } = self.anti_windup {
+            if tracking_time < ts {
+                return Err(Error::InvalidParameter {
+                    name: "tracking_time",
+                    reason: format!(
+                        "{tracking_time:e} s is below one sample (Ts = {ts} s): the \
+                         back-calculation step Ts / T_t would exceed 1 and overshoot; use \
+                         T_t >= Ts (sqrt(Kd / Ki) is the usual choice)"
+                    ),
+                });
+            }
+        }
         if let Some(r) = self.rate_max {
             let step = r * ts;
+            let range = self.u_max - self.u_min;
+            if step * MAX_RATE_CROSSING < range {
+                return Err(Error::InvalidParameter {
+                    name: "rate_max",
+                    reason: format!(
+                        "{r:e} per second moves the input by {step:e} per sample, so crossing \
+                         the box [{}, {}] takes over {MAX_RATE_CROSSING:e} samples; check its \
+                         units (per second)",
+                        self.u_min, self.u_max
+                    ),
+                });
+            }
             if self.u_min > step || self.u_max < -step {
                 return Err(Error::InvalidParameter {
                     name: "rate_max",

@@ -237,7 +237,7 @@ impl ClosedLoop {
         check_len("feedforward u_ff", u_ff, n)?;
         check_finite("feedforward u_ff", u_ff)?;
         dist.check(n + 1)?;
-        let bound = 1e6 * y_d.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let bound = divergence_bound(y_d);
         let order = self.plant.order();
         let (a, b, c) = (self.plant.a(), self.plant.b(), self.plant.c());
         let mut pid = Pid::new(self.gains, self.ts())?;
@@ -293,6 +293,14 @@ impl ClosedLoop {
         }
         Ok(rec)
     }
+}
+
+/// The output beyond which a run tracking `y_d` has diverged:
+/// `10^6 max(1, max |y_d|)`. A simulation stops there
+/// ([`TrialRecord::diverged_at`](super::TrialRecord)), and a logged trial
+/// beyond it is not learned from (the rig's `learn`).
+pub fn divergence_bound(y_d: &[f64]) -> f64 {
+    1e6 * y_d.iter().fold(1.0f64, |m, v| m.max(v.abs()))
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //!   revisited", SIAM J. Matrix Anal. Appl. 26(4), 2005 (Padé 13 with scaling
 //!   and squaring).
 
-use crate::error::{check_finite, Error, Result};
+use crate::error::{Error, Result};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 
@@ -80,9 +80,15 @@ pub(crate) fn expm(a: &Mat<f64>) -> Result<Mat<f64>> {
     for _ in 0..s {
         r = &r * &r;
     }
-    check_finite(
-        "matrix exponential",
-        &(0..n * n).map(|k| r[(k / n, k % n)]).collect::<Vec<_>>(),
-    )?;
+    if (0..n * n).any(|k| !r[(k / n, k % n)].is_finite()) {
+        return Err(Error::InvalidParameter {
+            name: "Ts A",
+            reason: format!(
+                "exp(Ts A) overflows (Ts A has 1-norm {norm1:.3e}): over one sample the model's \
+                 state grows beyond every float; the sample time is far too long for the \
+                 model's dynamics (or A is mis-scaled)"
+            ),
+        });
+    }
     Ok(r)
 }

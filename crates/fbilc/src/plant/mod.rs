@@ -15,7 +15,7 @@ pub mod record;
 pub mod reference;
 
 pub use actuator::{Actuator, AntiWindup};
-pub use closed_loop::{AugmentedLoop, ClosedLoop};
+pub use closed_loop::{divergence_bound, AugmentedLoop, ClosedLoop};
 pub use model::{eigenvalues, ContinuousSs, DiscreteSs};
 pub use pid::{Pid, PidGains};
 pub use record::{clipped, rms, Disturbances, TrialRecord, CLIP_TOL};

@@ -12,8 +12,9 @@ use crate::error::{check_finite, Error, Result};
 /// exact in the coefficients (no factorisation); its Markov parameters are
 /// those of any realisation. `x` is `s` or `z` by the caller.
 ///
-/// Errors on empty or non-finite coefficients, a zero denominator, a
-/// denominator of degree 0, or a numerator whose degree is not below the
+/// Errors on empty or non-finite coefficients, a zero numerator or
+/// denominator, a denominator of degree 0, a leading denominator
+/// coefficient so small that the monic form overflows, or a numerator whose degree is not below the
 /// denominator's (not strictly proper: the loop of (2.5) needs `D = 0`).
 /// `(A rows, B, C)` of a SISO realisation.
 pub(crate) type Realisation = (Vec<Vec<f64>>, Vec<f64>, Vec<f64>);
@@ -48,10 +49,35 @@ pub(crate) fn controllable_canonical(num: &[f64], den: &[f64]) -> Result<Realisa
             ),
         });
     }
+    if num.is_empty() {
+        return Err(Error::InvalidParameter {
+            name: "num",
+            reason: "the numerator is zero: the output does not depend on the input, so there is \
+                     nothing to control or learn"
+                .into(),
+        });
+    }
     let lead = den[0];
-    let a_coef: Vec<f64> = den[1..].iter().map(|v| v / lead).collect();
+    let big = crate::error::MAX_MAGNITUDE;
+    let coef = |v: f64| v / lead;
+    if let Some(v) = den[1..]
+        .iter()
+        .chain(&num)
+        .map(|v| coef(*v))
+        .find(|v| !v.is_finite() || v.abs() > big)
+    {
+        return Err(Error::InvalidParameter {
+            name: "den",
+            reason: format!(
+                "the leading coefficient {lead:e} is tiny against the others: the monic \
+                 form has a coefficient {v:e}, beyond the magnitude bound {big:e}; drop a \
+                 leading zero or rescale"
+            ),
+        });
+    }
+    let a_coef: Vec<f64> = den[1..].iter().map(|v| coef(*v)).collect();
     let mut b_coef = vec![0.0; n - num.len()];
-    b_coef.extend(num.iter().map(|v| v / lead));
+    b_coef.extend(num.iter().map(|v| coef(*v)));
     let a: Vec<Vec<f64>> = (0..n)
         .map(|i| {
             (0..n)

@@ -112,6 +112,9 @@ impl Shape {
                     "parabola needs finite amplitude and period, got {amplitude}, {period}"
                 ))
             }
+            Shape::Parabola { period, .. } if *period <= 0.0 => bad(format!(
+                "parabola needs a period > 0 (the time it returns to 0), got {period}"
+            )),
             Shape::AbsSine { amplitude, omega }
                 if !(amplitude.is_finite() && omega.is_finite()) =>
             {

@@ -6,7 +6,10 @@ use super::{
     SaturationResult, SaturationStudy, StepResult, StepStudy, UncertaintyRun, UncertaintyStudy,
 };
 use crate::error::Result;
-use crate::experiment::CheckedExperiment;
+use crate::experiment::budget::{record_bytes, signals_bytes, Phase};
+use crate::experiment::{CheckedExperiment, MemoryEstimate};
+use crate::ilc::backend::{dense_bytes, learner_bytes, run_bytes, uses_riccati};
+use crate::ilc::Constraints;
 
 /// Which study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -64,7 +67,7 @@ impl Studies {
     /// ([`crate::Error::Setting`]).
     pub fn check(self, exp: &CheckedExperiment) -> Result<Self> {
         let within = |s: Study| move |e: crate::Error| e.in_field(s.field());
-        Ok(Self {
+        let checked = Self {
             noise: self
                 .noise
                 .map(NoiseStudy::check)
@@ -85,7 +88,13 @@ impl Studies {
                 .map(SaturationStudy::check)
                 .transpose()
                 .map_err(within(Study::Saturation))?,
-        })
+        };
+        // The experiment and every study, before any of them allocates.
+        checked
+            .memory_estimate(exp)
+            .check(exp.memory_budget)
+            .map_err(|e| e.in_field("memory_budget"))?;
+        Ok(checked)
     }
 }
 
@@ -156,4 +165,97 @@ pub fn run_studies(
         uncertainty: uncertainty?,
         saturation: saturation?,
     })
+}
+
+impl Studies {
+    /// The bytes the studies hold at once, added to the experiment's own
+    /// ([`CheckedExperiment::memory_estimate`]): they run side by side, each
+    /// in parallel over at most as many runs as the thread pool has threads.
+    /// Counted per study: its learners, the lifted matrix a dense learner
+    /// batches its runs with, the trial records each run holds and what the
+    /// result keeps (see [`crate::experiment::budget`]).
+    pub fn memory_estimate(&self, exp: &CheckedExperiment) -> MemoryEstimate {
+        let mut m = exp.memory_estimate();
+        let n = exp.n();
+        let states = exp.nominal_loop().augmented().b_ff.len();
+        let threads = rayon::current_num_threads().max(1) as u64;
+        let learner = |c| learner_bytes(exp.backend, &exp.weights, n, states, c);
+        let dense = !uses_riccati(exp.backend, &exp.weights, n);
+        // An IlcSolution: the first and the last record, the next feedforward.
+        let solution = record_bytes(n)
+            .saturating_mul(2)
+            .saturating_add(signals_bytes(1, n));
+        let lifted = (n as u64).saturating_mul(n as u64).saturating_mul(8);
+        if let Some(s) = &self.noise {
+            let runs = s.runs as u64;
+            let bytes = if dense {
+                // Run 0 whole, the others batched on the dense lifted matrix.
+                learner(exp.constraints)
+                    .saturating_add(lifted)
+                    .saturating_add(run_bytes(n))
+                    .saturating_add(signals_bytes(8, n).saturating_mul(runs))
+            } else {
+                learner(exp.constraints)
+                    .saturating_add(solution.saturating_mul(runs))
+                    .saturating_add(run_bytes(n).saturating_mul(threads.min(runs)))
+            };
+            m.add(
+                format!("the noise study ({} runs)", s.runs),
+                bytes,
+                Phase::Studies,
+                Phase::Studies,
+            );
+        }
+        if self.step.is_some() {
+            // Three trials' records are kept (the step's trial and two after).
+            let kept = record_bytes(n).saturating_mul(3);
+            m.add(
+                "the step-disturbance study",
+                learner(exp.constraints)
+                    .saturating_add(run_bytes(n))
+                    .saturating_add(kept),
+                Phase::Studies,
+                Phase::Studies,
+            );
+        }
+        if let Some(s) = &self.uncertainty {
+            let runs = s.runs as u64;
+            let dense_fits = exp.memory_budget.is_none_or(|b| dense_bytes(n) <= b);
+            let per_r = learner(Constraints::None)
+                .saturating_add(if dense_fits {
+                    dense_bytes(n).saturating_add(lifted)
+                } else {
+                    0
+                })
+                .saturating_add(signals_bytes(3, n).saturating_mul(runs))
+                .saturating_add(run_bytes(n).saturating_mul(threads.min(runs)));
+            m.add(
+                format!(
+                    "the uncertainty study ({} runs for each of {} R values)",
+                    s.runs,
+                    s.r_values.len()
+                ),
+                signals_bytes(1, n)
+                    .saturating_mul(runs)
+                    .saturating_add(lifted.saturating_mul(u64::from(dense_fits)))
+                    .saturating_add(per_r.saturating_mul(s.r_values.len() as u64)),
+                Phase::Studies,
+                Phase::Studies,
+            );
+        }
+        if self.saturation.is_some() {
+            // Five cases side by side, each a (possibly constrained) learning
+            // run whose first and last records are kept.
+            let case = learner(Constraints::Exact)
+                .saturating_add(run_bytes(n))
+                .saturating_add(record_bytes(n).saturating_mul(2));
+            m.add(
+                "the saturation study (5 cases)",
+                case.saturating_mul(5),
+                Phase::Studies,
+                Phase::Studies,
+            );
+        }
+        m
+    }
 }

@@ -249,6 +249,9 @@ impl ConstrainedNoilc {
     }
 }
 
+/// The samples [`check_reachable`] looks at, at most.
+pub const REACH_WINDOW: usize = 4096;
+
 /// Errors, naming `actuator.rate_max`, if the rate limit makes one of the
 /// reference's first samples unreachable: at a sample `t >= r` before the
 /// rate limit lets the input reach the box from rest, the box alone would let
@@ -268,7 +271,11 @@ pub fn check_reachable(
     };
     let step = rate * plant.ts();
     let big = limits.u_max.abs().max(limits.u_min.abs());
-    let ramp = ((big / step).ceil() as usize).min(y_d.len() - 1);
+    // The ramp's first REACH_WINDOW samples: the check is O(ramp^2), and a
+    // reference a slow ramp cannot follow fails there already.
+    let ramp = ((big / step).ceil() as usize)
+        .min(y_d.len() - 1)
+        .min(REACH_WINDOW);
     let h = plant.markov(ramp + 1);
     for t in rdeg.max(1)..=ramp {
         let (mut reach, mut boxed) = (0.0, 0.0);

@@ -3,7 +3,10 @@
 //! hang (every case runs under a time bound), and must leave the state and
 //! every watched file byte for byte as they were.
 
+#[path = "../common/mod.rs"]
 mod common;
+mod rules;
+mod v2;
 
 use common::*;
 use std::fs;
