@@ -20,35 +20,15 @@ use std::path::Path;
 /// Cases per reader.
 const CASES: u32 = 2000;
 
-const CONFIG: &str = r#"name = "fuzz"
-description = "a small loop"
-[model]
-kind = "transfer_function"
-num = [1.0]
-den = [1.0, 2.0, 1.0]
-ts = 0.01
-[pid]
-kp = 2.0
-ki = 1.0
-kd = 0.1
-[actuator]
-u_min = -5.0
-u_max = 5.0
-[reference]
-duration = 1.0
-segments = [{ start = 0.0, shape = { kind = "parabola", amplitude = 0.4, period = 1.0 } }]
-[weights]
-q = 1.0
-r = 0.001
-s = 0.0
-[learning]
-trials = 2
-[units]
-output = "rad"
-[[tasks]]
-name = "known"
-file = "ref.csv"
-"#;
+/// The small loop with a drive, units and a task read from a file: every
+/// kind of section a user writes.
+fn config() -> String {
+    SMALL_LOOP
+        .replace("duration = 3.0", "duration = 1.0")
+        .replace("period = 3.0", "period = 1.0")
+        + "[actuator]\nu_min = -5.0\nu_max = 5.0\n[units]\noutput = \"rad\"\n\
+           [[tasks]]\nname = \"known\"\nfile = \"ref.csv\"\n"
+}
 
 /// Values a hostile user writes in place of a good one.
 const TOKENS: &[&str] = &[
@@ -151,15 +131,16 @@ fn the_experiment_parser_survives_hostile_files() {
     fs::write(dir.path().join("ref.csv"), format!("t,y_d\n{rows}")).unwrap();
     let cfg = dir.path().join("fuzz.toml");
     assert!(ExperimentFile::load(&{
-        fs::write(&cfg, CONFIG).unwrap();
+        fs::write(&cfg, config()).unwrap();
         cfg.clone()
     })
     .is_ok());
     let (ok, failed) = (std::cell::Cell::new(0u32), std::cell::Cell::new(0u32));
     let strategy = (any::<u32>(), any::<usize>(), any::<usize>(), any::<u8>());
+    let base = config();
     runner()
         .run(&strategy, |(choice, line, token, byte)| {
-            let text = mutated(CONFIG, choice, line, token, byte);
+            let text = mutated(&base, choice, line, token, byte);
             fs::write(&cfg, &text).unwrap();
             let before = listing(dir.path());
             let result = catch_unwind(AssertUnwindSafe(|| ExperimentFile::load(&cfg)));

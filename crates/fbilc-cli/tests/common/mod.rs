@@ -8,6 +8,28 @@ use std::process::{Command, Output, Stdio};
 
 pub mod svg;
 
+/// A small loop of the user's kind: N = 300, three trials.
+pub const SMALL_LOOP: &str = r#"name = "h"
+[model]
+kind = "transfer_function"
+num = [1.0]
+den = [1.0, 2.0, 1.0]
+ts = 0.01
+[pid]
+kp = 2.0
+ki = 1.0
+kd = 0.1
+[reference]
+duration = 3.0
+segments = [{ start = 0.0, shape = { kind = "parabola", amplitude = 0.4, period = 3.0 } }]
+[weights]
+q = 1.0
+r = 0.001
+s = 0.0
+[learning]
+trials = 3
+"#;
+
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }

@@ -3,7 +3,6 @@
 //! every case here is a row of the table (so a rule cannot be documented
 //! without a check, nor checked without being documented).
 
-use super::v2::BASE as SMALL_LOOP;
 use super::Harness;
 use crate::common::*;
 

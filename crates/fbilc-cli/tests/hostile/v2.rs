@@ -11,27 +11,7 @@ use std::fs;
 use std::os::unix::fs::symlink;
 use std::path::{Path, PathBuf};
 
-/// A small loop of the user's kind: N = 300, three trials.
-pub(super) const BASE: &str = r#"name = "h"
-[model]
-kind = "transfer_function"
-num = [1.0]
-den = [1.0, 2.0, 1.0]
-ts = 0.01
-[pid]
-kp = 2.0
-ki = 1.0
-kd = 0.1
-[reference]
-duration = 3.0
-segments = [{ start = 0.0, shape = { kind = "parabola", amplitude = 0.4, period = 3.0 } }]
-[weights]
-q = 1.0
-r = 0.001
-s = 0.0
-[learning]
-trials = 3
-"#;
+pub(super) use crate::common::SMALL_LOOP as BASE;
 
 /// `BASE` with `from` replaced by `to` (which must occur).
 fn with(from: &str, to: &str) -> String {
