@@ -3,8 +3,8 @@
 //! A discrete PID loop runs in real time; a norm-optimal ILC (NOILC) learns a
 //! feedforward signal from trial to trial in the lifted (Toeplitz) framework;
 //! once learning has converged a least-squares fit folds feedforward plus
-//! feedback into one "learning-based" PID (the paper in `shared/paper`,
-//! equations cited by its numbers).
+//! feedback into one "learning-based" PID. Equation numbers such as (3.17) are
+//! the article's; docs/theory.md states each of them.
 //!
 //! ## Tour
 //! The modules are stages; each depends only on the ones above it

@@ -351,3 +351,127 @@ fn the_checker_counts_what_it_should() {
         "{lines:?}"
     );
 }
+
+/// The article's numbered items cited in `text`: equations `(3.17)` as
+/// `eq-3-17`, and `Theorem 4.1`, `Assumption 4.1`, `Remark 4.2`,
+/// `Algorithm 2` as `theorem-4-1`, ..., `alg-2`: the anchors docs/theory.md
+/// must define.
+fn citations(text: &str) -> Vec<String> {
+    let b = text.as_bytes();
+    let digits = |from: usize| b[from..].iter().take_while(|c| c.is_ascii_digit()).count();
+    let mut out = Vec::new();
+    // Equations: "(" section 2-5 "." number ")" (section 1 has none, and
+    // "(2.0)" is a number, not a citation).
+    for i in 0..b.len() {
+        if b[i] != b'(' || i + 4 >= b.len() || !(b'2'..=b'5').contains(&b[i + 1]) {
+            continue;
+        }
+        if b[i + 2] != b'.' || !(b'1'..=b'9').contains(&b[i + 3]) {
+            continue;
+        }
+        let n = digits(i + 3);
+        if n <= 2 && b.get(i + 3 + n) == Some(&b')') {
+            out.push(format!(
+                "eq-{}-{}",
+                b[i + 1] as char,
+                &text[i + 3..i + 3 + n]
+            ));
+        }
+    }
+    for (word, anchor) in [
+        ("Theorem ", "theorem"),
+        ("Assumption ", "assumption"),
+        ("Remark ", "remark"),
+        ("Algorithm ", "alg"),
+    ] {
+        for (at, _) in text.match_indices(word) {
+            let from = at + word.len();
+            let n = digits(from);
+            if n == 0 {
+                continue;
+            }
+            let major = &text[from..from + n];
+            let m = if b.get(from + n) == Some(&b'.') {
+                digits(from + n + 1)
+            } else {
+                0
+            };
+            out.push(if m > 0 {
+                format!("{anchor}-{major}-{}", &text[from + n + 1..from + n + 1 + m])
+            } else {
+                format!("{anchor}-{major}")
+            });
+        }
+    }
+    out
+}
+
+/// Every file a user reads: the docs, the README, every crate's sources
+/// (docstrings and messages) and the Python package.
+fn cited_files() -> Vec<PathBuf> {
+    let root = workspace();
+    let mut out = sources();
+    for dir in [root.join("docs"), root.join("crates/fbilc-py/python/fbilc")] {
+        let mut entries: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        entries.sort();
+        out.extend(entries.into_iter().filter(|p| {
+            p.extension()
+                .is_some_and(|e| e == "md" || e == "py" || e == "pyi")
+                && p.file_name().is_some_and(|n| n != "theory.md")
+        }));
+    }
+    out.push(root.join("README.md"));
+    out
+}
+
+#[test]
+fn every_cited_equation_and_theorem_is_stated_in_docs_theory_md() {
+    let theory = fs::read_to_string(workspace().join("docs/theory.md")).unwrap();
+    let mut missing = BTreeMap::<String, Vec<String>>::new();
+    let mut cited = 0;
+    for p in cited_files() {
+        let text = fs::read_to_string(&p).unwrap();
+        for c in citations(&text) {
+            cited += 1;
+            if !theory.contains(&format!("id=\"{c}\"")) {
+                let file = p
+                    .strip_prefix(workspace())
+                    .unwrap_or(&p)
+                    .display()
+                    .to_string();
+                missing.entry(c).or_default().push(file);
+            }
+        }
+    }
+    assert!(
+        cited > 100,
+        "only {cited} citations found: is the scanner broken?"
+    );
+    assert!(
+        missing.is_empty(),
+        "cited but not stated in docs/theory.md (add an anchor there): {missing:?}"
+    );
+}
+
+#[test]
+fn the_citation_scanner_finds_what_it_should() {
+    let text = "the fit (3.17), (3.10)-(3.16), beta (4.6)/(4.27); not Some(2.0) or (1.5) \
+                or (2.123); Theorem 4.1, Remark 4.2, Algorithm 2 and Theorem X";
+    assert_eq!(
+        citations(text),
+        [
+            "eq-3-17",
+            "eq-3-10",
+            "eq-3-16",
+            "eq-4-6",
+            "eq-4-27",
+            "theorem-4-1",
+            "remark-4-2",
+            "alg-2"
+        ]
+    );
+}

@@ -4,7 +4,7 @@ A discrete PID loop runs in real time; norm-optimal ILC (NOILC, (3.1)-(3.6))
 learns a feedforward from trial to trial in the lifted framework (2.9)-(2.14);
 Algorithm 2 folds feedforward and feedback into a learned PID (3.17), and a
 learned reference feedforward F carries the experience to new tasks.
-Equation numbers are the paper's (``shared/paper``).
+Equation numbers are the article's; docs/theory.md in the repository states each.
 
 Names and argument order follow python-control: ``ss``, ``tf``, ``c2d``,
 ``dt`` (``None`` for a continuous model). Arrays in are float64 numpy arrays
