@@ -3,6 +3,7 @@
 
 use crate::config;
 use fbilc::experiment::ExperimentResult;
+use fbilc_config::text::gains_text;
 
 /// The drive's limits and what learning did with them, when there are any.
 pub fn limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
@@ -39,8 +40,23 @@ pub fn limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
     }
 }
 
+/// `gain margin 3.2 (at 12.3 rad/s), phase margin 45.1 deg (at 2.10
+/// rad/s), Ms 1.52`, `inf` without a crossover.
+pub fn margins_text(m: &fbilc::plant::freq::Margins) -> String {
+    let at = |w: Option<f64>| w.map_or(String::new(), |w| format!(" (at {w:.4} rad/s)"));
+    format!(
+        "gain margin {}{}, phase margin {}{}, Ms {:.4}",
+        m.gain_margin.map_or("inf".into(), |g| format!("{g:.4}")),
+        at(m.phase_crossover),
+        m.phase_margin_deg
+            .map_or("inf".into(), |p| format!("{p:.2} deg")),
+        at(m.gain_crossover),
+        m.sensitivity_peak
+    )
+}
+
 pub fn analysis(res: &ExperimentResult, units: &config::Units) {
-    let unit = &units.output;
+    let unit = units.out();
     let a = &res.analysis;
     if a.relative_degree > 1 {
         say!(
@@ -73,10 +89,8 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
     }
     match &res.literal {
         Ok(l) => say!(
-            "  learned PID (literal fit 3.17): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
-            l.fit.gains.kp,
-            l.fit.gains.ki,
-            l.fit.gains.kd,
+            "  learned PID (literal fit 3.17): {}; largest pole |z| = {:.6} -> {}",
+            gains_text(l.fit.gains, 6),
             l.max_pole_radius,
             if l.stable { "stable" } else { "UNSTABLE" }
         ),
@@ -84,23 +98,23 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
     }
     match &res.constrained {
         Some(Ok(f)) => say!(
-            "  learned PID (constrained fit): Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6} -> {}",
-            f.pid.gains.kp,
-            f.pid.gains.ki,
-            f.pid.gains.kd,
+            "  learned PID (constrained fit): {}; largest pole |z| = {:.6} -> {}",
+            gains_text(f.pid.gains, 6),
             f.pid.max_pole_radius,
-            if f.pid.max_pole_radius < 1.0 { "stable" } else { "UNSTABLE" }
+            if f.pid.max_pole_radius < 1.0 {
+                "stable"
+            } else {
+                "UNSTABLE"
+            }
         ),
         Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
         None => {}
     }
     let r = &res.recommended;
     say!(
-        "  recommended PID: {} — Kp = {:.6}, Ki = {:.6}, Kd = {:.6}; largest pole |z| = {:.6}; known-task RMSE {} {unit} (initial PID {}, ILC final trial {:.4e})",
+        "  recommended PID: {} — {}; largest pole |z| = {:.6}; known-task RMSE {}{unit} (initial PID {}, ILC final trial {:.4e})",
         r.id.label(),
-        r.gains.kp,
-        r.gains.ki,
-        r.gains.kd,
+        gains_text(r.gains, 6),
         r.analysis.max_pole_radius,
         r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
         r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
@@ -113,10 +127,10 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
         (Some(Ok(f)), Some(two)) => {
             let ff = &f.feedforward;
             say!(
-                "  learned feedforward F: {} from {} data, largest pole |z| = {:.6}, relative residual {:.3e}; 2-DOF (PID {} + F) known-task RMSE {} {unit}",
+                "  learned feedforward F: {} from {} data, {}, relative residual {:.3e}; 2-DOF (PID {} + F) known-task RMSE {}{unit}",
                 ff.structure.describe(),
                 ff.data.key(),
-                ff.max_pole_radius,
+                ff.describe_poles(),
                 ff.fit_relative_residual,
                 two.pid_id.key(),
                 two.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}"))
@@ -135,19 +149,19 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
         for (id, o) in &t.controllers {
             let rmse = o
                 .rmse
-                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6} {unit}"));
+                .map_or("diverged".to_string(), |r| format!("RMSE {r:.6}{unit}"));
             let new = o
                 .rmse_new
-                .map_or(String::new(), |r| format!(", new part {r:.6} {unit}"));
+                .map_or(String::new(), |r| format!(", new part {r:.6}{unit}"));
             say!("  task {:<14} {:<16} {rmse}{new}", t.name, id.key());
         }
         match &t.relearned {
             Some(Ok(r)) => {
                 let new = r
                     .rmse_new
-                    .map_or(String::new(), |v| format!(", new part {v:.6} {unit}"));
+                    .map_or(String::new(), |v| format!(", new part {v:.6}{unit}"));
                 say!(
-                    "  task {:<14} {:<16} RMSE {:.6} {unit}{new} (NOILC run on this task itself)",
+                    "  task {:<14} {:<16} RMSE {:.6}{unit}{new} (NOILC run on this task itself)",
                     t.name,
                     "relearned_ilc",
                     r.rmse

@@ -207,10 +207,10 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
         inputs: Vec::new(),
         errors: figures::ErrorMap::new(),
     };
-    let unit = loaded.units.output.clone();
+    let unit = loaded.units.out();
     let mut progress = |s: &TrialStats, r: &TrialRecord| {
         say!(
-            "  trial {:>3}: RMSE = {:.6e} {unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
+            "  trial {:>3}: RMSE = {:.6e}{unit}   ||u_ff|| = {:.4e}   J = {:.4e}",
             s.trial,
             s.rmse,
             s.uff_norm,
@@ -228,6 +228,9 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     crate::print::analysis(&res, &loaded.units);
     crate::print::limits(&loaded.experiment, &res);
+    if let Some(note) = signals::held_note(&res.exported, loaded.experiment.ts(), &loaded.units) {
+        say!("  feedforward.csv: {note}");
+    }
     let study_results = studies::run(&loaded)?;
     studies::print(&study_results);
     write_outputs(&loaded, &res, &study_results, &kept, args)
@@ -304,7 +307,7 @@ fn write_files(
         Box::new(|| {
             signals::write_feedforward(
                 &out.join("feedforward.csv"),
-                &res.solution.next_u_ff,
+                &res.exported,
                 exp.ts(),
                 res.solution.stats.len(),
                 &fingerprint,
@@ -315,9 +318,11 @@ fn write_files(
         Box::new(|| Ok(vec![figures::fig4(out, res, units)?])),
         Box::new(|| Ok(vec![figures::fig5(out, res, units)?])),
         Box::new(|| {
-            Ok(figures::fig_inputs(out, &kept.inputs, units)?
-                .into_iter()
-                .collect())
+            Ok(
+                figures::fig_inputs(out, &kept.inputs, units, exp.actuator.as_ref())?
+                    .into_iter()
+                    .collect(),
+            )
         }),
         Box::new(|| {
             Ok(figures::fig_errors(out, &kept.errors, units)?

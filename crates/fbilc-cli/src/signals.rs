@@ -202,14 +202,62 @@ fn write_index(
 /// a drive as the rig's `next_u_ff.csv` is.
 pub fn write_feedforward(
     path: &Path,
-    u_ff: &[f64],
+    export: &fbilc::experiment::ExportedFeedforward,
     ts: f64,
     trial: usize,
     fingerprint: &str,
     units: &Units,
 ) -> Result<()> {
     let tag = format!("# fbilc feedforward for trial {trial}; experiment {fingerprint}");
-    write_uff(path, &tag, u_ff, ts, units)
+    let note = held_note(export, ts, units).map(|n| format!("# {n}\n"));
+    let head = format!(
+        "{tag}\n{}\n{}",
+        units.uff_comment(),
+        note.unwrap_or_default()
+    );
+    fsio::atomic_write(
+        path,
+        uff_text(&head, &export.u_ff, ts).as_bytes(),
+        "output file",
+    )
+}
+
+/// What the export did about NOILC's terminal region and why, one line
+/// (`None`: the region is empty).
+pub fn held_note(
+    export: &fbilc::experiment::ExportedFeedforward,
+    ts: f64,
+    units: &Units,
+) -> Option<String> {
+    let k = export.terminal_from?;
+    let time = TimeFormat::new(ts);
+    let n = export.u_ff.len();
+    let rmse = |v: Option<f64>| v.map_or("diverged".into(), |v| format!("{v:.4e}"));
+    let what = if export.held {
+        format!(
+            "held at u_ff({}) = {:.6}{}",
+            k - 1,
+            export.u_ff[k],
+            units.inp()
+        )
+    } else {
+        "NOT held (holding did worse when the drive goes on): use them within the trial only".into()
+    };
+    Some(format!(
+        "samples {k}..{} (t = {}..{} {}) {what}; the trial sees under a tenth of their effect on y ({:.4} of it \
+         for the last learned sample), so NOILC cannot learn them: their learned values are its terminal effect; \
+         RMSE through the model, learned against held: {} and {} on the known task, {} and {} when the reference \
+         and the feedforward hold their last values for one more trial length",
+        n - 1,
+        time.format(k),
+        time.format(n - 1),
+        units.time,
+        export.last_share,
+        rmse(export.rmse_learned),
+        rmse(export.rmse_held),
+        rmse(export.rmse_held_on.0),
+        rmse(export.rmse_held_on.1),
+    ))
 }
 
 /// `fbilc feedforward`'s output: `F(y_d)` for a new reference, in the
@@ -246,10 +294,7 @@ pub fn uff_text(head: &str, u_ff: &[f64], ts: f64) -> String {
 
 /// A feedforward file: the first line `tag`, the units, `t,u_ff` and rows.
 fn write_uff(path: &Path, tag: &str, u_ff: &[f64], ts: f64, units: &Units) -> Result<()> {
-    let head = format!(
-        "{tag}\n# units: t in {}; u_ff in {}\n",
-        units.time, units.input
-    );
+    let head = format!("{tag}\n{}\n", units.uff_comment());
     fsio::atomic_write(path, uff_text(&head, u_ff, ts).as_bytes(), "output file")
 }
 

@@ -466,6 +466,8 @@ fn bad_experiment_files_are_clear_errors() {
             "step_disturbance.trial: the run has trials 0..=20, got 30",
         ),
         (format!("{}\n[feedforward]\nrho_max = 1.0\n", paper_config()), "feedforward.rho_max: must be in (0, 1) (the feedforward F must be stable), got 1"),
+        (format!("{}\n[feedforward]\nzeta_min = 1.5\n", paper_config()), "feedforward.zeta_min: must be in [0, 1] (the least damping ratio of a pole of F), got 1.5"),
+        (paper_config().replace("method = \"constrained\"\nrho_max = 0.995", "method = \"literal\"\nnonnegative_gains = true"), "fit.nonnegative_gains is only used with method = \"constrained\""),
         (format!("{}\n[feedforward]\nstructure = \"iir\"\npreview = 1\n", paper_config()), "feedforward.poles is required with this structure"),
         (format!("{}\n[feedforward]\nstructure = \"fir\"\npreview = 1\norder = 2\n", paper_config()), "feedforward.order does not apply to structure = \"fir\""),
         (format!("{}\n[feedforward]\nstructure = \"derivatives\"\norder = 7\npreview = 1\n", paper_config()), "feedforward.order: must be 1 (velocity) to 4 (snap) for the derivative basis, got 7"),

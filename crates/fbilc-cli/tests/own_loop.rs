@@ -102,6 +102,42 @@ fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
     let ff = fs::read_to_string(out.path().join("feedforward.csv")).unwrap();
     assert!(ff.starts_with("# fbilc feedforward for trial 11; experiment "));
     assert_eq!(ff.lines().filter(|l| !l.starts_with('#')).count(), 1 + 400);
+    // NOILC's terminal effect is not exported as a feedforward: the last
+    // samples, of which the trial sees under a tenth of the effect, are
+    // held at the value before them, because that serves a drive that goes
+    // on holding y_d = 1 (measured through the model both ways).
+    let x = &s_["exported_feedforward"];
+    let from = x["terminal_from"].as_u64().unwrap() as usize;
+    assert!((300..400).contains(&from), "{x}");
+    assert_eq!(x["held"], true);
+    let num = |k: &str| x[k].as_f64().unwrap();
+    assert!(
+        num("held_on_rmse_held") < 0.5 * num("held_on_rmse_learned"),
+        "{x}"
+    );
+    assert!(num("known_task_rmse_held") < 0.01, "{x}");
+    let u: Vec<f64> = ff
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split_once(',').unwrap().1.parse().unwrap())
+        .collect();
+    assert!(u[from..].iter().all(|v| *v == u[from - 1]));
+    assert_eq!(num("held_value"), u[from - 1]);
+    assert!(
+        (u[from - 1] - 1.0).abs() < 0.2,
+        "holding y = 1 needs u = 1: {}",
+        u[from - 1]
+    );
+    let note = ff.lines().nth(2).unwrap();
+    assert!(
+        note.starts_with(&format!("# samples {from}..399 (t = ")),
+        "{note}"
+    );
+    assert!(
+        ff.lines().any(|l| l.starts_with("3.80,")),
+        "t = k Ts written as 3.80"
+    );
     // The units reach the figures.
     let svg = fs::read_to_string(out.path().join("fig4.svg")).unwrap();
     assert!(svg.contains("y [m]"), "units in the figure labels");
@@ -308,10 +344,28 @@ fn rig_state_inlines_the_reference_file_and_fit_pid_recommends() {
     fs::remove_file(dir.path().join("s-curve.csv")).unwrap();
     let o = fbilc(&["learn", "--state", s(&state), "--trial", s(&tp)]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The units of [units] in learn's and status's printouts.
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains("trial 0: RMSE = 2.944348e-1 m; "), "{text}");
+    let o = fbilc(&["status", "--state", s(&state)]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains(", Ts = 0.01 s, "), "{text}");
+    assert!(
+        text.contains("RMSE = 2.944348e-1 m   ||u_ff|| = 0.0000e0 N"),
+        "{text}"
+    );
+    // fit-pid prints the margins of the fitted loop and flags a negative
+    // gain beside its value.
+    let o = fbilc(&["fit-pid", "--state", s(&state)]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(text.contains("margins: gain margin "), "{text}");
+    assert!(text.contains("phase margin "), "{text}");
     let o = fbilc(&["fit-pid", "--state", s(&state), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["recommended_pid"]["kp"].is_number(), "{v}");
+    assert!(v["recommended_pid"]["gain_margin"].is_number(), "{v}");
     assert!(v["recommended_pid"]["difference_equation"]
         .as_str()
         .unwrap()

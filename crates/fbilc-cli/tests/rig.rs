@@ -121,6 +121,7 @@ fn learned_feedforward_on_new_references(
         derivative_coefficients: Vec::new(),
         poles: Vec::new(),
         max_pole_radius: 0.0,
+        least_squares_poles: Vec::new(),
         constrained: false,
         fit_relative_residual: 0.0,
         conditioning: 1.0,

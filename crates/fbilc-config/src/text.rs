@@ -82,9 +82,40 @@ pub fn escape_keeping_lines(s: &str) -> String {
     s.split('\n').map(escape).collect::<Vec<_>>().join("\n")
 }
 
+/// One gain with `decimals` decimals, flagged ` (negative)` when below
+/// zero: a negative gain acts against the sense its name says (a negative
+/// Kd brakes the opposite way), so it is never printed without a word.
+pub fn gain_text(value: f64, decimals: usize) -> String {
+    if value < 0.0 {
+        format!("{value:.decimals$} (negative)")
+    } else {
+        format!("{value:.decimals$}")
+    }
+}
+
+/// `Kp = .., Ki = .., Kd = ..` with each negative gain flagged.
+pub fn gains_text(g: fbilc::plant::PidGains, decimals: usize) -> String {
+    format!(
+        "Kp = {}, Ki = {}, Kd = {}",
+        gain_text(g.kp, decimals),
+        gain_text(g.ki, decimals),
+        gain_text(g.kd, decimals)
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_negative_gain_is_flagged_beside_its_value() {
+        let g = fbilc::plant::PidGains::new(6.0, 0.95, -0.42);
+        assert_eq!(
+            gains_text(g, 3),
+            "Kp = 6.000, Ki = 0.950, Kd = -0.420 (negative)"
+        );
+        assert_eq!(gain_text(0.0, 2), "0.00");
+    }
 
     #[test]
     fn the_rule_refuses_what_forges_a_line_or_hides_text() {

@@ -1,6 +1,6 @@
 //! Algorithm 2 (the literal and the constrained PID fit) and the learned feedforward F.
 
-use crate::loops::Pid;
+use crate::loops::{Pid, PyClosedLoop, Record};
 use crate::systems::StateSpace;
 use crate::{ok, slice};
 use fbilc::plant::PidGains;
@@ -36,7 +36,7 @@ pub(crate) fn fit_pid<'py>(
 /// The stability-constrained fit of (3.16): closed-loop spectral radius
 /// `<= rho_max` and optional margins, on `plant` from the `initial` PID.
 #[pyfunction]
-#[pyo3(signature = (plant, u, e, initial, rho_max=0.995, gain_margin_min=None, phase_margin_min_deg=None))]
+#[pyo3(signature = (plant, u, e, initial, rho_max=None, gain_margin_min=None, phase_margin_min_deg=None, nonnegative_gains=false))]
 #[allow(clippy::too_many_arguments)] // the Python signature
 pub(crate) fn fit_pid_constrained<'py>(
     py: Python<'py>,
@@ -44,15 +44,17 @@ pub(crate) fn fit_pid_constrained<'py>(
     u: PyReadonlyArray1<'_, f64>,
     e: PyReadonlyArray1<'_, f64>,
     initial: &Pid,
-    rho_max: f64,
+    rho_max: Option<f64>,
     gain_margin_min: Option<f64>,
     phase_margin_min_deg: Option<f64>,
+    nonnegative_gains: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = plant.discrete("fit_pid_constrained")?;
     let c = fbilc::fit::FitConstraints {
-        rho_max,
+        rho_max: rho_max.unwrap_or(fbilc::fit::FitConstraints::default().rho_max),
         gain_margin_min,
         phase_margin_min_deg,
+        nonnegative_gains,
     };
     let f = ok(fbilc::fit::fit_pid_constrained(
         p,
@@ -65,7 +67,29 @@ pub(crate) fn fit_pid_constrained<'py>(
     let d = gains_dict(py, f.pid.gains)?;
     d.set_item("max_pole_radius", f.pid.max_pole_radius)?;
     d.set_item("relative_residual", f.fit.relative_residual)?;
+    margins_into(&d, p, f.pid.gains)?;
     Ok(d)
+}
+
+/// The margins of the loop `plant` x `gains` into `d`, as
+/// `ClosedLoop.margins` gives them: `gain_margin`, `phase_margin_deg`
+/// (inf without a crossover), `sensitivity_peak` (Ms) and the crossover
+/// frequencies (rad/s; nan without a crossover).
+fn margins_into(
+    d: &Bound<'_, PyDict>,
+    plant: &fbilc::plant::DiscreteSs,
+    gains: PidGains,
+) -> PyResult<()> {
+    let m = ok(fbilc::plant::freq::margins(plant, gains))?;
+    d.set_item("gain_margin", m.gain_margin.unwrap_or(f64::INFINITY))?;
+    d.set_item(
+        "phase_margin_deg",
+        m.phase_margin_deg.unwrap_or(f64::INFINITY),
+    )?;
+    d.set_item("sensitivity_peak", m.sensitivity_peak)?;
+    d.set_item("phase_crossover", m.phase_crossover.unwrap_or(f64::NAN))?;
+    d.set_item("gain_crossover", m.gain_crossover.unwrap_or(f64::NAN))?;
+    Ok(())
 }
 
 /// The learned feedforward `F` ([`fbilc::fit::feedforward`]).
@@ -73,6 +97,8 @@ pub(crate) fn fit_pid_constrained<'py>(
 pub struct Feedforward {
     pub(crate) ff: fbilc::fit::feedforward::LearnedFeedforward,
     pub(crate) warnings: Vec<String>,
+    pub(crate) two_dof_rmse: Option<f64>,
+    pub(crate) pid_rmse: Option<f64>,
 }
 
 #[pymethods]
@@ -107,9 +133,36 @@ impl Feedforward {
     fn taps_from(&self) -> i64 {
         self.ff.taps_from
     }
+    /// Largest pole modulus (0 without poles).
     #[getter]
     fn max_pole_radius(&self) -> f64 {
         self.ff.max_pole_radius
+    }
+    /// The poles, decreasing modulus (empty for an FIR or derivative `F`).
+    fn poles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<numpy::Complex64>> {
+        let v: Vec<numpy::Complex64> = self
+            .ff
+            .poles
+            .iter()
+            .map(|z| numpy::Complex64::new(z.re, z.im))
+            .collect();
+        v.to_pyarray(py)
+    }
+    /// The least damping ratio of its poles (1 without poles).
+    #[getter]
+    fn min_damping(&self) -> f64 {
+        self.ff.min_damping()
+    }
+    /// RMSE of `F + PID` on the record's reference through the loop
+    /// (`None`: diverged).
+    #[getter]
+    fn two_dof_rmse(&self) -> Option<f64> {
+        self.two_dof_rmse
+    }
+    /// RMSE of the loop's PID alone there (`None`: diverged).
+    #[getter]
+    fn pid_rmse(&self) -> Option<f64> {
+        self.pid_rmse
     }
     #[getter]
     fn fit_relative_residual(&self) -> f64 {
@@ -121,56 +174,72 @@ impl Feedforward {
     }
     fn __repr__(&self) -> String {
         format!(
-            "fbilc.Feedforward({} from {} data, largest pole |z| = {:.6})",
+            "fbilc.Feedforward({} from {} data, {})",
             self.structure(),
             self.data(),
-            self.ff.max_pole_radius
+            self.ff.describe_poles()
         )
     }
 }
 
-/// Fits `F` to one trial: `y_d`, the measured `y` (both `N + 1`), the total
-/// input `u` and the feedforward `u_ff` (at least `N`).
+/// Fits `F` to a trial `record` of `loop` as the CLI does
+/// ([`fbilc::experiment::fit_feedforward_on_loop`]): the relative degree and
+/// the sample time from the loop, `data = "auto"` fits both sources and
+/// keeps the better 2-DOF controller on the record's reference.
 #[pyfunction]
-#[pyo3(signature = (y_d, y, u, u_ff, Ts, relative_degree=1, data="measured", rho_max=0.995))]
-#[allow(non_snake_case, clippy::too_many_arguments)]
+#[pyo3(signature = (record, r#loop, data="auto", rho_max=None, zeta_min=None))]
 pub(crate) fn fit_feedforward(
-    y_d: PyReadonlyArray1<'_, f64>,
-    y: PyReadonlyArray1<'_, f64>,
-    u: PyReadonlyArray1<'_, f64>,
-    u_ff: PyReadonlyArray1<'_, f64>,
-    Ts: f64,
-    relative_degree: usize,
+    record: &Record,
+    r#loop: &PyClosedLoop,
     data: &str,
-    rho_max: f64,
+    rho_max: Option<f64>,
+    zeta_min: Option<f64>,
 ) -> PyResult<Feedforward> {
     use fbilc::fit::feedforward::{FeedforwardSettings, FitData, TrialData};
     let data = match data {
-        "measured" => FitData::Measured,
-        "reference" => FitData::Reference,
+        "auto" => None,
+        "measured" => Some(FitData::Measured),
+        "reference" => Some(FitData::Reference),
         other => {
             return Err(PyValueError::new_err(format!(
-                "data: expected \"measured\" or \"reference\", got \"{other}\""
+                "data: expected \"auto\", \"measured\" or \"reference\", got \"{other}\""
             )))
         }
     };
-    let f = ok(fbilc::fit::feedforward::fit_feedforward(
+    let d = FeedforwardSettings::default();
+    let rec = &record.rec;
+    if rec.diverged_at.is_some() {
+        return Err(PyValueError::new_err(
+            "record: the trial diverged; F is fitted to a whole trial",
+        ));
+    }
+    let f = ok(fbilc::experiment::fit_feedforward_on_loop(
+        &r#loop.cl,
         &TrialData {
-            y_d: slice(&y_d, "y_d")?,
-            y: slice(&y, "y")?,
-            u: slice(&u, "u")?,
-            u_ff: slice(&u_ff, "u_ff")?,
-            ts: Ts,
+            y_d: &rec.y_d,
+            y: &rec.y_measured,
+            u: &rec.u,
+            u_ff: &rec.u_ff,
+            ts: rec.ts,
         },
-        relative_degree,
         &FeedforwardSettings {
-            data: Some(data),
-            rho_max,
-            ..FeedforwardSettings::default()
+            data,
+            rho_max: rho_max.unwrap_or(d.rho_max),
+            zeta_min: zeta_min.unwrap_or(d.zeta_min),
+            ..d
         },
     ))?;
+    let warnings = f
+        .fit
+        .warnings
+        .iter()
+        .map(|w| w.to_string())
+        .chain(f.warnings.iter().map(|w| w.to_string()))
+        .collect();
     Ok(Feedforward {
-        ff: f.feedforward,
-        warnings: f.warnings.iter().map(|w| w.to_string()).collect(),
+        ff: f.fit.feedforward,
+        warnings,
+        two_dof_rmse: f.two_dof_rmse,
+        pid_rmse: f.pid_rmse,
     })
 }

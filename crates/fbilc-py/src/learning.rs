@@ -70,14 +70,17 @@ impl Noilc {
                 )))
             }
         };
-        let w = |o: Option<&Bound<'_, PyAny>>, d: f64, n: &str| match o {
+        // A weight not given takes the one default of the library (an
+        // experiment file without it takes the same).
+        let d = NoilcWeights::default();
+        let w = |o: Option<&Bound<'_, PyAny>>, d: Weight, n: &str| match o {
             Some(o) => weight(o, n),
-            None => Ok(Weight::Scalar(d)),
+            None => Ok(d),
         };
         let weights = NoilcWeights {
-            q: w(Q, 1.0, "Q")?,
-            r: w(R, 0.1, "R")?,
-            s: w(S, 0.01, "S")?,
+            q: w(Q, d.q, "Q")?,
+            r: w(R, d.r, "R")?,
+            s: w(S, d.s, "S")?,
         };
         let backend = match backend {
             "auto" => Backend::Auto,

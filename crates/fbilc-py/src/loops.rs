@@ -8,7 +8,8 @@ use numpy::{PyArray1, PyReadonlyArray1, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-/// The discrete PID (2.2)/(2.5): `u_fb(t) = Kp e(t) + Ki Ts sum e + (Kd/Ts) (e(t) - e(t-1))`.
+/// A discrete PID controller, run exactly as a drive runs it ((2.2)/(2.5)
+/// in docs/theory.md): `u_fb(t) = Kp e(t) + Ki Ts sum e + (Kd/Ts) (e(t) - e(t-1))`.
 #[pyclass(module = "fbilc", name = "Pid", frozen)]
 #[derive(Clone, Copy)]
 pub struct Pid {
@@ -58,7 +59,8 @@ impl Pid {
     }
 }
 
-/// One simulated (or logged) trial, `t = 0..N`.
+/// Everything that happened in one simulated (or logged) trial, sample by
+/// sample, `t = 0..N`: each signal has `N + 1` entries.
 #[pyclass(module = "fbilc", name = "Record", frozen)]
 pub struct Record {
     pub(crate) rec: TrialRecord,
@@ -87,7 +89,7 @@ record_methods!(
     y: "True output.",
     y_measured: "Measured output (what the controller and the learner see).",
     e: "Measured error `y_d - y_measured`.",
-    u_ff: "Feedforward as applied.",
+    u_ff: "Feedforward as applied, `N + 1` entries (`u_ff(N) = u_ff(N-1)`, held as a drive holds its last set-point); `simulate` and the learner take it back as is.",
     u_fb: "PID feedback.",
     u: "Total input `u_ff + u_fb`, as commanded.",
     u_applied: "The input the drive applied (`u` clipped to its limits).";
@@ -125,7 +127,8 @@ record_methods!(
     }
 );
 
-/// The PID loop around a discrete plant (Fig. 1/2).
+/// A discrete plant with its PID in the loop (and optionally a limited
+/// drive): what a trial runs on, the feedforward added to the PID's output.
 #[pyclass(module = "fbilc", name = "ClosedLoop", frozen)]
 pub struct PyClosedLoop {
     pub(crate) cl: ClosedLoop,
@@ -188,7 +191,7 @@ impl PyClosedLoop {
             cl: ok(ClosedLoop::new(p.clone(), pid.gains).and_then(|cl| cl.with_actuator(actuator)))?,
         })
     }
-    /// Closed-loop poles, roots of (4.4), decreasing modulus.
+    /// The closed loop's poles, decreasing modulus (the roots of (4.4)).
     fn poles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<numpy::Complex64>>> {
         let v: Vec<numpy::Complex64> = ok(self.cl.poles())?
             .iter()
@@ -218,8 +221,9 @@ impl PyClosedLoop {
             m.sensitivity_peak_omega,
         ))
     }
-    /// One trial: `y_d(0..N)` (N + 1 samples), `u_ff(0..N-1)` (N samples,
-    /// default zero).
+    /// Runs one trial: the reference `y_d(0..N)` (N + 1 samples) and the
+    /// feedforward `u_ff(0..N-1)` (N samples, or a `Record`'s N + 1; default
+    /// zero).
     #[pyo3(signature = (y_d, u_ff=None))]
     fn simulate(
         &self,

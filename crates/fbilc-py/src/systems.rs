@@ -15,7 +15,10 @@ pub struct StateSpace {
 
 #[derive(Clone)]
 pub(crate) enum Model {
-    Continuous(ContinuousSs),
+    /// A continuous plant and its input delay in seconds (applied, as whole
+    /// samples, when it is discretised).
+    Continuous(ContinuousSs, f64),
+    /// A discrete plant (a delay is already in its states).
     Discrete(DiscreteSs),
 }
 
@@ -23,7 +26,7 @@ impl StateSpace {
     pub(crate) fn discrete(&self, what: &str) -> PyResult<&DiscreteSs> {
         match &self.inner {
             Model::Discrete(d) => Ok(d),
-            Model::Continuous(_) => Err(PyValueError::new_err(format!(
+            Model::Continuous(..) => Err(PyValueError::new_err(format!(
                 "{what} needs a discrete plant: discretise it with fbilc.c2d(sys, Ts) first"
             ))),
         }
@@ -31,7 +34,7 @@ impl StateSpace {
 
     pub(crate) fn parts(&self) -> (&faer::Mat<f64>, &[f64], &[f64], f64) {
         match &self.inner {
-            Model::Continuous(c) => (c.a(), c.b(), c.c(), c.d()),
+            Model::Continuous(c, _) => (c.a(), c.b(), c.c(), c.d()),
             Model::Discrete(d) => (d.a(), d.b(), d.c(), d.d()),
         }
     }
@@ -77,8 +80,18 @@ impl StateSpace {
     #[getter]
     fn dt(&self) -> Option<f64> {
         match &self.inner {
-            Model::Continuous(_) => None,
+            Model::Continuous(..) => None,
             Model::Discrete(d) => Some(d.ts()),
+        }
+    }
+
+    /// A continuous model's input delay in seconds (0 for a discrete one,
+    /// whose delay is part of its states).
+    #[getter]
+    fn input_delay(&self) -> f64 {
+        match &self.inner {
+            Model::Continuous(_, d) => *d,
+            Model::Discrete(_) => 0.0,
         }
     }
 
@@ -107,6 +120,11 @@ impl StateSpace {
 
     fn __repr__(&self) -> String {
         match self.dt() {
+            None if self.input_delay() > 0.0 => format!(
+                "fbilc.StateSpace(continuous, {} states, input delay {} s)",
+                self.nstates(),
+                self.input_delay()
+            ),
             None => format!("fbilc.StateSpace(continuous, {} states)", self.nstates()),
             Some(t) => format!("fbilc.StateSpace(dt = {t}, {} states)", self.nstates()),
         }
@@ -118,15 +136,56 @@ pub(crate) fn rows_of(a: &PyReadonlyArray2<'_, f64>) -> Vec<Vec<f64>> {
     v.rows().into_iter().map(|r| r.to_vec()).collect()
 }
 
+/// The model with its delay, as an experiment file's `[model]` takes it: a
+/// continuous plant's `input_delay` in seconds (kept until `c2d`), a
+/// discrete plant's `delay_samples` (appended as states now).
+fn with_delay(
+    continuous: fbilc::Result<ContinuousSs>,
+    discrete: impl FnOnce(f64) -> fbilc::Result<DiscreteSs>,
+    dt: Option<f64>,
+    input_delay: f64,
+    delay_samples: usize,
+) -> PyResult<StateSpace> {
+    let inner = match dt {
+        None => {
+            if delay_samples != 0 {
+                return Err(PyValueError::new_err(
+                    "delay_samples: a continuous model's delay is input_delay, in seconds",
+                ));
+            }
+            if !(input_delay.is_finite() && input_delay >= 0.0) {
+                return Err(PyValueError::new_err(format!(
+                    "input_delay: must be finite and >= 0 seconds, got {input_delay}"
+                )));
+            }
+            Model::Continuous(ok(continuous)?, input_delay)
+        }
+        Some(ts) => {
+            if input_delay != 0.0 {
+                return Err(PyValueError::new_err(
+                    "input_delay: a discrete model's delay is delay_samples, in samples",
+                ));
+            }
+            Model::Discrete(ok(
+                discrete(ts).and_then(|p| p.with_input_delay(delay_samples))
+            )?)
+        }
+    };
+    Ok(StateSpace { inner })
+}
+
 /// `ss(A, B, C, D, dt)` with `B` a column, `C` a row and `D` 1 x 1 (SISO).
 #[pyfunction]
-#[pyo3(signature = (a, b, c, d, dt=None))]
+#[pyo3(signature = (a, b, c, d, dt=None, input_delay=0.0, delay_samples=0))]
+#[allow(clippy::too_many_arguments)] // the Python signature
 pub(crate) fn _ss(
     a: PyReadonlyArray2<'_, f64>,
     b: PyReadonlyArray2<'_, f64>,
     c: PyReadonlyArray2<'_, f64>,
     d: PyReadonlyArray2<'_, f64>,
     dt: Option<f64>,
+    input_delay: f64,
+    delay_samples: usize,
 ) -> PyResult<StateSpace> {
     let (bs, cs, ds) = (
         b.as_array().shape().to_vec(),
@@ -143,38 +202,49 @@ pub(crate) fn _ss(
     let b: Vec<f64> = b.as_array().column(0).to_vec();
     let c: Vec<f64> = c.as_array().row(0).to_vec();
     let d = d.as_array()[[0, 0]];
-    let inner = match dt {
-        None => Model::Continuous(ok(ContinuousSs::new(&a, b, c, d))?),
-        Some(ts) => Model::Discrete(ok(DiscreteSs::new(&a, b, c, d, ts))?),
-    };
-    Ok(StateSpace { inner })
+    with_delay(
+        ContinuousSs::new(&a, b.clone(), c.clone(), d),
+        |ts| DiscreteSs::new(&a, b, c, d, ts),
+        dt,
+        input_delay,
+        delay_samples,
+    )
 }
 
 /// `tf(num, den, dt)`: coefficients highest power first (of `s`, or of `z`).
 #[pyfunction]
-#[pyo3(signature = (num, den, dt=None))]
+#[pyo3(signature = (num, den, dt=None, input_delay=0.0, delay_samples=0))]
 pub(crate) fn _tf(
     num: PyReadonlyArray1<'_, f64>,
     den: PyReadonlyArray1<'_, f64>,
     dt: Option<f64>,
+    input_delay: f64,
+    delay_samples: usize,
 ) -> PyResult<StateSpace> {
     let (num, den) = (slice(&num, "num")?, slice(&den, "den")?);
-    let inner = match dt {
-        None => Model::Continuous(ok(ContinuousSs::from_tf(num, den))?),
-        Some(ts) => Model::Discrete(ok(DiscreteSs::from_tf(num, den, ts))?),
-    };
-    Ok(StateSpace { inner })
+    with_delay(
+        ContinuousSs::from_tf(num, den),
+        |ts| DiscreteSs::from_tf(num, den, ts),
+        dt,
+        input_delay,
+        delay_samples,
+    )
 }
 
 /// Zero-order-hold discretisation at `Ts` (Padé-13 matrix exponential),
-/// as `control.c2d(sys, Ts, method="zoh")`.
+/// as `control.c2d(sys, Ts, method="zoh")`; an input delay becomes that many
+/// samples of delay states (it must be a whole number of samples).
 #[pyfunction]
 #[allow(non_snake_case)]
 pub(crate) fn c2d(sys: &StateSpace, Ts: f64) -> PyResult<StateSpace> {
     match &sys.inner {
-        Model::Continuous(c) => Ok(StateSpace {
-            inner: Model::Discrete(ok(c.c2d_zoh(Ts))?),
-        }),
+        Model::Continuous(c, delay) => {
+            let k = DiscreteSs::delay_in_samples(*delay, Ts)
+                .map_err(|r| PyValueError::new_err(format!("input_delay: {r}")))?;
+            Ok(StateSpace {
+                inner: Model::Discrete(ok(c.c2d_zoh(Ts).and_then(|p| p.with_input_delay(k)))?),
+            })
+        }
         Model::Discrete(_) => Err(PyValueError::new_err("c2d: the model is already discrete")),
     }
 }

@@ -4,6 +4,7 @@ Run by .ci/run in a virtual environment it creates:
     pip install ./crates/fbilc-py pytest control scipy && pytest crates/fbilc-py/tests
 """
 
+import re
 from pathlib import Path
 
 import control
@@ -161,7 +162,7 @@ def test_learned_feedforward_transfers_to_a_longer_reference():
     plant, pid = motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01)
     loop = fbilc.ClosedLoop(plant, pid)
     res = fbilc.run_ilc(fbilc.Noilc(loop, paper_reference()), loop, 20)
-    F = fbilc.fit_feedforward(res["last"])
+    F = fbilc.fit_feedforward(res["last"], loop)
     assert F.max_pole_radius <= 0.995
     t = np.arange(2001) * 0.01
     new = np.where(t <= 10, 1.25 * t * (10 - t), np.abs(10 * np.sin(0.2 * np.pi * t)))
@@ -178,7 +179,9 @@ def test_bad_inputs_raise_with_the_library_message():
     y_d[3] = np.nan
     with pytest.raises(ValueError, match="reference y_d: entry 3 is NaN"):
         loop.simulate(y_d)
-    with pytest.raises(ValueError, match="feedforward u_ff: expected 1000 entries, found 5"):
+    with pytest.raises(ValueError, match=re.escape(
+            "feedforward u_ff (N values u_ff(0..N-1), or the N + 1 of a trial record): "
+            "expected 1000 entries, found 5")):
         loop.simulate(paper_reference(), np.zeros(5))
     with pytest.raises(fbilc.UnstableLoopError):
         bad = fbilc.ClosedLoop(motor(), fbilc.Pid(-5.0, 0.0, 0.0, 0.01))
@@ -276,3 +279,104 @@ def test_a_limited_drive_and_constrained_learning():
         fbilc.ClosedLoop(plant, pid, u_min=-1.0, u_max=1.0, anti_windup="back_calculation")
     with pytest.raises(ValueError, match="constraints: \"exact\" keeps the drive's limits, and this loop has none"):
         fbilc.Noilc(fbilc.ClosedLoop(plant, pid), y_d, constraints="exact")
+
+
+def _same_record(a, b):
+    for f in ("y_d", "y", "y_measured", "e", "u_ff", "u_fb", "u", "u_applied", "t"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+def test_every_record_field_goes_back_where_its_quantity_is_taken():
+    plant, pid = motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01)
+    loop = fbilc.ClosedLoop(plant, pid)
+    y_d = paper_reference()
+    rec = loop.simulate(y_d, 0.3 * np.sin(np.arange(1000) * 0.01))
+    n = len(rec) - 1
+    assert len(rec.u_ff) == n + 1 and rec.u_ff[n] == rec.u_ff[n - 1]
+    # simulate: the record's y_d and its N + 1 feedforward give the record back.
+    _same_record(loop.simulate(rec.y_d, rec.u_ff), rec)
+    _same_record(loop.simulate(rec.y_d, rec.u_ff[:n]), rec)
+    # Noilc: the record's u_ff and e (whole trial), its lifted error, its y_d.
+    learner = fbilc.Noilc(loop, rec.y_d)
+    nxt = learner.update_trial(rec.u_ff, rec.e)
+    np.testing.assert_array_equal(nxt, learner.update_trial(rec.u_ff[:n], rec.e))
+    np.testing.assert_array_equal(learner.update(rec.u_ff[: learner.n], rec.lifted_error()),
+                                  nxt[: learner.n])
+    assert np.isfinite(learner.cost(rec.lifted_error(), nxt[: learner.n], rec.u_ff[: learner.n]))
+    # run_ilc: the record's feedforward as u0, its result's next_u_ff and
+    # records into simulate again.
+    a = fbilc.run_ilc(learner, loop, 2, u0=rec.u_ff)
+    b = fbilc.run_ilc(learner, loop, 2, u0=rec.u_ff[:n])
+    np.testing.assert_array_equal(a["rmse"], b["rmse"])
+    _same_record(loop.simulate(a["last"].y_d, a["last"].u_ff), a["last"])
+    assert loop.simulate(y_d, a["next_u_ff"]).rmse < rec.rmse
+    # fit_*: u and e of the record, its t for Ts.
+    ts = float(rec.t[1] - rec.t[0])
+    assert set(fbilc.fit_pid(rec.u, rec.e, ts)) >= {"kp", "ki", "kd"}
+    c = fbilc.fit_pid_constrained(plant, a["last"].u, a["last"].e, pid)
+    learned = fbilc.ClosedLoop(plant, fbilc.Pid(c["kp"], c["ki"], c["kd"], ts))
+    gm, pm, sm, wpc, wgc, _ = learned.margins()
+    assert (c["gain_margin"], c["phase_margin_deg"]) == (gm, pm)
+    assert c["sensitivity_peak"] == pytest.approx(1.0 / sm, rel=1e-12)
+    F = fbilc.fit_feedforward(a["last"], loop)
+    u_new = F.apply(rec.y_d)
+    assert u_new.shape == (n,)
+    assert loop.simulate(rec.y_d, u_new).rmse < rec.rmse
+
+
+def test_noilc_defaults_are_the_experiment_files(tmp_path):
+    # An experiment file without [weights] and Noilc without Q, R, S learn
+    # the same: one default, the library's (the paper's 1, 0.1, 0.01).
+    cfg = tmp_path / "no-weights.toml"
+    cfg.write_text(
+        'name = "no-weights"\n'
+        '[model]\nkind = "builtin"\nname = "dc_motor_printed_5_3"\n'
+        "[pid]\nkp = 0.2\nki = 0.1\nkd = 0.05\n"
+        '[reference]\nduration = 10.0\nsegments = [{ start = 0.0, shape = { kind = "parabola", '
+        "amplitude = 1.25, period = 10.0 } }]\n"
+        "[learning]\ntrials = 4\n"
+    )
+    cli = fbilc.run_experiment(str(cfg))
+    loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
+    ours = fbilc.run_ilc(fbilc.Noilc(loop, paper_reference()), loop, 4)
+    np.testing.assert_allclose(ours["rmse"], cli["nominal"]["rmse"], rtol=1e-9)
+    paper = fbilc.run_ilc(fbilc.Noilc(loop, paper_reference(), Q=1.0, R=0.1, S=0.01), loop, 4)
+    np.testing.assert_array_equal(ours["rmse"], paper["rmse"])
+
+
+def test_an_input_delay_shifts_the_markov_parameters():
+    g = fbilc.c2d(fbilc.tf([1.0], [0.5, 1.0]), 0.01)
+    d = fbilc.c2d(fbilc.tf([1.0], [0.5, 1.0], input_delay=0.05), 0.01)
+    assert fbilc.tf([1.0], [0.5, 1.0], input_delay=0.05).input_delay == 0.05
+    np.testing.assert_allclose(d.markov(30)[5:], g.markov(25), rtol=1e-12, atol=1e-15)
+    assert np.all(d.markov(30)[:6] == 0.0)
+    zd = fbilc.tf([0.0, 1.0], [1.0, -0.5], dt=0.1, delay_samples=2)
+    np.testing.assert_allclose(zd.markov(6), [0, 0, 0, 1.0, 0.5, 0.25], atol=1e-15)
+    with pytest.raises(ValueError, match=re.escape(
+            "input_delay: 0.055 s is not a whole number (<= 10000) of samples of Ts = 0.01 s")):
+        fbilc.c2d(fbilc.tf([1.0], [0.5, 1.0], input_delay=0.055), 0.01)
+    with pytest.raises(ValueError, match="input_delay: a discrete model's delay is delay_samples"):
+        fbilc.tf([1.0], [1.0, -0.5], dt=0.1, input_delay=0.2)
+    with pytest.raises(ValueError, match="input_delay: must be finite and >= 0 seconds, got -1"):
+        fbilc.tf([1.0], [0.5, 1.0], input_delay=-1.0)
+
+
+def test_a_delayed_plants_feedforward_has_no_ringing_pole_and_helps_a_new_task():
+    # The heater of configs/examples/delay.toml: 5 samples of delay.
+    plant = fbilc.c2d(fbilc.tf([1.0], [0.5, 1.0], input_delay=0.05), 0.01)
+    loop = fbilc.ClosedLoop(plant, fbilc.Pid(0.5, 1.0, 0.0, 0.01))
+    t = np.arange(601) * 0.01
+    y_d = np.clip(t / 2.0, 0.0, 1.0)
+    res = fbilc.run_ilc(fbilc.Noilc(loop, y_d, R=0.01, S=0.0), loop, 15)
+    F = fbilc.fit_feedforward(res["last"], loop)
+    assert F.min_damping >= 0.2 - 1e-9, F.poles()
+    assert all(abs(p) <= 0.995 + 1e-12 for p in F.poles())
+    assert F.two_dof_rmse < F.pid_rmse
+    # A new task: a slower ramp to another level and back.
+    t2 = np.arange(1001) * 0.01
+    new = np.interp(t2, [0.0, 3.0, 6.0, 10.0], [0.0, 1.5, 1.5, 0.5])
+    u = F.apply(new)
+    assert np.max(np.abs(u)) < 5.0 * np.max(np.abs(new))
+    assert loop.simulate(new, u).rmse < loop.simulate(new).rmse
+    with pytest.raises(ValueError, match='data: expected "auto", "measured" or "reference", got "y"'):
+        fbilc.fit_feedforward(res["last"], loop, data="y")

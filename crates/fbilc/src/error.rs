@@ -335,6 +335,22 @@ pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<
     }
 }
 
+/// A trial's feedforward `u_ff(0..N-1)`, given as its `N` values or as the
+/// `N + 1` a [`crate::plant::TrialRecord`] holds (whose `u_ff(N)` acts only
+/// after the trial's last output): the `N` values that act on the trial.
+/// Anything else is refused, naming both lengths.
+pub fn feedforward_window<'a>(what: &'static str, u_ff: &'a [f64], n: usize) -> Result<&'a [f64]> {
+    if u_ff.len() == n || u_ff.len() == n + 1 {
+        Ok(&u_ff[..n])
+    } else {
+        Err(Error::DimensionMismatch {
+            what,
+            expected: n,
+            found: u_ff.len(),
+        })
+    }
+}
+
 /// The most lifted samples fbilc accepts (a trial of 10^8 samples is over a
 /// day at 1 kHz; longer trials need a streaming formulation fbilc does not
 /// offer).

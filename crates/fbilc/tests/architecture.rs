@@ -475,3 +475,86 @@ fn the_citation_scanner_finds_what_it_should() {
         ]
     );
 }
+
+/// The prose of a Markdown file: every line outside fenced code blocks,
+/// with inline code spans blanked (a citation in code is not prose).
+fn markdown_prose(text: &str) -> Vec<String> {
+    let mut fenced = false;
+    let mut out = Vec::new();
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            fenced = !fenced;
+            continue;
+        }
+        if fenced {
+            continue;
+        }
+        let prose: String = line
+            .split('`')
+            .enumerate()
+            .map(|(i, part)| {
+                if i % 2 == 0 {
+                    part.to_string()
+                } else {
+                    " ".repeat(part.len() + 2)
+                }
+            })
+            .collect();
+        out.push(prose);
+    }
+    out
+}
+
+/// Citations of a line that are not written as a link to their anchor in
+/// theory.md (`[(3.17)](theory.md#eq-3-17)`, `[Theorem 4.1](theory.md#theorem-4-1)`).
+fn unlinked(line: &str) -> Vec<String> {
+    let mut bad = Vec::new();
+    for c in citations(line) {
+        let linked = line.contains(&format!("theory.md#{c})"));
+        if !linked {
+            bad.push(c);
+        }
+    }
+    bad
+}
+
+#[test]
+fn every_citation_in_the_docs_links_to_its_statement() {
+    let root = workspace();
+    let mut files = vec![root.join("README.md")];
+    let mut docs: Vec<PathBuf> = fs::read_dir(root.join("docs"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "md") && !p.ends_with("theory.md"))
+        .collect();
+    docs.sort();
+    files.extend(docs);
+    let mut bad = Vec::new();
+    let mut linked = 0;
+    for p in &files {
+        let text = fs::read_to_string(p).unwrap();
+        for (i, line) in markdown_prose(&text).iter().enumerate() {
+            let u = unlinked(line);
+            linked += citations(line).len() - u.len();
+            for c in u {
+                bad.push(format!("{}:{}: {c}", p.display(), i + 1));
+            }
+        }
+    }
+    assert!(
+        linked > 50,
+        "only {linked} linked citations: is the check broken?"
+    );
+    assert!(
+        bad.is_empty(),
+        "citations that are not links to docs/theory.md (run tools/link_citations.py): {bad:#?}"
+    );
+    // The check itself: a bare citation is caught, a linked one and one in
+    // code are not.
+    assert_eq!(unlinked("the fit (3.17) here"), ["eq-3-17"]);
+    assert!(unlinked("the fit [(3.17)](theory.md#eq-3-17)").is_empty());
+    assert!(markdown_prose("a `(3.17)` b")
+        .iter()
+        .all(|l| unlinked(l).is_empty()));
+}

@@ -435,3 +435,67 @@ fn input_delay_plant_transfers_and_relearns() {
         assert!(r.rmse_new.unwrap().is_finite());
     }
 }
+
+/// Data whose exact inverse has the poles `a` (denominator `1 + a_1 z⁻¹ +
+/// ..`): the fit with that many poles, inside the default region and with
+/// the damping bound off.
+fn fit_with_poles(a: &[f64], zeta_min: f64) -> fbilc::fit::feedforward::FeedforwardFit {
+    let x = rich_signal(400, 7);
+    let w = arx(a, &[1.0, -0.3], 0, &x);
+    let s = Structure::Iir {
+        poles: a.len(),
+        past: 0,
+        preview: 1,
+    };
+    fit_feedforward(
+        &trial(&x, &w),
+        1,
+        &FeedforwardSettings {
+            zeta_min,
+            ..fixed(s)
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_pole_near_minus_one_or_lightly_damped_is_kept_out_of_f() {
+    use fbilc::fit::feedforward::damping;
+    // z = −0.95: a sampling zero of the plant inverted (ζ = 0.016), and a
+    // pair 0.9·e^{±i} (ζ = 0.105): both stable, both outside the region.
+    for a in [vec![0.95], vec![-2.0 * 0.9 * 1f64.cos(), 0.81]] {
+        let free = fit_with_poles(&a, 0.0);
+        assert!(!free.feedforward.constrained, "{a:?}");
+        assert!(free.feedforward.min_damping() < 0.11, "{a:?}");
+        assert!(free.feedforward.fit_relative_residual < 1e-9);
+        let f = fit_with_poles(&a, 0.2);
+        let ff = &f.feedforward;
+        assert!(ff.constrained, "{a:?}");
+        assert!(
+            ff.poles.iter().all(|z| damping(*z) >= 0.2 - 1e-9),
+            "{:?}",
+            ff.poles
+        );
+        assert!(ff.max_pole_radius <= 0.995 + 1e-12);
+        let w = f
+            .warnings
+            .iter()
+            .find(|w| matches!(w, FeedforwardWarning::PoleBound { .. }))
+            .expect("the region was needed");
+        let text = w.to_string();
+        assert!(text.contains("damping >= 0.2"), "{text}");
+        assert!(
+            text.contains("a pole near -1 inverts a sampling zero"),
+            "{text}"
+        );
+        assert_eq!(w.kind(), "feedforward_pole_bound");
+    }
+    // The damping ratio itself, against its closed form.
+    let z = |re: f64, im: f64| fbilc::faer::c64::new(re, im);
+    assert_eq!(damping(z(0.0, 0.0)), 1.0);
+    assert!((damping(z(0.5, 0.0)) - 1.0).abs() < 1e-15);
+    assert!((damping(z(-0.995, 0.0)) - 0.005012 / (0.005012f64.powi(2) + PI2).sqrt()).abs() < 1e-6);
+    assert!(damping(z(0.6, 0.8)).abs() < 1e-12);
+}
+
+const PI2: f64 = std::f64::consts::PI * std::f64::consts::PI;

@@ -157,7 +157,7 @@ proptest! {
     #[test]
     fn fits_and_baselines(u in vector(40), e in vector(40), y in vector(40), rho in value()) {
         let plant = dc_motor::printed_5_3();
-        let c = FitConstraints { rho_max: rho, gain_margin_min: None, phase_margin_min_deg: None };
+        let c = FitConstraints { rho_max: rho, ..FitConstraints::default() };
         let opts = FitOptions { ridge: rho, sample_weights: Some(u.clone()) };
         let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &c, &opts);
         let _ = fit_pid_constrained(&plant, &u, &e, PidGains::paper_initial(), &FitConstraints::default(), &FitOptions::default());

@@ -45,16 +45,15 @@ pub fn write_csv(
     crate::fsio::atomic_write_with(path, "output file", |out| {
         let mut w = csv::Writer::from_writer(out);
         w.write_record(header)?;
-        // Each number as `{:.12e}` (an empty cell for none), formatted into
-        // one reused buffer, not a String per cell (a long trial has
+        // Each number by [`csv_number`] (an empty cell for none), formatted
+        // into one reused buffer, not a String per cell (a long trial has
         // millions), and streamed to the file.
         let mut buf = String::new();
         for row in rows {
             for v in row {
                 buf.clear();
                 if let Some(x) = v {
-                    use std::fmt::Write as _;
-                    write!(buf, "{x:.12e}")?;
+                    csv_number(&mut buf, x);
                 }
                 w.write_field(&buf)?;
             }
@@ -65,9 +64,21 @@ pub fn write_csv(
     })
 }
 
+/// One number of a figure's CSV: a whole number (a trial, an index, an
+/// exact zero) as an integer, anything else as `{:.12e}` (twelve
+/// significant digits, so that `k Ts` never shows a float's last bits).
+pub fn csv_number(buf: &mut String, x: f64) {
+    use std::fmt::Write as _;
+    if x == x.trunc() && x.abs() < 1e15 {
+        let _ = write!(buf, "{}", x as i64);
+    } else {
+        let _ = write!(buf, "{x:.12e}");
+    }
+}
+
 /// Writes the columns of a figure over the samples `0..len` as a CSV: the
 /// rows [`plot::envelope`] keeps for every column but the first (the x
-/// axis), each number as `{:.12e}`.
+/// axis), each number by [`csv_number`].
 pub fn write_reduced(
     path: &Path,
     header: &[&str],
@@ -213,5 +224,20 @@ mod tests {
         assert_eq!(strip_number("Fig. 4: tracking", '.'), None);
         assert_eq!(strip_number("Figure 4: x", ':'), None);
         assert_eq!(strip_number("Fig. x: x", ':'), None);
+    }
+
+    #[test]
+    fn whole_numbers_are_written_as_integers() {
+        let cell = |x: f64| {
+            let mut s = String::new();
+            csv_number(&mut s, x);
+            s
+        };
+        assert_eq!(cell(1.0), "1");
+        assert_eq!(cell(-0.0), "0");
+        assert_eq!(cell(120.0), "120");
+        assert_eq!(cell(3.0 * 0.1), "3.000000000000e-1");
+        assert_eq!(cell(2.5e15), "2.500000000000e15");
+        assert_eq!(cell(f64::INFINITY), "inf");
     }
 }

@@ -19,19 +19,30 @@ pub fn input_trials(trials: usize) -> Vec<usize> {
 
 /// The inputs an ILC user looks at first: the feedforward `u_ff`, the
 /// feedback `u_fb` and the total `u = u_ff + u_fb` of trials 0, 1, 5 and the
-/// last, one panel each.
+/// last, one panel each; behind a limited drive also the input it applied,
+/// with the limits drawn on the commanded and the applied input.
 pub fn fig_inputs(
     dir: &Path,
     records: &[(usize, fbilc::plant::TrialRecord)],
     units: &Units,
+    actuator: Option<&fbilc::plant::Actuator>,
 ) -> Result<Option<Figure>> {
     if records.is_empty() {
         return Ok(None);
     }
+    type Pick = fn(&fbilc::plant::TrialRecord) -> &Vec<f64>;
+    let mut shown: Vec<(&str, &str, Pick)> = vec![
+        ("u_ff", "u_ff", |r| &r.u_ff),
+        ("u_fb", "u_fb", |r| &r.u_fb),
+        ("u", "u commanded", |r| &r.u),
+    ];
+    if actuator.is_some() {
+        shown.push(("u_applied", "u applied by the drive", |r| &r.u_applied));
+    }
     let len = records.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
     let mut header = vec!["t".to_string()];
     for (k, _) in records {
-        for s in ["u_ff", "u_fb", "u"] {
+        for (s, ..) in &shown {
             header.push(format!("{s}_trial{k}"));
         }
     }
@@ -40,49 +51,79 @@ pub fn fig_inputs(
     let time = |i: usize| Some(i as f64 * ts);
     let signals: Vec<Box<dyn Fn(usize) -> Option<f64> + '_>> = records
         .iter()
-        .flat_map(|(_, r)| [&r.u_ff, &r.u_fb, &r.u])
+        .flat_map(|(_, r)| shown.iter().map(move |(.., pick)| pick(r)))
         .map(|v| Box::new(move |i: usize| v.get(i).copied()) as Box<dyn Fn(usize) -> Option<f64>>)
         .collect();
     let mut columns: Vec<&dyn Fn(usize) -> Option<f64>> = vec![&time];
     columns.extend(signals.iter().map(|f| f.as_ref()));
     write_reduced(&dir.join("inputs.csv"), &href, len, &columns)?;
-    let panel = |title: &str, pick: fn(&fbilc::plant::TrialRecord) -> &Vec<f64>| {
-        let series = records
-            .iter()
+    let t_end = len.saturating_sub(1) as f64 * ts;
+    let limits = |name: &str| -> Vec<Series> {
+        let Some(a) = actuator.filter(|_| name != "u_ff" && name != "u_fb") else {
+            return Vec::new();
+        };
+        [a.u_max, a.u_min]
+            .into_iter()
             .enumerate()
-            .map(|(i, (k, r))| {
-                let (c, d) = plot::nth_style(i + 1);
-                Series::line(format!("trial {k}"), series_of(&r.time(), pick(r)), c).styled(d)
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, v)| {
+                let s = Series::line(
+                    format!("limits [{}, {}]", a.u_min, a.u_max),
+                    vec![(0.0, v), (t_end, v)],
+                    plot::RED,
+                )
+                .styled(plot::Dash::Dotted);
+                if i == 0 {
+                    s
+                } else {
+                    s.unlisted()
+                }
             })
-            .collect();
-        Panel {
-            title: title.into(),
-            x_label: units.t(),
-            y_label: format!("{title} [{}]", units.input),
-            series,
-            log_y: false,
-            y_range: None,
-            x_range: None,
-            ..Default::default()
-        }
+            .collect()
     };
-    let svg = plot::render(
-        &[
-            panel("u_ff", |r| &r.u_ff),
-            panel("u_fb", |r| &r.u_fb),
-            panel("u", |r| &r.u),
-        ],
-        1,
-        (1000, 340),
-    )?;
+    let panels: Vec<Panel> = shown
+        .iter()
+        .map(|&(name, title, pick)| {
+            let mut series: Vec<Series> = records
+                .iter()
+                .enumerate()
+                .map(|(i, (k, r))| {
+                    let (c, d) = plot::nth_style(i + 1);
+                    Series::line(format!("trial {k}"), series_of(&r.time(), pick(r)), c).styled(d)
+                })
+                .collect();
+            series.extend(limits(name));
+            Panel {
+                title: title.into(),
+                x_label: units.t(),
+                y_label: units.input_label(name),
+                series,
+                ..Default::default()
+            }
+        })
+        .collect();
+    let svg = plot::render(&panels, 1, (1000, 340))?;
     write_svg(dir, "inputs.svg", &svg)?;
     let which: Vec<String> = records.iter().map(|(k, _)| k.to_string()).collect();
+    let drive = match actuator {
+        Some(a) => format!(
+            " Behind the limited drive the last panel is the input it applied (u clipped to [{}, {}]{}); \
+             the dotted red lines are the limits.",
+            a.u_min,
+            a.u_max,
+            match a.rate_max {
+                Some(r) => format!(", steps at most {r}/s"),
+                None => String::new(),
+            }
+        ),
+        None => String::new(),
+    };
     Ok(Some(Figure {
         id: "inputs".into(),
         caption: format!(
             "Inputs of trials {}: the learned feedforward u_ff, the PID's feedback u_fb and the total input \
-             u = u_ff + u_fb the drive applies. As learning converges the feedback fades and the feedforward \
-             carries the task.",
+             u = u_ff + u_fb the controller commands. As learning converges the feedback fades and the feedforward \
+             carries the task.{drive}",
             which.join(", ")
         ),
         svg,
@@ -188,7 +229,7 @@ pub fn fig_errors(dir: &Path, map: &ErrorMap, units: &Units) -> Result<Option<Fi
         x_edges: edges,
         rows: shown.iter().map(|(k, _, _)| *k as f64).collect(),
         values: shown.iter().map(|(_, p, _)| p.clone()).collect(),
-        label: format!("peak |e| [{}]", units.output),
+        label: units.output_label("peak |e|"),
     };
     let rmse: Vec<(f64, f64)> = map.rows.iter().map(|(k, _, r)| (*k as f64, *r)).collect();
     let svg = plot::render(

@@ -4,7 +4,8 @@ use super::Panel;
 
 /// The axes: every point of every series that did not diverge (a diverged
 /// one is drawn up to the edge, never allowed to set the range), 5 % margin
-/// (a factor 1.5 on a log axis); a heat map's cells.
+/// (a factor 1.5 on a log axis, widened by [`log_span`] until it holds two
+/// labelled ticks); a heat map's cells.
 pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     if let Some(h) = &panel.heat {
         let (x0, x1) = match (h.x_edges.first(), h.x_edges.last()) {
@@ -52,6 +53,9 @@ pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     if x1 <= x0 {
         x1 = if panel.log_x { x0 * 10.0 } else { x0 + 1.0 };
     }
+    if panel.log_x {
+        (x0, x1) = log_span(x0, x1);
+    }
     if let Some(xr) = panel.x_range {
         x0 = xr.0;
         x1 = xr.1;
@@ -60,7 +64,7 @@ pub fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         return ((x0, x1), r);
     }
     if panel.log_y {
-        return ((x0, x1), (y0 / 1.5, y1 * 1.5));
+        return ((x0, x1), log_span(y0 / 1.5, y1 * 1.5));
     }
     let pad = ((y1 - y0) * 0.05).max(1e-9 * y0.abs().max(y1.abs()).max(1.0));
     ((x0, x1), (y0 - pad, y1 + pad))
@@ -152,14 +156,57 @@ pub fn legend_width(panel: &Panel, total: u32) -> u32 {
 /// Tick labels of one axis.
 pub(super) type Fmt = Box<dyn Fn(&f64) -> String>;
 
-/// A log axis's labels: `10ⁿ` at every decade when the range spans one,
-/// else three significant digits.
+/// The decades `10ⁿ` inside `[lo, hi]`.
+fn decades_in(lo: f64, hi: f64) -> i64 {
+    let (a, b) = (lo.log10() - 1e-9, hi.log10() + 1e-9);
+    (b.floor() - a.ceil() + 1.0).max(0.0) as i64
+}
+
+/// A log axis's range, widened so plotters' ticks (the decades inside the
+/// range and, when it holds one decade `D`, the multiples `2D, 3D, ..`)
+/// give at least two labels: a range without a decade reaches down to the
+/// decade below it, one with a single decade `D` up to at least `2D`.
+/// (plotters puts no tick below the range's first decade, so a range such
+/// as 0.11..0.19 would otherwise carry none.)
+pub fn log_span(lo: f64, hi: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (lo, hi.max(lo * 1.0001));
+    if decades_in(lo, hi) == 0 {
+        // Just below the decade, so its tick is inside however log10 rounds.
+        lo = 10f64.powf(lo.log10().floor()) * (1.0 - 1e-6);
+    }
+    if decades_in(lo, hi) == 1 {
+        let d = 10f64.powf((lo.log10() - 1e-9).ceil());
+        hi = hi.max(2.0 * d * (1.0 + 1e-6));
+    }
+    (lo, hi)
+}
+
+/// A log axis's labels: `10ⁿ` at the decades when the range holds two or
+/// more, else every tick (`0.1, 0.2, .., 1` or `2×10⁻⁵`) — see [`log_span`].
 pub(super) fn log_labels(lo: f64, hi: f64) -> Fmt {
-    if (hi / lo).log10() >= 1.0 {
+    if decades_in(lo, hi) >= 2 {
         Box::new(|v: &f64| decade_label(*v))
     } else {
-        Box::new(|v: &f64| format!("{v:.3}"))
+        Box::new(|v: &f64| minor_label(*v))
     }
+}
+
+/// A tick between decades, `m·10ⁿ` with one significant digit: plain
+/// decimals from 10⁻³ to 10⁴ (`0.2`, `3000`), else `2×10⁻⁵`.
+pub fn minor_label(v: f64) -> String {
+    if !(v.is_finite() && v > 0.0) {
+        return String::new();
+    }
+    let e = (v.log10() + 1e-9).floor();
+    let m = (v / 10f64.powf(e)).round();
+    if (1e-3..1e4).contains(&v) {
+        let s = format!("{:.*}", (-e).max(0.0) as usize, m * 10f64.powf(e));
+        return s;
+    }
+    if m == 1.0 || m == 10.0 {
+        return decade_label(10f64.powf(e + if m == 10.0 { 1.0 } else { 0.0 }));
+    }
+    format!("{m}×{}", decade_label(10f64.powf(e)))
 }
 
 /// Margin, label areas and caption of a panel, pixels (see `draw_panel`).

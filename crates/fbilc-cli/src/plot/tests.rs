@@ -99,3 +99,53 @@ fn the_envelope_keeps_every_columns_extremes() {
     }
     assert_eq!(envelope(10, COLUMNS, &[&a]), (0..10).collect::<Vec<_>>());
 }
+
+/// The labels plotters draws on a log axis over `lo..hi` (its own tick
+/// positions, our formatter), ten ticks asked for as in `draw_panel`.
+fn log_axis_labels(lo: f64, hi: f64) -> Vec<String> {
+    use plotters::coord::combinators::{IntoLogRange, LogCoord};
+    use plotters::coord::ranged1d::Ranged;
+    let coord: LogCoord<f64> = (lo..hi).log_scale().into();
+    let fmt = axes::log_labels(lo, hi);
+    coord
+        .key_points(10usize)
+        .iter()
+        .map(fmt)
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+#[test]
+fn every_log_axis_carries_two_labelled_ticks() {
+    // Data from 10⁻⁸ to 10⁶, spans from 1 % to ten decades, at awkward
+    // offsets (a range inside one decade, one just across a decade, ...).
+    let mut checked = 0;
+    for e in -80..60 {
+        let lo = 10f64.powf(e as f64 / 10.0) * 1.1;
+        for span in [1.01, 1.3, 1.7, 2.5, 4.0, 9.0, 11.0, 30.0, 150.0, 1e4, 1e10] {
+            let (a, b) = axes::log_span(lo / 1.5, lo * span * 1.5);
+            assert!(a <= lo / 1.5 && b >= lo * span * 1.5, "{lo} x {span}");
+            let labels = log_axis_labels(a, b);
+            let distinct: std::collections::BTreeSet<_> = labels.iter().collect();
+            assert!(distinct.len() >= 2, "{lo}..{}: {labels:?}", lo * span);
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 140 * 11);
+    // The case of the report: RMSE between 0.09 and 0.23 reads 10⁻², 10⁻¹, 1
+    // or the tenths; never only `10⁻¹`.
+    let (a, b) = axes::log_span(0.06, 0.35);
+    assert_eq!(log_axis_labels(a, b), ["0.1", "0.2", "0.3"]);
+    let (a, b) = axes::log_span(0.11 / 1.5, 0.12 * 1.5);
+    assert_eq!(log_axis_labels(a, b), ["0.1", "0.2"]);
+}
+
+#[test]
+fn minor_labels() {
+    assert_eq!(axes::minor_label(0.2), "0.2");
+    assert_eq!(axes::minor_label(3000.0), "3000");
+    assert_eq!(axes::minor_label(2e-5), "2×10⁻⁵");
+    assert_eq!(axes::minor_label(1e-5), "10⁻⁵");
+    assert_eq!(axes::minor_label(7e6), "7×10⁶");
+    assert_eq!(axes::minor_label(1.0), "1");
+}

@@ -12,7 +12,7 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     let a = &res.analysis;
     let rmse = res.solution.rmse();
     let (first, last) = (rmse[0], *rmse.last().expect("trial 0"));
-    let out_unit = &loaded.units.output;
+    let out_unit = loaded.units.out();
     h.push_str("<section class=\"card\" id=\"summary\"><h2>Summary</h2>\n<table>\n");
     let mut kv = |k: &str, v: String| row(h, &[k.to_string(), v]);
     kv(
@@ -30,7 +30,7 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     kv(
         "RMSE",
         format!(
-            "{} {out_unit} in trial 0, {} {out_unit} in trial {} ({:.1}x lower)",
+            "{}{out_unit} in trial 0, {}{out_unit} in trial {} ({:.1}x lower)",
             fmt_opt(Some(first)),
             fmt_opt(Some(last)),
             rmse.len() - 1,
@@ -55,11 +55,9 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     kv(
         "recommended PID",
         format!(
-            "{}: Kp = {:.5}, Ki = {:.5}, Kd = {:.5}",
+            "{}: {}",
             r.id.label(),
-            r.gains.kp,
-            r.gains.ki,
-            r.gains.kd
+            fbilc_config::text::gains_text(r.gains, 5)
         ),
     );
     kv("its loop", {
@@ -73,7 +71,7 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     kv(
         "known task without feedforward",
         format!(
-            "RMSE {} {out_unit} (initial PID {} {out_unit})",
+            "RMSE {}{out_unit} (initial PID {}{out_unit})",
             fmt_opt(r.known_task_rmse),
             fmt_opt(r.initial_pid_known_task_rmse)
         ),
@@ -82,7 +80,7 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
         kv(
             "learned 2-DOF (PID + F)",
             format!(
-                "known-task RMSE {} {out_unit} through the model",
+                "known-task RMSE {}{out_unit} through the model",
                 fmt_opt(two.known_task_rmse)
             ),
         );

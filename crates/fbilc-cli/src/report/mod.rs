@@ -334,9 +334,9 @@ fn controller_table(h: &mut String, res: &ExperimentResult) {
                 h,
                 &[
                     c.id.label(),
-                    format!("{:.5}", c.gains.kp),
-                    format!("{:.5}", c.gains.ki),
-                    format!("{:.5}", c.gains.kd),
+                    fbilc_config::text::gain_text(c.gains.kp, 5),
+                    fbilc_config::text::gain_text(c.gains.ki, 5),
+                    fbilc_config::text::gain_text(c.gains.kd, 5),
                     fmt_radius(c.max_pole_radius),
                     stability(c.max_pole_radius).into(),
                 ]
@@ -384,11 +384,15 @@ fn two_dof_section(h: &mut String, res: &ExperimentResult) {
                     },
                 ),
                 (
-                    "largest pole |z|".into(),
-                    format!("{:.6}", ff.max_pole_radius),
+                    "largest pole |z|, least damping".into(),
+                    if ff.poles.is_empty() {
+                        "no poles".into()
+                    } else {
+                        format!("{:.6}, {:.3}", ff.max_pole_radius, ff.min_damping())
+                    },
                 ),
                 (
-                    "stability bound active".into(),
+                    "pole region needed".into(),
                     if ff.constrained {
                         "yes".into()
                     } else {
@@ -430,6 +434,14 @@ fn two_dof_section(h: &mut String, res: &ExperimentResult) {
 
 /// Every controller on every task, and NOILC relearned on each.
 fn task_table(h: &mut String, res: &ExperimentResult) {
+    // No tasks, no section: an empty table says nothing.
+    if res
+        .tasks
+        .iter()
+        .all(|t| t.relearned.is_none() && t.controllers.is_empty())
+    {
+        return;
+    }
     let a = &res.analysis;
     h.push_str("<h3>Tasks</h3>\n<p>Every controller run on every task: a PID alone with no feedforward (3.21), \
         the 2-DOF controllers with their feedforward on the task's reference, and NOILC relearned on the task itself \

@@ -13,13 +13,13 @@ pub(super) fn saturation_section(
     let _ = writeln!(
         h,
         "<h2 id=\"saturation\">Actuator saturation (beyond the paper)</h2>\n<p>The paper's method assumes the \
-         drive applies whatever the controller asks. Here the drive clips the total input to |u| &le; {:.4} {} \
+         drive applies whatever the controller asks. Here the drive clips the total input to |u| &le; {:.4}{} \
          ({:.0} % of the peak {:.4} that unconstrained learning needs). Unconstrained NOILC behind the clipping \
          drive learns from trials whose input was not what it planned; a PID anti-windup protects the PID's \
          integral, not the feedforward, which keeps growing. Constrained NOILC solves each update as a QP that \
          keeps the limit on the predicted trial.</p>",
         r.limits.u_max,
-        esc(&units.input),
+        esc(&units.inp()),
         100.0 * r.limits.u_max / r.peak_input,
         r.peak_input
     );

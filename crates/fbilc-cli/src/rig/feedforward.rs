@@ -25,6 +25,9 @@ struct FeedforwardCmdJson {
     /// The PID to run beside the feedforward (the recommended one).
     pid: crate::summary::Gains,
     pid_key: String,
+    /// The margins of that PID's loop on the plant.
+    pid_margins: crate::summary::MarginsSummary,
+    pid_max_pole_radius: f64,
     feedforward: crate::summary::FeedforwardJson,
     /// Data rows written (`u_ff(0..M-1)`).
     rows: usize,
@@ -104,6 +107,8 @@ pub fn feedforward_cmd(
                 kd: two.gains.kd,
             },
             pid_key: two.pid_id.key(),
+            pid_margins: (&learned.recommended.analysis.margins).into(),
+            pid_max_pole_radius: learned.recommended.analysis.max_pole_radius,
             feedforward: crate::summary::feedforward_json(&fit),
             rows: u_ff.len(),
             out: abs.display().to_string(),
@@ -114,10 +119,10 @@ pub fn feedforward_cmd(
     }
     let ff = &fit.feedforward;
     say!(
-        "learned feedforward F: {} from {} data (largest pole |z| = {:.6}, relative residual {:.3e})",
+        "learned feedforward F: {} from {} data ({}, relative residual {:.3e})",
         ff.structure.describe(),
         ff.data.key(),
-        ff.max_pole_radius,
+        ff.describe_poles(),
         ff.fit_relative_residual
     );
     say!(
@@ -126,13 +131,13 @@ pub fn feedforward_cmd(
         abs.display()
     );
     say!(
-        "run it with the PID {} ({}): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}",
+        "run it with the PID {} ({}): {}",
         two.pid_id.key(),
         two.pid_id.label(),
-        two.gains.kp,
-        two.gains.ki,
-        two.gains.kd
+        fbilc_config::text::gains_text(two.gains, 9)
     );
+    let m = &learned.recommended.analysis.margins;
+    say!("  its loop: {}", crate::print::margins_text(m));
     for w in &warnings {
         warn!("warning: {w}");
     }

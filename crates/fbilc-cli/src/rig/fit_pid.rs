@@ -25,6 +25,8 @@ struct LiteralJson {
     /// null without the plant (`--trial` without `--config`).
     max_pole_radius: Option<f64>,
     stable: Option<bool>,
+    /// The loop's margins (null without the plant or when it is unstable).
+    margins: Option<crate::summary::MarginsSummary>,
 }
 
 #[derive(Serialize)]
@@ -80,6 +82,12 @@ fn fit_pid_json(
             cond_phi: fit.cond_phi,
             max_pole_radius: analysed.as_ref().map(|a| a.max_pole_radius),
             stable: analysed.as_ref().map(|a| a.stable),
+            margins: match (loaded, &analysed) {
+                (Some(l), Some(a)) if a.stable => {
+                    Some((&fbilc::plant::freq::margins(&l.experiment.actual, fit.gains)?).into())
+                }
+                _ => None,
+            },
         },
         recommended_pid: learned
             .as_ref()
@@ -175,8 +183,11 @@ pub fn fit_pid_cmd(
         "literal" => {
             let fit = fit_pid(&u, &e, ts)?;
             say!(
-                "literal fit (3.17): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}; residual {:.6e} (relative {:.4}), cond(phi) = {:.4e}",
-                fit.gains.kp, fit.gains.ki, fit.gains.kd, fit.residual_norm, fit.relative_residual, fit.cond_phi
+                "literal fit (3.17): {}; residual {:.6e} (relative {:.4}), cond(phi) = {:.4e}",
+                fbilc_config::text::gains_text(fit.gains, 9),
+                fit.residual_norm,
+                fit.relative_residual,
+                fit.cond_phi
             );
             fit
         }
@@ -194,11 +205,9 @@ pub fn fit_pid_cmd(
             };
             let f = fit_pid_constrained(p, &u, &e, initial, &constraints, &options)?;
             say!(
-                "constrained fit ({}; {source}): Kp = {:.9}, Ki = {:.9}, Kd = {:.9}; residual {:.6e}",
+                "constrained fit ({}; {source}): {}; residual {:.6e}",
                 constraints.describe(),
-                f.pid.gains.kp,
-                f.pid.gains.ki,
-                f.pid.gains.kd,
+                fbilc_config::text::gains_text(f.pid.gains, 9),
                 f.fit.residual_norm
             );
             f.fit
@@ -217,7 +226,10 @@ pub fn fit_pid_cmd(
                 l.max_pole_radius,
                 if l.stable { "stable" } else { "UNSTABLE" }
             );
-            if !l.stable {
+            if l.stable {
+                let m = fbilc::plant::freq::margins(&p, l.fit.gains)?;
+                say!("margins: {}", crate::print::margins_text(&m));
+            } else {
                 warn!("warning: the fitted PID gives an unstable loop; do not deploy it");
             }
         }

@@ -84,7 +84,8 @@ pub fn learn(
     ])?;
     crate::out::commit();
     say!(
-        "trial {k}: RMSE = {rmse:.6e}; feedforward for trial {} written to {}",
+        "trial {k}: RMSE = {rmse:.6e}{}; feedforward for trial {} written to {}",
+        loaded.units.out(),
         k + 1,
         out_path.display()
     );

@@ -111,12 +111,14 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         say!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
+    let unit = loaded.units.out();
     say!(
-        "state {}: {} trials, N = {}, Ts = {} s, {} backend, constraints {}",
+        "state {}: {} trials, N = {}, Ts = {} {}, {} backend, constraints {}",
         dir.display(),
         out.trials,
         out.n,
         out.ts,
+        loaded.units.time,
         backend,
         out.constraints
     );
@@ -127,10 +129,11 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
                 format!("   saturated {:.2} %", 100.0 * f)
             });
             say!(
-                "    trial {:>3}: RMSE = {:.6e}   ||u_ff|| = {:.4e}   J = {:.4e}{sat}",
+                "    trial {:>3}: RMSE = {:.6e}{unit}   ||u_ff|| = {:.4e}{}   J = {:.4e}{sat}",
                 h.trial,
                 h.rmse,
                 h.uff_norm,
+                loaded.units.inp(),
                 h.cost
             );
         }
@@ -139,7 +142,11 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         Some(b) => say!("  beta (4.27) = {b:.6}"),
         None => say!("  beta (4.27): not computed"),
     }
-    say!("  ||u_ff|| of the next trial = {:.6e}", out.uff_norm);
+    say!(
+        "  ||u_ff|| of the next trial = {:.6e}{}",
+        out.uff_norm,
+        loaded.units.inp()
+    );
     let file = ff_file.unwrap_or_else(|| "(none recorded)".into());
     match out.feedforward {
         FeedforwardAgreement::Agrees => say!(

@@ -440,7 +440,7 @@ fn fig_saturation(
             Panel {
                 title: "Saturation (b): largest commanded |u| per trial".into(),
                 x_label: "trial k".into(),
-                y_label: format!("max |u| ({})", units.input),
+                y_label: units.input_label("max |u|"),
                 series: inputs,
                 log_y: false,
                 ..Default::default()
@@ -453,14 +453,14 @@ fn fig_saturation(
     Ok(Figure {
         id: "saturation".into(),
         caption: format!(
-            "Actuator saturation (beyond the paper). The drive limits the total input to |u| <= {:.4} {}, {:.0} % \
+            "Actuator saturation (beyond the paper). The drive limits the total input to |u| <= {:.4}{}, {:.0} % \
              of the peak input {:.4} that unconstrained learning needs. (a) RMSE per trial of unconstrained NOILC \
              behind the clipping drive (no anti-windup, clamping, back-calculation with T_t = {:.3} s) and of \
              constrained NOILC, against learning without a limit. (b) The largest input each commands per \
              trial: unconstrained learning keeps asking for more than the drive gives; the constrained learner \
              stays at the limit.",
             r.limits.u_max,
-            units.input,
+            units.inp(),
             st.fraction * 100.0,
             r.peak_input,
             r.tracking_time

@@ -250,6 +250,12 @@ fn every_sink_escapes_what_it_must() {
         lines.next().unwrap(),
         format!("# units: t in s; u_ff in {label}")
     );
+    // NOILC's terminal region, one comment line (docs/outputs.md).
+    let note = lines.next().unwrap();
+    assert!(
+        note.starts_with("# samples 263..299 (t = 2.63..2.99 s) "),
+        "{note}"
+    );
     assert_eq!(lines.next().unwrap(), "t,u_ff");
     assert_eq!(lines.clone().count(), 300);
     for l in lines {

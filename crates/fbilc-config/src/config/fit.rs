@@ -68,6 +68,8 @@ pub struct FitSpec {
     pub rho_max: Option<f64>,
     pub gain_margin_min: Option<f64>,
     pub phase_margin_min_deg: Option<f64>,
+    /// Every gain of the constrained fits `>= 0` (default false).
+    pub nonnegative_gains: Option<bool>,
     pub ridge: Option<f64>,
     pub sample_weights: Option<Vec<f64>>,
     /// Further constraint sets to compare with the main one.
@@ -95,6 +97,8 @@ pub struct FeedforwardSpec {
     pub max_preview: Option<usize>,
     pub ridge: Option<f64>,
     pub rho_max: Option<f64>,
+    /// Least damping ratio of a pole of F (default 0.2).
+    pub zeta_min: Option<f64>,
     pub trim_start: Option<usize>,
     pub trim_end: Option<usize>,
     pub max_cond: Option<f64>,
@@ -135,6 +139,7 @@ impl FeedforwardSpec {
                 ("max_preview", self.max_preview.is_some()),
                 ("ridge", self.ridge.is_some()),
                 ("rho_max", self.rho_max.is_some()),
+                ("zeta_min", self.zeta_min.is_some()),
                 ("trim_start", self.trim_start.is_some()),
                 ("trim_end", self.trim_end.is_some()),
                 ("max_cond", self.max_cond.is_some()),
@@ -215,6 +220,7 @@ impl FeedforwardSpec {
             max_preview: self.max_preview,
             ridge: self.ridge.unwrap_or(d.ridge),
             rho_max: self.rho_max.unwrap_or(d.rho_max),
+            zeta_min: self.zeta_min.unwrap_or(d.zeta_min),
             trim_start: self.trim_start.unwrap_or(d.trim_start),
             trim_end: self.trim_end,
             max_cond: self.max_cond.unwrap_or(d.max_cond),
@@ -238,6 +244,7 @@ impl FitSpec {
                 ("rho_max", self.rho_max.is_some()),
                 ("gain_margin_min", self.gain_margin_min.is_some()),
                 ("phase_margin_min_deg", self.phase_margin_min_deg.is_some()),
+                ("nonnegative_gains", self.nonnegative_gains.is_some()),
                 ("ridge", self.ridge.is_some()),
                 ("sample_weights", self.sample_weights.is_some()),
                 ("compare", !self.compare.is_empty()),
@@ -248,10 +255,12 @@ impl FitSpec {
             }
             return Ok(FitSettings::default());
         }
+        let nonnegative_gains = self.nonnegative_gains.unwrap_or(false);
         let constraints = FitConstraints {
             rho_max: self.rho_max.unwrap_or(FitConstraints::default().rho_max),
             gain_margin_min: self.gain_margin_min,
             phase_margin_min_deg: self.phase_margin_min_deg,
+            nonnegative_gains,
         };
         let compare = self
             .compare
@@ -260,6 +269,7 @@ impl FitSpec {
                 rho_max: c.rho_max,
                 gain_margin_min: c.gain_margin_min,
                 phase_margin_min_deg: c.phase_margin_min_deg,
+                nonnegative_gains,
             })
             .collect();
         let options = FitOptions {

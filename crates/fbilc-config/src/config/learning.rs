@@ -68,13 +68,15 @@ impl PidSpec {
     }
 }
 
-#[derive(Debug, Deserialize)]
+/// `[weights]`: `Q`, `R`, `S` of (3.1); a key left out takes the default
+/// of [`fbilc::ilc::NoilcWeights::default`] (the paper's 1, 0.1, 0.01).
+#[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct WeightsSpec {
     /// A number (`w I`), an array (per-sample diagonal) or an array of arrays (dense).
-    pub q: toml::Value,
-    pub r: toml::Value,
-    pub s: toml::Value,
+    pub q: Option<toml::Value>,
+    pub r: Option<toml::Value>,
+    pub s: Option<toml::Value>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -29,7 +29,7 @@ pub use values::weight;
 
 use anyhow::{bail, Context, Result};
 use fbilc::experiment::{CheckedExperiment, Experiment, FitSettings, Task};
-use fbilc::ilc::NoilcWeights;
+use fbilc::ilc::{NoilcWeights, Weight};
 use fbilc::plant::PidGains;
 use fbilc::robust;
 use fit::{ComparisonSpec, FeedforwardSpec, FitSpec};
@@ -63,6 +63,7 @@ pub struct ExperimentFile {
     /// The drive's limits on the total input (none by default).
     pub actuator: Option<ActuatorSpec>,
     pub reference: TrajectorySpec,
+    #[serde(default)]
     pub weights: WeightsSpec,
     pub learning: LearningSpec,
     #[serde(default)]
@@ -272,6 +273,20 @@ impl ExperimentFile {
     /// The library's experiment and studies from this file, checked once
     /// ([`fbilc::experiment::Experiment::check`], [`robust::Studies::check`]),
     /// with every error named by its TOML key.
+    /// `[weights]`, each key left out at [`NoilcWeights::default`].
+    fn weights(&self) -> Result<NoilcWeights> {
+        let default = NoilcWeights::default();
+        let or_default = |key: &str, v: &Option<toml::Value>, d: Weight| match v {
+            Some(v) => weight(key, v),
+            None => Ok(d),
+        };
+        Ok(NoilcWeights {
+            q: or_default("weights.q", &self.weights.q, default.q)?,
+            r: or_default("weights.r", &self.weights.r, default.r)?,
+            s: or_default("weights.s", &self.weights.s, default.s)?,
+        })
+    }
+
     pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
         self.check_text()?;
         let studies = studies::studies(
@@ -301,11 +316,7 @@ impl ExperimentFile {
             .reference
             .build(nominal.ts())
             .with_context(|| self.section_of("reference", "[reference]"))?;
-        let weights = NoilcWeights {
-            q: weight("weights.q", &self.weights.q)?,
-            r: weight("weights.r", &self.weights.r)?,
-            s: weight("weights.s", &self.weights.s)?,
-        };
+        let weights = self.weights()?;
         let u0 = self.u0(&reference, nominal.ts())?;
         let memory_budget = self.memory_budget()?;
         // The count and the names first: a task's trajectory may read a

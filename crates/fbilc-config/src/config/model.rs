@@ -158,14 +158,7 @@ fn ss_parts(
 
 /// Samples of an input delay of `seconds` at `ts`: a whole number.
 fn delay_in_samples(key: &str, seconds: f64, ts: f64) -> Result<usize> {
-    if !(seconds.is_finite() && seconds >= 0.0) {
-        bail!("{key}: must be finite and >= 0 seconds, got {seconds}");
-    }
-    let k = seconds / ts;
-    if (k - k.round()).abs() > 1e-6 || k > 1e4 {
-        bail!("{key}: {seconds} s is not a whole number (<= 10000) of samples of Ts = {ts} s");
-    }
-    Ok(k.round() as usize)
+    DiscreteSs::delay_in_samples(seconds, ts).map_err(|reason| anyhow::anyhow!("{key}: {reason}"))
 }
 
 impl ModelSpec {

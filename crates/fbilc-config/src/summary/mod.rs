@@ -41,9 +41,34 @@ pub struct Summary {
     pub learned_2dof: Option<TwoDofSummary>,
     /// Tasks on which the 2-DOF controller is worse than its PID alone.
     pub transfer_warnings: Vec<String>,
+    /// `feedforward.csv`: where NOILC's terminal region was held and what
+    /// that costs on the known task (docs/outputs.md).
+    pub exported_feedforward: ExportSummary,
     /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
     #[serde(flatten)]
     pub studies: StudiesSummary,
+}
+
+#[derive(Serialize)]
+pub struct ExportSummary {
+    /// First sample of NOILC's terminal region (null: none).
+    pub terminal_from: Option<usize>,
+    /// Its time, s.
+    pub terminal_from_t: Option<f64>,
+    /// Whether `feedforward.csv` holds the region at the value before it.
+    pub held: bool,
+    /// The value held (null when not held).
+    pub held_value: Option<f64>,
+    /// The share of the last learned sample's effect on y inside the trial.
+    pub last_share: f64,
+    /// Known-task RMSE through the nominal loop with the learned next
+    /// feedforward and with the region held (null: diverged).
+    pub known_task_rmse_learned: Option<f64>,
+    pub known_task_rmse_held: Option<f64>,
+    /// The same over a run twice as long with the reference held at its
+    /// end and each feedforward at its last sample (a drive that goes on).
+    pub held_on_rmse_learned: Option<f64>,
+    pub held_on_rmse_held: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -210,7 +235,9 @@ pub use feedforward::{
     feedforward_json, feedforward_summary, two_dof_summary, FeedforwardJson, FeedforwardSummary,
     TwoDofSummary,
 };
-pub use pid::{fit_summary, ConstrainedSummary, ControllerSummary, FitSummary, LearnedPids};
+pub use pid::{
+    fit_summary, ConstrainedSummary, ControllerSummary, FitSummary, LearnedPids, MarginsSummary,
+};
 pub use studies::StudiesSummary;
 
 /// A warning's text for users of experiment files: the library's, with the
@@ -362,6 +389,21 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
         learned_feedforward: res.feedforward.as_ref().map(feedforward_summary),
         learned_2dof: res.two_dof.as_ref().map(two_dof_summary),
         transfer_warnings: res.transfer_warnings.iter().map(warning_text).collect(),
+        exported_feedforward: ExportSummary {
+            terminal_from: res.exported.terminal_from,
+            terminal_from_t: res.exported.terminal_from.map(|k| k as f64 * exp.ts()),
+            held: res.exported.held,
+            held_value: res
+                .exported
+                .terminal_from
+                .filter(|_| res.exported.held)
+                .map(|k| res.exported.u_ff[k]),
+            last_share: res.exported.last_share,
+            known_task_rmse_learned: res.exported.rmse_learned,
+            known_task_rmse_held: res.exported.rmse_held,
+            held_on_rmse_learned: res.exported.rmse_held_on.0,
+            held_on_rmse_held: res.exported.rmse_held_on.1,
+        },
         studies,
     }
 }

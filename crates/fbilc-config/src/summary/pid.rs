@@ -136,3 +136,27 @@ pub fn fit_summary(lit: &Result<LearnedPid, fbilc::Error>) -> FitSummary {
         },
     }
 }
+
+/// A loop's margins in `summary.json`'s convention: gain margin and phase
+/// margin (null without a crossover), their crossover frequencies (rad/s)
+/// and the sensitivity peak `Ms`.
+#[derive(Serialize)]
+pub struct MarginsSummary {
+    pub gain_margin: Option<f64>,
+    pub phase_crossover: Option<f64>,
+    pub phase_margin_deg: Option<f64>,
+    pub gain_crossover: Option<f64>,
+    pub sensitivity_peak: f64,
+}
+
+impl From<&fbilc::plant::freq::Margins> for MarginsSummary {
+    fn from(m: &fbilc::plant::freq::Margins) -> Self {
+        Self {
+            gain_margin: m.gain_margin,
+            phase_crossover: m.phase_crossover,
+            phase_margin_deg: m.phase_margin_deg,
+            gain_crossover: m.gain_crossover,
+            sensitivity_peak: m.sensitivity_peak,
+        }
+    }
+}

@@ -73,16 +73,26 @@ def _dt(dt: Any) -> Optional[float]:
     return float(dt)
 
 
-def ss(A: Any, B: Any, C: Any, D: Any = 0.0, dt: Any = None) -> StateSpace:
+def ss(A: Any, B: Any, C: Any, D: Any = 0.0, dt: Any = None, input_delay: float = 0.0,
+       delay_samples: int = 0) -> StateSpace:
     """A SISO state-space model ``x' = A x + B u, y = C x + D u`` (``dt=None``)
-    or ``x(t+1) = A x(t) + B u(t)`` (``dt`` the sample time, (2.1))."""
-    return _fbilc._ss(_mat(A, "A"), _mat(B, "B"), _mat(C, "C"), _mat(D, "D"), _dt(dt))
+    or ``x(t+1) = A x(t) + B u(t)`` (``dt`` the sample time, (2.1)).
+
+    A delay on the input as an experiment file's ``[model]`` takes it: a
+    continuous model's ``input_delay`` in seconds (a whole number of samples
+    of the ``Ts`` given to ``c2d``), a discrete model's ``delay_samples``."""
+    return _fbilc._ss(_mat(A, "A"), _mat(B, "B"), _mat(C, "C"), _mat(D, "D"), _dt(dt),
+                      float(input_delay), int(delay_samples))
 
 
-def tf(num: Any, den: Any, dt: Any = None) -> StateSpace:
+def tf(num: Any, den: Any, dt: Any = None, input_delay: float = 0.0,
+       delay_samples: int = 0) -> StateSpace:
     """A SISO transfer function, coefficients highest power first (of ``s``
-    for ``dt=None``, of ``z`` otherwise), as a state-space model."""
-    return _fbilc._tf(_vec(num, "num"), _vec(den, "den"), _dt(dt))
+    for ``dt=None``, of ``z`` otherwise), as a state-space model; the delay
+    as in ``ss`` (``tf([1], [0.5, 1], input_delay=0.05)`` is
+    ``e^{-0.05 s} / (0.5 s + 1)``)."""
+    return _fbilc._tf(_vec(num, "num"), _vec(den, "den"), _dt(dt), float(input_delay),
+                      int(delay_samples))
 
 
 def from_control(sys: Any) -> StateSpace:
@@ -103,6 +113,8 @@ def from_control(sys: Any) -> StateSpace:
 
 
 def _weight(w: Any) -> Any:
+    if w is None:
+        return None
     if isinstance(w, (int, float)):
         return float(w)
     a = _np.ascontiguousarray(w, dtype=_np.float64)
@@ -110,16 +122,21 @@ def _weight(w: Any) -> Any:
 
 
 class Noilc:
-    """Norm-optimal ILC (3.1)-(3.6) on the lifted loop: each update minimises
+    """Learns the feedforward of a repeated task from trial to trial:
+    norm-optimal ILC ((3.1)-(3.6) in docs/theory.md) on the lifted loop. Each
+    update picks the next feedforward that minimises
     ``||e||_Q^2 + ||u_{k+1} - u_k||_R^2 + ||u_{k+1}||_S^2`` over the model.
 
     ``Q``, ``R``, ``S``: a number (times I), a 1-D array (a diagonal) or a 2-D
-    array (dense). ``backend``: ``"auto"`` (Riccati, linear time, for diagonal
-    weights), ``"dense"`` (the paper's lifted form; also gives beta) or
-    ``"riccati"``.
+    array (dense); left out, the paper's ``Q = 1, R = 0.1, S = 0.01``, the
+    same defaults as an experiment file without ``[weights]``.
+    ``backend``: ``"auto"`` (Riccati, linear time, for diagonal weights),
+    ``"dense"`` (the paper's lifted form; also gives beta) or ``"riccati"``.
+    ``constraints="exact"`` keeps the loop's drive limits on the predicted
+    trial (a QP per update).
     """
 
-    def __init__(self, loop: ClosedLoop, y_d: Any, Q: Any = 1.0, R: Any = 0.1, S: Any = 0.01,
+    def __init__(self, loop: ClosedLoop, y_d: Any, Q: Any = None, R: Any = None, S: Any = None,
                  backend: str = "auto", memory_budget_mib: Optional[int] = None,
                  constraints: str = "none") -> None:
         self._y_d = _vec(y_d, "y_d")
@@ -148,27 +165,32 @@ class Noilc:
         return self._y_d.copy()
 
     def update(self, u_ff: Any, e: Any) -> _np.ndarray:
-        """(3.5): the next feedforward from ``u_ff`` and the lifted error ``e``
-        (``n`` values each; ``Record.lifted_error()`` for relative degree 1)."""
+        """The next trial's feedforward from this trial's (the update (3.5)):
+        ``u_ff`` and the lifted error ``e``, ``n`` values each
+        (``Record.lifted_error()``)."""
         return self._inner.update(_vec(u_ff, "u_ff"), _vec(e, "e"))
 
     def update_trial(self, u_ff: Any, e: Any) -> _np.ndarray:
-        """The update from ``u_ff(0..N-1)`` and a whole trial's ``e(0..N)``."""
+        """The next trial's feedforward from a whole trial: ``u_ff`` (``N``
+        values, or a ``Record``'s ``N + 1``) and its error ``e(0..N)``."""
         return self._inner.update_trial(_vec(u_ff, "u_ff"), _vec(e, "e"))
 
     def beta(self) -> float:
-        """The convergence factor (4.6)/(4.27); below 1, Theorem 4.1 holds."""
+        """How fast learning converges at worst: the factor beta (4.6)/(4.27)
+        by which each trial shrinks the distance to the optimum; below 1,
+        Theorem 4.1 holds."""
         return self._inner.beta()
 
     def cost(self, e: Any, u_ff: Any, u_prev: Any) -> float:
-        """The cost (3.1) of a trial."""
+        """What the learner minimises, for one trial: the cost (3.1)."""
         return self._inner.cost(_vec(e, "e"), _vec(u_ff, "u_ff"), _vec(u_prev, "u_prev"))
 
 
 def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any]], trials: int,
             u0: Any = None) -> dict:
-    """Algorithm 1: trial 0 with ``u0`` (default zero), then ``trials``
-    learning trials. ``plant`` is a ``ClosedLoop`` (simulated) or a callable
+    """Runs a repeated task and learns between its trials (Algorithm 1 in
+    docs/theory.md): trial 0 with ``u0`` (default zero, a ``Record``'s
+    ``u_ff`` is taken as is), then ``trials`` learning trials. ``plant`` is a ``ClosedLoop`` (simulated) or a callable
     ``f(u_ff) -> y`` standing in for a real rig (``y`` the N + 1 measured
     outputs; the loop's PID is applied to the error as a drive would).
 
@@ -182,36 +204,55 @@ def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any
 
 
 def fit_pid(u: Any, e: Any, Ts: float) -> dict:
-    """Algorithm 2's literal least-squares fit (3.17) of ``u(0..N)`` on the
-    PID regressors of ``e(0..N)``: ``{"kp", "ki", "kd", "relative_residual",
+    """The PID that best reproduces a trial's input from its error, by least
+    squares (Algorithm 2's literal fit (3.17)) of ``u(0..N)`` on the PID
+    regressors of ``e(0..N)``: ``{"kp", "ki", "kd", "relative_residual",
     "cond_phi"}``. Reported as computed, even when the loop it closes is
     unstable (the paper's own example is)."""
     return _fbilc.fit_pid(_vec(u, "u"), _vec(e, "e"), float(Ts))
 
 
-def fit_pid_constrained(plant: StateSpace, u: Any, e: Any, initial: Pid, rho_max: float = 0.995,
+def fit_pid_constrained(plant: StateSpace, u: Any, e: Any, initial: Pid,
+                        rho_max: Optional[float] = None,
                         gain_margin_min: Optional[float] = None,
-                        phase_margin_min_deg: Optional[float] = None) -> dict:
-    """The fit of (3.16) subject to a closed-loop spectral radius
-    ``<= rho_max`` and optional gain/phase margins on ``plant``."""
+                        phase_margin_min_deg: Optional[float] = None,
+                        nonnegative_gains: bool = False) -> dict:
+    """A learned PID that is stable by construction: the least-squares fit of
+    (3.16) subject to a closed-loop spectral radius ``<= rho_max`` (default
+    0.995, as ``[fit]``) and optional gain/phase margins on ``plant``.
+
+    Returns ``{"kp", "ki", "kd", "max_pole_radius", "relative_residual",
+    "gain_margin", "phase_margin_deg", "sensitivity_peak", "phase_crossover",
+    "gain_crossover"}`` (margins as ``ClosedLoop.margins``). With
+    ``nonnegative_gains=True`` every gain is ``>= 0`` (``[fit]
+    nonnegative_gains``)."""
     return _fbilc.fit_pid_constrained(plant, _vec(u, "u"), _vec(e, "e"), initial, rho_max,
-                                      gain_margin_min, phase_margin_min_deg)
+                                      gain_margin_min, phase_margin_min_deg,
+                                      bool(nonnegative_gains))
 
 
-def fit_feedforward(record: Record, Ts: Optional[float] = None, relative_degree: int = 1,
-                    data: str = "measured", rho_max: float = 0.995) -> Feedforward:
-    """The learned reference feedforward ``F`` (docs/transfer.md) fitted to a
-    learned trial: ``data="measured"`` (``y`` to ``u``, an inverse-model fit)
-    or ``"reference"`` (``y_d`` to ``u_ff``); poles ``<= rho_max``. Run it
-    as ``u = F.apply(y_d) + PID(e)`` on a new reference of any length."""
-    if Ts is None:
-        t = record.t
-        Ts = float(t[1] - t[0])
-    return _fbilc.fit_feedforward(record.y_d, record.y_measured, record.u, record.u_ff, float(Ts),
-                                  int(relative_degree), data, rho_max)
+def fit_feedforward(record: Record, loop: ClosedLoop, data: str = "auto",
+                    rho_max: Optional[float] = None,
+                    zeta_min: Optional[float] = None) -> Feedforward:
+    """The learned reference feedforward ``F`` (docs/transfer.md): a filter
+    from a reference to the input that tracks it, fitted to a learned trial
+    ``record`` of ``loop``, chosen as ``fbilc run`` chooses it.
+
+    The relative degree (so the preview) and the sample time come from
+    ``loop``. ``data="auto"`` fits both ``"measured"`` (``y`` to ``u``, an
+    inverse-model fit) and ``"reference"`` (``y_d`` to ``u_ff``) and keeps
+    the one whose 2-DOF controller ``F + PID`` tracks the record's reference
+    better through ``loop``. The poles of ``F`` stay in ``|z| <= rho_max``
+    (default 0.995) with damping ratio ``>= zeta_min`` (default 0.2): no pole
+    near -1 (the plant's sampling zero inverted, an input alternating every
+    sample) or lightly damped; ``warnings`` say when that region was needed,
+    and when ``F + PID`` tracks worse than the PID alone
+    (``two_dof_rmse``, ``pid_rmse``). Run it as ``u = F.apply(y_d) + PID(e)``
+    on a new reference of any length."""
+    return _fbilc.fit_feedforward(record, loop, data, rho_max, zeta_min)
 
 
 def run_experiment(path: str) -> dict:
-    """``fbilc run PATH`` in process: the experiment file's whole pipeline,
+    """Runs an experiment file as ``fbilc run PATH`` does, in process: its whole pipeline,
     returning ``summary.json`` as a dict (the same numbers as the CLI)."""
     return _json.loads(_fbilc._run_experiment_json(str(path)))

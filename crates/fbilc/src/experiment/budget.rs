@@ -234,6 +234,21 @@ impl CheckedExperiment {
                 Baselines,
             );
         }
+        // The export (super::export): 2N Markov parameters, a reference and
+        // two feedforwards of 2N samples, one record of 2N at a time; the
+        // exported feedforward is kept for the outputs.
+        m.add(
+            format!("the exported feedforward's check (2N = {} samples)", 2 * n),
+            record_bytes(2 * n).saturating_add(signals_bytes(4, 2 * n)),
+            Tasks,
+            Tasks,
+        );
+        m.add(
+            "the exported feedforward",
+            signals_bytes(1, n),
+            Tasks,
+            Outputs,
+        );
         let controllers = self.task_controllers() as u64;
         let ts = self.ts();
         for t in &self.tasks {

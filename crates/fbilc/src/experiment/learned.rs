@@ -9,14 +9,14 @@ use super::recommend::{recommend, FitWarnings, Fits, Recommendation};
 use super::settings::CheckedExperiment;
 use super::tasks::{run_task, ReferenceFeedforward};
 use super::warning::Warning;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::fit::feedforward::{
     fit_feedforward, FeedforwardFit, FeedforwardSettings, FeedforwardWarning, FitData,
     LearnedFeedforward, TrialData,
 };
 use crate::fit::LearnedPid;
 use crate::fit::{analyse_fit, fit_pid, fit_pid_constrained, ConstrainedFit, FitConstraints};
-use crate::plant::{Disturbances, PidGains};
+use crate::plant::{ClosedLoop, Disturbances, PidGains};
 use rayon::prelude::*;
 
 /// Algorithm 2 on a learned trial with the recommendation and the learned
@@ -171,26 +171,20 @@ fn feedforward_fits(
         .collect())
 }
 
-/// Keeps the fit of `F` (of [`feedforward_fits`]) whose 2-DOF controller
-/// tracks the known task better through the nominal loop and forms the
-/// 2-DOF controller with the recommended PID; warnings go to the
-/// recommendation.
-fn learn_feedforward(
-    exp: &CheckedExperiment,
-    trial: &LearnedTrial<'_>,
-    settings: &FeedforwardSettings,
-    recommended: &mut Recommendation,
-    fits: Vec<Result<FeedforwardFit>>,
-) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
-    let y_d = trial.y_d;
-    let cl = exp.nominal_loop().with_gains(recommended.gains)?;
+/// The fit of `F` kept, with its 2-DOF RMSE, and the first failure.
+type Best = (Option<(Option<f64>, FeedforwardFit)>, Option<Error>);
+
+/// Of the fits of `F`, the one whose 2-DOF controller `F + PID` tracks
+/// `y_d` better through `cl` (a diverged run loses to any finite one), with
+/// its RMSE (`None`: diverged); the first failure when a fit failed.
+fn best_on_loop(cl: &ClosedLoop, y_d: &[f64], fits: Vec<Result<FeedforwardFit>>) -> Result<Best> {
     let mut best: Option<(Option<f64>, FeedforwardFit)> = None;
     let mut first_err = None;
     for fit in fits {
         match fit {
             Ok(f) => {
                 let ff = ReferenceFeedforward::Learned(f.feedforward.clone());
-                let out = run_task(&cl, &ff, y_d, None, &Disturbances::none())?;
+                let out = run_task(cl, &ff, y_d, None, &Disturbances::none())?;
                 let better = match &best {
                     None => true,
                     Some((b, _)) => match (out.rmse, b) {
@@ -208,6 +202,109 @@ fn learn_feedforward(
             }
         }
     }
+    Ok((best, first_err))
+}
+
+/// `F` fitted to one trial of `cl` and judged on it: what
+/// [`fit_feedforward_on_loop`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopFeedforward {
+    /// The fit kept (its warnings include the other source's failure).
+    pub fit: FeedforwardFit,
+    /// RMSE of `F + PID` on the trial's reference through `cl` (`None`:
+    /// diverged).
+    pub two_dof_rmse: Option<f64>,
+    /// RMSE of the PID alone there (`None`: diverged).
+    pub pid_rmse: Option<f64>,
+    /// What the user should know: the 2-DOF controller tracks worse than the
+    /// PID alone, or diverges.
+    pub warnings: Vec<Warning>,
+}
+
+/// The learned feedforward `F` of a trial run on `cl`, chosen as the CLI
+/// chooses it: the relative degree (so the preview) from the loop, and with
+/// `settings.data = None` both data sources fitted and the one whose 2-DOF
+/// controller tracks the trial's reference better through `cl` kept.
+pub fn fit_feedforward_on_loop(
+    cl: &ClosedLoop,
+    trial: &TrialData<'_>,
+    settings: &FeedforwardSettings,
+) -> Result<LoopFeedforward> {
+    let y_d = trial.y_d;
+    crate::error::check_reference_len(y_d)?;
+    if (trial.ts - cl.ts()).abs() > 1e-12 * cl.ts() {
+        return Err(Error::SampleTimeMismatch {
+            left: cl.ts(),
+            right: trial.ts,
+        });
+    }
+    let r = cl.relative_degree(y_d.len() - 1)?;
+    let sources: Vec<FitData> = match settings.data {
+        Some(d) => vec![d],
+        None => vec![FitData::Measured, FitData::Reference],
+    };
+    let fits: Vec<Result<FeedforwardFit>> = sources
+        .par_iter()
+        .map(|&d| {
+            fit_feedforward(
+                trial,
+                r,
+                &FeedforwardSettings {
+                    data: Some(d),
+                    ..*settings
+                },
+            )
+        })
+        .collect();
+    let (best, first_err) = best_on_loop(cl, y_d, fits)?;
+    let Some((two_dof_rmse, mut fit)) = best else {
+        return Err(first_err.expect("one source was tried"));
+    };
+    if settings.data.is_none() {
+        if let Some(error) = first_err {
+            fit.warnings
+                .push(FeedforwardWarning::OtherSourceFailed { error });
+        }
+    }
+    let pid_rmse = run_task(
+        cl,
+        &ReferenceFeedforward::None,
+        y_d,
+        None,
+        &Disturbances::none(),
+    )?
+    .rmse;
+    let mut warnings = Vec::new();
+    match (two_dof_rmse, pid_rmse) {
+        (Some(a), Some(b)) if a > b => warnings.push(Warning::TwoDofWorse {
+            rmse: a,
+            pid_rmse: b,
+        }),
+        (None, _) => warnings.push(Warning::TwoDofDiverges),
+        _ => {}
+    }
+    Ok(LoopFeedforward {
+        fit,
+        two_dof_rmse,
+        pid_rmse,
+        warnings,
+    })
+}
+
+/// Keeps the fit of `F` (of [`feedforward_fits`]) whose 2-DOF controller
+/// tracks the known task better through the nominal loop and forms the
+/// 2-DOF controller with the recommended PID; warnings go to the
+/// recommendation.
+fn learn_feedforward(
+    exp: &CheckedExperiment,
+    trial: &LearnedTrial<'_>,
+    settings: &FeedforwardSettings,
+    recommended: &mut Recommendation,
+    fits: Vec<Result<FeedforwardFit>>,
+) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
+    let y_d = trial.y_d;
+    let cl = exp.nominal_loop().with_gains(recommended.gains)?;
+    let (best, first_err) = best_on_loop(&cl, y_d, fits)?;
     let Some((rmse, mut fit)) = best else {
         let e = first_err.expect("one source was tried");
         recommended

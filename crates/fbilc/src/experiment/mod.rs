@@ -20,6 +20,7 @@
 
 pub mod analysis;
 pub mod budget;
+pub mod export;
 pub mod id;
 pub mod learned;
 pub mod learner;
@@ -34,8 +35,11 @@ pub mod warning;
 
 pub use analysis::{analyse_loop, prepare, ControllerAnalysis, LoopAnalysis};
 pub use budget::MemoryEstimate;
+pub use export::{export_feedforward, ExportedFeedforward};
 pub use id::ControllerId;
-pub use learned::{learn_pids, LearnedPids, LearnedTrial, TwoDof};
+pub use learned::{
+    fit_feedforward_on_loop, learn_pids, LearnedPids, LearnedTrial, LoopFeedforward, TwoDof,
+};
 pub use learner::LearnerOptions;
 pub use paper::paper_experiment;
 pub use recommend::{pid_warnings, FitWarnings, Recommendation};

@@ -18,8 +18,7 @@ pub fn paper_experiment() -> Experiment {
     let plant = dc_motor::printed_5_3();
     let rho = |rho_max| FitConstraints {
         rho_max,
-        gain_margin_min: None,
-        phase_margin_min_deg: None,
+        ..FitConstraints::default()
     };
     Experiment {
         nominal: plant.clone(),
@@ -39,6 +38,7 @@ pub fn paper_experiment() -> Experiment {
                     rho_max: 0.995,
                     gain_margin_min: Some(2.0),
                     phase_margin_min_deg: Some(30.0),
+                    ..FitConstraints::default()
                 },
             ],
             model_based_reference: true,

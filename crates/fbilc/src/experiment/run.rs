@@ -4,6 +4,7 @@
 //! on every task (3.21).
 
 use super::analysis::{analyse_loop, ControllerAnalysis, LoopAnalysis};
+use super::export::{export_feedforward, ExportedFeedforward};
 use super::id::ControllerId;
 use super::learned::{learn_pids, LearnedPids, LearnedTrial, TwoDof};
 use super::recommend::{FitWarnings, Recommendation};
@@ -65,6 +66,9 @@ pub struct ExperimentResult {
     pub two_dof: Option<TwoDof>,
     /// Tasks on which the 2-DOF controller tracks worse than its PID alone.
     pub transfer_warnings: Vec<Warning>,
+    /// The next feedforward as exported for a drive: NOILC's terminal
+    /// region held ([`super::export`]).
+    pub exported: ExportedFeedforward,
 }
 
 /// A controller run on the tasks: its identity, gains and reference feedforward.
@@ -149,7 +153,9 @@ pub fn run_experiment<O: Observer>(
         feedforward,
         two_dof,
     } = learned;
+    let exported = export_feedforward(exp, &solution.next_u_ff)?;
     Ok(ExperimentResult {
+        exported,
         transfer_warnings,
         analysis,
         solution,

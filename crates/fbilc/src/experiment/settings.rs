@@ -145,6 +145,7 @@ impl FitSettings {
                 rho_max: 0.995,
                 gain_margin_min: Some(2.0),
                 phase_margin_min_deg: Some(30.0),
+                ..FitConstraints::default()
             }),
             ..Self::default()
         }

@@ -72,3 +72,39 @@ fn check_names_the_field() {
         "{e}"
     );
 }
+
+/// `[fit] nonnegative_gains`: the paper's learned trial asks for a negative
+/// Kd (the literal fit's is -5.76); the constrained search keeps every sign
+/// and pays for it in the residual.
+#[test]
+fn nonnegative_gains_keep_every_sign() {
+    use crate::fit::{fit_pid_constrained, FitConstraints, FitOptions};
+    let mut exp = paper_experiment();
+    exp.tasks.clear();
+    let res = run_experiment(&exp.clone().check().unwrap(), &mut ()).unwrap();
+    let last = &res.solution.last;
+    let plant = crate::plant::dc_motor::printed_5_3();
+    let fit = |c: FitConstraints| {
+        fit_pid_constrained(
+            &plant,
+            &last.u,
+            &last.e,
+            exp.pid,
+            &c,
+            &FitOptions::default(),
+        )
+        .unwrap()
+    };
+    let plain = fit(FitConstraints::default());
+    let c = FitConstraints {
+        nonnegative_gains: true,
+        ..Default::default()
+    };
+    let nonneg = fit(c);
+    let g = nonneg.pid.gains;
+    assert!(g.kp >= 0.0 && g.ki >= 0.0 && g.kd >= 0.0, "{g:?}");
+    assert!(nonneg.pid.max_pole_radius <= 0.995);
+    assert!(nonneg.fit.residual_norm >= plain.fit.residual_norm * (1.0 - 1e-12));
+    assert_eq!(c.describe(), "spectral radius <= 0.995, gains >= 0");
+    assert_eq!(c.label(), "rho0.995_nonneg");
+}

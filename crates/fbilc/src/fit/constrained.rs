@@ -53,6 +53,10 @@ pub struct FitConstraints {
     pub gain_margin_min: Option<f64>,
     /// Minimum phase margin, degrees.
     pub phase_margin_min_deg: Option<f64>,
+    /// Every gain `>= 0` (`[fit] nonnegative_gains`): a PID whose gains a
+    /// drive's tuning screen can take, and whose terms act in the sense
+    /// their names say.
+    pub nonnegative_gains: bool,
 }
 
 impl Default for FitConstraints {
@@ -61,6 +65,7 @@ impl Default for FitConstraints {
             rho_max: 0.995,
             gain_margin_min: None,
             phase_margin_min_deg: None,
+            nonnegative_gains: false,
         }
     }
 }
@@ -103,6 +108,9 @@ impl FitConstraints {
         if let Some(p) = self.phase_margin_min_deg {
             s.push_str(&format!(", phase margin >= {p} deg"));
         }
+        if self.nonnegative_gains {
+            s.push_str(", gains >= 0");
+        }
         s
     }
 
@@ -114,6 +122,9 @@ impl FitConstraints {
         }
         if let Some(p) = self.phase_margin_min_deg {
             s.push_str(&format!("_pm{p}"));
+        }
+        if self.nonnegative_gains {
+            s.push_str("_nonneg");
         }
         s
     }
@@ -168,6 +179,9 @@ fn assess(plant: &DiscreteSs, freq: &PlantResponse, g: PidGains, c: &FitConstrai
         .and_then(|cl| cl.max_pole_radius())
         .unwrap_or(f64::INFINITY);
     let mut violation = (radius - c.rho_max).max(0.0);
+    if c.nonnegative_gains {
+        violation += g.to_array().iter().map(|v| (-v).max(0.0)).sum::<f64>();
+    }
     if violation == 0.0 && c.needs_margins() {
         // The crossovers only: the search never looks at the sensitivity peak.
         match freq.crossovers(g) {
@@ -648,6 +662,7 @@ mod tests {
             rho_max: 0.995,
             gain_margin_min: Some(1.5),
             phase_margin_min_deg: Some(30.0),
+            ..Default::default()
         };
         let fit = fit_pid_constrained(
             &plant,

@@ -76,7 +76,8 @@ pub trait Learner {
 
     /// The learned part `u_ff(0..N-r)` of a trial's feedforward `u_ff(0..N-1)`.
     fn window_feedforward<'a>(&self, u_ff: &'a [f64]) -> Result<&'a [f64]> {
-        crate::error::check_len("trial feedforward u_ff(0..N-1)", u_ff, self.trial_len())?;
+        let u_ff =
+            crate::error::feedforward_window(crate::plant::FEEDFORWARD, u_ff, self.trial_len())?;
         Ok(&u_ff[..self.n()])
     }
 

@@ -11,6 +11,7 @@ pub mod learner;
 pub mod lifted;
 pub mod riccati;
 pub mod runner;
+pub mod terminal;
 pub mod weights;
 
 pub use backend::{build_learner, Backend, NoilcLearner};
@@ -20,4 +21,5 @@ pub use learner::{Learner, QpReport, UpdateReport};
 pub use lifted::LiftedSystem;
 pub use riccati::RiccatiNoilc;
 pub use runner::{run_ilc, IlcSolution, Observer, SimulatedPlant, TrialPlant, TrialStats};
+pub use terminal::{hold_from, terminal_region, TerminalRegion, TERMINAL_FRACTION};
 pub use weights::{NoilcWeights, Weight};

@@ -8,7 +8,7 @@
 //! `1..=kappa` each run the feedforward learned from the one before. A run of
 //! `kappa` trials therefore has `kappa + 1` trial records and statistics.
 
-use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
+use crate::error::{check_finite, check_reference_len, Error, Result};
 use crate::ilc::Learner;
 use crate::plant::{ClosedLoop, Disturbances, TrialRecord};
 
@@ -145,7 +145,13 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
             found: plant.n(),
         });
     }
-    check_len("initial feedforward u_0", &u0, n)?;
+    // N values, or a record's N + 1 (its u_ff(N) acts after the trial).
+    let u0 = crate::error::feedforward_window(
+        "initial feedforward u_0 (N values, or the N + 1 of a trial record)",
+        &u0,
+        n,
+    )?
+    .to_vec();
     check_finite("initial feedforward u_0", &u0)?;
     let mut stats = Vec::with_capacity(kappa + 1);
     let mut first = None;

@@ -231,6 +231,15 @@ pub struct NoilcWeights {
     pub s: Weight,
 }
 
+/// The default weights, the paper's (Section 5.2): `Q = I, R = 0.1 I,
+/// S = 0.01 I`. The one definition: an experiment file without `[weights]`
+/// (or without one of its keys) and the Python `Noilc` use these.
+impl Default for NoilcWeights {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
 impl NoilcWeights {
     /// Section 5.2: `Q = I, R = 0.1 I, S = 0.01 I`.
     pub fn paper() -> Self {

@@ -13,7 +13,7 @@ use super::actuator::{Actuator, LimitedPid};
 use super::model::{dot, eigenvalues, mat_vec, DiscreteSs};
 use super::pid::{Pid, PidGains};
 use super::record::{Disturbances, TrialRecord};
-use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
+use crate::error::{check_finite, check_reference_len, Error, Result};
 use faer::{c64, Mat};
 
 /// The augmented closed loop from `(u_ff, y_d)` to `y`, without disturbances.
@@ -226,7 +226,9 @@ impl ClosedLoop {
     /// Simulates one trial over `t = 0..N` in the time domain.
     ///
     /// `y_d` has `N + 1` samples and `u_ff` has `N` (the lifted `u_ff(0..N-1)`
-    /// of (2.10)); disturbances, when given, have `N + 1`. The run stops, and
+    /// of (2.10)) or the `N + 1` of a [`TrialRecord`] (its `u_ff(N)` is
+    /// recorded and moves nothing within the trial, so a record's `u_ff` run
+    /// again gives the same record); disturbances, when given, have `N + 1`. The run stops, and
     /// [`TrialRecord::diverged_at`] is set, at the first sample whose output
     /// is not finite or exceeds `1e6 * max(1, max |y_d|)` in magnitude: the
     /// record then holds only the samples before it, so it never contains NaN.
@@ -234,7 +236,9 @@ impl ClosedLoop {
         check_reference_len(y_d)?;
         let n = y_d.len() - 1;
         check_finite("reference y_d", y_d)?;
-        check_len("feedforward u_ff", u_ff, n)?;
+        // N values, or the N + 1 of a record (u_ff(N) is recorded, it moves
+        // nothing within the trial).
+        crate::error::feedforward_window(super::FEEDFORWARD, u_ff, n)?;
         check_finite("feedforward u_ff", u_ff)?;
         dist.check(n + 1)?;
         let bound = divergence_bound(y_d);
@@ -263,7 +267,7 @@ impl ClosedLoop {
             let y = dot(c, &x) + at(&dist.output, t);
             let y_meas = y + at(&dist.noise, t);
             let e = y_d[t] - y_meas;
-            let uff = u_ff[t.min(n - 1)];
+            let uff = u_ff[t.min(u_ff.len() - 1)];
             let (ufb, applied) = match &mut limited {
                 None => {
                     let ufb = pid.step(e);

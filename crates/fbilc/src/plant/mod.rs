@@ -15,6 +15,11 @@ pub mod record;
 pub mod reference;
 
 pub use actuator::{Actuator, AntiWindup};
+
+/// How a trial's feedforward is named in errors about its length: `N`
+/// values `u_ff(0..N-1)`, or the `N + 1` of a record.
+pub const FEEDFORWARD: &str =
+    "feedforward u_ff (N values u_ff(0..N-1), or the N + 1 of a trial record)";
 pub use closed_loop::{divergence_bound, AugmentedLoop, ClosedLoop};
 pub use model::{eigenvalues, ContinuousSs, DiscreteSs};
 pub use pid::{Pid, PidGains};

@@ -163,6 +163,22 @@ impl DiscreteSs {
         Self::new(&a, b, c, 0.0, ts)
     }
 
+    /// The whole number of samples of `Ts = ts` an input delay of `seconds`
+    /// is (a continuous plant's delay); the reason when it is not one (the
+    /// caller names its field).
+    pub fn delay_in_samples(seconds: f64, ts: f64) -> std::result::Result<usize, String> {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return Err(format!("must be finite and >= 0 seconds, got {seconds}"));
+        }
+        let k = seconds / ts;
+        if (k - k.round()).abs() > 1e-6 || k > 1e4 {
+            return Err(format!(
+                "{seconds} s is not a whole number (<= 10000) of samples of Ts = {ts} s"
+            ));
+        }
+        Ok(k.round() as usize)
+    }
+
     /// The same plant behind an input delay of `k` samples: `k` states are
     /// appended that carry `u(t - k)` into the plant input, so the Markov
     /// parameters are those of the plant shifted by `k`.

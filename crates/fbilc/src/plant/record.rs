@@ -77,7 +77,8 @@ impl TrialRecord {
     /// The record of a trial run on a rig, rebuilt from its logged output:
     /// `y(0..N)` measured, `u_ff(0..N-1)` applied, `e = y_d - y`, and the
     /// drive's PID `gains` applied to `e` as in [`crate::plant::ClosedLoop::simulate`]
-    /// (`u = u_ff + u_fb`, `u_ff(N)` held at `u_ff(N-1)`).
+    /// (`u = u_ff + u_fb`, `u_ff(N)` held at `u_ff(N-1)` unless `N + 1`
+    /// values are given).
     pub fn from_measured(
         y_d: &[f64],
         y: &[f64],
@@ -88,13 +89,13 @@ impl TrialRecord {
         check_reference_len(y_d)?;
         let n = y_d.len() - 1;
         check_len("measured output y", y, n + 1)?;
-        check_len("feedforward u_ff", u_ff, n)?;
+        crate::error::feedforward_window(crate::plant::FEEDFORWARD, u_ff, n)?;
         check_finite("measured output y", y)?;
         check_finite("feedforward u_ff", u_ff)?;
         let mut pid = Pid::new(gains, ts)?;
         let e: Vec<f64> = y_d.iter().zip(y).map(|(r, y)| r - y).collect();
         check_finite("tracking error e = y_d - y", &e)?;
-        let u_ff: Vec<f64> = (0..=n).map(|t| u_ff[t.min(n - 1)]).collect();
+        let u_ff: Vec<f64> = (0..=n).map(|t| u_ff[t.min(u_ff.len() - 1)]).collect();
         let u_fb: Vec<f64> = e.iter().map(|&v| pid.step(v)).collect();
         let u: Vec<f64> = u_ff.iter().zip(&u_fb).map(|(a, b)| a + b).collect();
         Ok(TrialRecord {

@@ -51,16 +51,27 @@
 //! whole fit is `O(N k²)` for `k` parameters. A structure given explicitly that is not identifiable
 //! falls back to the next lower order, with a warning.
 //!
-//! ## Stability by construction
+//! ## Stability and damping by construction
 //! The poles of an IIR `F` (roots of `z^{n_a} + a_1 z^{n_a−1} + … + a_{n_a}`)
-//! must have modulus `≤ rho_max` (default 0.995). When the least-squares
-//! solution breaks the bound, the fit is redone under it: the denominator is
-//! parameterised by the reflection coefficients `k_i ∈ [−1, 1]` of
-//! `A(ρ w)` (the Schur-Cohn / Levinson step-up recursion maps the box onto
-//! exactly the polynomials with every root in `|z| ≤ ρ`), the numerator is
-//! eliminated by least squares (variable projection), and Nelder-Mead
-//! searches the box. No fitted `F` leaves this module with a pole outside
-//! the bound.
+//! must lie in the region `|z| ≤ rho_max` (default 0.995) with damping ratio
+//! `ζ(z) ≥ zeta_min` (default 0.2; [`damping`]: `ζ` of the `s = ln(z)/Ts`
+//! the pole samples). The radius keeps `F` stable; the damping keeps it
+//! from ringing: a least-squares `F` fitted to `y → u` inverts the plant,
+//! and a plant sampled by a zero-order hold has sampling zeros near `−1`
+//! (Åström, Hagander & Sternby 1984), so the plain fit of a delayed or
+//! higher-order plant puts a pole near `−1` (`ζ ≈ 0`) whose output
+//! alternates sign every sample, tens of times the input the task needs.
+//! A lightly damped complex pair rings after every change of the reference
+//! the same way. When the least-squares solution leaves the region the fit
+//! is redone inside it: the denominator is parameterised by the reflection
+//! coefficients `k_i ∈ [−1, 1]` of `A(ρ w)` (the Schur-Cohn / Levinson
+//! step-up recursion maps the box onto exactly the polynomials with every
+//! root in `|z| ≤ ρ`), points of the box with a pole below `zeta_min` are
+//! refused (a barrier; the search starts inside, at every pole in 0), the
+//! numerator is eliminated by least squares (variable projection), and
+//! Nelder-Mead searches the box. No fitted `F` leaves this module with a
+//! pole outside the region, and a fit that needed the region says so
+//! ([`FeedforwardWarning::PoleBound`]).
 
 mod filter;
 mod problem;
@@ -87,13 +98,21 @@ pub enum FeedforwardWarning {
         /// Why `from` could not be identified.
         why: String,
     },
-    /// The least-squares `F` had a pole outside the bound: it was fitted
-    /// under the bound.
+    /// The least-squares `F` had a pole outside the region (modulus above
+    /// `rho_max` or damping below `zeta_min`): it was fitted inside it.
     PoleBound {
         /// The bound on the pole modulus.
         rho_max: f64,
+        /// The bound on the damping ratio.
+        zeta_min: f64,
+        /// The largest pole modulus of the least-squares `F`.
+        ls_max_pole_radius: f64,
+        /// The least damping ratio of the least-squares `F`'s poles.
+        ls_min_damping: f64,
         /// The largest pole modulus of the fitted `F`.
         max_pole_radius: f64,
+        /// The least damping ratio of the fitted `F`'s poles.
+        min_damping: f64,
     },
     /// Of the two data sources, the one not chosen could not be fitted.
     OtherSourceFailed {
@@ -124,10 +143,17 @@ impl std::fmt::Display for FeedforwardWarning {
             ),
             FeedforwardWarning::PoleBound {
                 rho_max,
+                zeta_min,
+                ls_max_pole_radius,
+                ls_min_damping,
                 max_pole_radius,
+                min_damping,
             } => write!(
                 f,
-                "the least-squares feedforward had a pole outside |z| <= {rho_max}: F was fitted under that bound (largest pole |z| = {max_pole_radius:.6})"
+                "the least-squares feedforward had a pole outside the region |z| <= {rho_max}, damping >= {zeta_min} \
+                 (largest |z| = {ls_max_pole_radius:.6}, least damping {ls_min_damping:.4}: a pole near -1 inverts a \
+                 sampling zero of the plant and makes the input alternate every sample; a lightly damped one rings): \
+                 F was fitted inside the region (largest pole |z| = {max_pole_radius:.6}, least damping {min_damping:.4})"
             ),
             FeedforwardWarning::OtherSourceFailed { error } => {
                 write!(f, "the other data source could not be fitted: {error}")
@@ -173,6 +199,8 @@ pub struct FeedforwardSettings {
     pub ridge: f64,
     /// Bound on the modulus of the poles of `F`, in `(0, 1)`.
     pub rho_max: f64,
+    /// Least damping ratio of a pole of `F` ([`damping`]), in `[0, 1]`.
+    pub zeta_min: f64,
     /// Samples left out at the start of the trial.
     pub trim_start: usize,
     /// Samples left out at the end (`None`: 0 for measured data,
@@ -190,6 +218,7 @@ impl Default for FeedforwardSettings {
             max_preview: None,
             ridge: 0.0,
             rho_max: 0.995,
+            zeta_min: 0.2,
             trim_start: 0,
             trim_end: None,
             max_cond: 1e8,
@@ -219,6 +248,15 @@ impl FeedforwardSettings {
                 format!(
                     "must be in (0, 1) (the feedforward F must be stable), got {}",
                     self.rho_max
+                ),
+            );
+        }
+        if !(self.zeta_min.is_finite() && (0.0..=1.0).contains(&self.zeta_min)) {
+            return bad(
+                "zeta_min",
+                format!(
+                    "must be in [0, 1] (the least damping ratio of a pole of F), got {}",
+                    self.zeta_min
                 ),
             );
         }
@@ -261,6 +299,9 @@ pub struct LearnedFeedforward {
     pub poles: Vec<c64>,
     /// Their largest modulus (0 without poles).
     pub max_pole_radius: f64,
+    /// The poles of the plain least-squares `F`, before the region was
+    /// imposed (equal to `poles` when it was not needed).
+    pub least_squares_poles: Vec<c64>,
     /// Whether the stability bound was active (the least-squares solution
     /// broke it and the fit was redone under it).
     pub constrained: bool,
@@ -288,9 +329,46 @@ impl LearnedFeedforward {
         Ok(u)
     }
 
+    /// The least damping ratio of its poles ([`damping`]; 1 without poles).
+    pub fn min_damping(&self) -> f64 {
+        self.poles.iter().map(|z| damping(*z)).fold(1.0, f64::min)
+    }
+
+    /// Its poles in words: `no poles (FIR)`, or the largest modulus and the
+    /// least damping ratio.
+    pub fn describe_poles(&self) -> String {
+        if self.poles.is_empty() {
+            "no poles (FIR)".into()
+        } else {
+            format!(
+                "largest pole |z| = {:.6}, least damping {:.3}",
+                self.max_pole_radius,
+                self.min_damping()
+            )
+        }
+    }
+
     /// The DC gain `Σb / (1 + Σa)`.
     pub fn dc_gain(&self) -> f64 {
         self.b.iter().sum::<f64>() / (1.0 + self.a.iter().sum::<f64>())
+    }
+}
+
+/// The damping ratio `ζ` of a discrete pole `z`: with `s = ln(z) / Ts` the
+/// continuous pole it samples, `ζ = −Re s / |s| = −ln|z| / √(ln²|z| + arg²z)`
+/// (independent of `Ts`). 1 on `[0, 1)` of the real axis and at `z = 0`, 0 on
+/// the unit circle, and near 0 at `z = −0.995` (`arg z = π`).
+pub fn damping(z: c64) -> f64 {
+    let r = z.norm();
+    if r == 0.0 {
+        return 1.0;
+    }
+    let (lr, th) = (r.ln(), z.im.atan2(z.re).abs());
+    let s = lr.hypot(th);
+    if s == 0.0 {
+        0.0
+    } else {
+        -lr / s
     }
 }
 
@@ -375,6 +453,7 @@ pub fn fit_feedforward(
         end: hi,
         ridge: settings.ridge,
         rho: settings.rho_max,
+        zeta: settings.zeta_min,
         data,
     };
     let mut warnings = Vec::new();
@@ -390,9 +469,14 @@ pub fn fit_feedforward(
     };
     let feedforward = problem.fit(chosen, problem.first, problem.end)?;
     if feedforward.constrained {
+        let ls = &feedforward.least_squares_poles;
         warnings.push(FeedforwardWarning::PoleBound {
             rho_max: settings.rho_max,
+            zeta_min: settings.zeta_min,
+            ls_max_pole_radius: ls.iter().map(|z| z.norm()).fold(0.0, f64::max),
+            ls_min_damping: ls.iter().map(|z| damping(*z)).fold(1.0, f64::min),
             max_pole_radius: feedforward.max_pole_radius,
+            min_damping: feedforward.min_damping(),
         });
     }
     Ok(FeedforwardFit {

@@ -21,7 +21,19 @@ pub(super) struct Problem<'a> {
     pub(super) end: usize,
     pub(super) ridge: f64,
     pub(super) rho: f64,
+    /// Least damping ratio of a pole ([`super::damping`]).
+    pub(super) zeta: f64,
     pub(super) data: FitData,
+}
+
+/// Whether the denominator `a` has every pole in the region: modulus
+/// `<= rho` and damping ratio `>= zeta` (module docs of [`super`]).
+pub(super) fn in_region(a: &[f64], rho: f64, zeta: f64) -> Result<bool> {
+    let poles = poles_of(a)?;
+    let tol = 1e-9;
+    Ok(poles
+        .iter()
+        .all(|z| z.norm() <= rho * (1.0 + tol) && super::damping(*z) >= zeta - tol))
 }
 
 /// A least-squares solution on column-scaled regressors.
@@ -237,11 +249,10 @@ impl Problem<'_> {
         let mut a = ls.theta[..na].to_vec();
         let mut c = ls.theta[na..].to_vec();
         let mut constrained = false;
-        let radius =
-            |a: &[f64]| -> Result<f64> { Ok(poles_of(a)?.first().map_or(0.0, |z| z.norm())) };
-        if na > 0 && radius(&a)? > self.rho {
+        let least_squares_poles = poles_of(&a)?;
+        if na > 0 && !in_region(&a, self.rho, self.zeta)? {
             constrained = true;
-            let (ac, cc) = constrained_fit(&red, &a, self.rho)?;
+            let (ac, cc) = constrained_fit(&red, &a, self.rho, self.zeta)?;
             a = ac;
             c = cc[a.len()..].to_vec();
         }
@@ -252,9 +263,9 @@ impl Problem<'_> {
         let mut poles = poles_of(&a)?;
         poles.sort_by(|p, q| q.norm().total_cmp(&p.norm()));
         let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
-        if max_pole_radius > self.rho * (1.0 + 1e-9) {
+        if !in_region(&a, self.rho, self.zeta)? {
             return Err(Error::Numerical(
-                "the constrained feedforward fit left a pole outside its bound",
+                "the constrained feedforward fit left a pole outside its region",
             ));
         }
         let (from, _) = s.offsets();
@@ -281,6 +292,7 @@ impl Problem<'_> {
             derivative_coefficients,
             poles,
             max_pole_radius,
+            least_squares_poles,
             constrained,
             fit_relative_residual,
             conditioning: red.cond,
@@ -349,9 +361,16 @@ impl Problem<'_> {
 }
 
 /// Variable projection over reflection coefficients (module docs): the
-/// denominator under the bound `rho`, the numerator by least squares.
+/// denominator under the bound `rho` by construction, the damping ratio
+/// `>= zeta` as a barrier (a point outside costs the most; the search starts
+/// at all poles in 0, inside), the numerator by least squares.
 /// Returns `(a, theta)` with `theta` every parameter.
-fn constrained_fit(red: &Reduced, a_ls: &[f64], rho: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+fn constrained_fit(
+    red: &Reduced,
+    a_ls: &[f64],
+    rho: f64,
+    zeta: f64,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let na = a_ls.len();
     let to_a = |theta: &[f64]| -> Vec<f64> {
         let k: Vec<f64> = theta.iter().map(|t| t.sin()).collect();
@@ -367,6 +386,7 @@ fn constrained_fit(red: &Reduced, a_ls: &[f64], rho: f64) -> Result<(Vec<f64>, V
         reduced: &held,
         to_a: &to_a,
         best: &best,
+        admissible: &|a: &[f64]| in_region(a, rho, zeta).unwrap_or(false),
     };
     let scaled: Vec<f64> = a_ls
         .iter()
@@ -408,6 +428,7 @@ struct VarPro<'a> {
     reduced: &'a Holding<'a>,
     to_a: &'a dyn Fn(&[f64]) -> Vec<f64>,
     best: &'a RefCell<Option<(f64, Vec<f64>)>>,
+    admissible: &'a dyn Fn(&[f64]) -> bool,
 }
 
 impl CostFunction for &VarPro<'_> {
@@ -419,6 +440,9 @@ impl CostFunction for &VarPro<'_> {
             return Ok(f64::MAX);
         }
         let a = (self.to_a)(theta);
+        if !(self.admissible)(&a) {
+            return Ok(f64::MAX);
+        }
         let r = self.reduced.solve(&a);
         if !r.rss.is_finite() {
             return Ok(f64::MAX);
