@@ -247,7 +247,7 @@ pub fn held_note(
         "samples {k}..{} (t = {}..{} {}) {what}; the trial sees under a tenth of their effect on y ({:.4} of it \
          for the last learned sample), so NOILC cannot learn them: their learned values are its terminal effect; \
          RMSE through the model, learned against held: {} and {} on the known task, {} and {} when the reference \
-         and the feedforward hold their last values for one more trial length",
+         and the feedforward hold their last values after the trial",
         n - 1,
         time.format(k),
         time.format(n - 1),

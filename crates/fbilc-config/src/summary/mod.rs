@@ -65,7 +65,8 @@ pub struct ExportSummary {
     /// feedforward and with the region held (null: diverged).
     pub known_task_rmse_learned: Option<f64>,
     pub known_task_rmse_held: Option<f64>,
-    /// The same over a run twice as long with the reference held at its
+    /// The same over a run that goes on after the trial (twenty times the
+    /// region's length, at most one trial length) with the reference held at its
     /// end and each feedforward at its last sample (a drive that goes on).
     pub held_on_rmse_learned: Option<f64>,
     pub held_on_rmse_held: Option<f64>,

@@ -24,16 +24,18 @@ pub struct ExportedFeedforward {
     pub rmse_learned: Option<f64>,
     /// The same with the region held.
     pub rmse_held: Option<f64>,
-    /// RMSE over a run twice as long, the reference held at its last value
-    /// for one more trial length and the feedforward at its last sample (a
-    /// drive that goes on after the trial): learned, held.
+    /// RMSE over a run that goes on after the trial (for twenty times the
+    /// region's length, at least 100 samples, at most one trial length) with
+    /// the reference held at its last value and the feedforward at its last
+    /// sample (a drive that goes on): learned, held.
     pub rmse_held_on: (Option<f64>, Option<f64>),
 }
 
 /// The learned `u_ff` and its terminal region (the samples of which the
 /// trial sees under a tenth of the effect). Both it and the same with the
 /// region held at the value before it are run through the nominal loop,
-/// on the known task and on a run that goes on for one more trial length
+/// on the known task and on a run that goes on after the trial (twenty
+/// times the region's length, at least 100 samples, at most one trial)
 /// with the reference and the feedforward held at their last values; the
 /// held one is exported when it does no worse there (a drive that holds its
 /// last set-point is the case the hold is for), else the learned one, and
@@ -63,10 +65,14 @@ pub fn export_feedforward(exp: &CheckedExperiment, u_ff: &[f64]) -> Result<Expor
         return Ok(out);
     }
     let held = hold_from(u_ff, region.from);
+    // The run goes on for twenty times the region's length (at least 100
+    // samples, at most one more trial): long enough for what the region's
+    // inputs do after the trial, short on a long trial.
+    let more = (20 * (n - region.from)).max(100).min(n);
     let on = |v: &[f64]| -> Vec<f64> {
         let mut v = v.to_vec();
         let last = *v.last().expect("a trial has samples");
-        v.resize(v.len() + n, last);
+        v.resize(v.len() + more, last);
         v
     };
     let y_on = on(exp.y_d());

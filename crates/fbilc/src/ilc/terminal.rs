@@ -1,6 +1,6 @@
 //! NOILC's terminal effect: the last samples of a learned feedforward,
 //! whose effect the trial hardly sees, so the update (3.5) cannot learn
-//! them (docs/theory.md, "Not promised" under (3.1)-(3.6)).
+//! them (docs/theory.md, "Not promised" under (3.9)).
 //!
 //! Sample `k` of `u_ff` moves the outputs `y(k+r..N)` of the trial by the
 //! Markov parameters `g_r, .., g_{N-k}`, and the outputs after the trial by
