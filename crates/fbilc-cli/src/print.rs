@@ -40,6 +40,50 @@ pub fn limits(exp: &fbilc::experiment::Experiment, res: &ExperimentResult) {
     }
 }
 
+/// How close to 1 a `beta` below 1 may be and still promise a rate: within
+/// 1e-6 of 1 the error shrinks by under a millionth a trial.
+const USEFUL_RATE: f64 = 1e-6;
+
+/// What beta (4.6)/(4.27) proves for this run, in words: Theorem 4.1 is
+/// about the unconstrained update (3.5) on a linear loop, so a run whose
+/// drive clipped, or whose updates kept limits, gets the number without
+/// the claim; a beta within [`USEFUL_RATE`] of 1 promises no useful rate.
+pub fn convergence_claim(res: &ExperimentResult) -> String {
+    let a = &res.analysis;
+    let Some(b) = a.beta else {
+        return format!(
+            "beta (4.27): not computed (N = {}, backend {})",
+            a.n,
+            a.backend.name()
+        );
+    };
+    let clipped = res
+        .solution
+        .stats
+        .iter()
+        .filter(|s| s.saturated_fraction > 0.0)
+        .count();
+    let constrained = res.solution.stats.iter().any(|s| s.qp.is_some());
+    if b >= 1.0 {
+        format!("beta (4.27) = {b:.6} >= 1: Theorem 4.1 does not apply")
+    } else if clipped > 0 {
+        format!(
+            "beta (4.27) = {b:.6}, but the drive clipped the input in {clipped} trial(s): Theorem 4.1 is for a linear loop and proves nothing here"
+        )
+    } else if constrained {
+        format!(
+            "beta (4.27) = {b:.6} for the unconstrained update; the updates kept the drive's limits (a QP), which Theorem 4.1 does not cover"
+        )
+    } else if 1.0 - b < USEFUL_RATE {
+        format!(
+            "beta (4.27) = {b:.9}: below 1 by {:.1e} only, no useful convergence rate (Theorem 4.1 holds in the limit)",
+            1.0 - b
+        )
+    } else {
+        format!("beta (4.27) = {b:.6} < 1: Theorem 4.1 guarantees monotone convergence")
+    }
+}
+
 /// `gain margin 3.2 (at 12.3 rad/s), phase margin 45.1 deg (at 2.10
 /// rad/s), Ms 1.52`, `inf` without a crossover.
 pub fn margins_text(m: &fbilc::plant::freq::Margins) -> String {
@@ -75,10 +119,7 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
         a.cond_gd.map_or("not computed".into(), |c| format!("{c:.4e}")),
         a.backend.name()
     );
-    match a.beta {
-        Some(b) => say!("  convergence factor beta (4.27) = {b:.6}"),
-        None => say!("  convergence factor beta (4.27): not computed"),
-    }
+    say!("  convergence factor {}", convergence_claim(res));
     for note in &a.notes {
         say!("  note: {note}");
     }

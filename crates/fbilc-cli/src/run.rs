@@ -231,6 +231,10 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
     if let Some(note) = signals::held_note(&res.exported, loaded.experiment.ts(), &loaded.units) {
         say!("  feedforward.csv: {note}");
     }
+    let actuator = loaded.experiment.actuator.as_ref();
+    if let Some(note) = signals::limit_note(&res.exported.u_ff, actuator, &loaded.units) {
+        warn!("warning: feedforward.csv: {note}");
+    }
     let study_results = studies::run(&loaded)?;
     studies::print(&study_results);
     write_outputs(&loaded, &res, &study_results, &kept, args)
@@ -312,6 +316,7 @@ fn write_files(
                 res.solution.stats.len(),
                 &fingerprint,
                 units,
+                exp.actuator.as_ref(),
             )?;
             Ok(Vec::new())
         }),

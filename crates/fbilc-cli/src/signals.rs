@@ -207,19 +207,46 @@ pub fn write_feedforward(
     trial: usize,
     fingerprint: &str,
     units: &Units,
+    actuator: Option<&fbilc::plant::Actuator>,
 ) -> Result<()> {
     let tag = format!("# fbilc feedforward for trial {trial}; experiment {fingerprint}");
-    let note = held_note(export, ts, units).map(|n| format!("# {n}\n"));
-    let head = format!(
-        "{tag}\n{}\n{}",
-        units.uff_comment(),
-        note.unwrap_or_default()
-    );
+    let notes: String = [
+        held_note(export, ts, units),
+        limit_note(&export.u_ff, actuator, units).map(|n| format!("WARNING: {n}")),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|n| format!("# {n}\n"))
+    .collect();
+    let head = format!("{tag}\n{}\n{notes}", units.uff_comment());
     fsio::atomic_write(
         path,
         uff_text(&head, &export.u_ff, ts).as_bytes(),
         "output file",
     )
+}
+
+/// A feedforward that leaves the drive's limits, said in one line (`None`:
+/// it keeps them, or there are none): the drive would clip it, so the trial
+/// it is for is not the one it was learned for.
+pub fn limit_note(
+    u_ff: &[f64],
+    actuator: Option<&fbilc::plant::Actuator>,
+    units: &Units,
+) -> Option<String> {
+    let a = actuator?;
+    let lo = u_ff.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = u_ff.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let tol = fbilc::plant::CLIP_TOL * a.u_max.abs().max(a.u_min.abs()).max(1.0);
+    (hi > a.u_max + tol || lo < a.u_min - tol).then(|| {
+        format!(
+            "this feedforward reaches {lo:.6}..{hi:.6}{}, outside the drive's limits [{}, {}]: the drive clips \
+             it before the PID adds anything; learn with [learning] constraints = \"exact\" to keep the limits",
+            units.inp(),
+            a.u_min,
+            a.u_max
+        )
+    })
 }
 
 /// What the export did about NOILC's terminal region and why, one line

@@ -55,6 +55,12 @@ pub struct TrialEntry {
     /// SHA-256 of the trial's content (its columns' values, see
     /// [`trial_hash`]): the same trial fed twice is recognised.
     pub trial_hash: String,
+    /// SHA-256 of the measured output alone ([`output_hash`]): the same log
+    /// fed twice is recognised even without a `u_ff` column (whose stand-in,
+    /// the state's next feedforward, has changed by then). Absent in states
+    /// written before fbilc kept it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_hash: Option<String>,
     /// The fraction of samples `t = 0..N-1` the drive saturated, when the
     /// trial's log had the applied input `u` (absent otherwise, and in
     /// states written before fbilc logged it).
@@ -292,6 +298,11 @@ pub fn trial_hash(y: &[f64], u_ff: &[f64]) -> String {
         }
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of a trial's measured output `y(0..N)`, bit for bit.
+pub fn output_hash(y: &[f64]) -> String {
+    trial_hash(y, &[])
 }
 
 /// The first line of a feedforward file: which trial it is for and the

@@ -296,6 +296,26 @@ fn shortened_reproduce_runs_the_requested_trials() {
     assert_eq!(s["uncertainty"]["runs"], 2);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("trial   3: RMSE = 1.989926e-2"), "{stdout}");
+    // The paper's loop is linear and its updates unconstrained: the claim.
+    assert!(
+        stdout.contains("convergence factor beta (4.27) = 0.907949 < 1: Theorem 4.1 guarantees monotone convergence"),
+        "{stdout}"
+    );
+    // Behind a limited drive with limit-keeping updates, the number without it.
+    let lim = fbilc(&[
+        "run",
+        repo_root()
+            .join("configs/examples/limited-drive.toml")
+            .to_str()
+            .unwrap(),
+        "--out",
+        dir.path().join("lim").to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&lim.stdout);
+    assert!(
+        text.contains("convergence factor beta (4.27) = 0.990198 for the unconstrained update; the updates kept the drive's limits (a QP), which Theorem 4.1 does not cover"),
+        "{text}"
+    );
     // The step study needs its trial (10) and two more inside the run.
     let out = fbilc(&["reproduce", "--trials", "3", "--out", d]);
     assert_eq!(out.status.code(), Some(1));

@@ -383,3 +383,39 @@ fn readme_shows_the_example_file_verbatim() {
         "README.md must show configs/examples/tf-s-curve.toml verbatim"
     );
 }
+
+/// Unconstrained learning behind the limited drive: the feedforward it
+/// exports leaves the limits, and neither the file nor the printout lets
+/// that pass in silence; beta is printed without Theorem 4.1's claim.
+#[test]
+fn a_feedforward_outside_the_limits_is_exported_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("unconstrained.toml");
+    let base = repo_root().join("configs/examples/limited-drive.toml");
+    fs::write(
+        &cfg,
+        format!(
+            "extends = {:?}\nname = \"unconstrained\"\n[learning]\ntrials = 15\nconstraints = \"none\"\n",
+            base.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("o");
+    let o = fbilc(&["run", s(&cfg), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ff = fs::read_to_string(out.join("feedforward.csv")).unwrap();
+    let line = ff
+        .lines()
+        .find(|l| l.starts_with("# WARNING: this feedforward reaches "))
+        .unwrap_or_else(|| panic!("{ff}"));
+    assert!(
+        line.contains("outside the drive's limits [0, 0.9]"),
+        "{line}"
+    );
+    assert!(stderr(&o).contains("warning: feedforward.csv: this feedforward reaches "));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("the drive clipped the input in 15 trial(s): Theorem 4.1 is for a linear loop and proves nothing here"),
+        "{text}"
+    );
+}

@@ -39,17 +39,7 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     );
     kv(
         "convergence (beta, (4.6))",
-        match a.beta {
-            Some(b) if b < 1.0 => {
-                format!("beta = {b:.6} < 1: Theorem 4.1 guarantees monotone convergence")
-            }
-            Some(b) => format!("beta = {b:.6} >= 1: Theorem 4.1 does not apply"),
-            None => format!(
-                "not computed (N = {} above the dense limit; backend {})",
-                a.n,
-                a.backend.name()
-            ),
-        },
+        crate::print::convergence_claim(res),
     );
     let r = &res.recommended;
     kv(

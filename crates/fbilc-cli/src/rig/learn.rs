@@ -27,7 +27,12 @@ pub fn learn(
     };
     let y = table.column("y")?;
     let hash = trial_hash(y, &u_applied);
-    if let Some(h) = state.history.iter().find(|h| h.trial_hash == hash) {
+    let out_hash = output_hash(y);
+    // The same content, or the same measured output (a log without u_ff
+    // hashes the state's next feedforward, which learning has changed).
+    let seen =
+        |h: &&TrialEntry| h.trial_hash == hash || h.output_hash.as_deref() == Some(&out_hash);
+    if let Some(h) = state.history.iter().find(seen) {
         if !again {
             bail!(
                 "{origin}: this trial's content was already learned from as trial {} (hash {}); pass --again to learn from the same data once more",
@@ -66,6 +71,7 @@ pub fn learn(
         uff_norm: u_applied.iter().map(|v| v * v).sum::<f64>().sqrt(),
         cost,
         trial_hash: hash,
+        output_hash: Some(out_hash),
         saturated_fraction,
     });
     state.u_prev = Some(u_applied);

@@ -23,8 +23,8 @@ use std::path::{Path, PathBuf};
 use crate::config::{load_text, ExperimentFile, Loaded};
 use crate::fsio::{self, Lock};
 use crate::state::{
-    feedforward_tag, fingerprint, parse_feedforward_tag, trial_hash, Checksums, State, TrialEntry,
-    FEEDFORWARD_FILE, FORMAT_VERSION, REFERENCE_FILE, STATE_FILE,
+    feedforward_tag, fingerprint, output_hash, parse_feedforward_tag, trial_hash, Checksums, State,
+    TrialEntry, FEEDFORWARD_FILE, FORMAT_VERSION, REFERENCE_FILE, STATE_FILE,
 };
 use crate::trialcsv;
 

@@ -676,6 +676,19 @@ fn accepted_variants_and_leftovers() {
         "{}",
         stderr(&out)
     );
+    // A log without u_ff stands for the state's next feedforward, which
+    // learning changes: the same measured output is still recognised.
+    let no_uff = h.file(
+        "no-uff.csv",
+        &trial_text(&simulate(&vec![0.0; 1000]), false, false),
+    );
+    let out = fbilc(&["learn", "--state", s(&h.state), "--trial", s(&no_uff)]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("was already learned from as trial 0"),
+        "{}",
+        stderr(&out)
+    );
     let out = fbilc(&[
         "learn",
         "--state",
