@@ -210,20 +210,14 @@ pub fn write_feedforward(
     actuator: Option<&fbilc::plant::Actuator>,
 ) -> Result<()> {
     let tag = format!("# fbilc feedforward for trial {trial}; experiment {fingerprint}");
-    let notes: String = [
+    let notes: Vec<String> = [
         held_note(export, ts, units),
         limit_note(&export.u_ff, actuator, units).map(|n| format!("WARNING: {n}")),
     ]
     .into_iter()
     .flatten()
-    .map(|n| format!("# {n}\n"))
     .collect();
-    let head = format!("{tag}\n{}\n{notes}", units.uff_comment());
-    fsio::atomic_write(
-        path,
-        uff_text(&head, &export.u_ff, ts).as_bytes(),
-        "output file",
-    )
+    write_uff(path, &tag, &notes, &export.u_ff, ts, units)
 }
 
 /// A feedforward that leaves the drive's limits, said in one line (`None`:
@@ -302,7 +296,7 @@ pub fn write_reference_feedforward(
     let reference = fbilc_config::text::escape(reference);
     let tag =
         format!("# fbilc learned feedforward F(y_d) for reference {reference}; state {checksum}");
-    write_uff(path, &tag, u_ff, ts, units)
+    write_uff(path, &tag, &[], u_ff, ts, units)
 }
 
 /// `t,u_ff` rows for `t = 0..N-1` after the given lines (each ending in a
@@ -319,9 +313,20 @@ pub fn uff_text(head: &str, u_ff: &[f64], ts: f64) -> String {
     s
 }
 
-/// A feedforward file: the first line `tag`, the units, `t,u_ff` and rows.
-fn write_uff(path: &Path, tag: &str, u_ff: &[f64], ts: f64, units: &Units) -> Result<()> {
-    let head = format!("{tag}\n{}\n", units.uff_comment());
+/// A feedforward file: the first line `tag`, the units, one comment line
+/// per note, `t,u_ff` and rows.
+fn write_uff(
+    path: &Path,
+    tag: &str,
+    notes: &[String],
+    u_ff: &[f64],
+    ts: f64,
+    units: &Units,
+) -> Result<()> {
+    let mut head = format!("{tag}\n{}\n", units.uff_comment());
+    for n in notes {
+        head.push_str(&format!("# {n}\n"));
+    }
     fsio::atomic_write(path, uff_text(&head, u_ff, ts).as_bytes(), "output file")
 }
 

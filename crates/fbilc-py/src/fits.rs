@@ -71,24 +71,21 @@ pub(crate) fn fit_pid_constrained<'py>(
     Ok(d)
 }
 
-/// The margins of the loop `plant` x `gains` into `d`, as
-/// `ClosedLoop.margins` gives them: `gain_margin`, `phase_margin_deg`
-/// (inf without a crossover), `sensitivity_peak` (Ms) and the crossover
+/// The margins of the loop `plant` x `gains` into `d`, from
+/// `ClosedLoop.margins`' tuple: `gain_margin`, `phase_margin_deg` (inf
+/// without a crossover), `sensitivity_peak` (Ms) and the crossover
 /// frequencies (rad/s; nan without a crossover).
 fn margins_into(
     d: &Bound<'_, PyDict>,
     plant: &fbilc::plant::DiscreteSs,
     gains: PidGains,
 ) -> PyResult<()> {
-    let m = ok(fbilc::plant::freq::margins(plant, gains))?;
-    d.set_item("gain_margin", m.gain_margin.unwrap_or(f64::INFINITY))?;
-    d.set_item(
-        "phase_margin_deg",
-        m.phase_margin_deg.unwrap_or(f64::INFINITY),
-    )?;
-    d.set_item("sensitivity_peak", m.sensitivity_peak)?;
-    d.set_item("phase_crossover", m.phase_crossover.unwrap_or(f64::NAN))?;
-    d.set_item("gain_crossover", m.gain_crossover.unwrap_or(f64::NAN))?;
+    let (gm, pm, sm, wpc, wgc, _) = crate::loops::margins_of(plant, gains)?;
+    d.set_item("gain_margin", gm)?;
+    d.set_item("phase_margin_deg", pm)?;
+    d.set_item("sensitivity_peak", 1.0 / sm)?;
+    d.set_item("phase_crossover", wpc)?;
+    d.set_item("gain_crossover", wgc)?;
     Ok(())
 }
 

@@ -208,18 +208,7 @@ impl PyClosedLoop {
     /// convention of `control.stability_margins` (inf without a crossover,
     /// nan frequencies; `sm = 1 / Ms`).
     fn margins(&self) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
-        let m = ok(fbilc::plant::freq::margins(
-            self.cl.plant(),
-            self.cl.gains(),
-        ))?;
-        Ok((
-            m.gain_margin.unwrap_or(f64::INFINITY),
-            m.phase_margin_deg.unwrap_or(f64::INFINITY),
-            1.0 / m.sensitivity_peak,
-            m.phase_crossover.unwrap_or(f64::NAN),
-            m.gain_crossover.unwrap_or(f64::NAN),
-            m.sensitivity_peak_omega,
-        ))
+        margins_of(self.cl.plant(), self.cl.gains())
     }
     /// Runs one trial: the reference `y_d(0..N)` (N + 1 samples) and the
     /// feedforward `u_ff(0..N-1)` (N samples, or a `Record`'s N + 1; default
@@ -243,4 +232,22 @@ impl PyClosedLoop {
             rec: ok(self.cl.simulate(y_d, u, &Disturbances::none()))?,
         })
     }
+}
+
+/// `(gm, pm, sm, wpc, wgc, wms)` of `plant` x `gains` in
+/// `control.stability_margins`' order and convention (inf without a
+/// crossover, nan frequencies, `sm = 1 / Ms`).
+pub(crate) fn margins_of(
+    plant: &fbilc::plant::DiscreteSs,
+    gains: PidGains,
+) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
+    let m = ok(fbilc::plant::freq::margins(plant, gains))?;
+    Ok((
+        m.gain_margin.unwrap_or(f64::INFINITY),
+        m.phase_margin_deg.unwrap_or(f64::INFINITY),
+        1.0 / m.sensitivity_peak,
+        m.phase_crossover.unwrap_or(f64::NAN),
+        m.gain_crossover.unwrap_or(f64::NAN),
+        m.sensitivity_peak_omega,
+    ))
 }

@@ -31,13 +31,19 @@ pub fn fig_inputs(
         return Ok(None);
     }
     type Pick = fn(&fbilc::plant::TrialRecord) -> &Vec<f64>;
-    let mut shown: Vec<(&str, &str, Pick)> = vec![
-        ("u_ff", "u_ff", |r| &r.u_ff),
-        ("u_fb", "u_fb", |r| &r.u_fb),
-        ("u", "u commanded", |r| &r.u),
+    // (column, title, signal, whether the drive's limits bound it)
+    let mut shown: Vec<(&str, &str, Pick, bool)> = vec![
+        ("u_ff", "u_ff", |r| &r.u_ff, false),
+        ("u_fb", "u_fb", |r| &r.u_fb, false),
+        ("u", "u commanded", |r| &r.u, true),
     ];
     if actuator.is_some() {
-        shown.push(("u_applied", "u applied by the drive", |r| &r.u_applied));
+        shown.push((
+            "u_applied",
+            "u applied by the drive",
+            |r| &r.u_applied,
+            true,
+        ));
     }
     let len = records.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
     let mut header = vec!["t".to_string()];
@@ -51,15 +57,15 @@ pub fn fig_inputs(
     let time = |i: usize| Some(i as f64 * ts);
     let signals: Vec<Box<dyn Fn(usize) -> Option<f64> + '_>> = records
         .iter()
-        .flat_map(|(_, r)| shown.iter().map(move |(.., pick)| pick(r)))
+        .flat_map(|(_, r)| shown.iter().map(move |(_, _, pick, _)| pick(r)))
         .map(|v| Box::new(move |i: usize| v.get(i).copied()) as Box<dyn Fn(usize) -> Option<f64>>)
         .collect();
     let mut columns: Vec<&dyn Fn(usize) -> Option<f64>> = vec![&time];
     columns.extend(signals.iter().map(|f| f.as_ref()));
     write_reduced(&dir.join("inputs.csv"), &href, len, &columns)?;
     let t_end = len.saturating_sub(1) as f64 * ts;
-    let limits = |name: &str| -> Vec<Series> {
-        let Some(a) = actuator.filter(|_| name != "u_ff" && name != "u_fb") else {
+    let limits = |bounded: bool| -> Vec<Series> {
+        let Some(a) = actuator.filter(|_| bounded) else {
             return Vec::new();
         };
         [a.u_max, a.u_min]
@@ -83,7 +89,7 @@ pub fn fig_inputs(
     };
     let panels: Vec<Panel> = shown
         .iter()
-        .map(|&(name, title, pick)| {
+        .map(|&(name, title, pick, bounded)| {
             let mut series: Vec<Series> = records
                 .iter()
                 .enumerate()
@@ -92,7 +98,7 @@ pub fn fig_inputs(
                     Series::line(format!("trial {k}"), series_of(&r.time(), pick(r)), c).styled(d)
                 })
                 .collect();
-            series.extend(limits(name));
+            series.extend(limits(bounded));
             Panel {
                 title: title.into(),
                 x_label: units.t(),

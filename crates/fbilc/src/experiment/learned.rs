@@ -152,23 +152,33 @@ fn feedforward_fits(
         u_ff: trial.u_ff,
         ts: exp.ts(),
     };
+    Ok(fit_each_source(&data, r, settings))
+}
+
+/// `F` fitted to `data` from every source `settings.data` asks for (both
+/// when it is `None`), in parallel and collected in order.
+fn fit_each_source(
+    data: &TrialData<'_>,
+    relative_degree: usize,
+    settings: &FeedforwardSettings,
+) -> Vec<Result<FeedforwardFit>> {
     let sources: Vec<FitData> = match settings.data {
         Some(d) => vec![d],
         None => vec![FitData::Measured, FitData::Reference],
     };
-    Ok(sources
+    sources
         .par_iter()
         .map(|&d| {
             fit_feedforward(
-                &data,
-                r,
+                data,
+                relative_degree,
                 &FeedforwardSettings {
                     data: Some(d),
                     ..*settings
                 },
             )
         })
-        .collect())
+        .collect()
 }
 
 /// The fit of `F` kept, with its 2-DOF RMSE, and the first failure.
@@ -176,8 +186,15 @@ type Best = (Option<(Option<f64>, FeedforwardFit)>, Option<Error>);
 
 /// Of the fits of `F`, the one whose 2-DOF controller `F + PID` tracks
 /// `y_d` better through `cl` (a diverged run loses to any finite one), with
-/// its RMSE (`None`: diverged); the first failure when a fit failed.
-fn best_on_loop(cl: &ClosedLoop, y_d: &[f64], fits: Vec<Result<FeedforwardFit>>) -> Result<Best> {
+/// its RMSE (`None`: diverged); the first failure when a fit failed. When
+/// both sources were tried (`settings.data` is `None`) and one failed, the
+/// fit kept says so.
+fn best_on_loop(
+    cl: &ClosedLoop,
+    y_d: &[f64],
+    settings: &FeedforwardSettings,
+    fits: Vec<Result<FeedforwardFit>>,
+) -> Result<Best> {
     let mut best: Option<(Option<f64>, FeedforwardFit)> = None;
     let mut first_err = None;
     for fit in fits {
@@ -201,6 +218,11 @@ fn best_on_loop(cl: &ClosedLoop, y_d: &[f64], fits: Vec<Result<FeedforwardFit>>)
                 first_err.get_or_insert(e);
             }
         }
+    }
+    if let (Some((_, fit)), Some(error), None) = (&mut best, &first_err, settings.data) {
+        fit.warnings.push(FeedforwardWarning::OtherSourceFailed {
+            error: error.clone(),
+        });
     }
     Ok((best, first_err))
 }
@@ -239,33 +261,11 @@ pub fn fit_feedforward_on_loop(
         });
     }
     let r = cl.relative_degree(y_d.len() - 1)?;
-    let sources: Vec<FitData> = match settings.data {
-        Some(d) => vec![d],
-        None => vec![FitData::Measured, FitData::Reference],
-    };
-    let fits: Vec<Result<FeedforwardFit>> = sources
-        .par_iter()
-        .map(|&d| {
-            fit_feedforward(
-                trial,
-                r,
-                &FeedforwardSettings {
-                    data: Some(d),
-                    ..*settings
-                },
-            )
-        })
-        .collect();
-    let (best, first_err) = best_on_loop(cl, y_d, fits)?;
-    let Some((two_dof_rmse, mut fit)) = best else {
+    let fits = fit_each_source(trial, r, settings);
+    let (best, first_err) = best_on_loop(cl, y_d, settings, fits)?;
+    let Some((two_dof_rmse, fit)) = best else {
         return Err(first_err.expect("one source was tried"));
     };
-    if settings.data.is_none() {
-        if let Some(error) = first_err {
-            fit.warnings
-                .push(FeedforwardWarning::OtherSourceFailed { error });
-        }
-    }
     let pid_rmse = run_task(
         cl,
         &ReferenceFeedforward::None,
@@ -304,20 +304,14 @@ fn learn_feedforward(
 ) -> Result<(Option<Result<FeedforwardFit>>, Option<TwoDof>)> {
     let y_d = trial.y_d;
     let cl = exp.nominal_loop().with_gains(recommended.gains)?;
-    let (best, first_err) = best_on_loop(&cl, y_d, fits)?;
-    let Some((rmse, mut fit)) = best else {
+    let (best, first_err) = best_on_loop(&cl, y_d, settings, fits)?;
+    let Some((rmse, fit)) = best else {
         let e = first_err.expect("one source was tried");
         recommended
             .warnings
             .push(Warning::NoFeedforward { error: e.clone() });
         return Ok((Some(Err(e)), None));
     };
-    if settings.data.is_none() {
-        if let Some(error) = first_err {
-            fit.warnings
-                .push(FeedforwardWarning::OtherSourceFailed { error });
-        }
-    }
     if let (Some(a), Some(b)) = (rmse, recommended.known_task_rmse) {
         if a > b {
             recommended.warnings.push(Warning::TwoDofWorse {
