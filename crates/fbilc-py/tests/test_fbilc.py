@@ -359,6 +359,10 @@ def test_an_input_delay_shifts_the_markov_parameters():
         fbilc.tf([1.0], [1.0, -0.5], dt=0.1, input_delay=0.2)
     with pytest.raises(ValueError, match="input_delay: must be finite and >= 0 seconds, got -1"):
         fbilc.tf([1.0], [0.5, 1.0], input_delay=-1.0)
+    with pytest.raises(ValueError, match="delay_samples: a whole number of samples >= 0, got -1"):
+        fbilc.tf([1.0], [1.0, -0.5], dt=0.1, delay_samples=-1)
+    with pytest.raises(ValueError, match="delay_samples: a whole number of samples >= 0, got 1.5"):
+        fbilc.ss([[0.5]], [[1.0]], [[1.0]], dt=0.1, delay_samples=1.5)
 
 
 def test_a_delayed_plants_feedforward_has_no_ringing_pole_and_helps_a_new_task():

@@ -73,6 +73,13 @@ def _dt(dt: Any) -> Optional[float]:
     return float(dt)
 
 
+def _samples(k: Any, name: str) -> int:
+    """A whole number of samples >= 0, refused with the argument's name."""
+    if isinstance(k, bool) or int(k) != k or k < 0:
+        raise ValueError(f"{name}: a whole number of samples >= 0, got {k!r}")
+    return int(k)
+
+
 def ss(A: Any, B: Any, C: Any, D: Any = 0.0, dt: Any = None, input_delay: float = 0.0,
        delay_samples: int = 0) -> StateSpace:
     """A SISO state-space model ``x' = A x + B u, y = C x + D u`` (``dt=None``)
@@ -82,7 +89,7 @@ def ss(A: Any, B: Any, C: Any, D: Any = 0.0, dt: Any = None, input_delay: float 
     continuous model's ``input_delay`` in seconds (a whole number of samples
     of the ``Ts`` given to ``c2d``), a discrete model's ``delay_samples``."""
     return _fbilc._ss(_mat(A, "A"), _mat(B, "B"), _mat(C, "C"), _mat(D, "D"), _dt(dt),
-                      float(input_delay), int(delay_samples))
+                      float(input_delay), _samples(delay_samples, "delay_samples"))
 
 
 def tf(num: Any, den: Any, dt: Any = None, input_delay: float = 0.0,
@@ -92,7 +99,7 @@ def tf(num: Any, den: Any, dt: Any = None, input_delay: float = 0.0,
     as in ``ss`` (``tf([1], [0.5, 1], input_delay=0.05)`` is
     ``e^{-0.05 s} / (0.5 s + 1)``)."""
     return _fbilc._tf(_vec(num, "num"), _vec(den, "den"), _dt(dt), float(input_delay),
-                      int(delay_samples))
+                      _samples(delay_samples, "delay_samples"))
 
 
 def from_control(sys: Any) -> StateSpace:
