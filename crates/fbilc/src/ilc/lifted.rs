@@ -81,6 +81,21 @@ impl LiftedSystem {
         })
     }
 
+    /// A lifted model of the window shifted by `r` from its Markov
+    /// parameters `g_r..g_N` alone (`d = 0`): a corrected or identified
+    /// model ([`crate::ilc::identify`]). `g_r` may be zero (the learner's
+    /// `R + S` keep its `M` positive definite).
+    pub fn from_window(markov: Vec<f64>, r: usize, ts: f64) -> Result<Self> {
+        crate::error::check_ts(ts)?;
+        check_finite("Markov parameters", &markov)?;
+        Ok(Self {
+            d: vec![0.0; markov.len()],
+            g: LowerToeplitz::new(markov),
+            ts,
+            r: r.max(1),
+        })
+    }
+
     /// Lifted samples `m = N - r + 1` (`N` when the relative degree is 1).
     pub fn n(&self) -> usize {
         self.g.n()

@@ -7,6 +7,8 @@ pub mod backend;
 pub mod constrained;
 pub mod convergence;
 pub mod dense;
+pub mod guard;
+pub mod identify;
 pub mod learner;
 pub mod lifted;
 pub mod riccati;

@@ -9,7 +9,7 @@
 //! `kappa` trials therefore has `kappa + 1` trial records and statistics.
 
 use crate::error::{check_finite, check_reference_len, Error, Result};
-use crate::ilc::Learner;
+use crate::ilc::{Learner, UpdateReport};
 use crate::plant::{ClosedLoop, Disturbances, TrialRecord};
 
 /// Something that runs one trial for a given feedforward: a simulated loop or
@@ -135,6 +135,27 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
     kappa: usize,
     observer: &mut O,
 ) -> Result<IlcSolution> {
+    run_trials(learner, plant, u0, kappa, observer, &mut |_, u, e, _| {
+        learner.update_reported(u, e)
+    })
+}
+
+/// A learning step on the lifted window: trial index, learned feedforward,
+/// lifted error and the trial's record in, the next learned feedforward and
+/// its report out.
+pub(crate) type Update<'a> =
+    dyn FnMut(usize, &[f64], &[f64], &TrialRecord) -> Result<(Vec<f64>, UpdateReport)> + 'a;
+
+/// [`run_ilc`] with the learning step given: `learner` supplies the
+/// window, the cost and the full feedforward, `update` the step.
+pub(crate) fn run_trials<L: Learner, P: TrialPlant, O: Observer>(
+    learner: &L,
+    plant: &mut P,
+    u0: Vec<f64>,
+    kappa: usize,
+    observer: &mut O,
+    update: &mut Update<'_>,
+) -> Result<IlcSolution> {
     // The plant runs whole trials of N samples; the learner acts on the
     // lifted window (N - r + 1 samples for relative degree r).
     let n = learner.trial_len();
@@ -196,8 +217,7 @@ pub fn run_ilc<L: Learner, P: TrialPlant, O: Observer>(
         }
         observer.observe(&s, &rec);
         stats.push(s);
-        let next = learner
-            .update_reported(u_l, e)
+        let next = update(k, u_l, e, &rec)
             .and_then(|(next, report)| {
                 qp = report.qp;
                 learner.full_feedforward(&next)

@@ -1,0 +1,280 @@
+//! Learning on plants that are not the model (issue 26): the guarded learner
+//! ([`fbilc::ilc::guard`]) against plain NOILC on the given model and NOILC
+//! that knows the true plant, over 60 trials on the loop of the issue: the
+//! model `1/(s^2 + 2 s + 1)` at `Ts = 0.01 s` with the PID (2, 1, 0.1) and an
+//! S-curve. `cargo test --release --test robust_learning -- --nocapture`
+//! prints the table quoted in docs/robust-learning.md.
+
+use fbilc::ilc::guard::{run_guarded, Guard, GuardSettings, ModelMode};
+use fbilc::ilc::{build_learner, run_ilc, Backend, NoilcWeights, SimulatedPlant, Weight};
+use fbilc::plant::reference::Trajectory;
+use fbilc::plant::{ClosedLoop, ContinuousSs, DiscreteSs, Disturbances, PidGains};
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+const TS: f64 = 0.01;
+const TRIALS: usize = 60;
+
+fn plant(num: &[f64], den: &[f64], delay_s: f64) -> DiscreteSs {
+    ContinuousSs::from_tf(num, den)
+        .unwrap()
+        .c2d_zoh(TS)
+        .unwrap()
+        .with_input_delay((delay_s / TS).round() as usize)
+        .unwrap()
+}
+
+fn gains() -> PidGains {
+    PidGains::new(2.0, 1.0, 0.1)
+}
+
+/// A smooth step 0 -> 1 over 3 s, held to 5 s (N = 500).
+fn s_curve() -> Vec<f64> {
+    let values: Vec<f64> = (0..=500)
+        .map(|k| {
+            let x = (k as f64 * TS / 3.0).min(1.0);
+            x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+        })
+        .collect();
+    Trajectory::from_samples(TS, values)
+        .unwrap()
+        .sample(TS)
+        .unwrap()
+}
+
+/// Q = 1, R = 0.01 and no S: the error can go to zero on the right model,
+/// so what a wrong model costs shows (with the paper's S = 0.01 every
+/// learner stops at the error S buys, 0.044 here).
+fn weights() -> NoilcWeights {
+    NoilcWeights {
+        q: Weight::Scalar(1.0),
+        r: Weight::Scalar(0.01),
+        s: Weight::Scalar(0.0),
+    }
+}
+
+struct Case {
+    name: &'static str,
+    actual: DiscreteSs,
+    noise: f64,
+    wrong: bool,
+}
+
+fn cases() -> Vec<Case> {
+    let den = [1.0, 2.0, 1.0];
+    let w = 2.0 * std::f64::consts::PI * 1.5;
+    // The model times a lightly damped mode at 1.5 Hz of unit DC gain.
+    let resonant_den = poly_mul(&den, &[1.0, 2.0 * 0.05 * w, w * w]);
+    let lag_den = poly_mul(&den, &[0.1, 1.0]);
+    vec![
+        Case {
+            name: "exact model",
+            actual: plant(&[1.0], &den, 0.0),
+            noise: 0.0,
+            wrong: false,
+        },
+        Case {
+            name: "exact model, noise 0.01",
+            actual: plant(&[1.0], &den, 0.0),
+            noise: 0.01,
+            wrong: false,
+        },
+        Case {
+            name: "unmodelled delay 0.2 s",
+            actual: plant(&[1.0], &den, 0.2),
+            noise: 0.0,
+            wrong: true,
+        },
+        Case {
+            name: "gain 2x, noise 0.002",
+            actual: plant(&[2.0], &den, 0.0),
+            noise: 0.002,
+            wrong: true,
+        },
+        Case {
+            name: "resonance 1.5 Hz",
+            actual: plant(&[w * w], &resonant_den, 0.0),
+            noise: 0.0,
+            wrong: true,
+        },
+        Case {
+            name: "drive lag 0.1 s",
+            actual: plant(&[1.0], &lag_den, 0.0),
+            noise: 0.0,
+            wrong: true,
+        },
+    ]
+}
+
+fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut c = vec![0.0; a.len() + b.len() - 1];
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            c[i + j] += x * y;
+        }
+    }
+    c
+}
+
+fn noise_of(sigma: f64, n: usize) -> impl FnMut(usize) -> Disturbances {
+    move |trial| {
+        if sigma == 0.0 {
+            return Disturbances::none();
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(26_000 + trial as u64);
+        let nd = Normal::new(0.0, sigma).unwrap();
+        Disturbances {
+            noise: Some((0..n).map(|_| nd.sample(&mut rng)).collect()),
+            ..Disturbances::none()
+        }
+    }
+}
+
+struct Outcome {
+    true_rmse: Vec<f64>,
+    warned: Vec<String>,
+    reverts: usize,
+}
+
+fn run(case: &Case, learn_on: &ClosedLoop, settings: Option<GuardSettings>) -> Outcome {
+    run_for(case, learn_on, settings, TRIALS)
+}
+
+fn run_for(
+    case: &Case,
+    learn_on: &ClosedLoop,
+    settings: Option<GuardSettings>,
+    trials: usize,
+) -> Outcome {
+    let y_d = s_curve();
+    let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
+    let learner = build_learner(Backend::Dense, learn_on, &y_d, &weights(), None).unwrap();
+    let mut sim = SimulatedPlant::new(actual, y_d.clone())
+        .unwrap()
+        .with_disturbances(noise_of(case.noise, y_d.len()));
+    let u0 = vec![0.0; y_d.len() - 1];
+    match settings {
+        None => {
+            let sol = run_ilc(&learner, &mut sim, u0, trials, &mut ()).unwrap();
+            Outcome {
+                true_rmse: sol.stats.iter().map(|s| s.rmse_true).collect(),
+                warned: vec![],
+                reverts: 0,
+            }
+        }
+        Some(s) => {
+            let guard = Guard::new(&learner, learn_on, s);
+            let (sol, checks, state) = run_guarded(&guard, &mut sim, u0, trials, &mut ()).unwrap();
+            Outcome {
+                true_rmse: sol.stats.iter().map(|s| s.rmse_true).collect(),
+                warned: checks
+                    .iter()
+                    .filter_map(|c| c.given.filter(|g| g.warns))
+                    .filter_map(|g| g.kind.map(|k| k.describe(TS)))
+                    .collect(),
+                reverts: state.reverts,
+            }
+        }
+    }
+}
+
+fn best(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn the_guarded_learner_never_ends_worse_and_names_the_mismatch() {
+    let model = ClosedLoop::new(plant(&[1.0], &[1.0, 2.0, 1.0], 0.0), gains()).unwrap();
+    println!(
+        "| case | trial 0 | plain NOILC final | guarded best | guarded final | true-model NOILC final | reverts | warnings |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for case in cases() {
+        let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
+        let plain = run(&case, &model, None);
+        let guarded = run(&case, &model, Some(GuardSettings::default()));
+        let truth = run(&case, &actual, None);
+        let g = &guarded.true_rmse;
+        let fin = *g.last().unwrap();
+        let t_fin = *truth.true_rmse.last().unwrap();
+        let first_warning = guarded
+            .warned
+            .first()
+            .cloned()
+            .unwrap_or_else(|| "none".into());
+        println!(
+            "| {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {} | {} ({} trials) |",
+            case.name,
+            g[0],
+            plain.true_rmse.last().unwrap(),
+            best(g),
+            fin,
+            t_fin,
+            guarded.reverts,
+            first_warning,
+            guarded.warned.len()
+        );
+        if fin > 1.1 * best(g) {
+            failures.push(format!(
+                "{}: final {fin:e} > 1.1 x best {:e}",
+                case.name,
+                best(g)
+            ));
+        }
+        if fin > 2.0 * t_fin {
+            failures.push(format!(
+                "{}: final {fin:e} > 2 x true-model NOILC {t_fin:e}",
+                case.name
+            ));
+        }
+        if case.wrong == guarded.warned.is_empty() {
+            failures.push(format!("{}: warnings {:?}", case.name, guarded.warned));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The corrected loop's Markov parameters from the plant's, with no
+/// correction, are the model's own (`P0 / (1 + C P0)` by recursion against
+/// the state-space lifting).
+#[test]
+fn the_loop_recursion_equals_the_lifted_model() {
+    for delay in [0.0, 0.05] {
+        let p = plant(&[1.0], &[1.0, 2.0, 1.0], delay);
+        let cl = ClosedLoop::new(p.clone(), gains()).unwrap();
+        let n = 400;
+        let r = cl.relative_degree(n).unwrap();
+        let lifted = cl.augmented().shifted(r).markov_uff(n - r + 1);
+        let g = fbilc::ilc::guard::closed_loop_markov(&p.markov(n + 1), gains(), TS);
+        let scale = lifted.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in g[r..].iter().zip(&lifted) {
+            assert!((a - b).abs() <= 1e-12 * scale, "{a} vs {b}");
+        }
+    }
+}
+
+/// The safeguard alone, on the given model, keeps the delay case from
+/// running away (plain NOILC's error grows without end there).
+#[test]
+fn the_safeguard_alone_stops_the_delay_case_growing() {
+    let model = ClosedLoop::new(plant(&[1.0], &[1.0, 2.0, 1.0], 0.0), gains()).unwrap();
+    let case = &cases()[2];
+    let settings = GuardSettings {
+        model: ModelMode::Given,
+        ..GuardSettings::default()
+    };
+    let plain = run_for(case, &model, None, 300);
+    let guarded = run_for(case, &model, Some(settings), 300);
+    let (p, g) = (&plain.true_rmse, &guarded.true_rmse);
+    println!(
+        "plain best {:e} final {:e}; guarded best {:e} final {:e}, {} reverts",
+        best(p),
+        p[300],
+        best(g),
+        g[300],
+        guarded.reverts
+    );
+    assert!(*g.last().unwrap() <= 1.1 * best(g), "{g:?}");
+    assert!(guarded.reverts > 0);
+}
