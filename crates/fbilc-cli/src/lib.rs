@@ -9,6 +9,7 @@ pub mod analyze;
 pub mod bench;
 pub mod figures;
 pub mod fsio;
+pub mod guard_state;
 pub mod plot;
 pub mod print;
 pub mod report;

@@ -124,6 +124,10 @@ enum Command {
         /// Learn from a trial whose content was already learned from.
         #[arg(long)]
         again: bool,
+        /// Learn from a trial the model finds implausible (an output 1000
+        /// times the predicted one, or moving against it).
+        #[arg(long)]
+        accept_implausible: bool,
     },
     /// Trials so far, RMSE per trial, beta and the feedforward's norm.
     Status {
@@ -223,7 +227,15 @@ fn main() -> ExitCode {
             out,
             config,
             again,
-        } => rig::learn(&state, &trial, out.as_deref(), config.as_deref(), again),
+            accept_implausible,
+        } => rig::learn(
+            &state,
+            &trial,
+            out.as_deref(),
+            config.as_deref(),
+            again,
+            accept_implausible,
+        ),
         Command::Status {
             state,
             json,

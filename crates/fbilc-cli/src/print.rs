@@ -164,6 +164,9 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
     for w in &r.warnings {
         warn!("warning: {w}");
     }
+    if let Some(g) = &res.guard {
+        guard(g, res.solution.first.ts);
+    }
     match (&res.feedforward, &res.two_dof) {
         (Some(Ok(f)), Some(two)) => {
             let ff = &f.feedforward;
@@ -211,5 +214,19 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
             Some(Err(e)) => say!("  task {:<14} relearned_ilc     failed: {e}", t.name),
             None => {}
         }
+    }
+}
+
+/// The learning guard's line, its notes and its warning.
+fn guard(g: &fbilc::experiment::GuardRun, ts: f64) {
+    say!(
+        "  learning guard: {}",
+        crate::summary::guard::guard_status(g)
+    );
+    for n in g.checks.iter().flat_map(|c| &c.notes) {
+        say!("  note: {n}");
+    }
+    if let Some(w) = crate::summary::guard::guard_warning(g, ts) {
+        warn!("warning: {w}");
     }
 }

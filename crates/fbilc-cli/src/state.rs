@@ -66,6 +66,15 @@ pub struct TrialEntry {
     /// states written before fbilc logged it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub saturated_fraction: Option<f64>,
+    /// The learning guard's model check of this trial against the one
+    /// before: `||de_measured - de_predicted|| / ||de_predicted||` on the
+    /// given model (absent: trial 0, plain NOILC, or an older state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_mismatch: Option<f64>,
+    /// What the guard said about this trial: its warning, or that the
+    /// safeguard returned to the best trial (absent: nothing).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub guard_notes: Vec<String>,
 }
 
 /// The checksums of the state's parts (see the module docs).
@@ -77,6 +86,10 @@ pub struct Checksums {
     pub feedforward: String,
     pub last_trial: String,
     pub history: String,
+    /// The guard's part (empty in states without one, which keep their
+    /// old `all`).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub guard: String,
     pub all: String,
 }
 
@@ -102,6 +115,10 @@ pub struct State {
     pub last_u: Option<Vec<f64>>,
     pub last_e: Option<Vec<f64>>,
     pub history: Vec<TrialEntry>,
+    /// What the learning guard keeps between trials (absent: plain NOILC,
+    /// or a state written before fbilc had it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guard: Option<crate::guard_state::GuardJson>,
     pub checksums: Checksums,
 }
 
@@ -117,8 +134,9 @@ impl State {
         let feedforward = hash_of(&(&self.u_ff, &self.u_prev, &self.feedforward_file));
         let last_trial = hash_of(&(&self.last_u, &self.last_e));
         let history = hash_of(&self.history);
+        let guard = self.guard.as_ref().map(hash_of).unwrap_or_default();
         let all = sha256_hex(
-            format!("{experiment}{reference}{feedforward}{last_trial}{history}").as_bytes(),
+            format!("{experiment}{reference}{feedforward}{last_trial}{history}{guard}").as_bytes(),
         );
         Checksums {
             experiment,
@@ -126,6 +144,7 @@ impl State {
             feedforward,
             last_trial,
             history,
+            guard,
             all,
         }
     }
@@ -182,6 +201,7 @@ impl State {
                 &want.last_trial,
             ),
             ("history", &s.checksums.history, &want.history),
+            ("learning guard", &s.checksums.guard, &want.guard),
             ("whole state", &s.checksums.all, &want.all),
         ];
         for (part, stored, computed) in parts {
@@ -260,6 +280,9 @@ impl State {
                     h.cost
                 );
             }
+        }
+        if self.guard.as_ref().is_some_and(|g| !g.all_finite()) {
+            bail!("the new state's learning guard has a non-finite value; nothing was written");
         }
         Ok(())
     }
@@ -341,6 +364,7 @@ mod tests {
             last_u: None,
             last_e: None,
             history: vec![],
+            guard: None,
             checksums: Checksums::default(),
         };
         s.seal();

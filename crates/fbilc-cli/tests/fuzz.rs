@@ -190,7 +190,7 @@ fn the_trial_reader_survives_hostile_files() {
             }
             let outside = listing(work.path());
             let result = catch_unwind(AssertUnwindSafe(|| {
-                fbilc_cli::rig::learn(&state, &trial, None, None, true)
+                fbilc_cli::rig::learn(&state, &trial, None, None, true, false)
             }));
             let Ok(result) = result else {
                 panic!("learn panicked on a trial file");

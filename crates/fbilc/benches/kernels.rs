@@ -80,3 +80,24 @@ fn simulate_trial(bencher: divan::Bencher, n: usize) {
     let u = vec![0.0; n];
     bencher.bench(|| cl.simulate(&y_d, &u, &Disturbances::none()).unwrap());
 }
+
+/// One trial pair's identification (issue 26): the pair's correlations
+/// (`O(N L)`) and the marginal-likelihood estimate (`O(L^3)` per `lambda`,
+/// independent of `N`), `L = 250` taps.
+#[divan::bench(args = [1000, 100_000])]
+fn identify_pair(bencher: divan::Bencher, n: usize) {
+    use fbilc::ilc::identify::ImpulseEstimator;
+    let x: Vec<f64> = (0..n)
+        .map(|t| ((t * 7919) % 1013) as f64 / 1013.0 - 0.5)
+        .collect();
+    let h: Vec<f64> = (0..250).map(|i| 0.2 * 0.97f64.powi(i)).collect();
+    let y = fbilc::ilc::guard::causal_convolution(&h, &x);
+    let mut prior = vec![0.0; 250];
+    prior[0] = 1.0;
+    bencher.bench(|| {
+        let mut est = ImpulseEstimator::new(prior.clone()).unwrap();
+        est.add_pair(divan::black_box(&x), divan::black_box(&y))
+            .unwrap();
+        est.estimate().unwrap()
+    });
+}

@@ -275,6 +275,7 @@ mod recommendation {
                 feedforward: Some(FeedforwardSettings::default()),
                 relearn_tasks: false,
                 constraints: fbilc::ilc::Constraints::None,
+                guard: fbilc::ilc::guard::GuardSettings::default(),
             };
             let y_d = reference.sample(0.02).unwrap();
             let exp = exp.check().unwrap();

@@ -85,6 +85,12 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     if let Some(Ok(f)) = &res.feedforward {
         warnings.extend(f.warnings.iter().map(|w| w.to_string()));
     }
+    if let Some(g) = &res.guard {
+        warnings.extend(crate::summary::guard::guard_warning(
+            g,
+            res.solution.first.ts,
+        ));
+    }
     if warnings.is_empty() {
         h.push_str("<p>No warnings.</p>\n");
     } else {

@@ -39,6 +39,7 @@ pub fn init(config: &Path, dir: &Path, force: bool) -> Result<()> {
         last_u: None,
         last_e: None,
         history: Vec::new(),
+        guard: None,
         checksums: Checksums::default(),
     };
     state.check_finite()?;

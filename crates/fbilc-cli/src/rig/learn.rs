@@ -2,6 +2,7 @@
 //! saved (see the module docs of [`crate::rig`] for what a crash can leave).
 
 use super::*;
+use fbilc::ilc::guard::{Guard, GuardAction, GuardState, TrialCheck};
 
 pub fn learn(
     dir: &Path,
@@ -9,6 +10,7 @@ pub fn learn(
     out: Option<&Path>,
     config: Option<&Path>,
     again: bool,
+    accept_implausible: bool,
 ) -> Result<()> {
     check_state_dir(dir)?;
     let _lock = Lock::acquire(dir)?;
@@ -41,6 +43,14 @@ pub fn learn(
             );
         }
     }
+    if !accept_implausible {
+        if let Some(why) = implausible(&loaded, &state, &u_applied, y)? {
+            bail!(
+                "{origin}: {why}; nothing was learned from it (check the sensor, the drive and the \
+                 log's columns; pass --accept-implausible to learn from it anyway)"
+            );
+        }
+    }
     let rec =
         TrialRecord::from_measured(&state.y_d, y, &u_applied, loaded.experiment.pid, state.ts)
             .with_context(|| format!("{origin}: the error is out of range"))?;
@@ -50,10 +60,15 @@ pub fn learn(
         )?),
         None => None,
     };
-    let e = rec.e;
+    let mut rec = rec;
+    if let Some(u) = table.get("u") {
+        // The guard identifies the plant from what it received.
+        rec.u_applied = u.to_vec();
+    }
+    let e = rec.e.clone();
     let learner = learner_for(&loaded)?;
-    let next = learner
-        .update_trial(&u_applied, &e)
+    let k = state.history.len();
+    let (next, check) = guarded_update(&loaded, &learner, &mut state, k, &u_applied, &rec)
         .with_context(|| format!("{origin}: the learning update from this trial failed"))?;
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
     let cost = learner.cost(
@@ -63,7 +78,6 @@ pub fn learn(
     )?;
     // Algorithm 2 fits the input the plant received: the log's when it has one.
     let last_u = table.get("u").map_or(rec.u, <[f64]>::to_vec);
-    let k = state.history.len();
     let rmse = rms(&e);
     state.history.push(TrialEntry {
         trial: k,
@@ -73,6 +87,10 @@ pub fn learn(
         trial_hash: hash,
         output_hash: Some(out_hash),
         saturated_fraction,
+        model_mismatch: check.as_ref().and_then(|c| c.given).map(|m| m.mismatch),
+        guard_notes: check
+            .as_ref()
+            .map_or_else(Vec::new, |c| guard_notes(c, state.ts)),
     });
     state.u_prev = Some(u_applied);
     state.u_ff = next;
@@ -98,7 +116,130 @@ pub fn learn(
     if let Some(f) = saturated_fraction {
         say!("  the drive saturated on {:.2} % of the samples", 100.0 * f);
     }
+    if let Some(c) = &check {
+        print_check(c, state.guard.as_ref(), state.ts);
+    }
     Ok(())
+}
+
+/// Why a logged output is implausible for this loop, or `None`: its RMS
+/// over 1000 times the model's predicted output's (and the reference's), or
+/// moving against the prediction (a centred correlation below -0.5: a sign
+/// flip in the sensor or the drive). The prediction is the nominal loop run
+/// with the applied feedforward.
+fn implausible(loaded: &Loaded, state: &State, u_ff: &[f64], y: &[f64]) -> Result<Option<String>> {
+    let pred = loaded
+        .experiment
+        .nominal_loop()
+        .simulate(&state.y_d, u_ff, &fbilc::plant::Disturbances::none())?
+        .y;
+    let rms_of = |x: &[f64]| rms(x);
+    let scale = rms_of(&pred).max(rms_of(&state.y_d));
+    if scale > 0.0 && rms_of(y) > 1000.0 * scale {
+        return Ok(Some(format!(
+            "the measured output's RMS {:.3e} is {:.0} times the model's prediction ({:.3e})",
+            rms_of(y),
+            rms_of(y) / scale,
+            scale
+        )));
+    }
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    let (my, mp) = (mean(y), mean(&pred));
+    let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
+    for (a, b) in y.iter().zip(&pred) {
+        xy += (a - my) * (b - mp);
+        xx += (a - my) * (a - my);
+        yy += (b - mp) * (b - mp);
+    }
+    if xx > 0.0 && yy > 0.0 && xy / (xx * yy).sqrt() < -0.5 {
+        return Ok(Some(format!(
+            "the measured output moves against the model's prediction (correlation {:.2}): a sign \
+             flip in the sensor or the drive?",
+            xy / (xx * yy).sqrt()
+        )));
+    }
+    Ok(None)
+}
+
+/// The next feedforward from this trial: plain NOILC (3.5), or through the
+/// learning guard with its state kept in `state` ([`fbilc::ilc::guard`]).
+fn guarded_update(
+    loaded: &Loaded,
+    learner: &NoilcLearner,
+    state: &mut State,
+    k: usize,
+    u_applied: &[f64],
+    rec: &TrialRecord,
+) -> Result<(Vec<f64>, Option<TrialCheck>)> {
+    let settings = loaded.experiment.guard;
+    if settings.is_plain() {
+        return Ok((learner.update_trial(u_applied, &rec.e)?, None));
+    }
+    let guard = Guard::new(learner, loaded.experiment.nominal_loop(), settings);
+    let mut gs = match &state.guard {
+        Some(g) => g
+            .to_state()
+            .context("state.json: the learning guard's best trial is incomplete")?,
+        None => GuardState::default(),
+    };
+    let (next, check) = guard.step(
+        &mut gs,
+        k,
+        learner.window_feedforward(u_applied)?,
+        learner.window_error(&rec.e)?,
+        rec,
+    )?;
+    state.guard = Some((&gs).into());
+    Ok((learner.full_feedforward(&next)?, Some(check)))
+}
+
+/// The guard's warning and revert of a trial, for the history.
+fn guard_notes(c: &TrialCheck, ts: f64) -> Vec<String> {
+    let mut out: Vec<String> = crate::summary::guard::check_warning(c, ts)
+        .into_iter()
+        .collect();
+    if let GuardAction::Reverted { to } = c.action {
+        out.push(format!(
+            "safeguard: worse than trial {to}; learned from trial {to} with step {:.4}",
+            c.step
+        ));
+    }
+    out
+}
+
+/// What the guard saw in this trial and did about it.
+fn print_check(c: &TrialCheck, g: Option<&crate::guard_state::GuardJson>, ts: f64) {
+    if let Some(m) = &c.given {
+        say!(
+            "  model check: the measured error change differs from the given model's prediction by {:.2} % (noise explains {:.2} %){}",
+            100.0 * m.mismatch,
+            100.0 * m.noise_level.min(9.99),
+            c.corrected_mismatch
+                .map_or(String::new(), |v| format!("; from the corrected model's by {:.2} %", 100.0 * v))
+        );
+    }
+    if let Some(w) = crate::summary::guard::check_warning(c, ts) {
+        warn!("warning: {w}");
+    }
+    if let Some(id) = &c.identified {
+        say!(
+            "  model: the plant corrected from {} trial pair(s): {} taps explain {:.4} % of the measured output changes (the given model {:.4} %)",
+            id.pairs,
+            id.order,
+            100.0 * id.fit,
+            100.0 * id.prior_fit
+        );
+    }
+    for n in &c.notes {
+        say!("  note: {n}");
+    }
+    if let GuardAction::Reverted { to } = c.action {
+        say!(
+            "  safeguard: this trial is worse than trial {to} by more than the noise explains: the next feedforward starts again from trial {to}'s, with the step {:.4} ({} revert(s) so far)",
+            c.step,
+            g.map_or(0, |g| g.reverts)
+        );
+    }
 }
 
 /// The logged trial, checked against the state: N + 1 rows at its sample

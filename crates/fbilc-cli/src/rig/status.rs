@@ -75,6 +75,49 @@ struct StatusJson {
     saturated_fraction: Vec<Option<f64>>,
     feedforward_file: Option<String>,
     feedforward: FeedforwardAgreement,
+    /// Per trial: the guard's model mismatch on the given model (null:
+    /// trial 0 or plain NOILC).
+    model_mismatch: Vec<Option<f64>>,
+    /// The learning guard (null: plain NOILC).
+    guard: Option<GuardStatus>,
+}
+
+#[derive(Serialize)]
+struct GuardStatus {
+    /// `given` or `adaptive`; `safeguard` on or off.
+    model: &'static str,
+    safeguard: bool,
+    best_trial: Option<usize>,
+    reverts: usize,
+    /// The step factor the safeguard has shrunk to.
+    step: f64,
+    noise_sigma: Option<f64>,
+    /// Trial pairs the plant correction rests on.
+    identified_pairs: usize,
+    /// Every warning and revert, trial by trial.
+    notes: Vec<String>,
+}
+
+fn guard_status(loaded: &Loaded, state: &State) -> Option<GuardStatus> {
+    let settings = loaded.experiment.guard;
+    if settings.is_plain() {
+        return None;
+    }
+    let g = state.guard.as_ref();
+    Some(GuardStatus {
+        model: settings.model.name(),
+        safeguard: settings.safeguard,
+        best_trial: g.and_then(|g| g.best_trial),
+        reverts: g.map_or(0, |g| g.reverts),
+        step: g.map_or(1.0, |g| g.step),
+        noise_sigma: g.and_then(|g| g.sigma),
+        identified_pairs: g.and_then(|g| g.pairs.as_ref()).map_or(0, |p| p.pairs),
+        notes: state
+            .history
+            .iter()
+            .flat_map(|h| h.guard_notes.iter().cloned())
+            .collect(),
+    })
 }
 
 pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
@@ -106,6 +149,8 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         saturated_fraction: state.history.iter().map(|h| h.saturated_fraction).collect(),
         feedforward_file: ff_file.clone(),
         feedforward: agreement,
+        model_mismatch: state.history.iter().map(|h| h.model_mismatch).collect(),
+        guard: guard_status(&loaded, &state),
     };
     if json {
         say!("{}", serde_json::to_string_pretty(&out)?);
@@ -128,14 +173,20 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
             let sat = h.saturated_fraction.map_or(String::new(), |f| {
                 format!("   saturated {:.2} %", 100.0 * f)
             });
+            let mm = h.model_mismatch.map_or(String::new(), |m| {
+                format!("   model mismatch {:.2} %", 100.0 * m)
+            });
             say!(
-                "    trial {:>3}: RMSE = {:.6e}{unit}   ||u_ff|| = {:.4e}{}   J = {:.4e}{sat}",
+                "    trial {:>3}: RMSE = {:.6e}{unit}   ||u_ff|| = {:.4e}{}   J = {:.4e}{sat}{mm}",
                 h.trial,
                 h.rmse,
                 h.uff_norm,
                 loaded.units.inp(),
                 h.cost
             );
+            for n in &h.guard_notes {
+                say!("               {n}");
+            }
         }
     }
     match beta {

@@ -98,6 +98,61 @@ pub struct LearningSpec {
     /// actuator's limits on the predicted trial (a QP).
     #[serde(default)]
     pub constraints: ConstraintsSpec,
+    /// `on` (default) or `off`: never build on a trial worse than the best
+    /// ([`fbilc::ilc::guard`]).
+    #[serde(default)]
+    pub safeguard: SafeguardSpec,
+    /// `adaptive` (default: the plant corrected from the trials) or `given`.
+    #[serde(default)]
+    pub model: ModelSpec,
+    /// `constant` (default) or `decreasing`: the step at the noise floor.
+    #[serde(default)]
+    pub noise_gain: NoiseGainSpec,
+    /// Taps of the identified plant correction (default 250, at most N + 1).
+    pub taps: Option<usize>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeguardSpec {
+    #[default]
+    On,
+    Off,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelSpec {
+    Given,
+    #[default]
+    Adaptive,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseGainSpec {
+    #[default]
+    Constant,
+    Decreasing,
+}
+
+impl LearningSpec {
+    /// The guard's settings ([`fbilc::ilc::guard::GuardSettings`]).
+    pub fn guard(&self) -> anyhow::Result<fbilc::ilc::guard::GuardSettings> {
+        use fbilc::ilc::guard::{GuardSettings, ModelMode};
+        if self.taps == Some(0) {
+            anyhow::bail!("learning.taps: must be at least 1, got 0");
+        }
+        Ok(GuardSettings {
+            safeguard: self.safeguard == SafeguardSpec::On,
+            model: match self.model {
+                ModelSpec::Given => ModelMode::Given,
+                ModelSpec::Adaptive => ModelMode::Adaptive,
+            },
+            decreasing_gain: self.noise_gain == NoiseGainSpec::Decreasing,
+            taps: self.taps,
+        })
+    }
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]

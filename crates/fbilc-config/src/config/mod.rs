@@ -361,6 +361,7 @@ impl ExperimentFile {
             feedforward,
             relearn_tasks,
             constraints,
+            guard: self.learning.guard()?,
         }
         .check()
         .map_err(|e| self.blame(e, &task_names))?;

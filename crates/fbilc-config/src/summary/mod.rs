@@ -44,6 +44,12 @@ pub struct Summary {
     /// `feedforward.csv`: where NOILC's terminal region was held and what
     /// that costs on the known task (docs/outputs.md).
     pub exported_feedforward: ExportSummary,
+    /// What the guard saw and did per trial (absent: plain NOILC).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learning_guard: Option<guard::GuardSummary>,
+    /// The plant correction identified from the trials (absent: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub identified_model: Option<guard::IdentifiedModelSummary>,
     /// `noise`, `step_disturbance`, `uncertainty` when the experiment has them.
     #[serde(flatten)]
     pub studies: StudiesSummary,
@@ -228,6 +234,7 @@ pub fn actuator(a: Option<&fbilc::plant::Actuator>) -> Option<ActuatorSummary> {
 
 pub mod baselines;
 pub mod feedforward;
+pub mod guard;
 pub mod pid;
 pub mod studies;
 
@@ -405,6 +412,11 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
             held_on_rmse_learned: res.exported.rmse_held_on.0,
             held_on_rmse_held: res.exported.rmse_held_on.1,
         },
+        learning_guard: res
+            .guard
+            .as_ref()
+            .map(|g| guard::guard_summary(g, exp.ts())),
+        identified_model: res.guard.as_ref().and_then(guard::identified_summary),
         studies,
     }
 }

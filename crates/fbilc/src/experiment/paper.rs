@@ -50,6 +50,7 @@ pub fn paper_experiment() -> Experiment {
         feedforward: Some(FeedforwardSettings::default()),
         relearn_tasks: true,
         constraints: Constraints::None,
+        guard: crate::ilc::guard::GuardSettings::paper(),
         tasks: vec![
             Task {
                 name: "known".into(),

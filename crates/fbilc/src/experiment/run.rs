@@ -18,6 +18,7 @@ use crate::baselines::{
 use crate::error::{Error, Result};
 use crate::fit::feedforward::FeedforwardFit;
 use crate::fit::{best_tracking_pid, ConstrainedFit, ConstrainedPid, FitConstraints, LearnedPid};
+use crate::ilc::guard::{run_guarded, Guard, GuardSettings, TrialCheck};
 use crate::ilc::{run_ilc, IlcSolution, Observer, SimulatedPlant};
 use crate::plant::{Disturbances, PidGains};
 use rayon::prelude::*;
@@ -69,6 +70,26 @@ pub struct ExperimentResult {
     /// The next feedforward as exported for a drive: NOILC's terminal
     /// region held ([`super::export`]).
     pub exported: ExportedFeedforward,
+    /// What the guard saw and did on every trial (`None`: plain NOILC,
+    /// [`crate::ilc::guard::GuardSettings::paper`]).
+    pub guard: Option<GuardRun>,
+}
+
+/// The guard's record of a run ([`crate::ilc::guard`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuardRun {
+    /// The settings it ran with.
+    pub settings: GuardSettings,
+    /// Whether the model was corrected from the trials.
+    pub corrects_model: bool,
+    /// Each trial's check (the last keeps its series and model).
+    pub checks: Vec<TrialCheck>,
+    /// Reverts to the best trial.
+    pub reverts: usize,
+    /// The best trial (by measured error).
+    pub best_trial: Option<usize>,
+    /// The noise estimate the guard kept.
+    pub sigma: Option<f64>,
 }
 
 /// A controller run on the tasks: its identity, gains and reference feedforward.
@@ -87,18 +108,28 @@ pub fn run_experiment<O: Observer>(
     // The loop analysis (poles, beta, cond(G_d)) needs no trial: it runs on
     // another thread while the trials run on this one (the observer stays here).
     let mut analysis = None;
-    let solution = rayon::in_place_scope(|s| {
+    let run = rayon::in_place_scope(|s| {
         s.spawn(|_| analysis = Some(analyse_loop(exp.nominal_loop(), &learner, y_d)));
-        run_ilc(
-            &learner,
-            &mut plant,
-            exp.u0().to_vec(),
-            exp.trials,
-            observer,
-        )
+        let u0 = exp.u0().to_vec();
+        if exp.guard.is_plain() {
+            return run_ilc(&learner, &mut plant, u0, exp.trials, observer).map(|s| (s, None));
+        }
+        let guard = Guard::new(&learner, exp.nominal_loop(), exp.guard);
+        let (sol, checks, state) = run_guarded(&guard, &mut plant, u0, exp.trials, observer)?;
+        Ok((
+            sol,
+            Some(GuardRun {
+                settings: exp.guard,
+                corrects_model: guard.corrects_model(),
+                checks,
+                reverts: state.reverts,
+                best_trial: state.best.as_ref().map(|b| b.trial),
+                sigma: state.sigma,
+            }),
+        ))
     });
     let analysis = analysis.expect("the scope waited for the analysis")?;
-    let solution = solution?;
+    let (solution, guard) = run?;
     let last = &solution.last;
     let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
     let learned = learn_pids(
@@ -155,6 +186,7 @@ pub fn run_experiment<O: Observer>(
     } = learned;
     let exported = export_feedforward(exp, &solution.next_u_ff)?;
     Ok(ExperimentResult {
+        guard,
         exported,
         transfer_warnings,
         analysis,

@@ -117,6 +117,9 @@ pub struct Experiment {
     /// Whether the updates keep the drive's limits (`actuator`,
     /// [`crate::ilc::constrained`]).
     pub constraints: Constraints,
+    /// How learning guards against a wrong model and a noisy sensor
+    /// ([`crate::ilc::guard`]; [`GuardSettings::paper`]: plain NOILC).
+    pub guard: crate::ilc::guard::GuardSettings,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always

@@ -1,0 +1,196 @@
+//! The rig on a plant that is not its model (issue 26): `init`, then `learn`
+//! trial after trial from the logged output only, the trials simulated on
+//! the true plant by the library. The model is `1/(s^2 + 2 s + 1)` at
+//! Ts = 0.01 s under the PID (2, 1, 0.1); the true plant has 0.2 s of delay
+//! nobody modelled. With the defaults (adaptive model, safeguard on) the
+//! learn calls warn, name the delay, and the true error ends at its best.
+
+mod common;
+
+use common::*;
+use fbilc::prelude::*;
+use serde_json::Value;
+
+const N: usize = 500;
+
+fn s_curve() -> Vec<f64> {
+    (0..=N)
+        .map(|k| {
+            let x = (k as f64 * 0.01 / 3.0).min(1.0);
+            x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+        })
+        .collect()
+}
+
+fn config(extra: &str) -> String {
+    let values: Vec<String> = s_curve().iter().map(|v| format!("{v:.17e}")).collect();
+    format!(
+        "name = \"rig-robust\"\n\
+         [model]\nkind = \"transfer_function\"\nnum = [1.0]\nden = [1.0, 2.0, 1.0]\nts = 0.01\ndomain = \"continuous\"\n\
+         [pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\
+         [reference]\nvalues = [{}]\n\
+         [weights]\nq = 1.0\nr = 0.01\ns = 0.0\n\
+         [learning]\ntrials = 10\n{extra}",
+        values.join(", ")
+    )
+}
+
+fn true_loop(delay: usize) -> ClosedLoop {
+    let p = ContinuousSs::from_tf(&[1.0], &[1.0, 2.0, 1.0])
+        .unwrap()
+        .c2d_zoh(0.01)
+        .unwrap()
+        .with_input_delay(delay)
+        .unwrap();
+    ClosedLoop::new(p, PidGains::new(2.0, 1.0, 0.1)).unwrap()
+}
+
+/// Runs `trials` rig trials; returns the true RMSE per trial and every
+/// learn call's stderr and stdout.
+fn drive(dir: &std::path::Path, cfg: &str, delay: usize, trials: usize) -> (Vec<f64>, String) {
+    let cfg_path = dir.join("exp.toml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let state = dir.join("state");
+    let out = fbilc(&["init", "--config", s(&cfg_path), "--state", s(&state)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let cl = true_loop(delay);
+    let y_d = s_curve();
+    let next = state.join("next_u_ff.csv");
+    let mut u = read_feedforward(&next);
+    let (mut rmse, mut said) = (Vec::new(), String::new());
+    for k in 0..trials {
+        let rec = cl.simulate(&y_d, &u, &Disturbances::none()).unwrap();
+        rmse.push(rec.rmse_true());
+        let trial = dir.join(format!("trial{k}.csv"));
+        let mut text = String::from("t,y\n");
+        for (i, y) in rec.y.iter().enumerate() {
+            text.push_str(&format!("{:.2},{y:.17e}\n", i as f64 * 0.01));
+        }
+        std::fs::write(&trial, text).unwrap();
+        let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
+        assert!(out.status.success(), "trial {k}: {}", stderr(&out));
+        said.push_str(&stdout(&out));
+        said.push_str(&stderr(&out));
+        u = read_feedforward(&next);
+    }
+    (rmse, said)
+}
+
+fn best(x: &[f64]) -> f64 {
+    x.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn the_rig_names_an_unmodelled_delay_and_ends_at_its_best() {
+    let work = tempfile::tempdir().unwrap();
+    let (rmse, said) = drive(work.path(), &config(""), 20, 40);
+    assert!(
+        said.contains(
+            "warning: trial 1: the measured error change differs from the given model's prediction"
+        ),
+        "{said}"
+    );
+    assert!(said.contains("a delay or phase error"), "{said}");
+    assert!(
+        said.contains("model: the plant corrected from 1 trial pair(s)"),
+        "{said}"
+    );
+    let last = *rmse.last().unwrap();
+    assert!(last <= 1.1 * best(&rmse), "{rmse:?}");
+    // The state keeps the guard; status reports it.
+    let out = fbilc(&["status", "--state", s(&work.path().join("state")), "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let st: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(st["guard"]["model"], "adaptive");
+    assert!(st["guard"]["identified_pairs"].as_u64().unwrap() >= 1);
+    assert!(st["model_mismatch"][0].is_null());
+    assert!(st["model_mismatch"][1].as_f64().unwrap() > 0.2);
+}
+
+#[test]
+fn the_rig_is_quiet_on_the_exact_model() {
+    let work = tempfile::tempdir().unwrap();
+    let (rmse, said) = drive(work.path(), &config(""), 0, 12);
+    assert!(!said.contains("warning"), "{said}");
+    assert!(!said.contains("safeguard:"), "{said}");
+    assert!(rmse[11] < 0.01 * rmse[0], "{rmse:?}");
+}
+
+/// The same delay with the paper's plain NOILC (`model = "given"`,
+/// `safeguard = "off"`) next to the guard with the given model: the guard
+/// returns to its best trial; the plain learner says nothing.
+#[test]
+fn the_safeguard_reverts_on_the_rig_and_plain_noilc_stays_silent() {
+    let work = tempfile::tempdir().unwrap();
+    let (_, said) = drive(
+        work.path(),
+        &config("model = \"given\"\nsafeguard = \"off\"\n"),
+        20,
+        6,
+    );
+    assert!(!said.contains("model check"), "{said}");
+    let work = tempfile::tempdir().unwrap();
+    let (_, said) = drive(work.path(), &config("model = \"given\"\n"), 20, 6);
+    assert!(said.contains("model check:"), "{said}");
+    assert!(!said.contains("model: the plant corrected"), "{said}");
+}
+
+/// A log the model finds implausible is refused with a message, the state
+/// unchanged, unless `--accept-implausible`.
+#[test]
+fn an_implausible_log_is_refused_unless_accepted() {
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path();
+    let cfg_path = dir.join("exp.toml");
+    std::fs::write(&cfg_path, config("")).unwrap();
+    let state = dir.join("state");
+    assert!(
+        fbilc(&["init", "--config", s(&cfg_path), "--state", s(&state)])
+            .status
+            .success()
+    );
+    let rec = true_loop(0)
+        .simulate(&s_curve(), &vec![0.0; N], &Disturbances::none())
+        .unwrap();
+    let write = |name: &str, f: &dyn Fn(f64) -> f64| {
+        let path = dir.join(name);
+        let mut text = String::from("t,y\n");
+        for (i, y) in rec.y.iter().enumerate() {
+            text.push_str(&format!("{:.2},{:.17e}\n", i as f64 * 0.01, f(*y)));
+        }
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let before = snapshot(&state);
+    let flipped = write("flipped.csv", &|y| -y);
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&flipped)]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("the measured output moves against the model's prediction (correlation -1.00): a sign flip"),
+        "{}",
+        stderr(&out)
+    );
+    let huge = write("huge.csv", &|y| 5000.0 * y);
+    let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&huge)]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("times the model's prediction"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(
+        stderr(&out).contains("nothing was learned from it"),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(snapshot(&state), before);
+    let out = fbilc(&[
+        "learn",
+        "--state",
+        s(&state),
+        "--trial",
+        s(&flipped),
+        "--accept-implausible",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+}

@@ -1,0 +1,175 @@
+//! `summary.json`'s `learning_guard` and `identified_model`: what the guard
+//! ([`fbilc::ilc::guard`]) saw and did on every trial (docs/robust-learning.md).
+
+use fbilc::experiment::GuardRun;
+use fbilc::ilc::guard::{GuardAction, TrialCheck};
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub struct GuardSummary {
+    /// `given` or `adaptive`.
+    pub model: &'static str,
+    /// Whether the model was corrected (adaptive, and the learner allows it).
+    pub corrects_model: bool,
+    pub safeguard: bool,
+    /// `constant` or `decreasing`.
+    pub noise_gain: &'static str,
+    /// Reverts to the best trial, and the best trial (measured error).
+    pub reverts: usize,
+    pub best_trial: Option<usize>,
+    /// The noise standard deviation the guard estimated from the errors.
+    pub noise_sigma: Option<f64>,
+    /// Per trial (null for trial 0): `||de_measured - de_predicted|| /
+    /// ||de_predicted||` on the given model.
+    pub model_mismatch: Vec<Option<f64>>,
+    /// Per trial: the part of that which the noise explains.
+    pub mismatch_noise_level: Vec<Option<f64>>,
+    /// Per trial: the same on the corrected model that planned the trial.
+    pub corrected_mismatch: Vec<Option<f64>>,
+    /// Per trial: the step the update from it was taken with.
+    pub step: Vec<f64>,
+    /// Per trial: `learned` or `reverted to trial k`.
+    pub action: Vec<String>,
+    /// Trials whose model check warned, with what the mismatch looks like.
+    pub warnings: Vec<String>,
+    pub notes: Vec<String>,
+}
+
+#[derive(Serialize)]
+pub struct IdentifiedModelSummary {
+    /// The taps of the plant correction `f` (`P = P0 f`).
+    pub markov: Vec<f64>,
+    /// Their posterior standard deviations.
+    pub uncertainty: Vec<f64>,
+    /// The number of taps.
+    pub order: usize,
+    /// Share of the measured output changes explained, corrected and given.
+    pub fit: f64,
+    pub given_fit: f64,
+    /// The noise on one equation, the TC kernel's decay and scale.
+    pub sigma: f64,
+    pub lambda: f64,
+    pub scale: f64,
+    /// Pairs of trials used.
+    pub pairs: usize,
+}
+
+/// The warning of one trial's check, or `None`.
+pub fn check_warning(c: &TrialCheck, ts: f64) -> Option<String> {
+    let g = c.given.filter(|g| g.warns)?;
+    Some(format!(
+        "trial {}: the measured error change differs from the given model's prediction by {:.0} % \
+         (noise explains {:.0} %): {}",
+        c.trial,
+        100.0 * g.mismatch,
+        100.0 * g.noise_level.min(9.99),
+        g.kind
+            .map_or_else(|| "unnamed".to_string(), |k| k.describe(ts))
+    ))
+}
+
+pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
+    let per = |f: &dyn Fn(&TrialCheck) -> Option<f64>| g.checks.iter().map(f).collect();
+    GuardSummary {
+        model: g.settings.model.name(),
+        corrects_model: g.corrects_model,
+        safeguard: g.settings.safeguard,
+        noise_gain: if g.settings.decreasing_gain {
+            "decreasing"
+        } else {
+            "constant"
+        },
+        reverts: g.reverts,
+        best_trial: g.best_trial,
+        noise_sigma: g.sigma,
+        model_mismatch: per(&|c| c.given.map(|m| m.mismatch)),
+        mismatch_noise_level: per(&|c| c.given.map(|m| m.noise_level).filter(|v| v.is_finite())),
+        corrected_mismatch: per(&|c| c.corrected_mismatch),
+        step: g.checks.iter().map(|c| c.step).collect(),
+        action: g
+            .checks
+            .iter()
+            .map(|c| match c.action {
+                GuardAction::Learned => "learned".to_string(),
+                GuardAction::Reverted { to } => format!("reverted to trial {to}"),
+            })
+            .collect(),
+        warnings: g
+            .checks
+            .iter()
+            .filter_map(|c| check_warning(c, ts))
+            .collect(),
+        notes: g.checks.iter().flat_map(|c| c.notes.clone()).collect(),
+    }
+}
+
+pub fn identified_summary(g: &GuardRun) -> Option<IdentifiedModelSummary> {
+    let id = g.checks.iter().rev().find_map(|c| c.identified.as_ref())?;
+    Some(IdentifiedModelSummary {
+        markov: id.markov.clone(),
+        uncertainty: id.std.clone(),
+        order: id.order,
+        fit: id.fit,
+        given_fit: id.prior_fit,
+        sigma: id.sigma,
+        lambda: id.lambda,
+        scale: id.scale,
+        pairs: id.pairs,
+    })
+}
+
+/// One line on what the guard did, for the printout and the report.
+pub fn guard_status(g: &GuardRun) -> String {
+    let model = match (g.corrects_model, identified_summary(g)) {
+        (true, Some(id)) => format!(
+            "adaptive: the plant corrected from {} trial pairs ({} taps; they explain {:.4} % \
+             of the measured output changes, the given model {:.4} %)",
+            id.pairs,
+            id.order,
+            100.0 * id.fit,
+            100.0 * id.given_fit
+        ),
+        (true, None) => "adaptive: no trial pair carried a change above the noise; the given \
+                         model was used"
+            .to_string(),
+        (false, _) if g.settings.model == fbilc::ilc::guard::ModelMode::Adaptive => {
+            "adaptive requested, the given model kept (see the note)".to_string()
+        }
+        (false, _) => "given".to_string(),
+    };
+    format!(
+        "model {model}; safeguard {}{}",
+        if g.settings.safeguard { "on" } else { "off" },
+        if g.settings.safeguard {
+            format!(
+                ": {} revert(s) to the best trial{}",
+                g.reverts,
+                g.best_trial
+                    .map_or(String::new(), |b| format!(" (trial {b})"))
+            )
+        } else {
+            String::new()
+        }
+    )
+}
+
+/// The model-check warnings summed up in one warning (the first trial that
+/// warned, and how many did), or `None`.
+pub fn guard_warning(g: &GuardRun, ts: f64) -> Option<String> {
+    let all: Vec<String> = g
+        .checks
+        .iter()
+        .filter_map(|c| check_warning(c, ts))
+        .collect();
+    let first = all.first()?;
+    Some(format!(
+        "the given model is wrong on {} of {} trial pairs; first {first}{}",
+        all.len(),
+        g.checks.len().saturating_sub(1),
+        if g.corrects_model {
+            "; learning used the plant corrected from the trials"
+        } else {
+            "; set [learning] model = \"adaptive\" to correct it from the trials"
+        }
+    ))
+}
