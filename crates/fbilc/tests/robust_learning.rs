@@ -278,3 +278,46 @@ fn the_safeguard_alone_stops_the_delay_case_growing() {
     assert!(*g.last().unwrap() <= 1.1 * best(g), "{g:?}");
     assert!(guarded.reverts > 0);
 }
+
+/// The set bound of (4.26) bounds the condition of every draw of the set
+/// (`||Lambda|| <= 0.6`, `w = 0.5`), for both structures and for
+/// `Lambda = -0.6 I` (a sufficient bound: the triangle inequality's slack
+/// is at most the factor between `beta + b` and `sqrt(beta^2 + b^2)`).
+#[test]
+fn the_set_bound_covers_every_draw() {
+    use fbilc::ilc::{DenseNoilc, Learner, LiftedSystem};
+    use fbilc::robust::{draw_lambda, robust_conditions, set_bound, Lambda, UncertaintyStructure};
+    let model = ClosedLoop::new(plant(&[1.0], &[1.0, 2.0, 1.0], 0.0), gains()).unwrap();
+    let y_d: Vec<f64> = s_curve().into_iter().take(201).collect();
+    let (w, ln, r, sw) = (0.5, 0.6, 0.01, 0.001);
+    let weights = NoilcWeights {
+        q: Weight::Scalar(1.0),
+        r: Weight::Scalar(r),
+        s: Weight::Scalar(sw),
+    };
+    let d = DenseNoilc::new(LiftedSystem::from_loop(&model, &y_d).unwrap(), weights).unwrap();
+    let ev = d
+        .gtqg()
+        .self_adjoint_eigenvalues(faer::Side::Lower)
+        .unwrap();
+    let a_max = ev.iter().copied().fold(0.0f64, f64::max);
+    let bound = set_bound(d.beta().unwrap(), w, ln, a_max, r, sw);
+    let mut worst = 0.0f64;
+    for structure in [UncertaintyStructure::Diagonal, UncertaintyStructure::Causal] {
+        for run in 0..8 {
+            let l = draw_lambda(structure, d.n(), ln, 7, run).unwrap();
+            let c = robust_conditions(&d, w, &l).unwrap().c426;
+            assert!(c <= bound * (1.0 + 1e-9), "{c} > {bound}");
+            worst = worst.max(c);
+        }
+    }
+    let c = robust_conditions(&d, w, &Lambda::Diagonal(vec![-ln; d.n()]))
+        .unwrap()
+        .c426;
+    assert!(
+        c <= bound * (1.0 + 1e-9),
+        "{c} vs {bound} (draws up to {worst})"
+    );
+    // The set bound is not vacuous here: a draw reaches 3/4 of it.
+    assert!(worst >= 0.75 * bound, "{worst} vs {bound}");
+}

@@ -94,10 +94,10 @@ pub struct LearningSpec {
     /// `dense_memory_budget_mib` is accepted.
     #[serde(alias = "dense_memory_budget_mib")]
     pub memory_budget_mib: Option<u64>,
-    /// `none` (default) or `exact`: whether each update keeps the
-    /// actuator's limits on the predicted trial (a QP).
-    #[serde(default)]
-    pub constraints: ConstraintsSpec,
+    /// `none` or `exact`: whether each update keeps the actuator's limits
+    /// on the predicted trial (a QP). Default: `exact` with an `[actuator]`,
+    /// `none` without.
+    pub constraints: Option<ConstraintsSpec>,
     /// `on` (default) or `off`: never build on a trial worse than the best
     /// ([`fbilc::ilc::guard`]).
     #[serde(default)]
@@ -155,10 +155,9 @@ impl LearningSpec {
     }
 }
 
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum ConstraintsSpec {
-    #[default]
     None,
     Exact,
 }

@@ -186,7 +186,14 @@ impl ExperimentFile {
             ),
             None => None,
         };
-        let constraints = match self.learning.constraints {
+        // With the drive's limits the default learning keeps them: a clipping
+        // drive is not the linear loop NOILC's update and Theorem 4.1 assume.
+        let spec = self.learning.constraints.unwrap_or(if actuator.is_some() {
+            ConstraintsSpec::Exact
+        } else {
+            ConstraintsSpec::None
+        });
+        let constraints = match spec {
             ConstraintsSpec::None => fbilc::ilc::Constraints::None,
             ConstraintsSpec::Exact if actuator.is_none() => bail!(
                 "learning.constraints: \"exact\" keeps the drive's limits: add an [actuator] \

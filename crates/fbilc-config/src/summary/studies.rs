@@ -56,10 +56,23 @@ pub struct UncertaintySummary {
     pub condition_4_28: Option<f64>,
     pub holds_4_28: Option<bool>,
     pub beta_by_r: BTreeMap<String, Option<f64>>,
+    /// The bound of (4.26) over the whole uncertainty set, keyed by R
+    /// (docs/robust-learning.md); below 1 guarantees monotone convergence
+    /// for every plant of the set. Null unless Q, R, S are scalars.
+    pub set_bound_by_r: BTreeMap<String, Option<f64>>,
+    /// The R of the study with the smallest set bound below 1 (null: none
+    /// is guaranteed).
+    pub robust_choice: Option<RobustChoice>,
     /// Mean RMSE per trial over the draws, keyed by R.
     pub rmse_by_r: BTreeMap<String, Vec<f64>>,
     pub rmse_min_by_r: BTreeMap<String, Vec<f64>>,
     pub rmse_max_by_r: BTreeMap<String, Vec<f64>>,
+}
+
+#[derive(Serialize)]
+pub struct RobustChoice {
+    pub r: f64,
+    pub set_bound: f64,
 }
 
 #[derive(Serialize, Default)]
@@ -214,6 +227,9 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
             condition_4_28: c428,
             holds_4_28: c428.map(|c| c < 1.0),
             beta_by_r: runs.iter().map(|u| (r_key(u.r), u.beta)).collect(),
+            set_bound_by_r: runs.iter().map(|u| (r_key(u.r), u.set_bound)).collect(),
+            robust_choice: fbilc::robust::robust_choice(runs)
+                .map(|(r, set_bound)| RobustChoice { r, set_bound }),
             rmse_by_r: runs
                 .iter()
                 .map(|u| (r_key(u.r), u.band.clone().mean))

@@ -48,9 +48,9 @@ pub use stats::Band;
 pub use step::{run_step, DisturbanceLocation, StepResult, StepStudy};
 pub use studies::{run_studies, Studies, Study, StudyProgress, StudyResults};
 pub use uncertainty::{
-    draw_lambda, robust_conditions, robust_conditions_counted, run_uncertainty, CausalFilter,
-    Lambda, RobustConditions, UncertainPlant, UncertaintyRun, UncertaintyStructure,
-    UncertaintyStudy,
+    draw_lambda, robust_choice, robust_conditions, robust_conditions_counted, run_uncertainty,
+    set_bound, CausalFilter, Lambda, RobustConditions, UncertainPlant, UncertaintyRun,
+    UncertaintyStructure, UncertaintyStudy,
 };
 
 use crate::error::{Error, Result};

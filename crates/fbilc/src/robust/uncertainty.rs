@@ -305,6 +305,30 @@ pub struct UncertaintyRun {
     /// Nominal beta (4.27) for this R, counted ([`crate::linalg::inertia`]) at any
     /// N; `None` only when the weights are dense matrices.
     pub beta: Option<f64>,
+    /// A bound of (4.26) over the whole set `||Lambda|| <= lambda_norm`,
+    /// not one draw ([`set_bound`]); below 1, monotone convergence of the
+    /// feedforward is guaranteed for every plant of the set. `None` unless
+    /// Q, R, S are scalars.
+    pub set_bound: Option<f64>,
+}
+
+/// `beta + w ||Lambda|| a / (a + r + s)`, `a = lambda_max(q G^T G)`: by the
+/// triangle inequality `||M^{-1} (R - G^T Q G w Lambda)|| <= ||M^{-1} R|| + w
+/// ||Lambda|| ||M^{-1} G^T Q G||` ((4.26) with (4.29)), and for scalar
+/// weights `M^{-1} G^T Q G` has the eigenvalues `q mu / (q mu + r + s)`,
+/// largest at the largest `mu`. A sufficient condition for every `Lambda`
+/// of the set, where (4.26) on a draw speaks for that draw only.
+pub fn set_bound(beta: f64, w: f64, lambda_norm: f64, a_max: f64, r: f64, s: f64) -> f64 {
+    beta + w * lambda_norm * a_max / (a_max + r + s)
+}
+
+/// The `R` of the study whose [`set_bound`] is smallest, if one is below
+/// 1: `(r, bound)`. `robust_choice` in `summary.json`.
+pub fn robust_choice(runs: &[UncertaintyRun]) -> Option<(f64, f64)> {
+    runs.iter()
+        .filter_map(|u| u.set_bound.map(|b| (u.r, b)))
+        .filter(|(_, b)| *b < 1.0)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// `||L_u - L_e G_Lambda||_2 = ||M^{-1} (R - G_d^T Q G_d Delta)||_2` with
@@ -494,6 +518,17 @@ pub fn run_uncertainty(
                 .beta(&weights, crate::linalg::inertia::TOL)
                 .ok()
                 .map(|b| b.value());
+            let set_bound = match (beta, weights.q.as_scalar(), weights.s.as_scalar()) {
+                (Some(b), Some(q), Some(sw)) => {
+                    use crate::linalg::inertia::Diag;
+                    let a_max = counted
+                        .system()
+                        .largest(Diag::Scalar(q), Diag::Scalar(0.0), 1e-13)?
+                        .value();
+                    Some(set_bound(b, study.w_norm, study.lambda_norm, a_max, r, sw))
+                }
+                _ => None,
+            };
             let plants = lambdas
                 .iter()
                 .map(|lambda| {
@@ -523,6 +558,7 @@ pub fn run_uncertainty(
                 rmse,
                 conditions,
                 beta,
+                set_bound,
             })
         })
         .collect()
