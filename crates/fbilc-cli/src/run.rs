@@ -66,6 +66,8 @@ pub const FIXED_OUTPUTS: &[&str] = &[
     "fig4.svg",
     "fig5.csv",
     "fig5.svg",
+    "model_check.csv",
+    "model_check.svg",
     "fig6.svg",
     "fig7.svg",
     "fig7_rmse.csv",
@@ -322,6 +324,11 @@ fn write_files(
         }),
         Box::new(|| Ok(vec![figures::fig4(out, res, units)?])),
         Box::new(|| Ok(vec![figures::fig5(out, res, units)?])),
+        Box::new(|| {
+            Ok(figures::fig_model_check(out, res, units)?
+                .into_iter()
+                .collect())
+        }),
         Box::new(|| {
             Ok(
                 figures::fig_inputs(out, &kept.inputs, units, exp.actuator.as_ref())?

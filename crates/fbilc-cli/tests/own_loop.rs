@@ -47,8 +47,9 @@ fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
         r["known_task_rmse"].as_f64().unwrap() < r["initial_pid_known_task_rmse"].as_f64().unwrap()
     );
     assert_eq!(r["key"], "learned_constrained");
-    // A user's own run's figures read back: ranges and looks (issue 14).
-    assert_eq!(common::svg::check_dir(out.path()), 6);
+    // A user's own run's figures read back: ranges and looks (issue 14);
+    // the seventh is the learning guard's model check.
+    assert_eq!(common::svg::check_dir(out.path()), 7);
     // The paper's figure numbers are the paper's: not on a user's run.
     let report = fs::read_to_string(out.path().join("report.html")).unwrap();
     assert!(
@@ -220,7 +221,7 @@ fn limited_drive_example_keeps_its_limits() {
         let f = |k: &str| sat["cases"][k]["final_rmse"].as_f64().unwrap();
         assert!(f("constrained") <= f(c), "{c}");
     }
-    assert_eq!(common::svg::check_dir(out.path()), 6);
+    assert_eq!(common::svg::check_dir(out.path()), 7);
 }
 
 /// Each bad model or reference is an error naming its key, file, line or

@@ -3,7 +3,10 @@
 use crate::loops::{PyClosedLoop, Record};
 use crate::{ok, slice, FbilcError};
 use fbilc::faer;
-use fbilc::ilc::{build_learner, run_ilc as rust_run_ilc, Backend, Learner, NoilcLearner};
+use fbilc::ilc::guard::{run_guarded, Guard, GuardSettings, ModelMode, TrialCheck};
+use fbilc::ilc::{
+    build_learner, run_ilc as rust_run_ilc, Backend, IlcSolution, Learner, NoilcLearner,
+};
 use fbilc::ilc::{NoilcWeights, SimulatedPlant, TrialPlant, Weight};
 use fbilc::plant::PidGains;
 use fbilc::plant::{ClosedLoop, TrialRecord};
@@ -220,34 +223,93 @@ impl TrialPlant for PyRig<'_> {
     }
 }
 
+/// The learning guard's settings from the Python arguments (the CLI's
+/// `[learning] safeguard, model, noise_gain, taps`, with its defaults).
+fn guard_settings(
+    safeguard: bool,
+    model: &str,
+    noise_gain: &str,
+    taps: Option<usize>,
+) -> PyResult<GuardSettings> {
+    let model = match model {
+        "adaptive" => ModelMode::Adaptive,
+        "given" => ModelMode::Given,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "model: \"adaptive\" or \"given\", got {other:?}"
+            )))
+        }
+    };
+    let decreasing_gain = match noise_gain {
+        "constant" => false,
+        "decreasing" => true,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "noise_gain: \"constant\" or \"decreasing\", got {other:?}"
+            )))
+        }
+    };
+    if taps == Some(0) {
+        return Err(PyValueError::new_err("taps: must be at least 1, got 0"));
+    }
+    Ok(GuardSettings {
+        safeguard,
+        model,
+        decreasing_gain,
+        taps,
+    })
+}
+
+/// The guard's checks per trial and its reverts.
+type Guarded = (Vec<TrialCheck>, usize);
+
+/// Runs the trials, plain or guarded.
+fn run_any<P: TrialPlant>(
+    learner: &Noilc,
+    plant: &mut P,
+    u0: Vec<f64>,
+    trials: usize,
+    settings: GuardSettings,
+) -> fbilc::Result<(IlcSolution, Option<Guarded>)> {
+    if settings.is_plain() {
+        return Ok((
+            rust_run_ilc(&learner.learner, plant, u0, trials, &mut ())?,
+            None,
+        ));
+    }
+    let guard = Guard::new(&learner.learner, &learner.cl, settings);
+    let (sol, checks, state) = run_guarded(&guard, plant, u0, trials, &mut ())?;
+    Ok((sol, Some((checks, state.reverts))))
+}
+
 /// Algorithm 1: `trials` learning trials after trial 0.
 #[pyfunction]
-#[pyo3(signature = (learner, plant, trials, u0=None))]
+#[pyo3(signature = (learner, plant, trials, u0=None, safeguard=true, model="adaptive", noise_gain="constant", taps=None))]
+#[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub(crate) fn _run_ilc<'py>(
     py: Python<'py>,
     learner: &Noilc,
     plant: &Bound<'py, PyAny>,
     trials: usize,
     u0: Option<PyReadonlyArray1<'_, f64>>,
+    safeguard: bool,
+    model: &str,
+    noise_gain: &str,
+    taps: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = learner.y_d.len() - 1;
     let u0 = match &u0 {
         Some(u) => slice(u, "u0")?.to_vec(),
         None => vec![0.0; n],
     };
+    let settings = guard_settings(safeguard, model, noise_gain, taps)?;
     ok(fbilc::error::check_trials(trials))?;
-    let sol = if let Ok(cl) = plant.cast::<PyClosedLoop>() {
+    let (sol, guarded) = if let Ok(cl) = plant.cast::<PyClosedLoop>() {
         let mut rig = ok(SimulatedPlant::new(
             cl.get().cl.clone(),
             learner.y_d.clone(),
         ))?;
-        ok(rust_run_ilc(
-            &learner.learner,
-            &mut rig,
-            u0,
-            trials,
-            &mut (),
-        ))?
+        ok(run_any(learner, &mut rig, u0, trials, settings))?
     } else if plant.is_callable() {
         let mut rig = PyRig {
             func: plant.clone(),
@@ -256,7 +318,7 @@ pub(crate) fn _run_ilc<'py>(
             ts: learner.cl.ts(),
             failure: None,
         };
-        let r = rust_run_ilc(&learner.learner, &mut rig, u0, trials, &mut ());
+        let r = run_any(learner, &mut rig, u0, trials, settings);
         if let Some(e) = rig.failure.take() {
             return Err(e);
         }
@@ -287,5 +349,36 @@ pub(crate) fn _run_ilc<'py>(
     d.set_item("next_u_ff", sol.next_u_ff.to_pyarray(py))?;
     d.set_item("first", Record { rec: sol.first })?;
     d.set_item("last", Record { rec: sol.last })?;
+    if let Some((checks, reverts)) = guarded {
+        d.set_item("guard", guard_dict(py, &checks, reverts, learner.cl.ts())?)?;
+    }
     Ok(d)
+}
+
+/// What the guard saw per trial, as `summary.json`'s `learning_guard`.
+fn guard_dict<'py>(
+    py: Python<'py>,
+    checks: &[TrialCheck],
+    reverts: usize,
+    ts: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let g = PyDict::new(py);
+    let mismatch: Vec<Option<f64>> = checks.iter().map(|c| c.given.map(|m| m.mismatch)).collect();
+    g.set_item("model_mismatch", mismatch)?;
+    g.set_item("reverts", reverts)?;
+    let actions: Vec<String> = checks.iter().map(|c| c.action.describe()).collect();
+    g.set_item("action", actions)?;
+    let warnings: Vec<String> = checks.iter().filter_map(|c| c.warning(ts)).collect();
+    g.set_item("warnings", warnings)?;
+    if let Some(id) = checks.iter().rev().find_map(|c| c.identified.as_ref()) {
+        let i = PyDict::new(py);
+        i.set_item("markov", id.markov.to_pyarray(py))?;
+        i.set_item("uncertainty", id.std.to_pyarray(py))?;
+        i.set_item("order", id.order)?;
+        i.set_item("fit", id.fit)?;
+        i.set_item("given_fit", id.prior_fit)?;
+        i.set_item("pairs", id.pairs)?;
+        g.set_item("identified_model", i)?;
+    }
+    Ok(g)
 }

@@ -39,7 +39,9 @@ def summary():
 def test_paper_rmse_per_trial_equals_the_cli(summary):
     loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
     learner = fbilc.Noilc(loop, paper_reference(), Q=1.0, R=0.1, S=0.01, backend="dense")
-    res = fbilc.run_ilc(learner, loop, 20)
+    # The paper's Algorithm 1 as printed, as configs/paper-nominal.toml pins it.
+    res = fbilc.run_ilc(learner, loop, 20, safeguard=False, model="given")
+    assert "guard" not in res
     cli = np.array(summary["nominal"]["rmse"])
     assert res["rmse"].shape == (21,)
     np.testing.assert_allclose(res["rmse"], cli, rtol=1e-12, atol=0)
@@ -384,3 +386,25 @@ def test_a_delayed_plants_feedforward_has_no_ringing_pole_and_helps_a_new_task()
     assert loop.simulate(new, u).rmse < loop.simulate(new).rmse
     with pytest.raises(ValueError, match='data: expected "auto", "measured" or "reference", got "y"'):
         fbilc.fit_feedforward(res["last"], loop, data="y")
+
+
+def test_the_guard_names_an_unmodelled_delay_and_corrects_the_plant():
+    """The issue-26 loop: the model 1/(s^2 + 2 s + 1), the rig behind 0.2 s of
+    delay nobody modelled; the guard (on by default) warns, names the delay,
+    corrects the plant from the trials and ends at its best trial."""
+    model = fbilc.c2d(fbilc.tf([1.0], [1.0, 2.0, 1.0]), 0.01)
+    delayed = fbilc.c2d(fbilc.tf([1.0], [1.0, 2.0, 1.0], input_delay=0.2), 0.01)
+    pid = fbilc.Pid(2.0, 1.0, 0.1, 0.01)
+    x = np.minimum(np.arange(501) * 0.01 / 3.0, 1.0)
+    y_d = x ** 3 * (10 - 15 * x + 6 * x ** 2)
+    learner = fbilc.Noilc(fbilc.ClosedLoop(model, pid), y_d, Q=1.0, R=0.01, S=0.0)
+    res = fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 20)
+    g = res["guard"]
+    assert g["model_mismatch"][0] is None and g["model_mismatch"][1] > 0.2
+    assert "delay" in g["warnings"][0], g["warnings"]
+    assert g["identified_model"]["fit"] > 0.999
+    assert res["rmse"][-1] <= 1.1 * res["rmse"].min()
+    plain = fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 20, safeguard=False, model="given")
+    assert res["rmse"][-1] < plain["rmse"][-1]
+    with pytest.raises(ValueError, match="model: "):
+        fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 2, model="identified")

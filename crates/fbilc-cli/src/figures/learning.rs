@@ -96,3 +96,104 @@ pub fn fig5(dir: &Path, res: &ExperimentResult, units: &Units) -> Result<Figure>
         files: vec!["fig5.csv".into(), "fig5.svg".into()],
     })
 }
+
+/// The learning guard's model check (docs/robust-learning.md): the last
+/// trial pair's measured error change against the given model's
+/// prediction, and the relative mismatch per trial with the warning level.
+pub fn fig_model_check(
+    dir: &Path,
+    res: &ExperimentResult,
+    units: &Units,
+) -> Result<Option<Figure>> {
+    let Some(g) = &res.guard else {
+        return Ok(None);
+    };
+    let Some(last) = g
+        .checks
+        .iter()
+        .rev()
+        .find(|c| c.predicted.is_some() && c.measured.is_some())
+    else {
+        return Ok(None);
+    };
+    let (pred, meas) = (
+        last.predicted.as_deref().unwrap_or_default(),
+        last.measured.as_deref().unwrap_or_default(),
+    );
+    let ts = res.solution.first.ts;
+    let r = res.analysis.relative_degree;
+    let t: Vec<f64> = (0..pred.len()).map(|i| (i + r) as f64 * ts).collect();
+    write_reduced(
+        &dir.join("model_check.csv"),
+        &["t", "de_predicted", "de_measured"],
+        t.len(),
+        &[&|i| Some(t[i]), &|i| Some(pred[i]), &|i| Some(meas[i])],
+    )?;
+    let mismatch: Vec<(f64, f64)> = g
+        .checks
+        .iter()
+        .filter_map(|c| c.given.map(|m| (c.trial as f64, m.mismatch.max(1e-300))))
+        .collect();
+    let k = mismatch.len();
+    // A decade below the lowest point and the warning level, so the log
+    // axis carries labels on both sides of the line.
+    let lo = mismatch
+        .iter()
+        .map(|p| p.1)
+        .fold(fbilc::ilc::guard::MISMATCH_WARN, f64::min);
+    let hi = mismatch.iter().map(|p| p.1).fold(1.0, f64::max);
+    let level = vec![
+        (1.0, fbilc::ilc::guard::MISMATCH_WARN),
+        (k.max(2) as f64, fbilc::ilc::guard::MISMATCH_WARN),
+    ];
+    let svg = plot::render(
+        &[
+            Panel {
+                title: format!(
+                    "Error change from trial {} to {}: measured and predicted by the given model",
+                    last.trial - 1,
+                    last.trial
+                ),
+                x_label: units.t(),
+                y_label: units.output_label("error change"),
+                series: vec![
+                    Series::line(
+                        "predicted -G (a_k - a_{k-1})",
+                        series_of(&t, pred),
+                        plot::GREY,
+                    )
+                    .dashed(),
+                    Series::line("measured e_k - e_{k-1}", series_of(&t, meas), plot::BLUE),
+                ],
+                ..Default::default()
+            },
+            Panel {
+                title: "Model mismatch per trial (relative)".into(),
+                x_label: "trial k".into(),
+                y_label: "||measured - predicted|| / ||predicted||".into(),
+                series: vec![
+                    Series::line("model mismatch", mismatch, plot::RED).with_markers(),
+                    Series::line("warning level", level, plot::GREY).dashed(),
+                ],
+                log_y: true,
+                y_range: Some((lo / 10.0, hi * 2.0)),
+                ..Default::default()
+            },
+        ],
+        1,
+        (800, 420),
+    )?;
+    write_svg(dir, "model_check.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "model_check".into(),
+        caption: format!(
+            "The learning guard's model check. Top: the error change of the last trial pair, \
+             measured and as the given model predicts it for the applied change of feedforward. \
+             Bottom: the relative mismatch per trial; above the dashed line (and above what the \
+             noise explains) a trial warns. {}",
+            crate::summary::guard::guard_status(g)
+        ),
+        svg,
+        files: vec!["model_check.csv".into(), "model_check.svg".into()],
+    }))
+}

@@ -2,7 +2,7 @@
 //! ([`fbilc::ilc::guard`]) saw and did on every trial (docs/robust-learning.md).
 
 use fbilc::experiment::GuardRun;
-use fbilc::ilc::guard::{GuardAction, TrialCheck};
+use fbilc::ilc::guard::TrialCheck;
 use serde::Serialize;
 
 #[derive(Serialize)]
@@ -54,18 +54,9 @@ pub struct IdentifiedModelSummary {
     pub pairs: usize,
 }
 
-/// The warning of one trial's check, or `None`.
+/// The warning of one trial's check, or `None` ([`TrialCheck::warning`]).
 pub fn check_warning(c: &TrialCheck, ts: f64) -> Option<String> {
-    let g = c.given.filter(|g| g.warns)?;
-    Some(format!(
-        "trial {}: the measured error change differs from the given model's prediction by {:.0} % \
-         (noise explains {:.0} %): {}",
-        c.trial,
-        100.0 * g.mismatch,
-        100.0 * g.noise_level.min(9.99),
-        g.kind
-            .map_or_else(|| "unnamed".to_string(), |k| k.describe(ts))
-    ))
+    c.warning(ts)
 }
 
 pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
@@ -86,14 +77,7 @@ pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
         mismatch_noise_level: per(&|c| c.given.map(|m| m.noise_level).filter(|v| v.is_finite())),
         corrected_mismatch: per(&|c| c.corrected_mismatch),
         step: g.checks.iter().map(|c| c.step).collect(),
-        action: g
-            .checks
-            .iter()
-            .map(|c| match c.action {
-                GuardAction::Learned => "learned".to_string(),
-                GuardAction::Reverted { to } => format!("reverted to trial {to}"),
-            })
-            .collect(),
+        action: g.checks.iter().map(|c| c.action.describe()).collect(),
         warnings: g
             .checks
             .iter()

@@ -194,7 +194,8 @@ class Noilc:
 
 
 def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any]], trials: int,
-            u0: Any = None) -> dict:
+            u0: Any = None, safeguard: bool = True, model: str = "adaptive",
+            noise_gain: str = "constant", taps: Optional[int] = None) -> dict:
     """Runs a repeated task and learns between its trials (Algorithm 1 in
     docs/theory.md): trial 0 with ``u0`` (default zero, a ``Record``'s
     ``u_ff`` is taken as is), then ``trials`` learning trials. ``plant`` is a ``ClosedLoop`` (simulated) or a callable
@@ -205,9 +206,19 @@ def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any
     "saturated_fraction"}`` per trial (arrays), ``"qp_iterations"`` (a list,
     ``None`` for trial 0 and unconstrained learners),
     ``"next_u_ff"`` and the ``"first"`` and ``"last"`` trials as ``Record``.
+
+    The learning guard (docs/robust-learning.md) is on by default, as in the
+    experiment files: ``safeguard`` (never build on a trial worse than the
+    best), ``model`` (``"adaptive"``: the plant corrected from the trials, or
+    ``"given"``), ``noise_gain`` (``"constant"`` or ``"decreasing"``),
+    ``taps`` (the correction's length). ``safeguard=False, model="given"`` is
+    the paper's Algorithm 1 as printed. With the guard the result has
+    ``"guard"``: ``{"model_mismatch", "reverts", "action", "warnings",
+    "identified_model"}`` (the last when the plant was corrected).
     """
     u0 = None if u0 is None else _vec(u0, "u0")
-    return _fbilc._run_ilc(learner._inner, plant, int(trials), u0)
+    return _fbilc._run_ilc(learner._inner, plant, int(trials), u0, bool(safeguard), str(model),
+                           str(noise_gain), None if taps is None else int(taps))
 
 
 def fit_pid(u: Any, e: Any, Ts: float) -> dict:

@@ -221,6 +221,34 @@ pub enum GuardAction {
     },
 }
 
+impl GuardAction {
+    /// `learned` or `reverted to trial k`.
+    pub fn describe(&self) -> String {
+        match self {
+            GuardAction::Learned => "learned".to_string(),
+            GuardAction::Reverted { to } => format!("reverted to trial {to}"),
+        }
+    }
+}
+
+impl TrialCheck {
+    /// The warning of this trial's model check, or `None`: how far the
+    /// measured error change is from the given model's prediction, how much
+    /// of that the noise explains, and what the mismatch looks like.
+    pub fn warning(&self, ts: f64) -> Option<String> {
+        let g = self.given.filter(|g| g.warns)?;
+        Some(format!(
+            "trial {}: the measured error change differs from the given model's prediction by \
+             {:.0} % (noise explains {:.0} %): {}",
+            self.trial,
+            100.0 * g.mismatch,
+            100.0 * g.noise_level.min(9.99),
+            g.kind
+                .map_or_else(|| "unnamed".to_string(), |k| k.describe(ts))
+        ))
+    }
+}
+
 /// One trial as the guard saw it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialCheck {
