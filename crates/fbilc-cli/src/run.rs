@@ -68,6 +68,8 @@ pub const FIXED_OUTPUTS: &[&str] = &[
     "fig5.svg",
     "model_check.csv",
     "model_check.svg",
+    "plant_correction.csv",
+    "plant_correction.svg",
     "fig6.svg",
     "fig7.svg",
     "fig7_rmse.csv",
@@ -328,6 +330,13 @@ fn write_files(
             Ok(figures::fig_model_check(out, res, units)?
                 .into_iter()
                 .collect())
+        }),
+        Box::new(|| {
+            Ok(
+                figures::fig_plant_correction(out, res, &exp.nominal, &exp.actual)?
+                    .into_iter()
+                    .collect(),
+            )
         }),
         Box::new(|| {
             Ok(

@@ -48,8 +48,8 @@ fn readme_example_runs_and_gives_a_safe_pid_and_a_drive_ready_feedforward() {
     );
     assert_eq!(r["key"], "learned_constrained");
     // A user's own run's figures read back: ranges and looks (issue 14);
-    // the seventh is the learning guard's model check.
-    assert_eq!(common::svg::check_dir(out.path()), 7);
+    // the last two are the learning guard's model check and corrected plant.
+    assert_eq!(common::svg::check_dir(out.path()), 8);
     // The paper's figure numbers are the paper's: not on a user's run.
     let report = fs::read_to_string(out.path().join("report.html")).unwrap();
     assert!(
@@ -221,6 +221,8 @@ fn limited_drive_example_keeps_its_limits() {
         let f = |k: &str| sat["cases"][k]["final_rmse"].as_f64().unwrap();
         assert!(f("constrained") <= f(c), "{c}");
     }
+    // The model check; no corrected plant (the constrained learner keeps
+    // the given model).
     assert_eq!(common::svg::check_dir(out.path()), 7);
 }
 

@@ -194,3 +194,30 @@ fn an_implausible_log_is_refused_unless_accepted() {
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
 }
+
+/// The shipped example of a wrong model: `run` warns and names the delay,
+/// corrects the plant, and draws the model check and the corrected plant
+/// (figures that pass the SVG checks of every figure).
+#[test]
+fn the_wrong_model_example_warns_and_draws_its_correction() {
+    let out = tempfile::tempdir().unwrap();
+    let cfg = repo_root().join("configs/examples/wrong-model.toml");
+    let o = fbilc(&["run", s(&cfg), "--out", s(out.path())]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("warning: the given model is wrong on 30 of 30 trial pairs"),
+        "{err}"
+    );
+    assert!(err.contains("a delay or phase error"), "{err}");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["learning_guard"]["corrects_model"], true);
+    assert!(summary["identified_model"]["fit"].as_f64().unwrap() > 0.9999);
+    assert!(summary["identified_model"]["given_fit"].as_f64().unwrap() < 0.8);
+    for f in ["model_check.svg", "plant_correction.svg"] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
+    assert!(common::svg::check_dir(out.path()) >= 8);
+}

@@ -197,3 +197,169 @@ pub fn fig_model_check(
         files: vec!["model_check.csv".into(), "model_check.svg".into()],
     }))
 }
+
+/// The plant the guard corrected from the trials beside the given one (and
+/// the plant actually run, when the experiment simulates one that differs):
+/// `P0 f` against `P0`, magnitude and phase on a log-frequency axis.
+pub fn fig_plant_correction(
+    dir: &Path,
+    res: &ExperimentResult,
+    given: &fbilc::plant::DiscreteSs,
+    actual: &fbilc::plant::DiscreteSs,
+) -> Result<Option<Figure>> {
+    use fbilc::c64;
+    let Some(id) = res
+        .guard
+        .as_ref()
+        .and_then(|g| g.checks.iter().rev().find_map(|c| c.identified.as_ref()))
+    else {
+        return Ok(None);
+    };
+    let (omega, p0, pc, pa) = plant_curves(&id.markov, given, actual);
+    let db = |z: &c64| 20.0 * z.norm().max(1e-300).log10();
+    let phase = unwrapped_phase_deg;
+    let (ph0, phc) = (phase(&p0), phase(&pc));
+    let pha = pa.as_deref().map(phase);
+    write_csv(
+        &dir.join("plant_correction.csv"),
+        &[
+            "omega",
+            "given_db",
+            "given_deg",
+            "corrected_db",
+            "corrected_deg",
+        ],
+        (0..omega.len()).map(|k| {
+            vec![
+                Some(omega[k]),
+                Some(db(&p0[k])),
+                Some(ph0[k]),
+                Some(db(&pc[k])),
+                Some(phc[k]),
+            ]
+        }),
+    )?;
+    let pts = |y: Vec<f64>| omega.iter().copied().zip(y).collect::<Vec<_>>();
+    let mut mag = vec![
+        Series::line(
+            "given model P0",
+            pts(p0.iter().map(db).collect()),
+            plot::GREY,
+        )
+        .dashed(),
+        Series::line(
+            "corrected P0 f (from the trials)",
+            pts(pc.iter().map(db).collect()),
+            plot::BLUE,
+        ),
+    ];
+    let mut ph = vec![
+        Series::line("given model P0", pts(ph0), plot::GREY).dashed(),
+        Series::line("corrected P0 f (from the trials)", pts(phc), plot::BLUE),
+    ];
+    if let (Some(pa), Some(pha)) = (&pa, pha) {
+        mag.push(
+            Series::line(
+                "plant actually run (simulation)",
+                pts(pa.iter().map(db).collect()),
+                plot::ORANGE,
+            )
+            .styled(crate::plot::Dash::Dotted),
+        );
+        ph.push(
+            Series::line("plant actually run (simulation)", pts(pha), plot::ORANGE)
+                .styled(crate::plot::Dash::Dotted),
+        );
+    }
+    let svg = plot::render(
+        &[
+            Panel {
+                title: "plant magnitude: given and corrected from the trials".into(),
+                x_label: "ω [rad/s]".into(),
+                y_label: "|P| [dB]".into(),
+                series: mag,
+                log_x: true,
+                ..Default::default()
+            },
+            Panel {
+                title: "plant phase".into(),
+                x_label: "ω [rad/s]".into(),
+                y_label: "arg P [deg]".into(),
+                series: ph,
+                log_x: true,
+                ..Default::default()
+            },
+        ],
+        1,
+        (800, 420),
+    )?;
+    write_svg(dir, "plant_correction.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "plant_correction".into(),
+        caption: format!(
+            "The plant corrected from {} trial pairs (P = P0 f, f of {} taps; it explains {:.4} % \
+             of the measured output changes, the given model {:.4} %) beside the given model{}.",
+            id.pairs,
+            id.order,
+            100.0 * id.fit,
+            100.0 * id.prior_fit,
+            if pa.is_some() {
+                " and the plant the simulation actually ran"
+            } else {
+                ""
+            }
+        ),
+        svg,
+        files: vec!["plant_correction.csv".into(), "plant_correction.svg".into()],
+    }))
+}
+
+/// The frequency grid and the given, corrected (`P0 f`) and actual plants'
+/// responses on it (the actual one only when it differs from the given).
+#[allow(clippy::type_complexity)]
+fn plant_curves(
+    f: &[f64],
+    given: &fbilc::plant::DiscreteSs,
+    actual: &fbilc::plant::DiscreteSs,
+) -> (
+    Vec<f64>,
+    Vec<fbilc::c64>,
+    Vec<fbilc::c64>,
+    Option<Vec<fbilc::c64>>,
+) {
+    use fbilc::c64;
+    use fbilc::plant::freq;
+    let ts = given.ts();
+    let omega = freq::grid(ts, 400);
+    let f_of = |w: f64| -> c64 {
+        f.iter()
+            .enumerate()
+            .map(|(k, f)| c64::from_polar(*f, -w * ts * k as f64))
+            .sum()
+    };
+    let p0: Vec<c64> = omega
+        .iter()
+        .map(|&w| freq::plant_response(given, w))
+        .collect();
+    let pc: Vec<c64> = omega.iter().zip(&p0).map(|(&w, p)| p * f_of(w)).collect();
+    let pa = (actual != given).then(|| {
+        omega
+            .iter()
+            .map(|&w| freq::plant_response(actual, w))
+            .collect()
+    });
+    (omega, p0, pc, pa)
+}
+
+/// The phase of a response along a grid, unwrapped, in degrees.
+fn unwrapped_phase_deg(zs: &[fbilc::c64]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::with_capacity(zs.len());
+    for z in zs {
+        let mut p = z.arg().to_degrees();
+        if let Some(prev) = out.last() {
+            p += 360.0 * ((prev - p) / 360.0).round();
+        }
+        out.push(p);
+    }
+    out
+}

@@ -23,7 +23,7 @@ pub mod loops;
 pub mod tasks;
 pub mod trials;
 
-pub use learning::{fig4, fig5, fig_model_check};
+pub use learning::{fig4, fig5, fig_model_check, fig_plant_correction};
 pub use loops::{fig_bode, fig_nyquist, fig_poles};
 pub use tasks::{fig10, fig11, fig6};
 pub use trials::{fig_errors, fig_inputs, input_trials, ErrorMap};
