@@ -91,7 +91,7 @@ fn identify_pair(bencher: divan::Bencher, n: usize) {
         .map(|t| ((t * 7919) % 1013) as f64 / 1013.0 - 0.5)
         .collect();
     let h: Vec<f64> = (0..250).map(|i| 0.2 * 0.97f64.powi(i)).collect();
-    let y = fbilc::ilc::guard::causal_convolution(&h, &x);
+    let y = fbilc::linalg::causal_convolution(&h, &x);
     let mut prior = vec![0.0; 250];
     prior[0] = 1.0;
     bencher.bench(|| {

@@ -195,9 +195,7 @@ fn guarded_update(
 
 /// The guard's warning and revert of a trial, for the history.
 fn guard_notes(c: &TrialCheck, ts: f64) -> Vec<String> {
-    let mut out: Vec<String> = crate::summary::guard::check_warning(c, ts)
-        .into_iter()
-        .collect();
+    let mut out: Vec<String> = c.warning(ts).into_iter().collect();
     if let GuardAction::Reverted { to } = c.action {
         out.push(format!(
             "safeguard: worse than trial {to}; learned from trial {to} with step {:.4}",
@@ -218,7 +216,7 @@ fn print_check(c: &TrialCheck, g: Option<&crate::guard_state::GuardJson>, ts: f6
                 .map_or(String::new(), |v| format!("; from the corrected model's by {:.2} %", 100.0 * v))
         );
     }
-    if let Some(w) = crate::summary::guard::check_warning(c, ts) {
+    if let Some(w) = c.warning(ts) {
         warn!("warning: {w}");
     }
     if let Some(id) = &c.identified {

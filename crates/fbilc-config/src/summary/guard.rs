@@ -54,11 +54,6 @@ pub struct IdentifiedModelSummary {
     pub pairs: usize,
 }
 
-/// The warning of one trial's check, or `None` ([`TrialCheck::warning`]).
-pub fn check_warning(c: &TrialCheck, ts: f64) -> Option<String> {
-    c.warning(ts)
-}
-
 pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
     let per = |f: &dyn Fn(&TrialCheck) -> Option<f64>| g.checks.iter().map(f).collect();
     GuardSummary {
@@ -78,11 +73,7 @@ pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
         corrected_mismatch: per(&|c| c.corrected_mismatch),
         step: g.checks.iter().map(|c| c.step).collect(),
         action: g.checks.iter().map(|c| c.action.describe()).collect(),
-        warnings: g
-            .checks
-            .iter()
-            .filter_map(|c| check_warning(c, ts))
-            .collect(),
+        warnings: g.checks.iter().filter_map(|c| c.warning(ts)).collect(),
         notes: g.checks.iter().flat_map(|c| c.notes.clone()).collect(),
     }
 }
@@ -140,11 +131,7 @@ pub fn guard_status(g: &GuardRun) -> String {
 /// The model-check warnings summed up in one warning (the first trial that
 /// warned, and how many did), or `None`.
 pub fn guard_warning(g: &GuardRun, ts: f64) -> Option<String> {
-    let all: Vec<String> = g
-        .checks
-        .iter()
-        .filter_map(|c| check_warning(c, ts))
-        .collect();
+    let all: Vec<String> = g.checks.iter().filter_map(|c| c.warning(ts)).collect();
     let first = all.first()?;
     Some(format!(
         "the given model is wrong on {} of {} trial pairs; first {first}{}",

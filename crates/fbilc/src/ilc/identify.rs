@@ -183,14 +183,7 @@ impl ImpulseEstimator {
         }
         check_finite("regressor change", da)?;
         check_finite("output change", dy)?;
-        let mut pred = vec![0.0; m];
-        for (j, &f) in self.prior.iter().enumerate() {
-            if f != 0.0 {
-                for (p, x) in pred[j..].iter_mut().zip(da) {
-                    *p += f * x;
-                }
-            }
-        }
+        let pred = crate::linalg::causal_convolution(&self.prior, da);
         let r: Vec<f64> = dy.iter().zip(&pred).map(|(y, p)| y - p).collect();
         let st = &mut self.stats;
         // S[i][j] (i <= j, d = j - i) = sum_{s=0}^{m-1-j} da[s+d] da[s].

@@ -10,4 +10,4 @@ pub mod toeplitz;
 
 pub use norms::dense_norm2;
 pub use response::response;
-pub use toeplitz::LowerToeplitz;
+pub use toeplitz::{causal_convolution, LowerToeplitz};

@@ -165,6 +165,19 @@ impl LowerToeplitz {
     }
 }
 
+/// `(h * x)(t) = sum_j h_j x(t - j)` over `x`'s samples (`O(len(x) len(h))`).
+pub fn causal_convolution(h: &[f64], x: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; x.len()];
+    for (j, &hj) in h.iter().enumerate().take(x.len()) {
+        if hj != 0.0 {
+            for (yi, xi) in y[j..].iter_mut().zip(x) {
+                *yi += hj * xi;
+            }
+        }
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

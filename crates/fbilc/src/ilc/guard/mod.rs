@@ -63,6 +63,7 @@ use crate::ilc::{
     DenseNoilc, IlcSolution, Learner, LiftedSystem, NoilcLearner, Observer, TrialPlant,
     UpdateReport,
 };
+use crate::linalg::causal_convolution;
 use crate::plant::{ClosedLoop, Disturbances, PidGains, TrialRecord};
 
 /// The largest lifted window on which `model = "adaptive"` corrects the
@@ -610,19 +611,6 @@ pub fn run_guarded<P: TrialPlant, O: Observer>(
 /// `x - y`, elementwise.
 fn difference(x: &[f64], y: &[f64]) -> Vec<f64> {
     x.iter().zip(y).map(|(a, b)| a - b).collect()
-}
-
-/// `(h * x)(t) = sum_j h_j x(t - j)` over `x`'s samples (`O(len(x) len(h))`).
-pub fn causal_convolution(h: &[f64], x: &[f64]) -> Vec<f64> {
-    let mut y = vec![0.0; x.len()];
-    for (j, &hj) in h.iter().enumerate().take(x.len()) {
-        if hj != 0.0 {
-            for (yi, xi) in y[j..].iter_mut().zip(x) {
-                *yi += hj * xi;
-            }
-        }
-    }
-    y
 }
 
 /// The impulse response from `u_ff` to `y` of the loop closed by the PID
