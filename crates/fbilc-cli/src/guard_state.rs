@@ -17,6 +17,10 @@ pub struct GuardJson {
     pub step: f64,
     pub reverts: usize,
     pub floor_trials: usize,
+    /// The average repeating error (`noise_gain = "decreasing"`); absent in
+    /// a state written before it existed.
+    #[serde(default)]
+    pub repeat: Option<Vec<f64>>,
     pub sigma: Option<f64>,
     pub previous: Option<PreviousJson>,
     pub pairs: Option<PairsJson>,
@@ -54,6 +58,7 @@ impl From<&GuardState> for GuardJson {
             step: g.step,
             reverts: g.reverts,
             floor_trials: g.floor_trials,
+            repeat: g.repeat.clone(),
             sigma: g.sigma,
             previous: g.previous.as_ref().map(|p| PreviousJson {
                 a: p.a.clone(),
@@ -94,6 +99,7 @@ impl GuardJson {
             step: self.step,
             reverts: self.reverts,
             floor_trials: self.floor_trials,
+            repeat: self.repeat.clone(),
             sigma: self.sigma,
             previous: self.previous.as_ref().map(|p| Previous {
                 a: p.a.clone(),
@@ -126,6 +132,7 @@ impl GuardJson {
             self.pairs.as_ref().map(|p| p.s.as_slice()),
             self.pairs.as_ref().map(|p| p.b.as_slice()),
             self.planned.as_deref(),
+            self.repeat.as_deref(),
         ];
         let scalars = [
             Some(self.step),

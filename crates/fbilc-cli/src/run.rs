@@ -231,6 +231,9 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
     let res = run_experiment(exp, &mut progress)
         .with_context(|| format!("{}: the learning run failed", loaded.origin))?;
     crate::print::analysis(&res, &loaded.units);
+    if let Some(m) = &loaded.measured {
+        say!("  {}", crate::summary::studies::measured_status(m));
+    }
     crate::print::limits(&loaded.experiment, &res);
     if let Some(note) = signals::held_note(&res.exported, loaded.experiment.ts(), &loaded.units) {
         say!("  feedforward.csv: {note}");

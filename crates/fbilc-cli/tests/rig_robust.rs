@@ -117,14 +117,14 @@ fn the_rig_is_quiet_on_the_exact_model() {
 }
 
 /// The same delay with the paper's plain NOILC (`model = "given"`,
-/// `safeguard = "off"`) next to the guard with the given model: the guard
+/// `safeguard = "off"`, `noise_gain = "constant"`) next to the guard with the given model: the guard
 /// returns to its best trial; the plain learner says nothing.
 #[test]
 fn the_safeguard_reverts_on_the_rig_and_plain_noilc_stays_silent() {
     let work = tempfile::tempdir().unwrap();
     let (_, said) = drive(
         work.path(),
-        &config("model = \"given\"\nsafeguard = \"off\"\n"),
+        &config("model = \"given\"\nsafeguard = \"off\"\nnoise_gain = \"constant\"\n"),
         20,
         6,
     );
@@ -220,4 +220,117 @@ fn the_wrong_model_example_warns_and_draws_its_correction() {
         assert!(out.path().join(f).exists(), "{f}");
     }
     assert!(common::svg::check_dir(out.path()) >= 8);
+}
+
+/// `[measured_response]` (issue 26, item 5): the example's measured plant
+/// (1.3x gain, 30 ms delay, 5 % disks) is checked before trial 0 and given
+/// a robust choice of R; the same points inline give the same numbers; a
+/// point above Nyquist, a file beside arrays and time-varying weights are
+/// refused by key; with S = 0 the 30 ms delay's phase past 90 degrees near
+/// 10 Hz leaves no R that guarantees it.
+#[test]
+fn a_measured_response_is_checked_before_trial_0() {
+    let work = tempfile::tempdir().unwrap();
+    let example = repo_root().join("configs/examples/measured-response.toml");
+    let run = |cfg: &std::path::Path, out: &str| -> (std::process::Output, Option<Value>) {
+        let dir = work.path().join(out);
+        let o = fbilc(&["run", s(cfg), "--out", s(&dir)]);
+        let summary = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .map(|t| serde_json::from_str::<Value>(&t).unwrap());
+        (o, summary)
+    };
+    let (o, sum) = run(&example, "file");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = sum.unwrap()["measured_response"].clone();
+    assert_eq!(m["points"], 60);
+    assert_eq!(m["holds"], true);
+    assert!(m["condition"].as_f64().unwrap() < 1.0);
+    let choice = m["robust_choice"]["condition"].as_f64().unwrap();
+    assert!(choice <= m["condition"].as_f64().unwrap());
+    assert!(stdout(&o).contains("monotone convergence guaranteed for R = 0.001"));
+
+    // The same points inline, then the refusals, each naming its key.
+    let text = std::fs::read_to_string(&example).unwrap();
+    let csv = std::fs::read_to_string(repo_root().join("configs/examples/measured-response.csv"))
+        .unwrap();
+    let cols: Vec<Vec<String>> = (0..4)
+        .map(|c| {
+            csv.lines()
+                .skip(1)
+                .map(|l| l.split(',').nth(c).unwrap().to_string())
+                .collect()
+        })
+        .collect();
+    let inline = format!(
+        "f_hz = [{}]\nre = [{}]\nim = [{}]\nradius = [{}]\n",
+        cols[0].join(", "),
+        cols[1].join(", "),
+        cols[2].join(", "),
+        cols[3].join(", ")
+    );
+    let write = |name: &str, body: String| {
+        let p = work.path().join(name);
+        let body = body.replace(
+            "file = \"s-curve.csv\"",
+            &format!(
+                "file = {:?}",
+                s(&repo_root().join("configs/examples/s-curve.csv"))
+            ),
+        );
+        std::fs::write(&p, body).unwrap();
+        p
+    };
+    let p = write(
+        "inline.toml",
+        text.replace("file = \"measured-response.csv\"\n", &inline),
+    );
+    let (o, sum) = run(&p, "inline");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(sum.unwrap()["measured_response"], m);
+
+    let p = write(
+        "both.toml",
+        text.replace(
+            "file = \"measured-response.csv\"\n",
+            "file = \"measured-response.csv\"\nf_hz = [1.0]\n",
+        ),
+    );
+    let (o, _) = run(&p, "both");
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("measured_response: has both `file` and `f_hz`"),
+        "{}",
+        stderr(&o)
+    );
+    let p = write(
+        "nyquist.toml",
+        text.replace(
+            "file = \"measured-response.csv\"\n",
+            "f_hz = [1.0, 60.0]\nre = [1.0, 0.1]\nim = [0.0, 0.0]\nradius = [0.0, 0.0]\n",
+        ),
+    );
+    let (o, _) = run(&p, "nyquist");
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains(
+            "measured_response: invalid measured response f_hz: point 1 is 60 Hz, at or above \
+             the Nyquist frequency 50 Hz of Ts = 0.01 s"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    let p = write(
+        "no-s.toml",
+        text.replace("s = 1e-4\n", "s = 0.0\n").replace(
+            "measured-response.csv",
+            s(&repo_root().join("configs/examples/measured-response.csv")),
+        ),
+    );
+    let (o, sum) = run(&p, "no-s");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = sum.unwrap()["measured_response"].clone();
+    assert_eq!(m["holds"], false);
+    assert!(m["robust_choice"].is_null());
+    assert!(stdout(&o).contains("no R of the 37 checked guarantees it"));
 }

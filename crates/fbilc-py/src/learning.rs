@@ -284,7 +284,7 @@ fn run_any<P: TrialPlant>(
 
 /// Algorithm 1: `trials` learning trials after trial 0.
 #[pyfunction]
-#[pyo3(signature = (learner, plant, trials, u0=None, safeguard=true, model="adaptive", noise_gain="constant", taps=None))]
+#[pyo3(signature = (learner, plant, trials, u0=None, safeguard=true, model="adaptive", noise_gain="decreasing", taps=None))]
 #[allow(clippy::too_many_arguments)] // the Python keyword arguments
 pub(crate) fn _run_ilc<'py>(
     py: Python<'py>,

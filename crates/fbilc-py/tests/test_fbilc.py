@@ -40,7 +40,7 @@ def test_paper_rmse_per_trial_equals_the_cli(summary):
     loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
     learner = fbilc.Noilc(loop, paper_reference(), Q=1.0, R=0.1, S=0.01, backend="dense")
     # The paper's Algorithm 1 as printed, as configs/paper-nominal.toml pins it.
-    res = fbilc.run_ilc(learner, loop, 20, safeguard=False, model="given")
+    res = fbilc.run_ilc(learner, loop, 20, safeguard=False, model="given", noise_gain="constant")
     assert "guard" not in res
     cli = np.array(summary["nominal"]["rmse"])
     assert res["rmse"].shape == (21,)
@@ -404,7 +404,7 @@ def test_the_guard_names_an_unmodelled_delay_and_corrects_the_plant():
     assert "delay" in g["warnings"][0], g["warnings"]
     assert g["identified_model"]["fit"] > 0.999
     assert res["rmse"][-1] <= 1.1 * res["rmse"].min()
-    plain = fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 20, safeguard=False, model="given")
+    plain = fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 20, safeguard=False, model="given", noise_gain="constant")
     assert res["rmse"][-1] < plain["rmse"][-1]
     with pytest.raises(ValueError, match="model: "):
         fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 2, model="identified")

@@ -5,7 +5,7 @@
 //! S-curve. `cargo test --release --test robust_learning -- --nocapture`
 //! prints the table quoted in docs/robust-learning.md.
 
-use fbilc::ilc::guard::{run_guarded, Guard, GuardSettings, ModelMode};
+use fbilc::ilc::guard::{mean_square, run_guarded, Guard, GuardSettings, ModelMode};
 use fbilc::ilc::{build_learner, run_ilc, Backend, NoilcWeights, SimulatedPlant, Weight};
 use fbilc::plant::reference::Trajectory;
 use fbilc::plant::{ClosedLoop, ContinuousSs, DiscreteSs, Disturbances, PidGains};
@@ -132,6 +132,11 @@ fn noise_of(sigma: f64, n: usize) -> impl FnMut(usize) -> Disturbances {
 
 struct Outcome {
     true_rmse: Vec<f64>,
+    /// Each trial's feedforward run again on the actual loop with no noise:
+    /// the error the learned signal itself leaves (equal to `true_rmse`
+    /// without noise; with noise, `true_rmse` also holds the loop's fresh
+    /// response to each trial's sensor noise, which no learner can remove).
+    replay: Vec<f64>,
     warned: Vec<String>,
     reverts: usize,
 }
@@ -146,27 +151,47 @@ fn run_for(
     settings: Option<GuardSettings>,
     trials: usize,
 ) -> Outcome {
+    run_weighted(case, learn_on, settings, trials, &weights())
+}
+
+fn run_weighted(
+    case: &Case,
+    learn_on: &ClosedLoop,
+    settings: Option<GuardSettings>,
+    trials: usize,
+    weights: &NoilcWeights,
+) -> Outcome {
     let y_d = s_curve();
     let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
-    let learner = build_learner(Backend::Dense, learn_on, &y_d, &weights(), None).unwrap();
-    let mut sim = SimulatedPlant::new(actual, y_d.clone())
+    let learner = build_learner(Backend::Dense, learn_on, &y_d, weights, None).unwrap();
+    let mut sim = SimulatedPlant::new(actual.clone(), y_d.clone())
         .unwrap()
         .with_disturbances(noise_of(case.noise, y_d.len()));
     let u0 = vec![0.0; y_d.len() - 1];
+    let mut replay = Vec::new();
+    let mut observe = |_: &fbilc::ilc::TrialStats, rec: &fbilc::plant::TrialRecord| {
+        let quiet = actual
+            .simulate(&y_d, &rec.u_ff, &Disturbances::none())
+            .unwrap();
+        replay.push(mean_square(&quiet.e).sqrt());
+    };
     match settings {
         None => {
-            let sol = run_ilc(&learner, &mut sim, u0, trials, &mut ()).unwrap();
+            let sol = run_ilc(&learner, &mut sim, u0, trials, &mut observe).unwrap();
             Outcome {
                 true_rmse: sol.stats.iter().map(|s| s.rmse_true).collect(),
+                replay,
                 warned: vec![],
                 reverts: 0,
             }
         }
         Some(s) => {
             let guard = Guard::new(&learner, learn_on, s);
-            let (sol, checks, state) = run_guarded(&guard, &mut sim, u0, trials, &mut ()).unwrap();
+            let (sol, checks, state) =
+                run_guarded(&guard, &mut sim, u0, trials, &mut observe).unwrap();
             Outcome {
                 true_rmse: sol.stats.iter().map(|s| s.rmse_true).collect(),
+                replay,
                 warned: checks
                     .iter()
                     .filter_map(|c| c.given.filter(|g| g.warns))
@@ -191,30 +216,43 @@ fn the_guarded_learner_never_ends_worse_and_names_the_mismatch() {
     println!("|---|---|---|---|---|---|---|---|");
     let mut failures = Vec::new();
     for case in cases() {
-        let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
         let plain = run(&case, &model, None);
         let guarded = run(&case, &model, Some(GuardSettings::default()));
+        let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
         let truth = run(&case, &actual, None);
-        let g = &guarded.true_rmse;
+        // What is compared is the error the learned feedforward leaves
+        // (`replay`; with noise, the trial's own error also holds the
+        // loop's response to that trial's noise, the second figure).
+        let g = &guarded.replay;
         let fin = *g.last().unwrap();
-        let t_fin = *truth.true_rmse.last().unwrap();
+        let t_fin = *truth.replay.last().unwrap();
         let first_warning = guarded
             .warned
             .first()
             .cloned()
             .unwrap_or_else(|| "none".into());
+        let with_noise = |o: &Outcome, v: f64| {
+            if case.noise > 0.0 {
+                format!("{v:.3e} ({:.3e})", o.true_rmse.last().unwrap())
+            } else {
+                format!("{v:.3e}")
+            }
+        };
         println!(
-            "| {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {} | {} ({} trials) |",
+            "| {} | {:.3e} | {} | {:.3e} | {} | {} | {} | {} ({} trials) |",
             case.name,
             g[0],
-            plain.true_rmse.last().unwrap(),
+            with_noise(&plain, *plain.replay.last().unwrap()),
             best(g),
-            fin,
-            t_fin,
+            with_noise(&guarded, fin),
+            with_noise(&truth, t_fin),
             guarded.reverts,
             first_warning,
             guarded.warned.len()
         );
+        if case.noise == 0.0 {
+            assert_eq!(guarded.replay, guarded.true_rmse, "{}", case.name);
+        }
         if fin > 1.1 * best(g) {
             failures.push(format!(
                 "{}: final {fin:e} > 1.1 x best {:e}",
@@ -320,4 +358,110 @@ fn the_set_bound_covers_every_draw() {
     );
     // The set bound is not vacuous here: a draw reaches 3/4 of it.
     assert!(worst >= 0.75 * bound, "{worst} vs {bound}");
+}
+
+/// Item 4: on the exact model with a noisy sensor (sigma = 0.01), averaging
+/// the repeating error over the trials at the noise floor keeps the
+/// feedforward from taking up each trial's noise: after 60 trials what the
+/// noise adds to the error the feedforward leaves is at most 0.6 times what
+/// it adds under constant-gain NOILC, and the trials' own
+/// true error (the loop's fresh response to the noise included) is lower
+/// on average over trials 41-60, for every R from the paper's to 1e-4.
+#[test]
+fn the_decreasing_gain_averages_the_noise_out() {
+    let model = ClosedLoop::new(plant(&[1.0], &[1.0, 2.0, 1.0], 0.0), gains()).unwrap();
+    let case = &cases()[1];
+    let tail = |x: &[f64]| (x[41..].iter().map(|v| v * v).sum::<f64>() / 20.0).sqrt();
+    println!(
+        "| R | S | feedforward's error after 60 trials, constant / decreasing | trial error, RMS over trials 41-60, constant / decreasing | noise-free NOILC |"
+    );
+    println!("|---|---|---|---|---|");
+    for (r, s) in [(0.1, 0.01), (0.01, 0.0), (1e-3, 0.0), (1e-4, 0.0)] {
+        let w = NoilcWeights {
+            q: Weight::Scalar(1.0),
+            r: Weight::Scalar(r),
+            s: Weight::Scalar(s),
+        };
+        let constant = GuardSettings {
+            decreasing_gain: false,
+            ..GuardSettings::default()
+        };
+        let c = run_weighted(case, &model, Some(constant), TRIALS, &w);
+        let d = run_weighted(case, &model, Some(GuardSettings::default()), TRIALS, &w);
+        let quiet = Case {
+            noise: 0.0,
+            ..cases().swap_remove(0)
+        };
+        let q = run_weighted(&quiet, &model, None, TRIALS, &w);
+        let (cf, df, qf) = (c.replay[TRIALS], d.replay[TRIALS], q.replay[TRIALS]);
+        // What the noise added to the feedforward's error, over the
+        // noise-free learner's.
+        let excess = |v: f64| (v * v - qf * qf).max(0.0).sqrt();
+        println!(
+            "| {r} | {s} | {cf:.3e} / {df:.3e} (noise's part {:.2e} / {:.2e}) | {:.3e} / {:.3e} | {qf:.3e} |",
+            excess(cf),
+            excess(df),
+            tail(&c.true_rmse),
+            tail(&d.true_rmse),
+        );
+        // With the paper's S the converged error is S's, far above the
+        // noise: the two agree to 1 %.
+        if s > 0.0 {
+            assert!((df - cf).abs() <= 0.01 * cf, "R {r}: {df:e} vs {cf:e}");
+        } else {
+            assert!(excess(df) <= 0.6 * excess(cf), "R {r}: {df:e} vs {cf:e}");
+            assert!(tail(&d.true_rmse) < 0.9 * tail(&c.true_rmse), "R {r}");
+        }
+    }
+}
+
+/// The frequency-domain condition from a measured response is the long-trial
+/// limit of the lifted one: with the actual plant measured exactly (no
+/// radius), its largest factor equals the 2-norm of the lifted iteration
+/// matrix `M^-1 (R - G^T Q (G_t - G))` of (4.29) on a long trial.
+#[test]
+fn the_frequency_condition_is_the_lifted_one_on_a_long_trial() {
+    use fbilc::ilc::{DenseNoilc, LiftedSystem};
+    use fbilc::plant::freq::plant_response;
+    use fbilc::robust::{LoopSet, MeasuredResponse};
+    let model = ClosedLoop::new(plant(&[1.0], &[1.0, 2.0, 1.0], 0.0), gains()).unwrap();
+    let actual = plant(&[1.3], &[1.0, 2.0, 1.0], 0.03);
+    let (q, r, s) = (1.0, 0.05, 0.001);
+    let n = 1500;
+    let y_d = vec![0.0; n + 1];
+    let w = NoilcWeights {
+        q: Weight::Scalar(q),
+        r: Weight::Scalar(r),
+        s: Weight::Scalar(s),
+    };
+    let d = DenseNoilc::from_loop(&model, &y_d, w).unwrap();
+    let rd = d.lifted().relative_degree();
+    let gt = fbilc::ilc::guard::closed_loop_markov(&actual.markov(n + 1), gains(), TS);
+    let gt = LiftedSystem::from_window(gt[rd..].to_vec(), rd, TS).unwrap();
+    let (g, gt) = (d.lifted().dense(), gt.dense());
+    let m = d.gtqg() + faer::Mat::<f64>::identity(g.nrows(), g.ncols()) * (r + s);
+    let rhs = faer::Mat::<f64>::identity(g.nrows(), g.ncols()) * r - g.transpose() * (&gt - &g) * q;
+    let t = faer::linalg::solvers::Solve::solve(&m.partial_piv_lu(), &rhs);
+    let lifted = t.singular_values().unwrap()[0];
+    let f: Vec<f64> = (1..=4900).map(|k| 0.01 * k as f64).collect();
+    let p: Vec<_> = f
+        .iter()
+        .map(|f| plant_response(&actual, 2.0 * std::f64::consts::PI * f))
+        .collect();
+    let re: Vec<f64> = p.iter().map(|p| p.re).collect();
+    let im: Vec<f64> = p.iter().map(|p| p.im).collect();
+    let meas = MeasuredResponse::new(f, &re, &im, vec![0.0; re.len()]).unwrap();
+    let cond = LoopSet::new(&model, &meas)
+        .unwrap()
+        .condition(q, r, s)
+        .unwrap();
+    println!(
+        "lifted {lifted}, frequency {} at {} Hz",
+        cond.sup, cond.worst_f_hz
+    );
+    assert!(
+        (lifted - cond.sup).abs() <= 1e-3 * cond.sup,
+        "{lifted} vs {}",
+        cond.sup
+    );
 }

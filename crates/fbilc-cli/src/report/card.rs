@@ -41,6 +41,12 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
         "convergence (beta, (4.6))",
         crate::print::convergence_claim(res),
     );
+    if let Some(m) = &loaded.measured {
+        kv(
+            "robust convergence (measured response)",
+            crate::summary::studies::measured_status(m),
+        );
+    }
     let r = &res.recommended;
     kv(
         "recommended PID",

@@ -231,6 +231,13 @@ fn print_check(c: &TrialCheck, g: Option<&crate::guard_state::GuardJson>, ts: f6
     for n in &c.notes {
         say!("  note: {n}");
     }
+    if c.averaged_trials > 1 {
+        say!(
+            "  noise: at the noise floor (sigma {:.3e}); the next feedforward learns from the error averaged over the last {} trials",
+            c.sigma,
+            c.averaged_trials
+        );
+    }
     if let GuardAction::Reverted { to } = c.action {
         say!(
             "  safeguard: this trial is worse than trial {to} by more than the noise explains: the next feedforward starts again from trial {to}'s, with the step {:.4} ({} revert(s) so far)",

@@ -105,7 +105,8 @@ pub struct LearningSpec {
     /// `adaptive` (default: the plant corrected from the trials) or `given`.
     #[serde(default)]
     pub model: ModelSpec,
-    /// `constant` (default) or `decreasing`: the step at the noise floor.
+    /// `decreasing` (default) or `constant`: whether a trial's noise enters
+    /// the feedforward with a weight that shrinks at the noise floor.
     #[serde(default)]
     pub noise_gain: NoiseGainSpec,
     /// Taps of the identified plant correction (default 250, at most N + 1).
@@ -131,8 +132,8 @@ pub enum ModelSpec {
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum NoiseGainSpec {
-    #[default]
     Constant,
+    #[default]
     Decreasing,
 }
 

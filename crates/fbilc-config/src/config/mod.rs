@@ -38,7 +38,8 @@ use model::ModelSpec;
 use reference::{TaskSpec, TrajectorySpec};
 use serde::Deserialize;
 use std::path::Path;
-use studies::{NoiseSpec, SaturationSpec, StepSpec, UncertaintySpec};
+pub use studies::MeasuredAnalysis;
+use studies::{MeasuredResponseSpec, NoiseSpec, SaturationSpec, StepSpec, UncertaintySpec};
 use values::{number, numbers};
 
 /// The largest `[actuator] tolerance`, as a fraction of `u_max - u_min`.
@@ -76,6 +77,9 @@ pub struct ExperimentFile {
     pub uncertainty: Option<UncertaintySpec>,
     /// What actuator saturation does to learning (beyond the paper).
     pub saturation_study: Option<SaturationSpec>,
+    /// A measured frequency response with error bounds: robust convergence
+    /// checked before trial 0 (docs/robust-learning.md).
+    pub measured_response: Option<MeasuredResponseSpec>,
     /// How the learned PID is fitted.
     pub fit: Option<FitSpec>,
     /// The Section 5.3 baselines.
@@ -110,6 +114,8 @@ pub struct Loaded {
     pub log_tolerance: Option<f64>,
     /// The tasks' names, in order (errors name a task by its name).
     pub task_names: Vec<String>,
+    /// `[measured_response]`'s robust-convergence check.
+    pub measured: Option<MeasuredAnalysis>,
 }
 
 /// Parses, resolves and builds an experiment from its text; errors name
@@ -294,6 +300,25 @@ impl ExperimentFile {
         })
     }
 
+    /// How far a rig's log may pass the (now checked) limits.
+    fn log_tolerance(&self, experiment: &CheckedExperiment) -> Result<Option<f64>> {
+        match (&self.actuator, &experiment.actuator) {
+            (Some(spec), Some(a)) => {
+                let range = a.u_max - a.u_min;
+                let tol = spec.tolerance.unwrap_or(1e-3 * range);
+                if !(tol >= 0.0 && tol <= TOLERANCE_MAX * range) {
+                    bail!(
+                        "actuator.tolerance: must lie in [0, {TOLERANCE_MAX} (u_max - u_min)] = \
+                         [0, {}], got {tol:e}: a log past the limits by more is not this drive's",
+                        TOLERANCE_MAX * range
+                    );
+                }
+                Ok(Some(tol))
+            }
+            _ => Ok(None),
+        }
+    }
+
     pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
         self.check_text()?;
         let studies = studies::studies(
@@ -375,22 +400,12 @@ impl ExperimentFile {
         let studies = studies
             .check(&experiment)
             .map_err(|e| self.blame(e, &task_names))?;
-        // A rig's log may pass the (now checked) limits by this much.
-        let log_tolerance = match (&self.actuator, &experiment.actuator) {
-            (Some(spec), Some(a)) => {
-                let range = a.u_max - a.u_min;
-                let tol = spec.tolerance.unwrap_or(1e-3 * range);
-                if !(tol >= 0.0 && tol <= TOLERANCE_MAX * range) {
-                    bail!(
-                        "actuator.tolerance: must lie in [0, {TOLERANCE_MAX} (u_max - u_min)] = \
-                         [0, {}], got {tol:e}: a log past the limits by more is not this drive's",
-                        TOLERANCE_MAX * range
-                    );
-                }
-                Some(tol)
-            }
-            _ => None,
-        };
+        let measured = self
+            .measured_response
+            .as_ref()
+            .map(|m| m.analyse(&experiment))
+            .transpose()?;
+        let log_tolerance = self.log_tolerance(&experiment)?;
         Ok(Loaded {
             origin: origin.to_string(),
             // The file stem is a path's part: shown escaped if it breaks the rule.
@@ -407,6 +422,7 @@ impl ExperimentFile {
             resolved,
             log_tolerance,
             task_names,
+            measured,
         })
     }
 }

@@ -170,6 +170,49 @@ fn inline_reference_file(
     Ok(())
 }
 
+/// The largest measured frequency response read from a file, in rows.
+pub const MAX_RESPONSE_ROWS: usize = 100_000;
+
+/// `[measured_response] file`: the CSV's columns `f_hz, re, im, radius`
+/// become the table's arrays (errors name the file and line).
+fn inline_response_file(
+    table: &mut toml::Table,
+    dir: Option<&Path>,
+    files: &mut super::extends::ReferenceFiles,
+) -> Result<()> {
+    let key = "measured_response";
+    let Some(file) = table.get("file").cloned() else {
+        return Ok(());
+    };
+    let toml::Value::String(name) = file else {
+        bail!("{key}.file: expected a file name (a string), found {file}");
+    };
+    const COLUMNS: [&str; 4] = ["f_hz", "re", "im", "radius"];
+    if let Some(other) = COLUMNS.iter().find(|c| table.contains_key(**c)) {
+        bail!("{key}: has both `file` and `{other}`; give the file or the four arrays");
+    }
+    let path = match dir {
+        Some(d) => d.join(&name),
+        None => PathBuf::from(&name),
+    };
+    let origin = path.display().to_string();
+    let cap = reference_byte_cap(MAX_RESPONSE_ROWS);
+    let text = crate::read::read_text(&path, "measured response file", cap)
+        .with_context(|| format!("{key}.file"))?;
+    let csv = crate::trialcsv::parse(&text, &origin, &COLUMNS, &[], Some(MAX_RESPONSE_ROWS))
+        .with_context(|| format!("{key}.file"))?;
+    for c in COLUMNS {
+        let values = csv.column(c)?;
+        table.insert(
+            c.into(),
+            toml::Value::Array(values.iter().map(|v| toml::Value::Float(*v)).collect()),
+        );
+    }
+    table.remove("file");
+    files.push((key.to_string(), origin));
+    Ok(())
+}
+
 /// Inlines the reference files of one file's tables (see
 /// [`inline_reference_file`]), relative to that file's folder.
 pub(super) fn inline_files(
@@ -180,6 +223,9 @@ pub(super) fn inline_files(
 ) -> Result<()> {
     if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
         inline_reference_file(r, "reference", dir, files, budget)?;
+    }
+    if let Some(toml::Value::Table(m)) = table.get_mut("measured_response") {
+        inline_response_file(m, dir, files)?;
     }
     if let Some(toml::Value::Array(tasks)) = table.get_mut("tasks") {
         for (i, t) in tasks.iter_mut().enumerate() {

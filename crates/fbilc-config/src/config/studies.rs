@@ -110,3 +110,82 @@ pub(super) fn studies(
         }),
     }
 }
+
+/// `[measured_response]`: the plant's measured frequency response with its
+/// error radius (`file` with columns `f_hz, re, im, radius`, inlined while
+/// resolving, or the four arrays), and the R values to check (default: the
+/// experiment's R and a grid, [`robust::default_r_grid`]).
+#[derive(Debug, Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct MeasuredResponseSpec {
+    pub f_hz: Vec<f64>,
+    pub re: Vec<f64>,
+    pub im: Vec<f64>,
+    pub radius: Vec<f64>,
+    pub r_values: Option<Vec<f64>>,
+}
+
+/// The frequency-domain robust-convergence check of a measured response
+/// (`summary.json` `measured_response`, docs/robust-learning.md).
+#[derive(Debug, Clone)]
+pub struct MeasuredAnalysis {
+    /// Points measured and their range, Hz.
+    pub points: usize,
+    pub f_min_hz: f64,
+    pub f_max_hz: f64,
+    /// The condition for the experiment's own R.
+    pub configured: robust::FrequencyCondition,
+    /// The condition for every R checked, in order.
+    pub by_r: Vec<robust::FrequencyCondition>,
+    /// The R with the smallest worst-case factor below 1, and that factor.
+    pub choice: Option<(f64, f64)>,
+}
+
+impl MeasuredResponseSpec {
+    /// The check on the experiment's nominal loop and scalar weights.
+    pub fn analyse(
+        &self,
+        exp: &fbilc::experiment::CheckedExperiment,
+    ) -> anyhow::Result<MeasuredAnalysis> {
+        use anyhow::{anyhow, bail};
+        let key = |e: fbilc::Error| anyhow!("measured_response: {e}");
+        let w = &exp.experiment().weights;
+        let (Some(q), Some(r), Some(s)) = (w.q.as_scalar(), w.r.as_scalar(), w.s.as_scalar())
+        else {
+            bail!(
+                "measured_response: the frequency-domain condition needs scalar weights.q, \
+                 weights.r and weights.s (time-varying weights have no frequency response)"
+            );
+        };
+        let resp = robust::MeasuredResponse::new(
+            self.f_hz.clone(),
+            &self.re,
+            &self.im,
+            self.radius.clone(),
+        )
+        .map_err(key)?;
+        let set = robust::LoopSet::new(exp.nominal_loop(), &resp).map_err(key)?;
+        let grid = match &self.r_values {
+            Some(v) => {
+                if let Some(bad) = v.iter().find(|r| !(r.is_finite() && **r >= 0.0)) {
+                    bail!("measured_response.r_values: {bad} is not a finite R >= 0");
+                }
+                v.clone()
+            }
+            None => robust::default_r_grid(&set, q),
+        };
+        let by_r = grid
+            .iter()
+            .map(|r| set.condition(q, *r, s))
+            .collect::<fbilc::Result<Vec<_>>>()
+            .map_err(key)?;
+        Ok(MeasuredAnalysis {
+            points: resp.f_hz().len(),
+            f_min_hz: resp.f_hz()[0],
+            f_max_hz: *resp.f_hz().last().unwrap_or(&0.0),
+            configured: set.condition(q, r, s).map_err(key)?,
+            choice: robust::frequency_robust_choice(&by_r),
+            by_r,
+        })
+    }
+}

@@ -28,6 +28,9 @@ pub struct GuardSummary {
     pub corrected_mismatch: Vec<Option<f64>>,
     /// Per trial: the step the update from it was taken with.
     pub step: Vec<f64>,
+    /// Per trial: the trials whose averaged error the update learned from
+    /// (`noise_gain = "decreasing"`; 1: its own error; 0: constant gain).
+    pub averaged_trials: Vec<usize>,
     /// Per trial: `learned` or `reverted to trial k`.
     pub action: Vec<String>,
     /// Trials whose model check warned, with what the mismatch looks like.
@@ -72,6 +75,7 @@ pub fn guard_summary(g: &GuardRun, ts: f64) -> GuardSummary {
         mismatch_noise_level: per(&|c| c.given.map(|m| m.noise_level).filter(|v| v.is_finite())),
         corrected_mismatch: per(&|c| c.corrected_mismatch),
         step: g.checks.iter().map(|c| c.step).collect(),
+        averaged_trials: g.checks.iter().map(|c| c.averaged_trials).collect(),
         action: g.checks.iter().map(|c| c.action.describe()).collect(),
         warnings: g.checks.iter().filter_map(|c| c.warning(ts)).collect(),
         notes: g.checks.iter().flat_map(|c| c.notes.clone()).collect(),
@@ -112,8 +116,15 @@ pub fn guard_status(g: &GuardRun) -> String {
         }
         (false, _) => "given".to_string(),
     };
+    let noise = match g.checks.last() {
+        Some(c) if g.settings.decreasing_gain => format!(
+            "; noise gain decreasing (the last update averaged {} trial(s))",
+            c.averaged_trials
+        ),
+        _ => String::new(),
+    };
     format!(
-        "model {model}; safeguard {}{}",
+        "model {model}; safeguard {}{}{noise}",
         if g.settings.safeguard { "on" } else { "off" },
         if g.settings.safeguard {
             format!(

@@ -251,3 +251,87 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
         saturation_study,
     }
 }
+
+/// `measured_response`: robust monotone convergence from a measured
+/// frequency response with error bounds (docs/robust-learning.md).
+#[derive(Serialize)]
+pub struct MeasuredResponseSummary {
+    pub points: usize,
+    pub f_min_hz: f64,
+    pub f_max_hz: f64,
+    /// The experiment's R: the largest worst-case contraction factor over
+    /// the measured frequencies (null: the set reaches the loop's stability
+    /// boundary), where, and whether it is below 1.
+    pub r: f64,
+    pub condition: Option<f64>,
+    pub worst_f_hz: f64,
+    pub holds: bool,
+    /// The same for every R checked.
+    pub condition_by_r: BTreeMap<String, Option<f64>>,
+    pub holds_by_r: BTreeMap<String, bool>,
+    /// The R with the smallest factor below 1 (null: no R checked
+    /// guarantees convergence).
+    pub robust_choice: Option<FrequencyChoice>,
+    /// Frequencies whose measured set holds a plant on the loop's stability
+    /// boundary (nothing is guaranteed there).
+    pub unbounded_at_hz: Vec<f64>,
+}
+
+#[derive(Serialize)]
+pub struct FrequencyChoice {
+    pub r: f64,
+    pub condition: f64,
+}
+
+pub fn measured_summary(m: &crate::config::MeasuredAnalysis) -> MeasuredResponseSummary {
+    let finite = |v: f64| v.is_finite().then_some(v);
+    MeasuredResponseSummary {
+        points: m.points,
+        f_min_hz: m.f_min_hz,
+        f_max_hz: m.f_max_hz,
+        r: m.configured.r,
+        condition: finite(m.configured.sup),
+        worst_f_hz: m.configured.worst_f_hz,
+        holds: m.configured.holds,
+        condition_by_r: m.by_r.iter().map(|c| (r_key(c.r), finite(c.sup))).collect(),
+        holds_by_r: m.by_r.iter().map(|c| (r_key(c.r), c.holds)).collect(),
+        robust_choice: m
+            .choice
+            .map(|(r, condition)| FrequencyChoice { r, condition }),
+        unbounded_at_hz: m.configured.unbounded_at.clone(),
+    }
+}
+
+/// One line on the measured-response check, for the printout and report.
+pub fn measured_status(m: &crate::config::MeasuredAnalysis) -> String {
+    let c = &m.configured;
+    let verdict = if c.holds {
+        format!(
+            "monotone convergence guaranteed for R = {} (worst-case factor {:.4} at {:.3} Hz)",
+            c.r, c.sup, c.worst_f_hz
+        )
+    } else if c.sup.is_finite() {
+        format!(
+            "monotone convergence NOT guaranteed for R = {} (worst-case factor {:.4} at {:.3} Hz)",
+            c.r, c.sup, c.worst_f_hz
+        )
+    } else {
+        format!(
+            "monotone convergence NOT guaranteed for R = {}: the measured set reaches the loop's \
+             stability boundary at {:.3} Hz",
+            c.r, c.worst_f_hz
+        )
+    };
+    let choice = match m.choice {
+        Some((r, f)) => format!("robust_choice R = {r:.4e} (factor {f:.4})"),
+        None => format!(
+            "no R of the {} checked guarantees it (a phase error beyond 90 degrees, or a radius \
+             above the response, cannot be bought with R; docs/robust-learning.md)",
+            m.by_r.len()
+        ),
+    };
+    format!(
+        "measured response ({} points, {:.3}-{:.3} Hz, long-trial frequency condition): {verdict}; {choice}",
+        m.points, m.f_min_hz, m.f_max_hz
+    )
+}

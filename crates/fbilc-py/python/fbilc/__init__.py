@@ -195,7 +195,7 @@ class Noilc:
 
 def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any]], trials: int,
             u0: Any = None, safeguard: bool = True, model: str = "adaptive",
-            noise_gain: str = "constant", taps: Optional[int] = None) -> dict:
+            noise_gain: str = "decreasing", taps: Optional[int] = None) -> dict:
     """Runs a repeated task and learns between its trials (Algorithm 1 in
     docs/theory.md): trial 0 with ``u0`` (default zero, a ``Record``'s
     ``u_ff`` is taken as is), then ``trials`` learning trials. ``plant`` is a ``ClosedLoop`` (simulated) or a callable
@@ -210,8 +210,9 @@ def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any
     The learning guard (docs/robust-learning.md) is on by default, as in the
     experiment files: ``safeguard`` (never build on a trial worse than the
     best), ``model`` (``"adaptive"``: the plant corrected from the trials, or
-    ``"given"``), ``noise_gain`` (``"constant"`` or ``"decreasing"``),
-    ``taps`` (the correction's length). ``safeguard=False, model="given"`` is
+    ``"given"``), ``noise_gain`` (``"decreasing"``: a trial's noise enters the
+    feedforward with a weight that shrinks at the noise floor, or ``"constant"``),
+    ``taps`` (the correction's length). ``safeguard=False, model="given", noise_gain="constant"`` is
     the paper's Algorithm 1 as printed. With the guard the result has
     ``"guard"``: ``{"model_mismatch", "reverts", "action", "warnings",
     "identified_model"}`` (the last when the plant was corrected).

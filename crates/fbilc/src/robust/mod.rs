@@ -33,6 +33,7 @@
 //! - D. H. Owens, *Iterative Learning Control: An Optimization Paradigm*,
 //!   Springer 2016, Ch. 9 (robustness of NOILC to multiplicative uncertainty).
 
+mod frequency;
 mod noise;
 mod saturation;
 mod stats;
@@ -40,6 +41,9 @@ mod step;
 mod studies;
 mod uncertainty;
 
+pub use frequency::{
+    default_r_grid, frequency_robust_choice, FrequencyCondition, LoopSet, MeasuredResponse,
+};
 pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
 pub use saturation::{
     run_saturation, SaturatedFit, SaturationCase, SaturationResult, SaturationStudy,

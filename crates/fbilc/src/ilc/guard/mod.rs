@@ -33,18 +33,22 @@
 //!    `u` ([`ImpulseEstimator`], prior `f0` = the unit impulse). The update
 //!    uses NOILC (3.5) on the corrected loop `P0 f / (1 + C P0 f)`, on the
 //!    dense backend (trials up to [`ADAPTIVE_MAX_SAMPLES`]).
-//! 5. **Noise** (`noise_gain = "decreasing"`). The update's step `d`
-//!    moves the output by `G d`; noise alone on the error would move it by
-//!    `G K n`, of mean square `v = sigma^2 E||G K z||^2 / m` (estimated with
-//!    seeded probes). Once `ms(G d) <= 2 v` (the step is mostly noise), the
-//!    step is scaled by the scalar Kalman gain `p / (p + v)`,
-//!    `p = ms(G d) - v` the part that is not noise, floored at `v / j` on the
-//!    `j`-th trial since: the feedforward then averages the noise over
-//!    trials instead of taking up a new sample of it each time (the gain of
-//!    Saab's stochastic ILC, 2001), and the floor keeps a Robbins-Monro gain
-//!    (`sum 1/j` diverges, so learning never stops; Butcher, Karimi,
-//!    Longchamp 2008). Comparing in the output, after the learner's own
-//!    filtering, matters: a low-pass learner sees little of white noise.
+//! 5. **Noise** (`noise_gain = "decreasing"`). On a model that explains
+//!    the trials, `z_k = e_k + G a_k` is the error the loop would have with
+//!    no feedforward: the same on every trial but for the noise. The guard
+//!    keeps `r`, the average of `z` over the trials since it last changed
+//!    (a Kalman filter of a constant with no process noise, whose gain on
+//!    the newest trial is `1 / j` after `j` trials), and learns from
+//!    `r - G a_k` instead of `e_k`: the new trial's noise enters the
+//!    feedforward with the weight `1 / j`, the gain that shrinks at the
+//!    noise floor of Saab's stochastic ILC (2001) and of Butcher, Karimi,
+//!    Longchamp (2008), while the learner's own rate on the repeating error
+//!    is unchanged (the averaged error equals the measured one but for its
+//!    noise). `z_k` joins the average only while it differs from `r` by
+//!    what the noise explains (`ms(z_k - r) <= 2 sigma^2 (1 + 1/j)`); a
+//!    larger difference (a transient, a model that is being corrected, a
+//!    changed plant) starts the average again from `z_k`, which is plain
+//!    learning from `e_k`.
 //!
 //! The update from a base `(a, e)` with a step `gamma` is
 //! `a + gamma (L(a, e) - a)`, `L` the NOILC update: a relaxation, which for
@@ -75,14 +79,9 @@ pub const ADAPTIVE_MAX_SAMPLES: usize = 3000;
 /// the trial's `N + 1`).
 pub const DEFAULT_TAPS: usize = 250;
 
-/// A learning update `(a, e) -> (L(a, e), report)`.
-type StepFn<'a> = dyn Fn(&[f64], &[f64]) -> Result<(Vec<f64>, UpdateReport)> + 'a;
-
-/// Probes of the noise response ([`Guard`]'s noise gain).
-pub const NOISE_PROBES: usize = 4;
-
-/// The seed of those probes.
-const PROBE_SEED: u64 = 0x26;
+/// How far (in mean square, over the noise's) a trial's repeating error
+/// may differ from the average and still join it ([`Guard`], item 5).
+pub const FLOOR_FACTOR: f64 = 2.0;
 
 /// Which model the learner learns with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -111,7 +110,7 @@ pub struct GuardSettings {
     pub safeguard: bool,
     /// The model learned with.
     pub model: ModelMode,
-    /// Shrink the step at the noise floor.
+    /// Average the repeating error over the trials at the noise floor.
     pub decreasing_gain: bool,
     /// Taps of the plant correction to identify (`None`: [`DEFAULT_TAPS`]).
     pub taps: Option<usize>,
@@ -122,7 +121,7 @@ impl Default for GuardSettings {
         Self {
             safeguard: true,
             model: ModelMode::Adaptive,
-            decreasing_gain: false,
+            decreasing_gain: true,
             taps: None,
         }
     }
@@ -181,8 +180,11 @@ pub struct GuardState {
     pub step: f64,
     /// Reverts so far.
     pub reverts: usize,
-    /// Trials at the noise floor so far.
+    /// Trials in the average `repeat` less one (0: the last trial only).
     pub floor_trials: usize,
+    /// The average repeating error `r` (`noise_gain = "decreasing"`, item 5
+    /// of the module docs), lifted window.
+    pub repeat: Option<Vec<f64>>,
     /// The smallest noise estimate seen.
     pub sigma: Option<f64>,
     /// The previous trial: learned feedforward and error (lifted window),
@@ -202,6 +204,7 @@ impl Default for GuardState {
             step: 1.0,
             reverts: 0,
             floor_trials: 0,
+            repeat: None,
             sigma: None,
             previous: None,
             pairs: None,
@@ -265,8 +268,12 @@ pub struct TrialCheck {
     pub corrected_mismatch: Option<f64>,
     /// What the guard did.
     pub action: GuardAction,
-    /// The step applied to the update (safeguard times noise gain).
+    /// The step applied to the update (the safeguard's).
     pub step: f64,
+    /// Trials in the averaged repeating error the update learned from
+    /// (`noise_gain = "decreasing"`; 1: this trial's error as measured, 0:
+    /// the constant gain).
+    pub averaged_trials: usize,
     /// The predicted error change (for the figure), from trial 1 on.
     pub predicted: Option<Vec<f64>>,
     /// The measured error change, from trial 1 on.
@@ -402,27 +409,21 @@ impl<'a> Guard<'a> {
             Some(g) => Some(self.corrected_learner(g)?),
             None => None,
         };
-        let update = |u: &[f64], e: &[f64]| -> Result<(Vec<f64>, UpdateReport)> {
-            match &corrected {
-                Some(l) => Ok((l.update(u, e)?, UpdateReport::default())),
-                None => self.learner.update_reported(u, e),
-            }
+        let learn_e = if self.settings.decreasing_gain && action == GuardAction::Learned {
+            let restart = seen.identified.is_some();
+            self.averaged_error(state, corrected.as_ref(), a, e, sigma, restart)?
+        } else {
+            // A revert learns from the best trial itself; the average
+            // starts again after it.
+            state.repeat = None;
+            state.floor_trials = 0;
+            base_e
         };
-        let (full, report) = update(&base_a, &base_e)?;
-        let mut gain = state.step;
-        if self.settings.decreasing_gain && sigma > 0.0 {
-            // What the step does to the output, against what the noise
-            // alone would make it do (module docs, item 5).
-            let step_out = mean_square(&self.predict(&difference(&full, &base_a))?);
-            let noise_out = sigma * sigma * self.noise_response(&update)?;
-            if step_out <= 2.0 * noise_out {
-                state.floor_trials += 1;
-            }
-            if state.floor_trials > 0 && noise_out > 0.0 {
-                let p = (step_out - noise_out).max(noise_out / state.floor_trials as f64);
-                gain *= p / (p + noise_out);
-            }
-        }
+        let (full, report) = match &corrected {
+            Some(l) => (l.update(&base_a, &learn_e)?, UpdateReport::default()),
+            None => self.learner.update_reported(&base_a, &learn_e)?,
+        };
+        let gain = state.step;
         // A whole step is the update itself, bit for bit.
         let next: Vec<f64> = if gain == 1.0 {
             full
@@ -444,6 +445,12 @@ impl<'a> Guard<'a> {
                 corrected_mismatch: seen.corrected_mismatch,
                 action,
                 step: gain,
+                averaged_trials: if self.settings.decreasing_gain && action == GuardAction::Learned
+                {
+                    state.floor_trials + 1
+                } else {
+                    usize::from(self.settings.decreasing_gain)
+                },
                 predicted: seen.predicted,
                 measured: seen.measured,
                 model_fit: seen.identified.as_ref().map(|i| i.fit),
@@ -550,27 +557,49 @@ impl<'a> Guard<'a> {
         DenseNoilc::new(lifted, self.learner.weights().clone())
     }
 
-    /// `E ||G K z||^2 / m` for white `z` of unit variance, `K` the update's
-    /// gain on the error (`K z = L(0, z)`): what noise of unit variance on
-    /// the error moves the output by, per sample. Hutchinson's estimator
-    /// over [`NOISE_PROBES`] seeded Rademacher probes (the same on every
-    /// machine).
-    fn noise_response(&self, update: &StepFn<'_>) -> Result<f64> {
-        use rand_chacha::rand_core::SeedableRng;
-        use rand_distr::{Bernoulli, Distribution};
-        let coin = Bernoulli::new(0.5).expect("a probability");
-        let m = self.learner.n();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(PROBE_SEED);
-        let zero = vec![0.0; m];
-        let mut total = 0.0;
-        for _ in 0..NOISE_PROBES {
-            let z: Vec<f64> = (0..m)
-                .map(|_| if coin.sample(&mut rng) { 1.0 } else { -1.0 })
-                .collect();
-            let (kz, _) = update(&zero, &z)?;
-            total += mean_square(&self.predict(&kz)?);
+    /// Item 5 of the module docs: the error to learn from, `r - G a`, `r`
+    /// the average repeating error `z = e + G a` over the trials at the
+    /// noise floor (`G` the model the update uses). `restart` (a revert, a
+    /// new correction of the model) starts the average again; so does a
+    /// trial whose `z` differs from it by more than the noise explains.
+    /// Returns `e` itself when the average holds one trial.
+    fn averaged_error(
+        &self,
+        state: &mut GuardState,
+        corrected: Option<&DenseNoilc>,
+        a: &[f64],
+        e: &[f64],
+        sigma: f64,
+        restart: bool,
+    ) -> Result<Vec<f64>> {
+        let ga = match corrected {
+            Some(l) => l.lifted().apply(a)?,
+            None => self.predict(a)?,
+        };
+        let z: Vec<f64> = e.iter().zip(&ga).map(|(e, g)| e + g).collect();
+        let joins = state.repeat.as_ref().is_some_and(|r| {
+            let count = (state.floor_trials + 1) as f64;
+            !restart
+                && r.len() == z.len()
+                && mean_square(&difference(&z, r))
+                    <= FLOOR_FACTOR * sigma * sigma * (1.0 + 1.0 / count)
+        });
+        match (&mut state.repeat, joins) {
+            (Some(r), true) => {
+                state.floor_trials += 1;
+                let w = 1.0 / (state.floor_trials + 1) as f64;
+                for (r, z) in r.iter_mut().zip(&z) {
+                    *r += w * (z - *r);
+                }
+            }
+            _ => {
+                state.floor_trials = 0;
+                state.repeat = Some(z);
+                return Ok(e.to_vec());
+            }
         }
-        Ok(total / NOISE_PROBES as f64)
+        let r = state.repeat.as_deref().unwrap_or(e);
+        Ok(r.iter().zip(&ga).map(|(r, g)| r - g).collect())
     }
 }
 
