@@ -106,6 +106,11 @@ enum Command {
         /// Overwrite an existing state.
         #[arg(long)]
         force: bool,
+        /// With `[learning] model = "identified"` and no `[model]`: the log
+        /// (t, y, optionally u) of each excitation trial a first `init`
+        /// wrote, in order; the plant is identified from them.
+        #[arg(long)]
+        excitation: Vec<PathBuf>,
     },
     /// Read one measured trial, update the feedforward, write the next one.
     Learn {
@@ -220,7 +225,8 @@ fn main() -> ExitCode {
             config,
             state,
             force,
-        } => rig::init(&config, &state, force),
+            excitation,
+        } => rig::init(&config, &state, force, &excitation),
         Command::Learn {
             state,
             trial,

@@ -53,6 +53,17 @@ fn drive(dir: &std::path::Path, cfg: &str, delay: usize, trials: usize) -> (Vec<
     let state = dir.join("state");
     let out = fbilc(&["init", "--config", s(&cfg_path), "--state", s(&state)]);
     assert!(out.status.success(), "{}", stderr(&out));
+    learn_loop(dir, &state, delay, trials)
+}
+
+/// `trials` rig trials from the state's first feedforward on the plant
+/// behind `delay` samples: the true RMSE per trial and what learn said.
+fn learn_loop(
+    dir: &std::path::Path,
+    state: &std::path::Path,
+    delay: usize,
+    trials: usize,
+) -> (Vec<f64>, String) {
     let cl = true_loop(delay);
     let y_d = s_curve();
     let next = state.join("next_u_ff.csv");
@@ -67,7 +78,7 @@ fn drive(dir: &std::path::Path, cfg: &str, delay: usize, trials: usize) -> (Vec<
             text.push_str(&format!("{:.2},{y:.17e}\n", i as f64 * 0.01));
         }
         std::fs::write(&trial, text).unwrap();
-        let out = fbilc(&["learn", "--state", s(&state), "--trial", s(&trial)]);
+        let out = fbilc(&["learn", "--state", s(state), "--trial", s(&trial)]);
         assert!(out.status.success(), "trial {k}: {}", stderr(&out));
         said.push_str(&stdout(&out));
         said.push_str(&stderr(&out));
@@ -333,4 +344,176 @@ fn a_measured_response_is_checked_before_trial_0() {
     assert_eq!(m["holds"], false);
     assert!(m["robust_choice"].is_null());
     assert!(stdout(&o).contains("no R of the 37 checked guarantees it"));
+}
+
+/// `model = "identified"` on the rig (issue 26, item 3): no `[model]`;
+/// `init` designs two excitation trials and writes them; their logs (t, y
+/// only) from the plant behind 0.2 s of delay give the plant, delay
+/// included; learning then tracks within 2x of NOILC on the true plant.
+#[test]
+fn the_rig_identifies_the_plant_from_excitation_trials_it_designs() {
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path();
+    let values: Vec<String> = s_curve().iter().map(|v| format!("{v:.17e}")).collect();
+    let cfg = format!(
+        "name = \"rig-identified\"\n\
+         [pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\
+         [reference]\nvalues = [{}]\nsample_time = 0.01\n\
+         [weights]\nq = 1.0\nr = 0.01\ns = 0.0\n\
+         [learning]\ntrials = 10\nmodel = \"identified\"\nexcitation_amplitude = 0.5\n",
+        values.join(", ")
+    );
+    let cfg_path = dir.join("exp.toml");
+    std::fs::write(&cfg_path, &cfg).unwrap();
+    let state = dir.join("state");
+    let out = fbilc(&["init", "--config", s(&cfg_path), "--state", s(&state)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stdout(&out).contains("fbilc designed 2 excitation trial(s), a +-0.5 PRBS feedforward"),
+        "{}",
+        stdout(&out)
+    );
+    assert!(!state.join("state.json").exists());
+    let cl = true_loop(20);
+    let mut logs = Vec::new();
+    for k in 0..2 {
+        let text = std::fs::read_to_string(state.join(format!("excitation_{k}.csv"))).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,u_ff"));
+        let u_ff: Vec<f64> = lines
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(u_ff.len(), N);
+        assert!(u_ff.iter().all(|v| v.abs() == 0.5));
+        let rec = cl
+            .simulate(&s_curve(), &u_ff, &Disturbances::none())
+            .unwrap();
+        let log = dir.join(format!("excitation_log_{k}.csv"));
+        let mut text = String::from("t,y\n");
+        for (i, y) in rec.y.iter().enumerate() {
+            text.push_str(&format!("{:.2},{y:.17e}\n", i as f64 * 0.01));
+        }
+        std::fs::write(&log, text).unwrap();
+        logs.push(log);
+    }
+    // One log for a plan of two is refused, naming the option.
+    let out = fbilc(&[
+        "init",
+        "--config",
+        s(&cfg_path),
+        "--state",
+        s(&state),
+        "--excitation",
+        s(&logs[0]),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("--excitation: 1 log(s) given, the plan has 2 excitation trial(s)"),
+        "{}",
+        stderr(&out)
+    );
+    let out = fbilc(&[
+        "init",
+        "--config",
+        s(&cfg_path),
+        "--state",
+        s(&state),
+        "--excitation",
+        s(&logs[0]),
+        "--excitation",
+        s(&logs[1]),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let said = stdout(&out);
+    assert!(
+        said.contains("identified the plant from 2 excitation log(s)"),
+        "{said}"
+    );
+    assert!(said.contains("an input delay of 20 samples"), "{said}");
+    let identified = std::fs::read_to_string(state.join("identified.toml")).unwrap();
+    assert!(identified.contains("delay_samples = 20"), "{identified}");
+    assert!(identified.contains("model = \"adaptive\""), "{identified}");
+    let (rmse, _) = learn_loop(dir, &state, 20, 30);
+    // NOILC that knows the true plant, the same weights and trials.
+    let learner = fbilc::ilc::build_learner(
+        fbilc::ilc::Backend::Dense,
+        &cl,
+        &s_curve(),
+        &fbilc::ilc::NoilcWeights {
+            q: fbilc::ilc::Weight::Scalar(1.0),
+            r: fbilc::ilc::Weight::Scalar(0.01),
+            s: fbilc::ilc::Weight::Scalar(0.0),
+        },
+        None,
+    )
+    .unwrap();
+    let mut sim = fbilc::ilc::SimulatedPlant::new(cl.clone(), s_curve()).unwrap();
+    let truth = fbilc::ilc::run_ilc(&learner, &mut sim, vec![0.0; N], 29, &mut ()).unwrap();
+    let (fin, t_fin) = (rmse[29], truth.stats[29].rmse_true);
+    println!("identified rig: trial 0 {:.3e}, final {fin:.3e}, best {:.3e}, true-model NOILC {t_fin:.3e}", rmse[0], best(&rmse));
+    assert!(fin <= 1.1 * best(&rmse), "{rmse:?}");
+    assert!(fin <= 2.0 * t_fin, "{fin} vs {t_fin}");
+    // --excitation on an experiment with a [model] is refused.
+    let given = dir.join("given.toml");
+    std::fs::write(&given, config("")).unwrap();
+    let out = fbilc(&[
+        "init",
+        "--config",
+        s(&given),
+        "--state",
+        s(&dir.join("other")),
+        "--excitation",
+        s(&logs[0]),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out)
+            .contains("--excitation: only for [learning] model = \"identified\" without [model]"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+/// `model = "identified"`'s refusals, each naming its key.
+#[test]
+fn identified_mode_refuses_what_it_cannot_do() {
+    let work = tempfile::tempdir().unwrap();
+    let with_model = config("model = \"identified\"\nexcitation_amplitude = 0.5\n");
+    let no_model = with_model
+        .replace(
+            "[model]\nkind = \"transfer_function\"\nnum = [1.0]\nden = [1.0, 2.0, 1.0]\nts = 0.01\ndomain = \"continuous\"\n",
+            "",
+        )
+        .replace("[reference]\nvalues", "[reference]\nsample_time = 0.01\nvalues");
+    let cases = [
+        (
+            with_model.clone(),
+            "learning.model = \"identified\" identifies the plant instead of [model]",
+        ),
+        (
+            no_model.clone(),
+            "learning.model = \"identified\" without [model]: a simulation needs [actual_model]",
+        ),
+        (
+            config("").replace(
+                "[model]\nkind = \"transfer_function\"\nnum = [1.0]\nden = [1.0, 2.0, 1.0]\nts = 0.01\ndomain = \"continuous\"\n",
+                "",
+            ),
+            "[model]: missing; give the plant (docs/config.md), or [learning] model = \"identified\"",
+        ),
+        (
+            format!(
+                "{}excitation_trials = 3\n[actual_model]\nkind = \"transfer_function\"\nnum = [1.0]\nden = [1.0, 2.0, 1.0]\nts = 0.01\ndomain = \"continuous\"\n",
+                no_model
+            ),
+            "learning.excitation_trials: 1 or 2, got 3",
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let p = work.path().join(format!("c{i}.toml"));
+        std::fs::write(&p, text).unwrap();
+        let out = fbilc(&["run", s(&p), "--out", s(&work.path().join(format!("o{i}")))]);
+        assert!(!out.status.success(), "case {i}");
+        assert!(stderr(&out).contains(want), "case {i}: {}", stderr(&out));
+    }
 }

@@ -8,6 +8,7 @@
 //! duck typing.
 
 mod fits;
+mod identify;
 mod learning;
 mod loops;
 mod systems;
@@ -125,5 +126,7 @@ fn _fbilc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_feedforward, m)?)?;
     m.add_function(wrap_pyfunction!(_run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(rmse, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::excitation, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::_identify_plant, m)?)?;
     Ok(())
 }

@@ -408,3 +408,35 @@ def test_the_guard_names_an_unmodelled_delay_and_corrects_the_plant():
     assert res["rmse"][-1] < plain["rmse"][-1]
     with pytest.raises(ValueError, match="model: "):
         fbilc.run_ilc(learner, fbilc.ClosedLoop(delayed, pid), 2, model="identified")
+
+
+def test_identify_plant_from_an_excitation_against_scipy():
+    """model = "identified" from Python: fbilc's excitation through a plant
+    simulated by scipy (open loop, 3 samples of delay) gives back the plant:
+    the delay, an order-2 realisation and its impulse response to 1e-6."""
+    from scipy import signal
+
+    num, den, _ = signal.cont2discrete(([1.0], [1.0, 2.0, 1.0]), 0.01, method="zoh")
+    num = np.concatenate([np.zeros(3), num.ravel()])  # z^-3
+    n = 300
+    us, ys = [], []
+    for seed in (0, 1):
+        u = fbilc.excitation(n + 1, 0.2, seed)
+        assert np.all(np.abs(u) == 0.2)
+        _, y = signal.dlsim((num, np.concatenate([den, np.zeros(3)]), 0.01), u)
+        us.append(u)
+        ys.append(y.ravel())
+    assert not np.array_equal(us[0], us[1])
+    id_ = fbilc.identify_plant(us, ys, 0.01)
+    assert (id_["delay_samples"], id_["order"]) == (3, 2)
+    p = id_["plant"]
+    A, B, C = p.A, p.B, p.C
+    h, x = [], B
+    for _ in range(n):
+        h.append((C @ x).item())
+        x = A @ x
+    _, truth = signal.dimpulse((num, np.concatenate([den, np.zeros(3)]), 0.01), n=n + 1)
+    truth = np.ravel(truth)[1:]
+    assert np.max(np.abs(np.array(h) - truth)) <= 1e-6 * np.max(np.abs(truth))
+    with pytest.raises(ValueError, match="excitation amplitude: must be finite and above 0"):
+        fbilc.excitation(4, -1.0)

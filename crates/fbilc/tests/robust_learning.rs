@@ -465,3 +465,47 @@ fn the_frequency_condition_is_the_lifted_one_on_a_long_trial() {
         cond.sup
     );
 }
+
+/// `model = "identified"` in the library: two excitation trials (+-0.5
+/// PRBS) on the plant behind 0.2 s of delay with sensor noise 0.002 give a
+/// realisation (the delay found to within the taps the noise hides), and
+/// the default guard learning on it ends
+/// within 2x of NOILC that knows the true plant and at most 1.1x its best.
+#[test]
+fn a_plant_identified_from_noisy_excitation_trials_learns_like_the_true_one() {
+    use fbilc::ilc::excite::{excitation, identify_plant, realise};
+    let case = Case {
+        noise: 0.002,
+        ..cases().swap_remove(2)
+    };
+    let actual = ClosedLoop::new(case.actual.clone(), gains()).unwrap();
+    let y_d = s_curve();
+    let n = y_d.len() - 1;
+    let mut trials = Vec::new();
+    for k in 0..2u64 {
+        let a = excitation(n, 0.5, k).unwrap();
+        let dist = noise_of(case.noise, n + 1)(1000 + k as usize);
+        let rec = actual.simulate(&y_d, &a, &dist).unwrap();
+        trials.push((rec.u_applied, rec.y_measured));
+    }
+    let pairs: Vec<(&[f64], &[f64])> = trials
+        .iter()
+        .map(|(u, y)| (u.as_slice(), y.as_slice()))
+        .collect();
+    let id = identify_plant(&pairs, 1000).unwrap().unwrap();
+    let r = realise(&id.markov, &id.std, TS).unwrap();
+    let model = r.model.with_input_delay(r.delay).unwrap();
+    let learn_on = ClosedLoop::new(model, gains()).unwrap();
+    let guarded = run(&case, &learn_on, Some(GuardSettings::default()));
+    let truth = run(&case, &actual, None);
+    let (g, t) = (&guarded.replay, truth.replay[TRIALS]);
+    println!(
+        "identified: delay {} order {} misfit {:.2e}; trial 0 {:.3e}, best {:.3e}, final {:.3e}, true-model NOILC {t:.3e}",
+        r.delay, r.order, r.misfit, g[0], best(g), g[TRIALS]
+    );
+    // The plant's first taps after the delay rise as t^2: a few are within
+    // the noise of zero and join the delay.
+    assert!((20..=25).contains(&r.delay), "{}", r.delay);
+    assert!(g[TRIALS] <= 1.1 * best(g), "{g:?}");
+    assert!(g[TRIALS] <= 2.0 * t, "{} vs {t}", g[TRIALS]);
+}

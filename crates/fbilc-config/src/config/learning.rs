@@ -111,6 +111,12 @@ pub struct LearningSpec {
     pub noise_gain: NoiseGainSpec,
     /// Taps of the identified plant correction (default 250, at most N + 1).
     pub taps: Option<usize>,
+    /// `model = "identified"`: the excitation's amplitude (default 5 % of
+    /// the actuator's range), its trials (1 or 2, default 2) and seed
+    /// (default 0).
+    pub excitation_amplitude: Option<f64>,
+    pub excitation_trials: Option<usize>,
+    pub excitation_seed: Option<u64>,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
@@ -127,6 +133,8 @@ pub enum ModelSpec {
     Given,
     #[default]
     Adaptive,
+    /// No `[model]`: identified from excitation trials, then adaptive.
+    Identified,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
@@ -148,7 +156,7 @@ impl LearningSpec {
             safeguard: self.safeguard == SafeguardSpec::On,
             model: match self.model {
                 ModelSpec::Given => ModelMode::Given,
-                ModelSpec::Adaptive => ModelMode::Adaptive,
+                ModelSpec::Adaptive | ModelSpec::Identified => ModelMode::Adaptive,
             },
             decreasing_gain: self.noise_gain == NoiseGainSpec::Decreasing,
             taps: self.taps,

@@ -12,6 +12,7 @@
 pub mod errors;
 pub mod extends;
 pub mod fit;
+pub mod identified;
 pub mod learning;
 pub mod model;
 pub mod reference;
@@ -30,7 +31,7 @@ pub use values::weight;
 use anyhow::{bail, Context, Result};
 use fbilc::experiment::{CheckedExperiment, Experiment, FitSettings, Task};
 use fbilc::ilc::{NoilcWeights, Weight};
-use fbilc::plant::PidGains;
+use fbilc::plant::{DiscreteSs, PidGains};
 use fbilc::robust;
 use fit::{ComparisonSpec, FeedforwardSpec, FitSpec};
 use learning::{ActuatorSpec, BackendSpec, ConstraintsSpec, LearningSpec, PidSpec, WeightsSpec};
@@ -57,7 +58,8 @@ pub struct ExperimentFile {
     /// then compares with the paper's claims.
     #[serde(default)]
     pub paper: bool,
-    pub model: ModelSpec,
+    /// The plant's model (absent only with `[learning] model = "identified"`).
+    pub model: Option<ModelSpec>,
     /// The plant that is actually run, when it differs from `model`.
     pub actual_model: Option<ModelSpec>,
     pub pid: PidSpec,
@@ -92,6 +94,10 @@ pub struct ExperimentFile {
     /// The reference files inlined while resolving (not a key).
     #[serde(skip)]
     pub reference_files: extends::ReferenceFiles,
+    /// A rig's excitation logs `(u(0..N), y(0..N))` for `model =
+    /// "identified"` (not a key; [`identified`]).
+    #[serde(skip)]
+    pub excitation_logs: Option<Vec<(Vec<f64>, Vec<f64>)>>,
 }
 
 /// Everything the faces need besides the library's checked experiment.
@@ -116,6 +122,8 @@ pub struct Loaded {
     pub task_names: Vec<String>,
     /// `[measured_response]`'s robust-convergence check.
     pub measured: Option<MeasuredAnalysis>,
+    /// The plant identified from excitation trials (`model = "identified"`).
+    pub identified_plant: Option<identified::IdentifiedPlant>,
 }
 
 /// Parses, resolves and builds an experiment from its text; errors name
@@ -300,6 +308,43 @@ impl ExperimentFile {
         })
     }
 
+    /// The given model, or the identified one (`model = "identified"`):
+    /// from the rig's excitation logs, or simulated on `[actual_model]`.
+    fn nominal_model(&self) -> Result<(DiscreteSs, String, Option<identified::IdentifiedPlant>)> {
+        let describe = |p: &identified::IdentifiedPlant| {
+            format!(
+                "identified from {} excitation trial(s) on {} (+-{} PRBS, seed {}): order {} \
+                 realisation of {} taps (misfit {:.2e}), input delay {} samples",
+                p.trials, p.source, p.amplitude, p.seed, p.order, p.taps.order, p.misfit, p.delay
+            )
+        };
+        match (&self.model, self.identifies()) {
+            (Some(_), true) => bail!(
+                "learning.model = \"identified\" identifies the plant instead of [model]: remove \
+                 [model], or use model = \"adaptive\" to correct it from the trials"
+            ),
+            (Some(m), false) => {
+                let (p, d) = m.build("[model]")?;
+                Ok((p, d, None))
+            }
+            (None, true) => {
+                let (p, id) = match &self.excitation_logs {
+                    Some(logs) => {
+                        let plan = self.excitation_plan(None)?;
+                        self.identify_from(&plan, logs, "the excitation logs")?
+                    }
+                    None => self.identify_in_simulation()?,
+                };
+                let d = describe(&id);
+                Ok((p, d, Some(id)))
+            }
+            (None, false) => bail!(
+                "[model]: missing; give the plant (docs/config.md), or [learning] model = \
+                 \"identified\" to identify it from excitation trials"
+            ),
+        }
+    }
+
     /// How far a rig's log may pass the (now checked) limits.
     fn log_tolerance(&self, experiment: &CheckedExperiment) -> Result<Option<f64>> {
         match (&self.actuator, &experiment.actuator) {
@@ -334,7 +379,7 @@ impl ExperimentFile {
             Some(f) => f.build()?,
             None => FitSettings::recommended(),
         };
-        let (nominal, model_description) = self.model.build("[model]")?;
+        let (nominal, model_description, identified_plant) = self.nominal_model()?;
         let (actual, actual_description) = match &self.actual_model {
             Some(m) => {
                 let (a, d) = m.build("[actual_model]")?;
@@ -406,6 +451,10 @@ impl ExperimentFile {
             .map(|m| m.analyse(&experiment))
             .transpose()?;
         let log_tolerance = self.log_tolerance(&experiment)?;
+        let resolved = match &identified_plant {
+            Some(p) => identified::with_model(&resolved, p)?,
+            None => resolved,
+        };
         Ok(Loaded {
             origin: origin.to_string(),
             // The file stem is a path's part: shown escaped if it breaks the rule.
@@ -419,10 +468,11 @@ impl ExperimentFile {
             actual_description,
             studies,
             experiment,
-            resolved,
             log_tolerance,
             task_names,
             measured,
+            resolved,
+            identified_plant,
         })
     }
 }

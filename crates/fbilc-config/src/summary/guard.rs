@@ -155,3 +155,43 @@ pub fn guard_warning(g: &GuardRun, ts: f64) -> Option<String> {
         }
     ))
 }
+
+/// `identified_plant` (`model = "identified"`): the plant's taps from the
+/// excitation trials and the realisation the learner used.
+#[derive(Serialize)]
+pub struct IdentifiedPlantSummary {
+    /// `p_1..p_L`, their posterior standard deviations, `L`.
+    pub markov: Vec<f64>,
+    pub uncertainty: Vec<f64>,
+    pub taps: usize,
+    /// Share of the excitation trials' output the taps explain.
+    pub fit: f64,
+    /// The state-space realisation's order and relative misfit over the taps.
+    pub order: usize,
+    pub misfit: f64,
+    /// The input delay found (leading taps zero within their uncertainty).
+    pub delay_samples: usize,
+    pub excitation_trials: usize,
+    pub excitation_amplitude: f64,
+    pub excitation_seed: u64,
+    /// `[actual_model]` (a simulation) or the rig's excitation logs.
+    pub source: String,
+}
+
+pub fn identified_plant_summary(
+    p: &crate::config::identified::IdentifiedPlant,
+) -> IdentifiedPlantSummary {
+    IdentifiedPlantSummary {
+        markov: p.taps.markov.clone(),
+        uncertainty: p.taps.std.clone(),
+        taps: p.taps.order,
+        fit: p.taps.fit,
+        order: p.order,
+        misfit: p.misfit,
+        delay_samples: p.delay,
+        excitation_trials: p.trials,
+        excitation_amplitude: p.amplitude,
+        excitation_seed: p.seed,
+        source: p.source.clone(),
+    }
+}

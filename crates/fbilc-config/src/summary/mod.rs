@@ -50,6 +50,9 @@ pub struct Summary {
     /// The plant correction identified from the trials (absent: none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub identified_model: Option<guard::IdentifiedModelSummary>,
+    /// The plant identified from excitation trials (`model = "identified"`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub identified_plant: Option<guard::IdentifiedPlantSummary>,
     /// Robust convergence from `[measured_response]` (absent: none given).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub measured_response: Option<studies::MeasuredResponseSummary>,
@@ -420,6 +423,10 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
             .as_ref()
             .map(|g| guard::guard_summary(g, exp.ts())),
         identified_model: res.guard.as_ref().and_then(guard::identified_summary),
+        identified_plant: loaded
+            .identified_plant
+            .as_ref()
+            .map(guard::identified_plant_summary),
         measured_response: loaded.measured.as_ref().map(studies::measured_summary),
         studies,
     }

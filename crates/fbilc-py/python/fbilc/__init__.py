@@ -32,12 +32,13 @@ from ._fbilc import (
     StateSpace,
     UnstableLoopError,
     c2d,
+    excitation,
 )
 
 __all__ = [
     "ClosedLoop", "DivergedError", "FbilcError", "Feedforward", "NoFeasibleControllerError",
     "Noilc", "Pid", "RankDeficientError", "Record", "StateSpace", "UnstableLoopError",
-    "c2d", "fit_feedforward", "fit_pid", "fit_pid_constrained", "from_control", "run_experiment",
+    "c2d", "excitation", "fit_feedforward", "identify_plant", "fit_pid", "fit_pid_constrained", "from_control", "run_experiment",
     "run_ilc", "ss", "tf",
 ]
 
@@ -269,6 +270,20 @@ def fit_feedforward(record: Record, loop: ClosedLoop, data: str = "auto",
     (``two_dof_rmse``, ``pid_rmse``). Run it as ``u = F.apply(y_d) + PID(e)``
     on a new reference of any length."""
     return _fbilc.fit_feedforward(record, loop, data, rho_max, zeta_min)
+
+
+def identify_plant(u: Any, y: Any, dt: float, taps: int = 1000) -> dict:
+    """The plant from excitation trials that start at rest (what
+    ``[learning] model = "identified"`` does; docs/robust-learning.md):
+    ``u`` and ``y`` one array of N + 1 samples per trial (the plant input and
+    the output). Returns ``{"markov", "uncertainty", "taps", "fit", "order",
+    "delay_samples", "misfit", "plant"}``, ``plant`` the realisation with its
+    delay as a discrete ``StateSpace`` at ``dt`` (a model for ``ClosedLoop``
+    and ``Noilc``). ``excitation(n, amplitude, seed)`` is the designed input."""
+    if isinstance(u, _np.ndarray) and u.ndim == 1:
+        u, y = [u], [y]
+    return _fbilc._identify_plant([_vec(a, "u") for a in u], [_vec(b, "y") for b in y],
+                                  float(dt), int(taps))
 
 
 def run_experiment(path: str) -> dict:

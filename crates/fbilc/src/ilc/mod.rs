@@ -7,6 +7,7 @@ pub mod backend;
 pub mod constrained;
 pub mod convergence;
 pub mod dense;
+pub mod excite;
 pub mod guard;
 pub mod identify;
 pub mod learner;
