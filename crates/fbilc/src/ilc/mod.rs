@@ -10,6 +10,7 @@ pub mod dense;
 pub mod excite;
 pub mod guard;
 pub mod identify;
+pub mod laws;
 pub mod learner;
 pub mod lifted;
 pub mod riccati;
