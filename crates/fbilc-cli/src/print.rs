@@ -49,6 +49,13 @@ const USEFUL_RATE: f64 = 1e-6;
 /// drive clipped, or whose updates kept limits, gets the number without
 /// the claim; a beta within [`USEFUL_RATE`] of 1 promises no useful rate.
 pub fn convergence_claim(res: &ExperimentResult) -> String {
+    if let Some(l) = &res.law {
+        return format!(
+            "beta (4.27) is NOILC's; this run learned with law {} (its own convergence: the \
+             learning law line)",
+            l.law.name()
+        );
+    }
     let a = &res.analysis;
     let Some(b) = a.beta else {
         return format!(

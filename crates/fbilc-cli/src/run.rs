@@ -234,6 +234,12 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
     if let Some(m) = &loaded.measured {
         say!("  {}", crate::summary::studies::measured_status(m));
     }
+    if let Some(l) = &res.law {
+        say!("  {}", crate::summary::guard::law_status(l));
+        for n in &l.outcome.notes {
+            say!("  note: {n}");
+        }
+    }
     crate::print::limits(&loaded.experiment, &res);
     if let Some(note) = signals::held_note(&res.exported, loaded.experiment.ts(), &loaded.units) {
         say!("  feedforward.csv: {note}");

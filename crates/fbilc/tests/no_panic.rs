@@ -276,6 +276,7 @@ mod recommendation {
                 relearn_tasks: false,
                 constraints: fbilc::ilc::Constraints::None,
                 guard: fbilc::ilc::guard::GuardSettings::default(),
+                law: None,
             };
             let y_d = reference.sample(0.02).unwrap();
             let exp = exp.check().unwrap();

@@ -41,6 +41,9 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
         "convergence (beta, (4.6))",
         crate::print::convergence_claim(res),
     );
+    if let Some(l) = &res.law {
+        kv("learning law", crate::summary::guard::law_status(l));
+    }
     if let Some(m) = &loaded.measured {
         kv(
             "robust convergence (measured response)",

@@ -67,7 +67,7 @@ pub fn experiment_error(e: fbilc::Error, tasks: &[String]) -> anyhow::Error {
         "actuator" if matches!(&source, fbilc::Error::InvalidParameter { name, .. } if *name == "tracking_time") => {
             at("pid", source)
         }
-        "trials" | "constraints" | "backend" => at("learning", source),
+        "trials" | "constraints" | "backend" | "law" => at("learning", source),
         "memory_budget" => anyhow!("learning.memory_budget_mib: {source}"),
         "u0" => at("learning.u0", source),
         "fit" if rest == "constrained" || rest == "options" => at("fit", source),

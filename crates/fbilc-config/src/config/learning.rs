@@ -117,6 +117,41 @@ pub struct LearningSpec {
     pub excitation_amplitude: Option<f64>,
     pub excitation_trials: Option<usize>,
     pub excitation_seed: Option<u64>,
+    /// `noilc` (default, (3.5)), `heuristic`, `gradient` or `model_free`
+    /// ([`fbilc::ilc::laws`]).
+    #[serde(default)]
+    pub law: LawSpec,
+    /// The heuristic law's `Q` (default `{ kind = "none" }`) and `L`.
+    pub q_filter: Option<QFilterToml>,
+    pub l_filter: Option<LFilterToml>,
+    /// The gradient laws' step `beta` and the model-free probe `alpha`.
+    pub step: Option<f64>,
+    pub alpha: Option<f64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LawSpec {
+    #[default]
+    Noilc,
+    Heuristic,
+    Gradient,
+    ModelFree,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum QFilterToml {
+    None,
+    FirstOrder { tau: f64 },
+    Butterworth { order: usize, cutoff_hz: f64 },
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LFilterToml {
+    Inverse { gain: f64 },
+    Pd { kp: f64, kd: f64 },
 }
 
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq, Default)]
@@ -146,6 +181,73 @@ pub enum NoiseGainSpec {
 }
 
 impl LearningSpec {
+    /// The classic law (`None`: NOILC), each key checked against the law
+    /// that uses it.
+    pub fn law(&self) -> anyhow::Result<Option<fbilc::ilc::laws::Law>> {
+        use anyhow::bail;
+        use fbilc::ilc::laws::filters::QFilterSpec;
+        use fbilc::ilc::laws::{LFilterSpec, Law};
+        let uses = |key: &str, set: bool, laws: &str| -> anyhow::Result<()> {
+            if set {
+                bail!("learning.{key}: only used with law = {laws}");
+            }
+            Ok(())
+        };
+        let heuristic = self.law == LawSpec::Heuristic;
+        let gradient = matches!(self.law, LawSpec::Gradient | LawSpec::ModelFree);
+        uses(
+            "q_filter",
+            self.q_filter.is_some() && !heuristic,
+            "\"heuristic\"",
+        )?;
+        uses(
+            "l_filter",
+            self.l_filter.is_some() && !heuristic,
+            "\"heuristic\"",
+        )?;
+        uses(
+            "step",
+            self.step.is_some() && !gradient,
+            "\"gradient\" or \"model_free\"",
+        )?;
+        uses(
+            "alpha",
+            self.alpha.is_some() && self.law != LawSpec::ModelFree,
+            "\"model_free\"",
+        )?;
+        let need = |key: &str, v: Option<f64>| {
+            v.ok_or_else(|| anyhow::anyhow!("learning.{key}: required with law = {:?}", self.law))
+        };
+        Ok(match self.law {
+            LawSpec::Noilc => None,
+            LawSpec::Heuristic => {
+                let q = match self.q_filter.unwrap_or(QFilterToml::None) {
+                    QFilterToml::None => QFilterSpec::None,
+                    QFilterToml::FirstOrder { tau } => QFilterSpec::FirstOrder { tau },
+                    QFilterToml::Butterworth { order, cutoff_hz } => {
+                        QFilterSpec::Butterworth { order, cutoff_hz }
+                    }
+                };
+                let l = match self.l_filter {
+                    Some(LFilterToml::Inverse { gain }) => LFilterSpec::Inverse { gain },
+                    Some(LFilterToml::Pd { kp, kd }) => LFilterSpec::Pd { kp, kd },
+                    None => bail!(
+                        "learning.l_filter: required with law = \"heuristic\" ({{ kind = \
+                         \"inverse\", gain = g }} or {{ kind = \"pd\", kp, kd }})"
+                    ),
+                };
+                Some(Law::Heuristic { q, l })
+            }
+            LawSpec::Gradient => Some(Law::Gradient {
+                step: need("step", self.step)?,
+            }),
+            LawSpec::ModelFree => Some(Law::ModelFree {
+                alpha: need("alpha", self.alpha)?,
+                step: need("step", self.step)?,
+            }),
+        })
+    }
+
     /// The guard's settings ([`fbilc::ilc::guard::GuardSettings`]).
     pub fn guard(&self) -> anyhow::Result<fbilc::ilc::guard::GuardSettings> {
         use fbilc::ilc::guard::{GuardSettings, ModelMode};

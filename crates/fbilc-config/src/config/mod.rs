@@ -202,11 +202,14 @@ impl ExperimentFile {
         };
         // With the drive's limits the default learning keeps them: a clipping
         // drive is not the linear loop NOILC's update and Theorem 4.1 assume.
-        let spec = self.learning.constraints.unwrap_or(if actuator.is_some() {
-            ConstraintsSpec::Exact
-        } else {
-            ConstraintsSpec::None
-        });
+        // A classic law has no constrained form: its default is none.
+        let spec = self.learning.constraints.unwrap_or(
+            if actuator.is_some() && self.learning.law == learning::LawSpec::Noilc {
+                ConstraintsSpec::Exact
+            } else {
+                ConstraintsSpec::None
+            },
+        );
         let constraints = match spec {
             ConstraintsSpec::None => fbilc::ilc::Constraints::None,
             ConstraintsSpec::Exact if actuator.is_none() => bail!(
@@ -439,6 +442,7 @@ impl ExperimentFile {
             relearn_tasks,
             constraints,
             guard: self.learning.guard()?,
+            law: self.learning.law()?,
         }
         .check()
         .map_err(|e| self.blame(e, &task_names))?;

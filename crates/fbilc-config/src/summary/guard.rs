@@ -195,3 +195,77 @@ pub fn identified_plant_summary(
         source: p.source.clone(),
     }
 }
+
+/// `convergence` (a classic law, `[learning] law`): the lifted iteration
+/// matrix's 2-norm and spectral radius and the frequency condition, on the
+/// model and on the actual loop.
+#[derive(Serialize)]
+pub struct LawSummary {
+    pub law: &'static str,
+    /// Null above 2000 samples (the lifted matrix is not formed).
+    pub lifted_norm: Option<f64>,
+    pub spectral_radius: Option<f64>,
+    pub frequency_sup: Option<f64>,
+    pub monotone: Option<bool>,
+    /// The same on the actual loop (null: it is the model).
+    pub on_actual: Option<LawConvergence>,
+    /// Plant runs: one per trial, plus two per model-free update.
+    pub plant_runs: usize,
+    pub notes: Vec<String>,
+}
+
+#[derive(Serialize)]
+pub struct LawConvergence {
+    pub lifted_norm: f64,
+    pub spectral_radius: f64,
+    pub frequency_sup: f64,
+    pub monotone: bool,
+}
+
+pub fn law_summary(l: &fbilc::experiment::LawRun) -> LawSummary {
+    let c = l.convergence.as_ref();
+    LawSummary {
+        law: l.law.name(),
+        lifted_norm: c.map(|c| c.lifted_norm),
+        spectral_radius: c.map(|c| c.spectral_radius),
+        frequency_sup: c.map(|c| c.frequency_sup),
+        monotone: c.map(|c| c.monotone),
+        on_actual: l.on_actual.as_ref().map(|c| LawConvergence {
+            lifted_norm: c.lifted_norm,
+            spectral_radius: c.spectral_radius,
+            frequency_sup: c.frequency_sup,
+            monotone: c.monotone,
+        }),
+        plant_runs: l.outcome.plant_runs,
+        notes: l.outcome.notes.clone(),
+    }
+}
+
+/// One line on the law's convergence, for the printout and the report.
+pub fn law_status(l: &fbilc::experiment::LawRun) -> String {
+    let on = |c: &fbilc::ilc::laws::Convergence| {
+        format!(
+            "||T||_2 = {:.6} ({}), spectral radius {:.6}, sup_w {:.6}",
+            c.lifted_norm,
+            if c.monotone {
+                "monotone convergence"
+            } else if (c.lifted_norm - 1.0).abs() <= fbilc::ilc::laws::NO_RATE {
+                "within 1e-6 of 1: no useful convergence rate"
+            } else {
+                "not monotone"
+            },
+            c.spectral_radius,
+            c.frequency_sup
+        )
+    };
+    let mut s = format!("law {}", l.law.name());
+    match &l.convergence {
+        Some(c) => s.push_str(&format!(": on the model {}", on(c))),
+        None => s.push_str(": the lifted analysis is not formed above 2000 samples"),
+    }
+    if let Some(c) = &l.on_actual {
+        s.push_str(&format!("; on the actual loop {}", on(c)));
+    }
+    s.push_str(&format!("; {} plant runs", l.outcome.plant_runs));
+    s
+}

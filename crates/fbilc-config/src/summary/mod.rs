@@ -50,6 +50,9 @@ pub struct Summary {
     /// The plant correction identified from the trials (absent: none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub identified_model: Option<guard::IdentifiedModelSummary>,
+    /// The classic law's convergence and plant runs (absent: NOILC).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub convergence: Option<guard::LawSummary>,
     /// The plant identified from excitation trials (`model = "identified"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub identified_plant: Option<guard::IdentifiedPlantSummary>,
@@ -171,6 +174,9 @@ pub struct Gains {
 pub struct Nominal {
     /// RMSE of the measured error per trial, k = 0..=kappa.
     pub rmse: Vec<f64>,
+    /// `||e_k||_2` over all N + 1 samples per trial (the figure other
+    /// toolkits report).
+    pub error_norm: Vec<f64>,
     /// ||u_k^ff||_2 per trial.
     pub uff_norm: Vec<f64>,
     /// Cost (3.1) per trial.
@@ -304,8 +310,10 @@ pub fn nominal(
     constraints: fbilc::ilc::Constraints,
 ) -> Nominal {
     let st = &res.solution.stats;
+    let samples = (res.solution.last.e.len() as f64).sqrt();
     Nominal {
         rmse: st.iter().map(|s| s.rmse).collect(),
+        error_norm: st.iter().map(|s| s.rmse * samples).collect(),
         uff_norm: st.iter().map(|s| s.uff_norm).collect(),
         cost: st.iter().map(|s| s.cost).collect(),
         beta: a.beta,
@@ -423,6 +431,7 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
             .as_ref()
             .map(|g| guard::guard_summary(g, exp.ts())),
         identified_model: res.guard.as_ref().and_then(guard::identified_summary),
+        convergence: res.law.as_ref().map(guard::law_summary),
         identified_plant: loaded
             .identified_plant
             .as_ref()

@@ -43,7 +43,7 @@ pub use learned::{
 pub use learner::LearnerOptions;
 pub use paper::paper_experiment;
 pub use recommend::{pid_warnings, FitWarnings, Recommendation};
-pub use run::{run_experiment, ComparisonResult, ExperimentResult, GuardRun};
+pub use run::{run_experiment, ComparisonResult, ExperimentResult, GuardRun, LawRun};
 pub use settings::{
     check_task_count, check_task_name, CheckedExperiment, ComparisonSettings, Experiment,
     FitSettings, Task, MAX_TASKS, TASK_NAME_MAX,

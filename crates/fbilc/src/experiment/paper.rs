@@ -51,6 +51,7 @@ pub fn paper_experiment() -> Experiment {
         relearn_tasks: true,
         constraints: Constraints::None,
         guard: crate::ilc::guard::GuardSettings::paper(),
+        law: None,
         tasks: vec![
             Task {
                 name: "known".into(),

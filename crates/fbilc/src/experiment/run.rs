@@ -71,8 +71,24 @@ pub struct ExperimentResult {
     /// region held ([`super::export`]).
     pub exported: ExportedFeedforward,
     /// What the guard saw and did on every trial (`None`: plain NOILC,
-    /// [`crate::ilc::guard::GuardSettings::paper`]).
+    /// [`crate::ilc::guard::GuardSettings::paper`], or a classic law).
     pub guard: Option<GuardRun>,
+    /// The classic law's run and convergence (`None`: NOILC).
+    pub law: Option<LawRun>,
+}
+
+/// A classic law's run ([`crate::ilc::laws`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LawRun {
+    /// The law.
+    pub law: crate::ilc::laws::Law,
+    /// Plant runs and notes.
+    pub outcome: crate::ilc::laws::LawOutcome,
+    /// Convergence on the model (`None` above
+    /// [`crate::ilc::laws::LIFTED_ANALYSIS_MAX`] samples).
+    pub convergence: Option<crate::ilc::laws::Convergence>,
+    /// The same on the actual loop, when it differs from the model.
+    pub on_actual: Option<crate::ilc::laws::Convergence>,
 }
 
 /// The guard's record of a run ([`crate::ilc::guard`]).
@@ -95,6 +111,64 @@ pub struct GuardRun {
 /// A controller run on the tasks: its identity, gains and reference feedforward.
 type Controller = (ControllerId, PidGains, ReferenceFeedforward);
 
+/// Algorithm 1 with a classic law, and the law's convergence on the model
+/// (and on the actual loop when it differs).
+fn run_with_law<O: Observer>(
+    exp: &CheckedExperiment,
+    law: &crate::ilc::laws::Law,
+    learner: &crate::ilc::NoilcLearner,
+    plant: &mut SimulatedPlant<'_>,
+    u0: Vec<f64>,
+    observer: &mut O,
+) -> Result<(IlcSolution, LawRun)> {
+    use crate::ilc::laws::{lifted_iteration_on, run_law, LIFTED_ANALYSIS_MAX};
+    let (nominal, actual) = (exp.nominal_loop().linear(), exp.actual_loop().linear());
+    let y_d = exp.y_d();
+    let n = y_d.len() - 1;
+    // Convergence before trial 0: the figures name a divergence.
+    let analyse = |on: &crate::plant::ClosedLoop| {
+        (n <= LIFTED_ANALYSIS_MAX)
+            .then(|| lifted_iteration_on(&nominal, on, n, law))
+            .transpose()
+    };
+    let convergence = analyse(&nominal)?;
+    let on_actual = if exp.nominal != exp.actual {
+        analyse(&actual)?
+    } else {
+        None
+    };
+    let (sol, mut outcome) = run_law(
+        law, learner, &nominal, &actual, y_d, plant, u0, exp.trials, observer,
+    )
+    .map_err(|e| match (e, &convergence) {
+        (Error::Diverged { trial, detail }, Some(c)) => Error::Diverged {
+            trial,
+            detail: format!(
+                "{detail}; law {} on the model: ||T||_2 = {:.6}, spectral radius {:.6} (at or \
+                 above 1: no convergence; a smaller step or gain, or a stronger Q)",
+                c.law, c.lifted_norm, c.spectral_radius
+            ),
+        },
+        (e, _) => e,
+    })?;
+    if !exp.guard.is_plain() {
+        outcome.notes.push(format!(
+            "law = \"{}\": the learning guard (safeguard, model correction, noise gain) acts on \
+             NOILC only; this law ran as specified",
+            law.name()
+        ));
+    }
+    Ok((
+        sol,
+        LawRun {
+            law: *law,
+            outcome,
+            convergence,
+            on_actual,
+        },
+    ))
+}
+
 /// Runs Algorithm 1 on the actual plant, Algorithm 2, the baselines when
 /// asked, and every controller on every task.
 pub fn run_experiment<O: Observer>(
@@ -111,8 +185,13 @@ pub fn run_experiment<O: Observer>(
     let run = rayon::in_place_scope(|s| {
         s.spawn(|_| analysis = Some(analyse_loop(exp.nominal_loop(), &learner, y_d)));
         let u0 = exp.u0().to_vec();
+        if let Some(law) = &exp.law {
+            return run_with_law(exp, law, &learner, &mut plant, u0, observer)
+                .map(|(s, l)| (s, None, Some(l)));
+        }
         if exp.guard.is_plain() {
-            return run_ilc(&learner, &mut plant, u0, exp.trials, observer).map(|s| (s, None));
+            return run_ilc(&learner, &mut plant, u0, exp.trials, observer)
+                .map(|s| (s, None, None));
         }
         let guard = Guard::new(&learner, exp.nominal_loop(), exp.guard);
         let (sol, checks, state) = run_guarded(&guard, &mut plant, u0, exp.trials, observer)?;
@@ -126,10 +205,11 @@ pub fn run_experiment<O: Observer>(
                 best_trial: state.best.as_ref().map(|b| b.trial),
                 sigma: state.sigma,
             }),
+            None,
         ))
     });
     let analysis = analysis.expect("the scope waited for the analysis")?;
-    let (solution, guard) = run?;
+    let (solution, guard, law) = run?;
     let last = &solution.last;
     let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
     let learned = learn_pids(
@@ -187,6 +267,7 @@ pub fn run_experiment<O: Observer>(
     let exported = export_feedforward(exp, &solution.next_u_ff)?;
     Ok(ExperimentResult {
         guard,
+        law,
         exported,
         transfer_warnings,
         analysis,

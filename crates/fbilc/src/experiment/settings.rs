@@ -120,6 +120,10 @@ pub struct Experiment {
     /// How learning guards against a wrong model and a noisy sensor
     /// ([`crate::ilc::guard`]; [`GuardSettings::paper`]: plain NOILC).
     pub guard: crate::ilc::guard::GuardSettings,
+    /// A classic law in place of NOILC's update (`None`: NOILC (3.5);
+    /// [`crate::ilc::laws`]). The guard and the constraints act on NOILC
+    /// only.
+    pub law: Option<crate::ilc::laws::Law>,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -325,6 +329,21 @@ impl Experiment {
         };
         let nominal = loop_of(&self.nominal, "nominal")?;
         let actual = loop_of(&self.actual, "actual")?;
+        if let Some(law) = &self.law {
+            if self.constraints == Constraints::Exact {
+                return Err(Error::InvalidParameter {
+                    name: "constraints",
+                    reason: format!(
+                        "keeps the drive's limits in NOILC's update; law {} has no constrained \
+                         form (use constraints none, or law noilc)",
+                        law.name()
+                    ),
+                }
+                .in_field("law"));
+            }
+            crate::ilc::laws::check_law(&nominal.linear(), n, law)
+                .map_err(|e| e.in_field("law"))?;
+        }
         if let Some(a) = actuator.as_ref().filter(|a| a.rate_max.is_some()) {
             // Learning, constrained or not, needs a reference the rate limit
             // can follow.

@@ -34,6 +34,9 @@
 //!   `ModelFreeILC`).
 
 pub mod filters;
+mod run;
+
+pub use run::{run_law, LawOutcome};
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::ilc::LiftedSystem;
@@ -277,12 +280,19 @@ impl Heuristic {
     /// `|Q(e^{jw})|^2 |1 - L(e^{jw}) G(e^{jw})|` on the model (module docs
     /// of [`Convergence`]).
     pub fn frequency_factor(&self, model: &ClosedLoop, omega: f64) -> f64 {
+        self.frequency_factor_on(model, model, omega)
+    }
+
+    /// The same with `L` from `model` and `G` from `plant`.
+    pub fn frequency_factor_on(&self, model: &ClosedLoop, plant: &ClosedLoop, omega: f64) -> f64 {
         let q = self.q.response(omega, self.ts).norm_sqr();
+        let g = path_response(plant, omega);
         let lg = match self.l {
-            LFilterSpec::Inverse { gain } => c64::new(gain, 0.0),
+            // L = g z^r / G_model's window: L G = g G_plant / G_model.
+            LFilterSpec::Inverse { gain } => g / path_response(model, omega) * gain,
             LFilterSpec::Pd { kp, kd } => {
                 let z = c64::new(0.0, omega * self.ts).exp();
-                (z * (kp + kd) - c64::new(kd, 0.0)) * path_response(model, omega)
+                (z * (kp + kd) - c64::new(kd, 0.0)) * g
             }
         };
         q * (c64::new(1.0, 0.0) - lg).norm()
@@ -435,6 +445,24 @@ impl Law {
     }
 }
 
+/// Builds `law` on `model` once to check it (a filter's settings, the
+/// inverse's zeros, a step above 0).
+pub fn check_law(model: &ClosedLoop, n: usize, law: &Law) -> Result<()> {
+    match law {
+        Law::Heuristic { q, l } => Heuristic::new(model, n, *q, *l).map(|_| ()),
+        Law::Gradient { step } => Gradient::new(model, n, *step).map(|_| ()),
+        Law::ModelFree { alpha, step } => {
+            if !(alpha.is_finite() && *alpha > 0.0 && step.is_finite() && *step > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "alpha, step",
+                    reason: format!("must be finite and above 0, got {alpha} and {step}"),
+                });
+            }
+            Ok(())
+        }
+    }
+}
+
 /// A law's convergence on a model before trial 0.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Convergence {
@@ -452,16 +480,31 @@ pub struct Convergence {
     /// `sup_w |1 - beta |G(e^{jw})|^2|` (gradient) on a grid of 2000
     /// frequencies: the long-trial condition.
     pub frequency_sup: f64,
-    /// `lifted_norm < 1`.
+    /// `lifted_norm < 1 - 1e-6` ([`NO_RATE`]): a norm within `1e-6` of 1
+    /// proves no useful rate.
     pub monotone: bool,
 }
+
+/// How close to 1 a contraction factor proves no useful convergence rate.
+pub const NO_RATE: f64 = 1e-6;
 
 /// The largest trial on which [`lifted_iteration`] forms `T` densely.
 pub const LIFTED_ANALYSIS_MAX: usize = 2000;
 
-/// The convergence of `law` on `model` for trials of `n + 1` samples
-/// ([`Convergence`]); `n <= LIFTED_ANALYSIS_MAX`.
+/// The convergence of `law` built on `model` for trials of `n + 1`
+/// samples ([`Convergence`]); `n <= LIFTED_ANALYSIS_MAX`.
 pub fn lifted_iteration(model: &ClosedLoop, n: usize, law: &Law) -> Result<Convergence> {
+    lifted_iteration_on(model, model, n, law)
+}
+
+/// The same with the law built on `model` and run on `plant` (the actual
+/// loop, when it differs): `T = Q (I - L G_plant)`, `I - beta G^T G_plant`.
+pub fn lifted_iteration_on(
+    model: &ClosedLoop,
+    plant: &ClosedLoop,
+    n: usize,
+    law: &Law,
+) -> Result<Convergence> {
     if n > LIFTED_ANALYSIS_MAX {
         return Err(Error::InvalidParameter {
             name: "trial length for the lifted convergence analysis",
@@ -472,15 +515,16 @@ pub fn lifted_iteration(model: &ClosedLoop, n: usize, law: &Law) -> Result<Conve
     let (t, freq): (Mat<f64>, f64) = match law {
         Law::Heuristic { q, l } => {
             let h = Heuristic::new(model, n, *q, *l)?;
-            let m = h.window.m();
+            let p = Window::new(plant, n)?;
+            let m = p.m();
             let mut t = Mat::<f64>::zeros(n, n);
             let mut a = vec![0.0; n];
             for j in 0..n {
                 a.fill(0.0);
                 a[j] = 1.0;
                 let mut e = vec![0.0; n + 1];
-                for (i, v) in h.window.apply(&a[..m]).iter().enumerate() {
-                    e[h.window.r + i] = -v;
+                for (i, v) in p.apply(&a[..m]).iter().enumerate() {
+                    e[p.r + i] = -v;
                 }
                 let col = h.update(&a, &e)?;
                 for (i, v) in col.iter().enumerate() {
@@ -489,26 +533,47 @@ pub fn lifted_iteration(model: &ClosedLoop, n: usize, law: &Law) -> Result<Conve
             }
             let f = omega
                 .iter()
-                .map(|w| h.frequency_factor(model, *w))
+                .map(|w| h.frequency_factor_on(model, plant, *w))
                 .fold(0.0, f64::max);
             (t, f)
         }
         Law::Gradient { step } | Law::ModelFree { step, .. } => {
-            let g = Gradient::new(model, n, *step)?;
-            let m = g.window.m();
+            // The model-free law's adjoint is the plant's own.
+            let on = if matches!(law, Law::ModelFree { .. }) {
+                plant
+            } else {
+                model
+            };
+            let g = Gradient::new(on, n, *step)?;
+            let p = Window::new(plant, n)?;
+            if p.r != g.window.r {
+                return Err(Error::InvalidParameter {
+                    name: "actual loop",
+                    reason: format!(
+                        "its relative degree {} differs from the model's {}: the gradient's window \
+                         does not reach its output",
+                        p.r, g.window.r
+                    ),
+                });
+            }
+            let m = p.m();
             let mut t = Mat::<f64>::zeros(m, m);
             let mut a = vec![0.0; m];
             for j in 0..m {
                 a.fill(0.0);
                 a[j] = 1.0;
-                let gtg = g.window.apply_transpose(&g.window.apply(&a));
+                let gtg = g.window.apply_transpose(&p.apply(&a));
                 for (i, v) in gtg.iter().enumerate() {
                     t[(i, j)] = a[i] - step * v;
                 }
             }
             let f = omega
                 .iter()
-                .map(|w| g.frequency_factor(model, *w))
+                .map(|w| {
+                    let gm = path_response(on, *w);
+                    let gp = path_response(plant, *w);
+                    (c64::new(1.0, 0.0) - gm.conj() * gp * *step).norm()
+                })
                 .fold(0.0, f64::max);
             (t, f)
         }
@@ -531,6 +596,6 @@ pub fn lifted_iteration(model: &ClosedLoop, n: usize, law: &Law) -> Result<Conve
         lifted_norm,
         spectral_radius,
         frequency_sup: freq,
-        monotone: lifted_norm < 1.0,
+        monotone: lifted_norm < 1.0 - NO_RATE,
     })
 }
