@@ -7,7 +7,7 @@ use fbilc::ilc::laws::filters::{QFilter, QFilterSpec};
 use fbilc::ilc::laws::{
     lifted_iteration, model_free_update, Gradient, Heuristic, LFilterSpec, Law,
 };
-use fbilc::plant::{ClosedLoop, ContinuousSs, DiscreteSs, Disturbances, PidGains};
+use fbilc::plant::{ClosedLoop, ContinuousSs, Disturbances, PidGains};
 use std::collections::HashMap;
 
 const TS: f64 = 0.01;
@@ -30,18 +30,8 @@ fn loops() -> Vec<(&'static str, ClosedLoop)> {
         .unwrap()
         .c2d_zoh(TS)
         .unwrap();
-    let motor = DiscreteSs::new(
-        &[
-            vec![0.8187, 0.0, 0.0],
-            vec![0.4526, 0.9975, 0.0],
-            vec![0.0023, 0.0100, 1.0],
-        ],
-        vec![0.0, 0.0197, 0.0211],
-        vec![0.0, 0.0, 1.0],
-        0.0,
-        TS,
-    )
-    .unwrap();
+    // The motor (5.3) exactly as printed (the reference script's matrices).
+    let motor = fbilc::plant::dc_motor::printed_5_3();
     vec![
         (
             "second_order",

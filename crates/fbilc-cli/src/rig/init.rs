@@ -99,15 +99,7 @@ pub const IDENTIFIED_FILE: &str = "identified.toml";
 /// `--excitation`, the excitation trials written to `dir` (and `None`);
 /// with it, the experiment whose model is identified from their logs.
 fn load_or_excite(config: &Path, dir: &Path, excitation: &[PathBuf]) -> Result<Option<Loaded>> {
-    let text =
-        fbilc_config::read::read_text(config, "experiment file", fbilc_config::read::CONFIG_CAP)?;
-    let origin = config.display().to_string();
-    let stem = config
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "experiment".into());
-    let (mut file, resolved) =
-        ExperimentFile::parse_in(&text, &origin, Some(fbilc_config::read::parent_of(config)))?;
+    let (mut file, resolved, origin, stem) = ExperimentFile::read(config)?;
     if !(file.identifies() && file.model.is_none()) {
         if !excitation.is_empty() {
             bail!(

@@ -170,13 +170,22 @@ impl ExperimentFile {
 
     /// Reads (bounded, regular files only), resolves and builds an experiment file.
     pub fn load(path: &Path) -> Result<Loaded> {
+        let (file, resolved, origin, stem) = Self::read(path)?;
+        file.build(&stem, &origin, resolved)
+            .with_context(|| format!("{origin}: invalid experiment"))
+    }
+
+    /// An experiment file parsed and resolved but not built: the file, its
+    /// resolved text, its origin (the path) and its default name (the stem).
+    pub fn read(path: &Path) -> Result<(Self, String, String, String)> {
         let text = crate::read::read_text(path, "experiment file", crate::read::CONFIG_CAP)?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "experiment".into());
         let origin = path.display().to_string();
-        load_text(&text, &origin, Some(crate::read::parent_of(path)), &stem)
+        let (file, resolved) = Self::parse_in(&text, &origin, Some(crate::read::parent_of(path)))?;
+        Ok((file, resolved, origin, stem))
     }
 
     /// The drive's limits with the PID's anti-windup, and whether learning
