@@ -33,7 +33,7 @@ fn peak_rss_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
-fn problem(n: usize) -> Result<(ClosedLoop, Vec<f64>)> {
+pub(crate) fn problem(n: usize) -> Result<(ClosedLoop, Vec<f64>)> {
     if n < 2 {
         bail!("--n must be at least 2");
     }
@@ -55,7 +55,7 @@ fn problem(n: usize) -> Result<(ClosedLoop, Vec<f64>)> {
 
 /// Refuses `n` samples on `backend` unless the learner and the run fit the
 /// budget, before the reference is sampled (`--n` may be anything).
-fn check_size(backend: Backend, n: usize, budget: u64) -> Result<()> {
+pub(crate) fn check_size(backend: Backend, n: usize, budget: u64) -> Result<()> {
     use fbilc::ilc::backend::{learner_bytes, run_bytes};
     fbilc::error::check_samples(n).map_err(|e| anyhow::anyhow!("--n: {e}"))?;
     // The paper's loop: 2 plant states and the PID's.
@@ -484,4 +484,12 @@ fn print_suite(rows: &[SuiteRow], peer: Option<&serde_json::Value>, json: bool) 
         }
     }
     Ok(())
+}
+
+/// `fbilc bench --law`: [`crate::bench_law::laws`].
+pub fn bench_laws(laws: &[String], ns: &[usize], json: bool) -> Result<()> {
+    if ns.is_empty() {
+        bail!("--n: give the trial lengths, e.g. --n 10000,1000000");
+    }
+    crate::bench_law::laws(laws, ns, json)
 }

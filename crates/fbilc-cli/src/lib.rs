@@ -7,6 +7,7 @@
 pub mod out;
 pub mod analyze;
 pub mod bench;
+pub mod bench_law;
 pub mod figures;
 pub mod fsio;
 pub mod guard_state;

@@ -94,6 +94,11 @@ enum Command {
         /// unconstrained peak input.
         #[arg(long, conflicts_with_all = ["suite", "compare"])]
         constrained: bool,
+        /// One update of each learning law (comma-separated: noilc_dense,
+        /// noilc_riccati, heuristic, gradient, model_free, or all) at each
+        /// --n (a comma-separated list).
+        #[arg(long, value_delimiter = ',', conflicts_with_all = ["suite", "compare", "constrained"])]
+        law: Vec<String>,
     },
     /// Create a learner state for a rig from an experiment file.
     Init {
@@ -211,7 +216,9 @@ fn main() -> ExitCode {
             suite,
             peer,
             constrained,
+            law,
         } => match (suite, constrained, n.as_slice()) {
+            _ if !law.is_empty() => bench::bench_laws(&law, &n, json),
             (true, _, _) => bench::suite(json, peer.as_deref()),
             (_, true, []) => bench::constrained(&[1000], json),
             (_, true, ns) => bench::constrained(ns, json),

@@ -106,6 +106,34 @@ pub fn margins_text(m: &fbilc::plant::freq::Margins) -> String {
     )
 }
 
+/// The literal and constrained fits.
+fn learned_pids(res: &ExperimentResult) {
+    match &res.literal {
+        Ok(l) => say!(
+            "  learned PID (literal fit 3.17): {}; largest pole |z| = {:.6} -> {}",
+            gains_text(l.fit.gains, 6),
+            l.max_pole_radius,
+            if l.stable { "stable" } else { "UNSTABLE" }
+        ),
+        Err(_) if res.recommended.is_none() => {}
+        Err(e) => say!("  learned PID (literal fit 3.17) failed: {e}"),
+    }
+    match &res.constrained {
+        Some(Ok(f)) => say!(
+            "  learned PID (constrained fit): {}; largest pole |z| = {:.6} -> {}",
+            gains_text(f.pid.gains, 6),
+            f.pid.max_pole_radius,
+            if f.pid.max_pole_radius < 1.0 {
+                "stable"
+            } else {
+                "UNSTABLE"
+            }
+        ),
+        Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
+        None => {}
+    }
+}
+
 pub fn analysis(res: &ExperimentResult, units: &config::Units) {
     let unit = units.out();
     let a = &res.analysis;
@@ -135,41 +163,26 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
             "warning: beta = {b:.6} >= 1: Theorem 4.1 does not guarantee convergence; increase S or decrease R"
         );
     }
-    match &res.literal {
-        Ok(l) => say!(
-            "  learned PID (literal fit 3.17): {}; largest pole |z| = {:.6} -> {}",
-            gains_text(l.fit.gains, 6),
-            l.max_pole_radius,
-            if l.stable { "stable" } else { "UNSTABLE" }
-        ),
-        Err(e) => say!("  learned PID (literal fit 3.17) failed: {e}"),
-    }
-    match &res.constrained {
-        Some(Ok(f)) => say!(
-            "  learned PID (constrained fit): {}; largest pole |z| = {:.6} -> {}",
-            gains_text(f.pid.gains, 6),
-            f.pid.max_pole_radius,
-            if f.pid.max_pole_radius < 1.0 {
-                "stable"
-            } else {
-                "UNSTABLE"
+    learned_pids(res);
+    match &res.recommended {
+        Some(r) => {
+            say!(
+                "  recommended PID: {} — {}; largest pole |z| = {:.6}; known-task RMSE {}{unit} (initial PID {}, ILC final trial {:.4e})",
+                r.id.label(),
+                gains_text(r.gains, 6),
+                r.analysis.max_pole_radius,
+                r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+                r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
+                r.ilc_final_rmse
+            );
+            for w in &r.warnings {
+                warn!("warning: {w}");
             }
+        }
+        None => say!(
+            "  learned controller: none; {}",
+            fbilc::experiment::run::FEEDFORWARD_ONLY
         ),
-        Some(Err(e)) => say!("  learned PID (constrained fit) failed: {e}"),
-        None => {}
-    }
-    let r = &res.recommended;
-    say!(
-        "  recommended PID: {} — {}; largest pole |z| = {:.6}; known-task RMSE {}{unit} (initial PID {}, ILC final trial {:.4e})",
-        r.id.label(),
-        gains_text(r.gains, 6),
-        r.analysis.max_pole_radius,
-        r.known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
-        r.initial_pid_known_task_rmse.map_or("diverged".into(), |v| format!("{v:.4e}")),
-        r.ilc_final_rmse
-    );
-    for w in &r.warnings {
-        warn!("warning: {w}");
     }
     if let Some(g) = &res.guard {
         guard(g, res.solution.first.ts);

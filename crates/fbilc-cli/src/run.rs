@@ -70,6 +70,8 @@ pub const FIXED_OUTPUTS: &[&str] = &[
     "model_check.svg",
     "plant_correction.csv",
     "plant_correction.svg",
+    "convergence.csv",
+    "convergence.svg",
     "fig6.svg",
     "fig7.svg",
     "fig7_rmse.csv",
@@ -193,12 +195,29 @@ pub fn run_and_write(mut loaded: Loaded, args: &RunOptions) -> Result<()> {
     if let Some(a) = &loaded.actual_description {
         say!("  actual plant: {a}");
     }
-    say!(
-        "  PID: Kp = {}, Ki = {}, Kd = {}",
-        exp.pid.kp,
-        exp.pid.ki,
-        exp.pid.kd
-    );
+    if exp.is_paper_loop() {
+        say!(
+            "  PID: Kp = {}, Ki = {}, Kd = {}",
+            exp.pid.kp,
+            exp.pid.ki,
+            exp.pid.kd
+        );
+    } else {
+        let form = &exp.loop_form;
+        say!(
+            "  controller: {}; loop: {} feedback, learned signal at the {}",
+            exp.nominal_loop().controller().describe(),
+            if form.continuous.is_some() {
+                "continuous"
+            } else {
+                "sampled"
+            },
+            match form.injection {
+                fbilc::plant::closed_loop::Injection::Input => "plant input",
+                fbilc::plant::closed_loop::Injection::Reference => "setpoint",
+            }
+        );
+    }
     say!(
         "  memory: at most about {} MiB (estimate; budget {})",
         memory.total().div_ceil(1 << 20),
@@ -337,6 +356,11 @@ fn write_files(
         Box::new(|| Ok(vec![figures::fig5(out, res, units)?])),
         Box::new(|| {
             Ok(figures::fig_model_check(out, res, units)?
+                .into_iter()
+                .collect())
+        }),
+        Box::new(|| {
+            Ok(figures::fig_convergence(out, res, exp)?
                 .into_iter()
                 .collect())
         }),

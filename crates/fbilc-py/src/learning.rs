@@ -314,7 +314,7 @@ pub(crate) fn _run_ilc<'py>(
         let mut rig = PyRig {
             func: plant.clone(),
             y_d: learner.y_d.clone(),
-            gains: learner.cl.gains(),
+            gains: ok(learner.cl.require_pid("a Python rig function"))?,
             ts: learner.cl.ts(),
             failure: None,
         };

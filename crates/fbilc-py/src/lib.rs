@@ -7,8 +7,10 @@
 //! layer (`python/fbilc/__init__.py`) adds python-control-style names and
 //! duck typing.
 
+mod controller;
 mod fits;
 mod identify;
+mod laws;
 mod learning;
 mod loops;
 mod systems;
@@ -113,6 +115,8 @@ fn _fbilc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RankDeficientError", py.get_type::<RankDeficientError>())?;
     m.add_class::<StateSpace>()?;
     m.add_class::<Pid>()?;
+    m.add_class::<controller::Controller>()?;
+    m.add_class::<laws::PyLaw>()?;
     m.add_class::<Record>()?;
     m.add_class::<PyClosedLoop>()?;
     m.add_class::<Noilc>()?;
@@ -120,6 +124,7 @@ fn _fbilc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_ss, m)?)?;
     m.add_function(wrap_pyfunction!(_tf, m)?)?;
     m.add_function(wrap_pyfunction!(c2d, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::_run_law, m)?)?;
     m.add_function(wrap_pyfunction!(_run_ilc, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pid, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pid_constrained, m)?)?;

@@ -139,20 +139,54 @@ impl PyClosedLoop {
     /// With `u_min` and `u_max` the drive limits the total input (and
     /// `rate_max`, per second, its steps); `anti_windup` is `"none"`,
     /// `"clamping"` or `"back_calculation"` (with `tracking_time`, seconds).
+    /// `controller` is a `Pid` or any `Controller`; `feedback` is
+    /// `"sampled"` (the controller runs at `Ts`) or `"continuous"` (a
+    /// continuous plant and controller, the loop ZOH-sampled at `Ts`);
+    /// `injection` is `"input"` (`u = u_ff + C e`) or `"reference"` (the
+    /// learned signal added to the setpoint, `u = C (y_d + a - y)`).
     #[new]
-    #[pyo3(signature = (plant, pid, u_min=None, u_max=None, rate_max=None, anti_windup="none", tracking_time=None))]
+    #[pyo3(signature = (plant, controller, u_min=None, u_max=None, rate_max=None, anti_windup="none", tracking_time=None, feedback="sampled", injection="input"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         plant: &StateSpace,
-        pid: &Pid,
+        controller: &Bound<'_, PyAny>,
         u_min: Option<f64>,
         u_max: Option<f64>,
         rate_max: Option<f64>,
         anti_windup: &str,
         tracking_time: Option<f64>,
+        feedback: &str,
+        injection: &str,
     ) -> PyResult<Self> {
+        use fbilc::plant::closed_loop::Injection;
         use fbilc::plant::{Actuator, AntiWindup};
-        let p = plant.discrete("ClosedLoop")?;
-        ok(p.check_same_ts(pid.ts))?;
+        let (controller, ts) = crate::controller::controller_of(controller)?;
+        let injection = match injection {
+            "input" => Injection::Input,
+            "reference" => Injection::Reference,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "injection: expected \"input\" or \"reference\", got \"{other}\""
+                )))
+            }
+        };
+        let (p, continuous) = match (feedback, &plant.inner) {
+            ("sampled", _) => (plant.discrete("ClosedLoop")?.clone(), None),
+            ("continuous", crate::systems::Model::Continuous(c, delay)) if *delay == 0.0 => {
+                (ok(c.c2d_zoh(ts))?, Some(c.clone()))
+            }
+            ("continuous", _) => {
+                return Err(PyValueError::new_err(
+                    "feedback: \"continuous\" needs a continuous plant without input delay",
+                ))
+            }
+            (other, _) => {
+                return Err(PyValueError::new_err(format!(
+                    "feedback: expected \"sampled\" or \"continuous\", got \"{other}\""
+                )))
+            }
+        };
+        ok(p.check_same_ts(ts))?;
         let aw = match (anti_windup, tracking_time) {
             ("none", None) => AntiWindup::None,
             ("clamping", None) => AntiWindup::Clamping,
@@ -187,8 +221,13 @@ impl PyClosedLoop {
                 ))
             }
         };
+        let cl = ok(ClosedLoop::with_controller(p, controller))?.with_injection(injection);
+        let cl = match continuous {
+            Some(c) => ok(cl.with_continuous_feedback(c))?,
+            None => cl,
+        };
         Ok(PyClosedLoop {
-            cl: ok(ClosedLoop::new(p.clone(), pid.gains).and_then(|cl| cl.with_actuator(actuator)))?,
+            cl: ok(cl.with_actuator(actuator))?,
         })
     }
     /// The closed loop's poles, decreasing modulus (the roots of (4.4)).
@@ -208,7 +247,7 @@ impl PyClosedLoop {
     /// convention of `control.stability_margins` (inf without a crossover,
     /// nan frequencies; `sm = 1 / Ms`).
     fn margins(&self) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
-        margins_of(self.cl.plant(), self.cl.gains())
+        Ok(margins_tuple(&ok(self.cl.margins())?))
     }
     /// Runs one trial: the reference `y_d(0..N)` (N + 1 samples) and the
     /// feedforward `u_ff(0..N-1)` (N samples, or a `Record`'s N + 1; default
@@ -241,13 +280,19 @@ pub(crate) fn margins_of(
     plant: &fbilc::plant::DiscreteSs,
     gains: PidGains,
 ) -> PyResult<(f64, f64, f64, f64, f64, f64)> {
-    let m = ok(fbilc::plant::freq::margins(plant, gains))?;
-    Ok((
+    Ok(margins_tuple(&ok(fbilc::plant::freq::margins(
+        plant, gains,
+    ))?))
+}
+
+/// [`margins_of`]'s tuple from computed margins.
+pub(crate) fn margins_tuple(m: &fbilc::plant::freq::Margins) -> (f64, f64, f64, f64, f64, f64) {
+    (
         m.gain_margin.unwrap_or(f64::INFINITY),
         m.phase_margin_deg.unwrap_or(f64::INFINITY),
         1.0 / m.sensitivity_peak,
         m.phase_crossover.unwrap_or(f64::NAN),
         m.gain_crossover.unwrap_or(f64::NAN),
         m.sensitivity_peak_omega,
-    ))
+    )
 }

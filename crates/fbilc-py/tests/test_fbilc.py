@@ -440,3 +440,80 @@ def test_identify_plant_from_an_excitation_against_scipy():
     assert np.max(np.abs(np.array(h) - truth)) <= 1e-6 * np.max(np.abs(truth))
     with pytest.raises(ValueError, match="excitation amplitude: must be finite and above 0"):
         fbilc.excitation(4, -1.0)
+
+
+def _double_mass(jl=1.0):
+    k, c = 100.0, 1.0
+    a = [[0.0, 1, 0, 0], [-k, -2 * c, k, c], [0, 0, 0, 1], [k / jl, c / jl, -k / jl, -2 * c / jl]]
+    return a, [[0.0], [1.0], [0.0], [0.0]], [[1.0, 0.0, 0.0, 0.0]]
+
+
+def _markov(sys, n):
+    a, b, c, d = (np.atleast_2d(m) for m in control.ssdata(sys))
+    out, x = [d[0, 0]], b
+    for _ in range(1, n):
+        out.append((c @ x)[0, 0])
+        x = a @ x
+    return np.array(out)
+
+
+@pytest.mark.parametrize("form,method", [("parallel", "zoh"), ("series", "tustin"), ("standard", "tustin")])
+def test_controllers_discretise_as_python_control(form, method):
+    ts, (kp, ki, kd, tf) = 0.02, (2.0, 0.8, 0.3, 0.05)
+    s = control.tf("s")
+    ref = {
+        "parallel": kp + ki / s + kd * s / (tf * s + 1),
+        "standard": kp * (1 + 1 / (ki * s) + kd * s / (tf * s + 1)),
+        "series": kp * (1 + 1 / (ki * s)) * (kd * s + 1) / (tf * s + 1),
+    }[form]
+    ours = fbilc.Controller.pid_filtered(kp, ki, kd, tf, ts, form=form, discretisation=method)
+    want = _markov(control.c2d(control.ss(ref), ts, method=method), 30)
+    np.testing.assert_allclose(ours.impulse(30), want, rtol=0, atol=1e-12 * np.abs(want).max())
+    lead = fbilc.Controller.tf([4.0, 8.0], [0.05, 1.0], ts)
+    want = _markov(control.c2d(control.ss(control.tf([4.0, 8.0], [0.05, 1.0])), ts, "tustin"), 30)
+    np.testing.assert_allclose(lead.impulse(30), want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("injection", ["input", "reference"])
+def test_a_continuous_loop_is_python_controls_c2d_of_feedback(injection):
+    ts = 0.02
+    a, b, c = _double_mass()
+    g = control.ss(a, b, c, 0)
+    k = control.tf([10.0, 20.0, 10.0], [0.02, 1.0, 0.0])
+    loop = fbilc.ClosedLoop(
+        fbilc.ss(a, b, c, [[0.0]]),
+        fbilc.Controller.pid_filtered(10.0, 1.0, 1.0, 0.02, ts, form="series"),
+        feedback="continuous",
+        injection=injection,
+    )
+    path = control.feedback(g, k) if injection == "input" else control.feedback(g * k)
+    want = _markov(control.c2d(control.ss(path), ts, method="zoh"), 60)
+    n = 59
+    a_imp = np.zeros(n)
+    a_imp[0] = 1.0
+    rec = loop.simulate(np.zeros(n + 1), a_imp)
+    np.testing.assert_allclose(rec.y, want, rtol=0, atol=1e-10 * np.abs(want).max())
+    with pytest.raises(ValueError, match="feedback"):
+        fbilc.ClosedLoop(fbilc.ss(a, b, c, [[0.0]]), fbilc.Pid(1.0, 0.0, 0.0, ts), feedback="continuous")
+
+
+def test_the_laws_learn_from_python_as_the_cli():
+    ts = 0.01
+    plant = fbilc.c2d(fbilc.tf([1.0], [1.0, 2.0, 1.0]), ts)
+    loop = fbilc.ClosedLoop(plant, fbilc.Pid(2.0, 1.0, 0.1, ts))
+    t = np.arange(201) * ts
+    y_d = np.clip(t - 0.5, 0.0, 1.0)
+    h = fbilc.Heuristic(loop, y_d, l_filter={"kind": "inverse", "gain": 0.8})
+    c = h.convergence()
+    assert abs(c["lifted_norm"] - 0.2) < 1e-6 and c["monotone"]
+    res = fbilc.run_ilc(h, loop, 10)
+    assert res["rmse"][-1] < 1e-2 * res["rmse"][0]
+    assert res["plant_runs"] == 11
+    g = fbilc.run_ilc(fbilc.Gradient(loop, y_d, step=0.5), loop, 5)
+    m = fbilc.run_ilc(fbilc.ModelFree(loop, y_d, alpha=0.1, step=0.5), loop, 5)
+    np.testing.assert_allclose(m["rmse"], g["rmse"], rtol=1e-9)
+    # Every trial, and two rollouts per update (one after each trial).
+    assert (g["plant_runs"], m["plant_runs"]) == (6, 18)
+    np.testing.assert_allclose(g["error_norm"], g["rmse"] * np.sqrt(201), rtol=1e-12)
+    with pytest.raises(ValueError, match="step: required"):
+        fbilc._fbilc._Law(loop, y_d, "gradient")

@@ -83,7 +83,7 @@ pub enum Error {
     },
     /// The closed loop is not asymptotically stable.
     #[error(
-        "the closed loop with these PID gains is unstable: largest pole |z| = {radius:.6}; \
+        "the closed loop with this feedback controller is unstable: largest pole |z| = {radius:.6}; \
          learning needs a stable loop (all |z| < 1, (4.5))"
     )]
     UnstableLoop {

@@ -277,6 +277,8 @@ mod recommendation {
                 constraints: fbilc::ilc::Constraints::None,
                 guard: fbilc::ilc::guard::GuardSettings::default(),
                 law: None,
+                controller: None,
+                loop_form: Default::default(),
             };
             let y_d = reference.sample(0.02).unwrap();
             let exp = exp.check().unwrap();

@@ -452,8 +452,7 @@ pub fn fig_nyquist(
     }
     let href: Vec<&str> = header.iter().map(String::as_str).collect();
     write_csv(&dir.join("nyquist.csv"), &href, rows.into_iter())?;
-    let rec = &res.recommended;
-    if rec.analysis.stable() {
+    if let Some(rec) = res.recommended.as_ref().filter(|r| r.analysis.stable()) {
         let r = 1.0 / rec.analysis.margins.sensitivity_peak;
         series.push(
             Series::line(

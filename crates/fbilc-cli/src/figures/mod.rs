@@ -18,11 +18,13 @@ use std::path::Path;
 
 use crate::plot::{self, Dash, Panel, Series};
 
+pub mod convergence;
 pub mod learning;
 pub mod loops;
 pub mod tasks;
 pub mod trials;
 
+pub use convergence::fig_convergence;
 pub use learning::{fig4, fig5, fig_model_check, fig_plant_correction};
 pub use loops::{fig_bode, fig_nyquist, fig_poles};
 pub use tasks::{fig10, fig11, fig6};

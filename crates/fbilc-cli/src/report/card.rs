@@ -50,7 +50,16 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
             crate::summary::studies::measured_status(m),
         );
     }
-    let r = &res.recommended;
+    let Some(r) = &res.recommended else {
+        kv("feedback controller", res.analysis.controller.clone());
+        kv(
+            "learned controller",
+            fbilc::experiment::run::FEEDFORWARD_ONLY.to_string(),
+        );
+        h.push_str("</table>\n");
+        h.push_str("</section>\n");
+        return;
+    };
     kv(
         "recommended PID",
         format!(

@@ -274,16 +274,36 @@ fn settings_section(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
             format!("{} s, {} lifted samples", exp.nominal.ts(), a.n),
         ],
     );
-    row(
-        h,
-        &[
-            "initial PID".into(),
-            format!(
-                "Kp = {}, Ki = {}, Kd = {}",
-                exp.pid.kp, exp.pid.ki, exp.pid.kd
-            ),
-        ],
-    );
+    if exp.is_paper_loop() {
+        row(
+            h,
+            &[
+                "initial PID".into(),
+                format!(
+                    "Kp = {}, Ki = {}, Kd = {}",
+                    exp.pid.kp, exp.pid.ki, exp.pid.kd
+                ),
+            ],
+        );
+    } else {
+        let form = &exp.loop_form;
+        row(
+            h,
+            &[
+                "feedback controller".into(),
+                format!(
+                    "{}; {} feedback, learned signal at the {}",
+                    a.controller,
+                    if form.continuous.is_some() {
+                        "continuous"
+                    } else {
+                        "sampled"
+                    },
+                    form.injection.name()
+                ),
+            ],
+        );
+    }
     row(
         h,
         &[

@@ -43,7 +43,18 @@ pub fn experiment_error(e: fbilc::Error, tasks: &[String]) -> anyhow::Error {
             format!("{section}.{rest}")
         }
     };
+    // The loop's own errors, raised while closing it around a plant.
+    if let ("nominal" | "actual", fbilc::Error::InvalidParameter { name, reason }) = (head, &source)
+    {
+        match *name {
+            "feedback" => return anyhow!("loop.feedback: {reason}"),
+            "controller" => return anyhow!("[controller]: {reason}"),
+            "actuator" => return anyhow!("[actuator]: {reason}"),
+            _ => {}
+        }
+    }
     match head {
+        "controller" => anyhow!("[controller]: {source}"),
         "nominal" => model_at("[model]", source),
         "actual" => model_at("[actual_model]", source),
         "pid" => anyhow!("[pid]: {source}"),

@@ -52,7 +52,7 @@ pub struct IdentifiedPlant {
 impl ExperimentFile {
     /// Whether the plant is to be identified (`model = "identified"`).
     pub fn identifies(&self) -> bool {
-        self.learning.model == super::learning::ModelSpec::Identified
+        self.learning.model == Some(super::learning::ModelSpec::Identified)
     }
 
     /// The excitation trials (errors name their keys).
@@ -108,7 +108,7 @@ impl ExperimentFile {
             amplitude,
             seed,
             u_ff,
-            pid: PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd),
+            pid: self.pid_gains()?,
         })
     }
 

@@ -102,9 +102,11 @@ pub struct LearningSpec {
     /// ([`fbilc::ilc::guard`]).
     #[serde(default)]
     pub safeguard: SafeguardSpec,
-    /// `adaptive` (default: the plant corrected from the trials) or `given`.
-    #[serde(default)]
-    pub model: ModelSpec,
+    /// `adaptive` (default: the plant corrected from the trials) or `given`
+    /// (the default with reference injection or continuous feedback, where
+    /// the correction's model, a sampled loop learning at the input, is not
+    /// the loop's).
+    pub model: Option<ModelSpec>,
     /// `decreasing` (default) or `constant`: whether a trial's noise enters
     /// the feedforward with a weight that shrinks at the noise floor.
     #[serde(default)]
@@ -249,14 +251,21 @@ impl LearningSpec {
     }
 
     /// The guard's settings ([`fbilc::ilc::guard::GuardSettings`]).
-    pub fn guard(&self) -> anyhow::Result<fbilc::ilc::guard::GuardSettings> {
+    /// The guard; `input_loop` is false with reference injection or
+    /// continuous feedback (then `model` defaults to `given`).
+    pub fn guard(&self, input_loop: bool) -> anyhow::Result<fbilc::ilc::guard::GuardSettings> {
         use fbilc::ilc::guard::{GuardSettings, ModelMode};
         if self.taps == Some(0) {
             anyhow::bail!("learning.taps: must be at least 1, got 0");
         }
+        let model = match self.model {
+            Some(m) => m,
+            None if input_loop => ModelSpec::default(),
+            None => ModelSpec::Given,
+        };
         Ok(GuardSettings {
             safeguard: self.safeguard == SafeguardSpec::On,
-            model: match self.model {
+            model: match model {
                 ModelSpec::Given => ModelMode::Given,
                 ModelSpec::Adaptive | ModelSpec::Identified => ModelMode::Adaptive,
             },

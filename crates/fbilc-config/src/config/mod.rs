@@ -9,6 +9,7 @@
 //! needs another) are checked here. `extends` chains and reference files
 //! are resolved first ([`extends`], [`mod@reference`]).
 
+pub mod controller;
 pub mod errors;
 pub mod extends;
 pub mod fit;
@@ -62,7 +63,13 @@ pub struct ExperimentFile {
     pub model: Option<ModelSpec>,
     /// The plant that is actually run, when it differs from `model`.
     pub actual_model: Option<ModelSpec>,
-    pub pid: PidSpec,
+    /// The paper's PID (2.5) (or `[controller]`).
+    pub pid: Option<PidSpec>,
+    /// Any feedback controller (docs/laws.md).
+    pub controller: Option<controller::ControllerSpec>,
+    /// How the loop is closed.
+    #[serde(rename = "loop", default)]
+    pub loop_form: controller::LoopSpec,
     /// The drive's limits on the total input (none by default).
     pub actuator: Option<ActuatorSpec>,
     pub reference: TrajectorySpec,
@@ -99,6 +106,11 @@ pub struct ExperimentFile {
     #[serde(skip)]
     pub excitation_logs: Option<Vec<(Vec<f64>, Vec<f64>)>>,
 }
+
+/// Why a loop other than the paper's learns no PID, for errors.
+const GENERAL_LOOP: &str = "this loop (a [controller] other than kind = \"pid\", or [loop] \
+    feedback = \"continuous\" or injection = \"reference\") learns its feedforward only \
+    (docs/laws.md)";
 
 /// Everything the faces need besides the library's checked experiment.
 pub struct Loaded {
@@ -188,13 +200,79 @@ impl ExperimentFile {
         Ok((file, resolved, origin, stem))
     }
 
+    /// The PID (2.5)'s gains: `[pid]`, or `[controller]` with `kind =
+    /// "pid"`. With another controller the experiment has no PID gains
+    /// (the pipeline then reads the controller, never these zeros).
+    pub fn pid_gains(&self) -> Result<PidGains> {
+        match (&self.pid, &self.controller) {
+            (Some(p), None) => Ok(PidGains::new(p.kp, p.ki, p.kd)),
+            (None, Some(c)) => Ok(c.pid_gains().unwrap_or(PidGains::new(0.0, 0.0, 0.0))),
+            (Some(_), Some(_)) => bail!(
+                "[controller]: the experiment has both [pid] and [controller]; give one \
+                 ([pid] is [controller] with kind = \"pid\")"
+            ),
+            (None, None) => bail!(
+                "[pid]: missing; give the PID (2.5) as [pid] kp, ki, kd, or any controller as \
+                 [controller] (docs/laws.md)"
+            ),
+        }
+    }
+
+    /// The loop beyond the paper's: the controller and the loop form.
+    fn loop_parts(
+        &self,
+        ts: f64,
+    ) -> Result<(
+        Option<fbilc::plant::Controller>,
+        fbilc::experiment::LoopForm,
+    )> {
+        let controller = match &self.controller {
+            Some(c) => c.build(ts)?,
+            None => None,
+        };
+        let continuous = match self.loop_form.feedback {
+            controller::FeedbackSpec::Sampled => None,
+            controller::FeedbackSpec::Continuous => {
+                if self.identifies() {
+                    bail!(
+                        "loop.feedback: \"continuous\" needs the continuous plant, and \
+                         learning.model = \"identified\" identifies a discrete one"
+                    );
+                }
+                let nominal = controller::continuous_plant(self.model.as_ref(), "[model]")?;
+                let actual = match &self.actual_model {
+                    Some(m) => controller::continuous_plant(Some(m), "[actual_model]")?,
+                    None => nominal.clone(),
+                };
+                Some(Box::new((nominal, actual)))
+            }
+        };
+        if self.identifies() && (controller.is_some() || !self.loop_form.is_default()) {
+            bail!(
+                "learning.model: \"identified\" runs its excitation trials under the PID (2.5) \
+                 in a sampled loop learning at the input; identify with [pid], then use the \
+                 identified model with this controller"
+            );
+        }
+        Ok((
+            controller,
+            fbilc::experiment::LoopForm {
+                injection: self.loop_form.injection(),
+                continuous,
+            },
+        ))
+    }
+
     /// The drive's limits with the PID's anti-windup, and whether learning
     /// keeps them.
     fn drive(
         &self,
         pid: PidGains,
     ) -> Result<(Option<fbilc::plant::Actuator>, fbilc::ilc::Constraints)> {
-        let anti_windup = self.pid.anti_windup(pid)?;
+        let anti_windup = match &self.pid {
+            Some(p) => p.anti_windup(pid)?,
+            None => fbilc::plant::AntiWindup::None,
+        };
         let actuator = match &self.actuator {
             Some(a) => Some(fbilc::plant::Actuator {
                 u_min: a.u_min,
@@ -376,6 +454,29 @@ impl ExperimentFile {
         }
     }
 
+    /// `[feedforward]` (F and relearning), off by default on a loop that
+    /// learns its feedforward only, which also refuses `[comparison]`.
+    fn feedforward_settings(
+        &self,
+        paper_loop: bool,
+        comparison: bool,
+    ) -> Result<(Option<fbilc::fit::feedforward::FeedforwardSettings>, bool)> {
+        if !paper_loop && comparison {
+            bail!("[comparison]: the Section 5.3 baselines tune the PID (2.5), and {GENERAL_LOOP}");
+        }
+        Ok(match &self.feedforward {
+            // A loop that learns its feedforward only has no learned PID for
+            // F to pair with: no 2-DOF controller by default.
+            None if !paper_loop => (None, false),
+            Some(f) if !paper_loop && f.enabled != Some(false) => bail!(
+                "feedforward.enabled: the learned 2-DOF controller pairs F with a learned PID, \
+                 and {}: set enabled = false or remove [feedforward]",
+                GENERAL_LOOP
+            ),
+            f => f.clone().unwrap_or_default().build()?,
+        })
+    }
+
     pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
         self.check_text()?;
         let studies = studies::studies(
@@ -399,7 +500,10 @@ impl ExperimentFile {
             }
             None => (nominal.clone(), None),
         };
-        let pid = PidGains::new(self.pid.kp, self.pid.ki, self.pid.kd);
+        let pid = self.pid_gains()?;
+        let (controller, loop_form) = self.loop_parts(nominal.ts())?;
+        let input_loop = loop_form.injection == fbilc::plant::closed_loop::Injection::Input
+            && loop_form.continuous.is_none();
         let (actuator, constraints) = self.drive(pid)?;
         let reference = self
             .reference
@@ -428,7 +532,10 @@ impl ExperimentFile {
             })
             .collect::<Result<Vec<_>>>()?;
         let task_names: Vec<String> = tasks.iter().map(|t| t.name.clone()).collect();
-        let (feedforward, relearn_tasks) = self.feedforward.clone().unwrap_or_default().build()?;
+        let (feedforward, relearn_tasks) = self.feedforward_settings(
+            controller.is_none() && self.loop_form.is_default(),
+            comparison.is_some(),
+        )?;
         let experiment = Experiment {
             nominal,
             actual,
@@ -450,8 +557,10 @@ impl ExperimentFile {
             feedforward,
             relearn_tasks,
             constraints,
-            guard: self.learning.guard()?,
+            guard: self.learning.guard(input_loop)?,
             law: self.learning.law()?,
+            controller,
+            loop_form,
         }
         .check()
         .map_err(|e| self.blame(e, &task_names))?;

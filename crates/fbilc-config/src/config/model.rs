@@ -141,7 +141,7 @@ fn scalar_d(key: &str, v: Option<&toml::Value>) -> Result<f64> {
 type SsParts = (Vec<Vec<f64>>, Vec<f64>, Vec<f64>, f64);
 
 /// `A` rows, `B`, `C`, `D` of a SISO state space in any of the accepted shapes.
-fn ss_parts(
+pub(super) fn ss_parts(
     section: &str,
     a: &toml::Value,
     b: &toml::Value,
@@ -162,6 +162,50 @@ fn delay_in_samples(key: &str, seconds: f64, ts: f64) -> Result<usize> {
 }
 
 impl ModelSpec {
+    /// The continuous plant, for a loop closed in continuous time; errors
+    /// for a discrete or built-in model and for an input delay (a delay
+    /// inside a continuous loop is not a finite state space).
+    pub fn continuous(&self, section: &str) -> Result<ContinuousSs> {
+        let delay = |d: f64| {
+            if d != 0.0 {
+                bail!(
+                    "{section}.input_delay: a delay inside a loop closed in continuous time has \
+                     no finite state space; use loop.feedback = \"sampled\""
+                )
+            }
+            Ok(())
+        };
+        match self {
+            ModelSpec::Continuous {
+                a,
+                b,
+                c,
+                d,
+                input_delay,
+                ..
+            } => {
+                delay(*input_delay)?;
+                let (a, b, c, d) = ss_parts(section, a, b, c, d.as_ref())?;
+                ContinuousSs::new(&a, b, c, d).map_err(|e| model_at(section, e))
+            }
+            ModelSpec::TransferFunction {
+                num,
+                den,
+                domain: Domain::Continuous,
+                input_delay,
+                ..
+            } => {
+                delay(*input_delay)?;
+                ContinuousSs::from_tf(num, den).map_err(|e| model_at(section, e))
+            }
+            _ => bail!(
+                "loop.feedback: \"continuous\" needs the continuous plant: give {section} as a \
+                 continuous state space (kind = \"continuous\") or a transfer function with \
+                 domain = \"continuous\""
+            ),
+        }
+    }
+
     /// The discrete plant and a description; `section` (`[model]`) names
     /// the keys in errors.
     pub fn build(&self, section: &str) -> Result<(DiscreteSs, String)> {

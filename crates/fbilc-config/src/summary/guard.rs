@@ -151,7 +151,8 @@ pub fn guard_warning(g: &GuardRun, ts: f64) -> Option<String> {
         if g.corrects_model {
             "; learning used the plant corrected from the trials"
         } else {
-            "; set [learning] model = \"adaptive\" to correct it from the trials"
+            "; [learning] model = \"adaptive\" corrects it from the trials (a sampled loop \
+             learning at the plant input)"
         }
     ))
 }

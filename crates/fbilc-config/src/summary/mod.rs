@@ -26,8 +26,12 @@ pub struct Summary {
     pub comparison: Option<BTreeMap<String, MethodSummary>>,
     /// Every controller run on the tasks: gains, poles, margins.
     pub controllers: BTreeMap<String, ControllerSummary>,
-    /// The PID to deploy (docs/outputs.md, "Which PID is recommended").
-    pub recommended_pid: RecommendedPid,
+    /// The PID to deploy (docs/outputs.md, "Which PID is recommended");
+    /// null for a loop that learns its feedforward only
+    /// (`learned_pid.literal.error` says why).
+    pub recommended_pid: Option<RecommendedPid>,
+    /// The initial loop on the model: its controller, poles and margins.
+    pub initial_loop: InitialLoop,
     /// Warnings per learned PID, by controller key.
     pub fit_warnings: BTreeMap<String, Vec<String>>,
     /// Every learned PID judged on the known task through the nominal
@@ -159,8 +163,46 @@ pub struct Settings {
     pub ts: f64,
     pub n: usize,
     pub trials: usize,
-    pub pid: Gains,
+    /// The PID (2.5)'s gains; null with another `[controller]`.
+    pub pid: Option<Gains>,
+    /// The feedback controller in words (`pid (2.5): ...`, `pid_filtered
+    /// (series, continuous, tustin): ...`, `transfer_function (...)`).
+    pub controller: String,
+    /// `[loop]`: `feedback` (`sampled` | `continuous`) and `injection`
+    /// (`input` | `reference`).
+    #[serde(rename = "loop")]
+    pub loop_form: LoopSummary,
     pub weights: BTreeMap<&'static str, String>,
+}
+
+#[derive(Serialize)]
+pub struct LoopSummary {
+    pub feedback: &'static str,
+    pub injection: &'static str,
+}
+
+/// The initial loop on the model ([`LoopAnalysis`]).
+#[derive(Serialize)]
+pub struct InitialLoop {
+    pub controller: String,
+    pub max_pole_radius: f64,
+    pub gain_margin: Option<f64>,
+    pub phase_margin_deg: Option<f64>,
+    pub sensitivity_peak: Option<f64>,
+}
+
+fn initial_loop(a: &LoopAnalysis) -> InitialLoop {
+    let stable = a.max_pole_radius < 1.0;
+    InitialLoop {
+        controller: a.controller.clone(),
+        max_pole_radius: a.max_pole_radius,
+        gain_margin: a.margins.and_then(|m| m.gain_margin).filter(|_| stable),
+        phase_margin_deg: a
+            .margins
+            .and_then(|m| m.phase_margin_deg)
+            .filter(|_| stable),
+        sensitivity_peak: a.margins.map(|m| m.sensitivity_peak),
+    }
 }
 
 #[derive(Serialize, Clone, Copy)]
@@ -355,29 +397,43 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
             ts: exp.nominal.ts(),
             n: res.analysis.n,
             trials: exp.trials,
-            pid: Gains {
+            pid: exp.is_paper_loop().then_some(Gains {
                 kp: g.kp,
                 ki: g.ki,
                 kd: g.kd,
+            }),
+            controller: res.analysis.controller.clone(),
+            loop_form: LoopSummary {
+                feedback: if exp.loop_form.continuous.is_some() {
+                    "continuous"
+                } else {
+                    "sampled"
+                },
+                injection: exp.loop_form.injection.name(),
             },
             weights,
         },
         actuator: actuator(exp.actuator.as_ref()),
         nominal: nominal(&res.analysis, res, exp.constraints),
-        recommended_pid: recommended_pid(&res.recommended, exp.nominal.ts()),
+        recommended_pid: res
+            .recommended
+            .as_ref()
+            .map(|r| recommended_pid(r, exp.nominal.ts())),
+        initial_loop: initial_loop(&res.analysis),
         learned_pid_evaluation: res
             .recommended
-            .evaluations
             .iter()
-            .map(|(id, r)| {
-                (
-                    id.key(),
-                    Evaluation {
-                        known_task_rmse: *r,
-                        initial_pid_known_task_rmse: res.recommended.initial_pid_known_task_rmse,
-                        ilc_final_rmse: res.recommended.ilc_final_rmse,
-                    },
-                )
+            .flat_map(|rec| {
+                rec.evaluations.iter().map(|(id, r)| {
+                    (
+                        id.key(),
+                        Evaluation {
+                            known_task_rmse: *r,
+                            initial_pid_known_task_rmse: rec.initial_pid_known_task_rmse,
+                            ilc_final_rmse: rec.ilc_final_rmse,
+                        },
+                    )
+                })
             })
             .collect(),
         fit_warnings: res

@@ -22,6 +22,7 @@ import numpy as _np
 from . import _fbilc
 from ._fbilc import (
     ClosedLoop,
+    Controller,
     DivergedError,
     FbilcError,
     Feedforward,
@@ -36,7 +37,7 @@ from ._fbilc import (
 )
 
 __all__ = [
-    "ClosedLoop", "DivergedError", "FbilcError", "Feedforward", "NoFeasibleControllerError",
+    "ClosedLoop", "Controller", "DivergedError", "Gradient", "Heuristic", "ModelFree", "FbilcError", "Feedforward", "NoFeasibleControllerError",
     "Noilc", "Pid", "RankDeficientError", "Record", "StateSpace", "UnstableLoopError",
     "c2d", "excitation", "fit_feedforward", "identify_plant", "fit_pid", "fit_pid_constrained", "from_control", "run_experiment",
     "run_ilc", "ss", "tf",
@@ -194,7 +195,47 @@ class Noilc:
         return self._inner.cost(_vec(e, "e"), _vec(u_ff, "u_ff"), _vec(u_prev, "u_prev"))
 
 
-def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any]], trials: int,
+class _LawLearner:
+    """A classic ILC law built on ``loop`` for the reference ``y_d``
+    (docs/laws.md); learn with ``run_ilc(learner, loop, trials)``."""
+
+    def __init__(self, loop: ClosedLoop, y_d: Any, kind: str, **kw: Any) -> None:
+        self._inner = _fbilc._Law(loop, _vec(y_d, "y_d"), kind, **kw)
+
+    def convergence(self) -> Optional[dict]:
+        """``{"law", "lifted_norm", "spectral_radius", "frequency_sup",
+        "monotone"}`` on the model before trial 0 (``None`` above 2000
+        samples), as ``summary.json``'s ``convergence``."""
+        return self._inner.convergence()
+
+
+class Heuristic(_LawLearner):
+    """``a+ = Q (a + L e)``: ``q_filter`` and ``l_filter`` are dicts as the
+    experiment file's tables, e.g. ``{"kind": "first_order", "tau": 0.05}``
+    (or ``butterworth`` with ``order``, ``cutoff_hz``; default none) and
+    ``{"kind": "inverse", "gain": 0.5}`` (or ``pd`` with ``kp``, ``kd``)."""
+
+    def __init__(self, loop: ClosedLoop, y_d: Any, l_filter: dict,
+                 q_filter: Optional[dict] = None) -> None:
+        super().__init__(loop, y_d, "heuristic", q_filter=q_filter, l_filter=l_filter)
+
+
+class Gradient(_LawLearner):
+    """``a+ = a + step G^T e`` with the model's adjoint."""
+
+    def __init__(self, loop: ClosedLoop, y_d: Any, step: float) -> None:
+        super().__init__(loop, y_d, "gradient", step=float(step))
+
+
+class ModelFree(_LawLearner):
+    """The gradient step with the adjoint from the plant by time reversal:
+    two extra rollouts per update (counted in ``plant_runs``)."""
+
+    def __init__(self, loop: ClosedLoop, y_d: Any, alpha: float, step: float) -> None:
+        super().__init__(loop, y_d, "model_free", alpha=float(alpha), step=float(step))
+
+
+def run_ilc(learner: Union[Noilc, _LawLearner], plant: Union[ClosedLoop, Callable[[_np.ndarray], Any]], trials: int,
             u0: Any = None, safeguard: bool = True, model: str = "adaptive",
             noise_gain: str = "decreasing", taps: Optional[int] = None) -> dict:
     """Runs a repeated task and learns between its trials (Algorithm 1 in
@@ -219,6 +260,10 @@ def run_ilc(learner: Noilc, plant: Union[ClosedLoop, Callable[[_np.ndarray], Any
     "identified_model"}`` (the last when the plant was corrected).
     """
     u0 = None if u0 is None else _vec(u0, "u0")
+    if isinstance(learner, _LawLearner):
+        # A classic law (docs/laws.md): {"rmse", "error_norm", "plant_runs",
+        # "notes", "next_u_ff", "first", "last"}; the guard is NOILC's.
+        return _fbilc._run_law(learner._inner, plant, int(trials), u0)
     return _fbilc._run_ilc(learner._inner, plant, int(trials), u0, bool(safeguard), str(model),
                            str(noise_gain), None if taps is None else int(taps))
 

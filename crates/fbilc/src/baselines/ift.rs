@@ -319,11 +319,11 @@ impl IftSettings {
 /// every experiment runs `base` (its plant and drive) with the current gains.
 pub fn run_ift(base: &ClosedLoop, y_d: &[f64], settings: &IftSettings) -> Result<TuningResult> {
     let settings = settings.check()?;
-    tune(base, base.gains(), y_d, &settings, false)
+    tune(base, base.require_pid("IFT")?, y_d, &settings, false)
 }
 
 /// 2-DOF IFT ("DL-IFT") of the PID of `base` and the feedforward together.
 pub fn run_dl_ift(base: &ClosedLoop, y_d: &[f64], settings: &IftSettings) -> Result<TuningResult> {
     let settings = settings.check()?;
-    tune(base, base.gains(), y_d, &settings, true)
+    tune(base, base.require_pid("DL-IFT")?, y_d, &settings, true)
 }

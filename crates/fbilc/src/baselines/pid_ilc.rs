@@ -73,7 +73,7 @@ pub fn run_pid_ilc(
         rmse: Vec::new(),
         cost: Vec::new(),
         experiments: Vec::new(),
-        gains: loop_.gains(),
+        gains: loop_.require_pid("PID-type ILC")?,
         feedforward: None,
     };
     for k in 0..=settings.trials {

@@ -76,6 +76,11 @@ pub struct LoopAnalysis {
     /// Why `beta` or `cond_gd` is missing, or how it was computed when not
     /// by counting.
     pub notes: Vec<String>,
+    /// The feedback controller ([`crate::plant::Controller::describe`]).
+    pub controller: String,
+    /// Margins and `Ms` of the initial loop on the model
+    /// ([`ClosedLoop::margins`]; `None` when not computable, see `notes`).
+    pub margins: Option<Margins>,
     /// Lifted trial length.
     pub n: usize,
     /// The NOILC backend in use.
@@ -133,6 +138,13 @@ pub fn analyse_loop(
             }
         }
     };
+    let margins = match nominal.margins() {
+        Ok(m) => Some(m),
+        Err(e) => {
+            notes.push(format!("margins not computed: {e}"));
+            None
+        }
+    };
     Ok(LoopAnalysis {
         poles,
         max_pole_radius,
@@ -142,6 +154,8 @@ pub fn analyse_loop(
         beta,
         beta_m,
         notes,
+        controller: nominal.controller().describe(),
+        margins,
         n,
         backend,
     })

@@ -46,7 +46,7 @@ pub use recommend::{pid_warnings, FitWarnings, Recommendation};
 pub use run::{run_experiment, ComparisonResult, ExperimentResult, GuardRun, LawRun};
 pub use settings::{
     check_task_count, check_task_name, CheckedExperiment, ComparisonSettings, Experiment,
-    FitSettings, Task, MAX_TASKS, TASK_NAME_MAX,
+    FitSettings, LoopForm, Task, MAX_TASKS, TASK_NAME_MAX,
 };
 pub use tasks::{run_task, ReferenceFeedforward, Relearned, TaskOutcome, TaskResult};
 pub use warning::{Gain, Topic, Warning};

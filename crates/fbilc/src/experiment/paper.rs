@@ -52,6 +52,8 @@ pub fn paper_experiment() -> Experiment {
         constraints: Constraints::None,
         guard: crate::ilc::guard::GuardSettings::paper(),
         law: None,
+        controller: None,
+        loop_form: Default::default(),
         tasks: vec![
             Task {
                 name: "known".into(),

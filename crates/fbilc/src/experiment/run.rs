@@ -57,8 +57,10 @@ pub struct ExperimentResult {
     pub comparison: Option<ComparisonResult>,
     /// Every controller on every task.
     pub tasks: Vec<TaskResult>,
-    /// The PID to deploy, with its evidence and warnings.
-    pub recommended: Recommendation,
+    /// The PID to deploy, with its evidence and warnings (`None` for a loop
+    /// other than the paper's, [`CheckedExperiment::is_paper_loop`]: only
+    /// its feedforward is learned, and `literal` says why).
+    pub recommended: Option<Recommendation>,
     /// Warnings about each learned PID (the literal fit included).
     pub fit_warnings: FitWarnings,
     /// The learned feedforward `F`, when asked for, or why it failed.
@@ -210,6 +212,9 @@ pub fn run_experiment<O: Observer>(
     });
     let analysis = analysis.expect("the scope waited for the analysis")?;
     let (solution, guard, law) = run?;
+    if !exp.is_paper_loop() {
+        return general_result(exp, analysis, solution, guard, law);
+    }
     let last = &solution.last;
     let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
     let learned = learn_pids(
@@ -279,10 +284,57 @@ pub fn run_experiment<O: Observer>(
         controllers: analyses,
         comparison,
         tasks,
-        recommended,
+        recommended: Some(recommended),
         fit_warnings,
         feedforward,
         two_dof,
+    })
+}
+
+/// Why a loop other than the paper's learns no PID.
+pub const FEEDFORWARD_ONLY: &str = "only the feedforward is learned on this loop: Algorithm 2 \
+    fits the paper's PID (2.5), u = C(theta) e, linear in its three gains, to the converged \
+    trial; a general controller has no such gains, and with reference injection or a loop \
+    closed in continuous time the converged input is not u_ff + C(theta) e of a sampled PID";
+
+/// The result for a loop other than the paper's: the learning, its
+/// analysis and the exported feedforward; the tasks run with the loop's own
+/// controller and no feedforward.
+fn general_result(
+    exp: &CheckedExperiment,
+    analysis: LoopAnalysis,
+    solution: IlcSolution,
+    guard: Option<GuardRun>,
+    law: Option<LawRun>,
+) -> Result<ExperimentResult> {
+    let controllers = vec![(
+        ControllerId::InitialPid,
+        exp.pid,
+        ReferenceFeedforward::None,
+    )];
+    let tasks = run_tasks(exp, &controllers)?;
+    let exported = export_feedforward(exp, &solution.next_u_ff)?;
+    Ok(ExperimentResult {
+        guard,
+        law,
+        exported,
+        transfer_warnings: Vec::new(),
+        analysis,
+        solution,
+        literal: Err(Error::InvalidParameter {
+            name: "controller",
+            reason: FEEDFORWARD_ONLY.into(),
+        }),
+        constrained: None,
+        constrained_variants: Vec::new(),
+        model_based: None,
+        controllers: Vec::new(),
+        comparison: None,
+        tasks,
+        recommended: None,
+        fit_warnings: Vec::new(),
+        feedforward: None,
+        two_dof: None,
     })
 }
 
@@ -380,7 +432,11 @@ fn run_tasks(exp: &CheckedExperiment, controllers: &[Controller]) -> Result<Vec<
             let outcomes = controllers
                 .par_iter()
                 .map(|(id, gains, ff)| {
-                    let cl = exp.actual_loop().with_gains(*gains)?;
+                    let cl = if exp.is_paper_loop() {
+                        exp.actual_loop().with_gains(*gains)?
+                    } else {
+                        exp.actual_loop().clone()
+                    };
                     Ok((
                         *id,
                         run_task(&cl, ff, &y_d, new_from, &Disturbances::none())?,

@@ -13,7 +13,10 @@ use crate::error::{check_finite, check_len, Error, Result};
 use crate::fit::feedforward::FeedforwardSettings;
 use crate::fit::{FitConstraints, FitOptions};
 use crate::ilc::{Backend, Constraints, NoilcWeights};
-use crate::plant::{Actuator, ClosedLoop, DiscreteSs, PidGains, Trajectory};
+use crate::plant::closed_loop::Injection;
+use crate::plant::{
+    Actuator, ClosedLoop, ContinuousSs, Controller, DiscreteSs, PidGains, Trajectory,
+};
 
 /// A named reference to run controllers on without learning.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,6 +127,22 @@ pub struct Experiment {
     /// [`crate::ilc::laws`]). The guard and the constraints act on NOILC
     /// only.
     pub law: Option<crate::ilc::laws::Law>,
+    /// The feedback controller when it is not the PID `pid` (`None`: the
+    /// paper's PID (2.5) with `pid`'s gains).
+    pub controller: Option<Controller>,
+    /// How the loop is closed ([`LoopForm::default`]: the paper's sampled
+    /// loop with the learned signal at the plant input).
+    pub loop_form: LoopForm,
+}
+
+/// How the loop is closed beyond the paper's.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LoopForm {
+    /// Where the learned signal enters.
+    pub injection: Injection,
+    /// For a loop closed in continuous time, the continuous nominal and
+    /// actual plants (`nominal` and `actual` are then their ZOH).
+    pub continuous: Option<Box<(ContinuousSs, ContinuousSs)>>,
 }
 
 /// Which fits to compute after learning. The literal fit (3.17) is always
@@ -322,13 +341,7 @@ impl Experiment {
             .reference
             .sample(ts)
             .map_err(|e| e.in_field("reference"))?;
-        let loop_of = |plant: &DiscreteSs, field: &str| {
-            ClosedLoop::new(plant.clone(), pid)
-                .and_then(|l| l.with_actuator(actuator))
-                .map_err(|e| e.in_field(field))
-        };
-        let nominal = loop_of(&self.nominal, "nominal")?;
-        let actual = loop_of(&self.actual, "actual")?;
+        let (nominal, actual) = self.loops(pid, actuator)?;
         if let Some(law) = &self.law {
             if self.constraints == Constraints::Exact {
                 return Err(Error::InvalidParameter {
@@ -366,6 +379,90 @@ impl Experiment {
         };
         checked.check_budget()?;
         Ok(checked)
+    }
+
+    /// The nominal and actual loops behind the drive's limits; a loop other
+    /// than the paper's is checked too ([`Experiment::check_general_loop`]).
+    fn loops(&self, pid: PidGains, actuator: Option<Actuator>) -> Result<(ClosedLoop, ClosedLoop)> {
+        let controller = self.controller.clone().unwrap_or(Controller::Pid(pid));
+        let loop_of = |plant: &DiscreteSs, cont: Option<&ContinuousSs>, field: &str| {
+            let l = ClosedLoop::with_controller(plant.clone(), controller.clone())
+                .map_err(|e| e.in_field(field))?
+                .with_injection(self.loop_form.injection);
+            let l = match cont {
+                Some(p) => l
+                    .with_continuous_feedback(p.clone())
+                    .map_err(|e| e.in_field(field))?,
+                None => l,
+            };
+            l.with_actuator(actuator).map_err(|e| e.in_field(field))
+        };
+        let cont = self.loop_form.continuous.as_deref();
+        let nominal = loop_of(&self.nominal, cont.map(|c| &c.0), "nominal")?;
+        let actual = loop_of(&self.actual, cont.map(|c| &c.1), "actual")?;
+        if !self.is_paper_loop() {
+            self.check_general_loop()?;
+            nominal
+                .linear()
+                .require_stable()
+                .map_err(|e| e.in_field("controller"))?;
+        }
+        Ok((nominal, actual))
+    }
+
+    /// Whether the loop is the paper's: its PID (2.5), sampled, learning at
+    /// the plant input. Only such a loop has PID gains to learn (Algorithm
+    /// 2) and to tune by the baselines.
+    pub fn is_paper_loop(&self) -> bool {
+        self.controller.is_none()
+            && self.loop_form.injection == Injection::Input
+            && self.loop_form.continuous.is_none()
+    }
+
+    /// What a loop other than the paper's cannot run, refused by field.
+    fn check_general_loop(&self) -> Result<()> {
+        let refuse = |field: &'static str, what: &str| {
+            Err(Error::InvalidParameter {
+                name: field,
+                reason: format!(
+                    "{what}, which needs the paper's PID (2.5) in a sampled loop with the \
+                     learned signal at the plant input; this loop learns its feedforward only"
+                ),
+            })
+        };
+        if self.comparison.is_some() {
+            return refuse("comparison", "the Section 5.3 baselines tune a PID's gains");
+        }
+        if self.feedforward.is_some() {
+            return refuse(
+                "feedforward",
+                "the learned 2-DOF controller pairs the feedforward F with a learned PID",
+            );
+        }
+        if self.relearn_tasks {
+            return refuse("relearn_tasks", "relearning on tasks compares learned PIDs");
+        }
+        let general_injection =
+            self.loop_form.injection != Injection::Input || self.loop_form.continuous.is_some();
+        if general_injection && self.constraints == Constraints::Exact {
+            return Err(Error::InvalidParameter {
+                name: "constraints",
+                reason: "the constrained update models the plant input as the learned signal \
+                         plus a sampled controller's output; with reference injection or \
+                         continuous feedback use constraints none"
+                    .into(),
+            });
+        }
+        if general_injection && self.guard.model != crate::ilc::guard::ModelMode::Given {
+            return Err(Error::InvalidParameter {
+                name: "model",
+                reason: "the adaptive plant correction models P0 f / (1 + C P0 f), a sampled \
+                         loop learning at the plant input; with reference injection or \
+                         continuous feedback use model = \"given\""
+                    .into(),
+            });
+        }
+        Ok(())
     }
 
     fn check_fit(&self, n: usize) -> Result<()> {

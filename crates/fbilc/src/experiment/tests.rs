@@ -30,9 +30,9 @@ fn paper_pipeline_reports_the_literal_fit_as_computed() {
     }
     assert_eq!(res.tasks[1].new_from, Some(1001));
     // The paper's settings recommend a constrained fit, never the literal one.
-    assert_ne!(res.recommended.id, ControllerId::InitialPid);
-    assert!(res
-        .recommended
+    let recommended = res.recommended.as_ref().unwrap();
+    assert_ne!(recommended.id, ControllerId::InitialPid);
+    assert!(recommended
         .warnings
         .iter()
         .any(|w| matches!(w, Warning::LiteralUnstable { .. })));

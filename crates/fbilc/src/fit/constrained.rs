@@ -604,6 +604,7 @@ pub fn best_tracking_pid(
 ) -> Result<ConstrainedPid> {
     check_reference_len(y_d)?;
     check_finite("reference y_d", y_d)?;
+    let start = base.require_pid("the model-based reference PID")?;
     let n = y_d.len() - 1;
     let zeros = vec![0.0; n];
     let objective = |g: PidGains| match base
@@ -617,7 +618,7 @@ pub fn best_tracking_pid(
         base.plant(),
         &objective,
         constraints,
-        base.gains(),
+        start,
         None,
         extra_starts,
     )

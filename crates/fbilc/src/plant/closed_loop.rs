@@ -9,10 +9,11 @@
 //! Closed-loop poles are the roots of (4.4), computed as the eigenvalues of
 //! the augmented state matrix (plant states plus the PID's two states).
 
-use super::actuator::{Actuator, LimitedPid};
-use super::model::{dot, eigenvalues, mat_vec, DiscreteSs};
+use super::actuator::{Actuator, AntiWindup, LimitedPid};
+use super::controller::Controller;
+use super::model::{dot, eigenvalues, mat_vec, ContinuousSs, DiscreteSs};
 use super::pid::{Pid, PidGains};
-use super::record::{Disturbances, TrialRecord};
+use super::record::{Disturbances, Sample, TrialRecord};
 use crate::error::{check_finite, check_reference_len, Error, Result};
 use faer::{c64, Mat};
 
@@ -70,8 +71,37 @@ impl AugmentedLoop {
     }
 }
 
-/// A plant under PID feedback: the loop of Fig. 1, behind the drive's
-/// limits when it has any.
+/// Where the learned signal enters the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Injection {
+    /// At the plant input, `u = a + C e` (the paper's `u_ff`, (2.3)).
+    #[default]
+    Input,
+    /// Added to the setpoint, `u = C (y_d + a - y)`: a closed drive whose
+    /// torque cannot be reached. The tracking error stays `y_d - y`.
+    Reference,
+}
+
+impl Injection {
+    /// The configuration name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Input => "input",
+            Self::Reference => "reference",
+        }
+    }
+}
+
+/// A plant under feedback: the loop of Fig. 1, behind the drive's limits
+/// when it has any.
+///
+/// The controller is the paper's PID (2.5) ([`ClosedLoop::new`]) or any
+/// proper LTI controller ([`ClosedLoop::with_controller`]); the loop is
+/// sampled (the controller runs at `Ts`) or closed in continuous time
+/// ([`ClosedLoop::with_continuous_feedback`]: the continuous loop,
+/// ZOH-sampled at `Ts`); the learned signal enters at the plant input or the
+/// setpoint ([`Injection`]). The learner's lifted model is the path from the
+/// learned signal to `y` in every case ([`ClosedLoop::augmented`]).
 ///
 /// The limits belong to the loop, not to the linear model: every simulated
 /// trial applies them ([`crate::plant::actuator`]), while every linear
@@ -79,29 +109,118 @@ impl AugmentedLoop {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClosedLoop {
     plant: DiscreteSs,
-    gains: PidGains,
+    controller: Controller,
     actuator: Option<Actuator>,
+    injection: Injection,
+    /// The continuous plant of a loop closed in continuous time.
+    continuous: Option<Box<ContinuousSs>>,
 }
 
 impl ClosedLoop {
-    /// Closes the loop around a strictly proper plant, without limits.
+    /// Closes the loop around a strictly proper plant with the paper's PID
+    /// (2.5), without limits.
     pub fn new(plant: DiscreteSs, gains: PidGains) -> Result<Self> {
         let gains = gains.check()?;
+        Self::with_controller(plant, Controller::Pid(gains))
+    }
+
+    /// Closes the loop with any controller. Errors for an algebraic loop
+    /// (`D_c D_p != 0`) and a plant with feedthrough.
+    pub fn with_controller(plant: DiscreteSs, controller: Controller) -> Result<Self> {
+        let dc = controller.discrete(plant.ts())?.d();
+        if plant.d() != 0.0 && dc != 0.0 && controller.pid_gains().is_none() {
+            return Err(Error::InvalidParameter {
+                name: "controller",
+                reason: format!(
+                    "the loop is algebraic: the controller's feedthrough D_c = {dc} times the                      plant's D_p = {} is not zero, so u(t) depends on y(t) which depends on u(t)",
+                    plant.d()
+                ),
+            });
+        }
         if plant.d() != 0.0 {
             return Err(Error::NotStrictlyProper { d: plant.d() });
         }
         Ok(Self {
             plant,
-            gains,
+            controller,
             actuator: None,
+            injection: Injection::Input,
+            continuous: None,
         })
     }
 
+    /// The same loop with the learned signal entering at `injection`.
+    pub fn with_injection(mut self, injection: Injection) -> Self {
+        self.injection = injection;
+        self
+    }
+
+    /// Where the learned signal enters.
+    pub fn injection(&self) -> Injection {
+        self.injection
+    }
+
+    /// The same controller closed around the continuous `plant` in
+    /// continuous time; the loop is ZOH-sampled at `Ts` (the learned signal,
+    /// the reference and the noise held over each sample), and the discrete
+    /// plant becomes `plant`'s ZOH. Errors unless the controller was given in
+    /// continuous time, for a plant with feedthrough, and behind a drive's
+    /// limits (a saturating continuous loop needs an ODE solver, not built).
+    pub fn with_continuous_feedback(mut self, plant: ContinuousSs) -> Result<Self> {
+        let ts = self.ts();
+        let Some(c) = self.controller.continuous() else {
+            return Err(Error::InvalidParameter {
+                name: "feedback",
+                reason: "continuous feedback needs a controller given in continuous time                          (kind pid_filtered, transfer_function or state_space with domain =                          \"continuous\"); the paper's PID (2.5) is discrete"
+                    .into(),
+            });
+        };
+        if plant.d() != 0.0 && c.d() != 0.0 {
+            return Err(Error::InvalidParameter {
+                name: "controller",
+                reason: format!(
+                    "the loop is algebraic: D_c = {} times the plant's D_p = {} is not zero",
+                    c.d(),
+                    plant.d()
+                ),
+            });
+        }
+        if plant.d() != 0.0 {
+            return Err(Error::NotStrictlyProper { d: plant.d() });
+        }
+        if self.actuator.is_some() {
+            return Err(continuous_limits());
+        }
+        self.plant = plant.c2d_zoh(ts)?;
+        self.continuous = Some(Box::new(plant));
+        Ok(self)
+    }
+
+    /// Whether the loop is closed in continuous time.
+    pub fn is_continuous(&self) -> bool {
+        self.continuous.is_some()
+    }
+
     /// The same loop behind a drive with these limits (`None`: unlimited).
-    /// Errors as [`Actuator::check`] and [`Actuator::check_start`].
+    /// Errors as [`Actuator::check`] and [`Actuator::check_start`]; a general
+    /// controller runs behind plain limits (anti-windup is the PID's), and a
+    /// continuous loop has none.
     pub fn with_actuator(mut self, actuator: Option<Actuator>) -> Result<Self> {
         if let Some(a) = actuator {
             a.check()?.check_start(self.ts())?;
+            if self.continuous.is_some() {
+                return Err(continuous_limits());
+            }
+            if self.controller.pid_gains().is_none() && a.anti_windup != AntiWindup::None {
+                return Err(Error::InvalidParameter {
+                    name: "anti_windup",
+                    reason: format!(
+                        "is {}: clamping and back-calculation are the PID (2.5)'s anti-windup;                          a {} runs behind plain limits (anti_windup = \"none\")",
+                        a.anti_windup.name(),
+                        self.controller.describe()
+                    ),
+                });
+            }
         }
         self.actuator = actuator;
         Ok(self)
@@ -125,9 +244,81 @@ impl ClosedLoop {
         &self.plant
     }
 
-    /// The PID gains.
-    pub fn gains(&self) -> PidGains {
-        self.gains
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The paper PID's gains (`None` for any other controller).
+    pub fn pid_gains(&self) -> Option<PidGains> {
+        self.controller.pid_gains()
+    }
+
+    /// The paper PID's gains, or an error naming what needs them (`what`:
+    /// "the learned PID fit (3.17)", ...).
+    pub fn require_pid(&self, what: &str) -> Result<PidGains> {
+        match (self.pid_gains(), &self.continuous) {
+            (Some(g), None) => Ok(g),
+            _ => {
+                Err(Error::InvalidParameter {
+                    name: "controller",
+                    reason: format!(
+                    "{what} needs the paper's PID (2.5) in a sampled loop; this loop has a {}{}",
+                    self.controller.describe(),
+                    if self.continuous.is_some() { ", closed in continuous time" } else { "" }
+                ),
+                })
+            }
+        }
+    }
+
+    /// The learned path's frequency response at `omega` rad/s: the sampled
+    /// `c (zI - A)^-1 b_ff` of [`ClosedLoop::augmented`] (`P / (1 + C P)`
+    /// with input injection, `C P / (1 + C P)` at the setpoint).
+    pub fn path_response(&self, omega: f64) -> c64 {
+        let z = c64::new(0.0, omega * self.ts()).exp();
+        if let (Some(g), Injection::Input, None) =
+            (self.pid_gains(), self.injection, &self.continuous)
+        {
+            let p = super::freq::plant_response(&self.plant, omega);
+            let c = super::freq::pid_response(g, self.ts(), omega);
+            return p / (c64::new(1.0, 0.0) + c * p);
+        }
+        let aug = self.augmented();
+        crate::linalg::response(&aug.a, &aug.b_ff, &aug.c, 0.0, z)
+    }
+
+    /// The controller's discrete state space at `Ts` (for a continuous loop,
+    /// its sampled form is not the loop's: use [`ClosedLoop::augmented`]).
+    pub fn controller_ss(&self) -> DiscreteSs {
+        self.controller
+            .discrete(self.ts())
+            .expect("the controller was built at the plant's Ts")
+    }
+
+    /// The loop gain `L` at `omega` rad/s: `P(z) C(z)` on the unit circle,
+    /// or `P(j omega) C(j omega)` for a loop closed in continuous time.
+    pub fn loop_response(&self, omega: f64) -> c64 {
+        match &self.continuous {
+            Some(p) => {
+                let s = c64::new(0.0, omega);
+                let c = self.controller.continuous_response(omega).expect("checked");
+                crate::linalg::response(p.a(), p.b(), p.c(), p.d(), s) * c
+            }
+            None => {
+                super::freq::plant_response(&self.plant, omega)
+                    * self.controller.response(omega, self.ts())
+            }
+        }
+    }
+
+    /// Margins and `Ms` of [`ClosedLoop::loop_response`] (for the paper's
+    /// PID, [`super::freq::margins`]).
+    pub fn margins(&self) -> Result<super::freq::Margins> {
+        match (self.pid_gains(), &self.continuous) {
+            (Some(g), None) => super::freq::margins(&self.plant, g),
+            _ => super::freq::margins_of(self.ts(), |w| self.loop_response(w)),
+        }
     }
 
     /// Sample time.
@@ -135,40 +326,59 @@ impl ClosedLoop {
         self.plant.ts()
     }
 
-    /// The same plant and limits with other PID gains.
+    /// The same plant and limits with other PID gains; errors for a loop
+    /// whose controller is not the paper's PID (its structure would be lost).
     pub fn with_gains(&self, gains: PidGains) -> Result<Self> {
+        if self.pid_gains().is_none() || self.continuous.is_some() {
+            return Err(Error::InvalidParameter {
+                name: "controller",
+                reason: format!(
+                    "is a {}: PID gains replace only the paper's PID (2.5)",
+                    self.controller.describe()
+                ),
+            });
+        }
         Ok(Self {
-            gains: gains.check()?,
+            controller: Controller::Pid(gains.check()?),
             ..self.clone()
         })
     }
 
-    /// The augmented state-space form of the loop.
+    /// The augmented state-space form of the loop, with `b_ff` the input
+    /// vector of the learned signal: `[B; 0]` at the plant input, `b_r` at
+    /// the setpoint. A continuous loop is the ZOH of the continuous
+    /// augmented loop.
     pub fn augmented(&self) -> AugmentedLoop {
-        let pid = self
-            .gains
-            .to_state_space(self.ts())
-            .expect("gains and ts were validated");
-        let n = self.plant.order();
-        let (a, b, c) = (self.plant.a(), self.plant.b(), self.plant.c());
-        let (ac, bc, cc, dc) = (pid.a(), pid.b(), pid.c(), pid.d());
-        let acl = Mat::from_fn(n + 2, n + 2, |i, j| match (i < n, j < n) {
-            (true, true) => a[(i, j)] - b[i] * dc * c[j],
-            (true, false) => b[i] * cc[j - n],
-            (false, true) => -bc[i - n] * c[j],
-            (false, false) => ac[(i - n, j - n)],
-        });
-        let mut b_ff = b.to_vec();
-        b_ff.extend([0.0, 0.0]);
-        let mut b_r: Vec<f64> = b.iter().map(|bi| bi * dc).collect();
-        b_r.extend(bc);
-        let mut cv = c.to_vec();
-        cv.extend([0.0, 0.0]);
-        AugmentedLoop {
-            a: acl,
-            b_ff,
-            b_r,
-            c: cv,
+        let (a, b_u, b_r, c) = self.augmented_parts();
+        let b_ff = match self.injection {
+            Injection::Input => b_u,
+            Injection::Reference => b_r.clone(),
+        };
+        AugmentedLoop { a, b_ff, b_r, c }
+    }
+
+    /// `(A_cl, b_u, b_r, c)`: the state matrix, the plant input's and the
+    /// controller input's vectors, the output, sampled at `Ts`.
+    fn augmented_parts(&self) -> (Mat<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        match &self.continuous {
+            None => {
+                let ctrl = self.controller_ss();
+                let p = &self.plant;
+                let (a, b_u, b_r, c) = join(
+                    (p.a(), p.b(), p.c()),
+                    (ctrl.a(), ctrl.b(), ctrl.c(), ctrl.d()),
+                );
+                (a, b_u, b_r, c)
+            }
+            Some(p) => {
+                let ctrl = self.controller.continuous().expect("checked");
+                let (a, b_u, b_r, c) = join(
+                    (p.a(), p.b(), p.c()),
+                    (ctrl.a(), ctrl.b(), ctrl.c(), ctrl.d()),
+                );
+                let (ad, gu, gr) = zoh_two_inputs(&a, &b_u, &b_r, self.ts());
+                (ad, gu, gr, c)
+            }
         }
     }
 
@@ -241,27 +451,18 @@ impl ClosedLoop {
         crate::error::feedforward_window(super::FEEDFORWARD, u_ff, n)?;
         check_finite("feedforward u_ff", u_ff)?;
         dist.check(n + 1)?;
+        let gains = match (&self.controller, self.injection, &self.continuous) {
+            (Controller::Pid(g), Injection::Input, None) => *g,
+            _ => return Ok(self.simulate_general(y_d, u_ff, dist)),
+        };
         let bound = divergence_bound(y_d);
         let order = self.plant.order();
         let (a, b, c) = (self.plant.a(), self.plant.b(), self.plant.c());
-        let mut pid = Pid::new(self.gains, self.ts())?;
+        let mut pid = Pid::new(gains, self.ts())?;
         let mut x = vec![0.0; order];
         let mut next = vec![0.0; order];
-        let mut rec = TrialRecord {
-            ts: self.ts(),
-            y_d: Vec::with_capacity(n + 1),
-            y: Vec::with_capacity(n + 1),
-            y_measured: Vec::with_capacity(n + 1),
-            e: Vec::with_capacity(n + 1),
-            u_ff: Vec::with_capacity(n + 1),
-            u_fb: Vec::with_capacity(n + 1),
-            u: Vec::with_capacity(n + 1),
-            u_applied: Vec::with_capacity(n + 1),
-            diverged_at: None,
-        };
-        let mut limited = self
-            .actuator
-            .map(|a| LimitedPid::new(self.gains, self.ts(), a));
+        let mut rec = TrialRecord::with_capacity(self.ts(), n + 1);
+        let mut limited = self.actuator.map(|a| LimitedPid::new(gains, self.ts(), a));
         let at = |s: &Option<Vec<f64>>, t: usize| s.as_ref().map_or(0.0, |v| v[t]);
         for t in 0..=n {
             let y = dot(c, &x) + at(&dist.output, t);
@@ -280,14 +481,16 @@ impl ClosedLoop {
                 rec.diverged_at = Some(t);
                 break;
             }
-            rec.y_d.push(y_d[t]);
-            rec.y.push(y);
-            rec.y_measured.push(y_meas);
-            rec.e.push(e);
-            rec.u_ff.push(uff);
-            rec.u_fb.push(ufb);
-            rec.u.push(u);
-            rec.u_applied.push(applied);
+            rec.push(Sample {
+                y_d: y_d[t],
+                y,
+                y_measured: y_meas,
+                e,
+                u_ff: uff,
+                u_fb: ufb,
+                u,
+                u_applied: applied,
+            });
             let u_plant = applied + at(&dist.input, t);
             mat_vec(a, &x, &mut next);
             for (xi, bi) in next.iter_mut().zip(b) {
@@ -296,6 +499,152 @@ impl ClosedLoop {
             std::mem::swap(&mut x, &mut next);
         }
         Ok(rec)
+    }
+    /// A trial of any other loop (a general controller, reference
+    /// injection, continuous feedback), on inputs [`ClosedLoop::simulate`]
+    /// checked. The learned signal `a` is recorded as `u_ff`; with reference
+    /// injection it enters the setpoint and `u = u_fb`.
+    fn simulate_general(&self, y_d: &[f64], u_ff: &[f64], dist: &Disturbances) -> TrialRecord {
+        let n = y_d.len() - 1;
+        let ts = self.ts();
+        let bound = divergence_bound(y_d);
+        let at = |s: &Option<Vec<f64>>, t: usize| s.as_ref().map_or(0.0, |v| v[t]);
+        let mut rec = TrialRecord::with_capacity(ts, n + 1);
+        // One state vector: the plant's and the controller's states, stepped
+        // as the augmented loop (continuous: its ZOH) or sample by sample.
+        let ctrl = self.controller_ss();
+        let np = self.plant.order();
+        let sampled = self.continuous.is_none();
+        let (a_cl, g_u, g_r, c_cl) = self.augmented_parts();
+        let (ac, bc, cc, dc) = (ctrl.a(), ctrl.b(), ctrl.c(), ctrl.d());
+        let cont_ctrl = self.controller.continuous();
+        let (cc_out, dc_out) = match (sampled, cont_ctrl) {
+            (false, Some(k)) => (k.c().to_vec(), k.d()),
+            _ => (cc.to_vec(), dc),
+        };
+        let mut x = vec![0.0; np + cc_out.len()];
+        let mut next = vec![0.0; x.len()];
+        let mut xc_next = vec![0.0; cc_out.len()];
+        let mut prev_applied = 0.0;
+        for t in 0..=n {
+            let y = dot(&c_cl, &x) + at(&dist.output, t);
+            let y_meas = y + at(&dist.noise, t);
+            let e = y_d[t] - y_meas;
+            let learned = u_ff[t.min(u_ff.len() - 1)];
+            let (u_in, e_c) = match self.injection {
+                Injection::Input => (learned, e),
+                Injection::Reference => (0.0, e + learned),
+            };
+            let ufb = dot(&cc_out, &x[np..]) + dc_out * e_c;
+            let u = u_in + ufb;
+            let applied = match &self.actuator {
+                Some(act) => act.apply(u, prev_applied, ts),
+                None => u,
+            };
+            if !(y.is_finite() && y.abs() <= bound && u.is_finite()) {
+                rec.diverged_at = Some(t);
+                break;
+            }
+            rec.push(Sample {
+                y_d: y_d[t],
+                y,
+                y_measured: y_meas,
+                e,
+                u_ff: learned,
+                u_fb: ufb,
+                u,
+                u_applied: applied,
+            });
+            prev_applied = applied;
+            let d_in = at(&dist.input, t);
+            if sampled {
+                // Plant from the applied input; controller from e_c.
+                let (a, b) = (self.plant.a(), self.plant.b());
+                mat_vec(a, &x[..np], &mut next[..np]);
+                for (xi, bi) in next[..np].iter_mut().zip(b) {
+                    *xi += bi * (applied + d_in);
+                }
+                mat_vec(ac, &x[np..], &mut xc_next);
+                for (xi, bi) in xc_next.iter_mut().zip(bc) {
+                    *xi += bi * e_c;
+                }
+                next[np..].copy_from_slice(&xc_next);
+            } else {
+                // The ZOH of the continuous loop: the controller's input
+                // offset (setpoint, learned signal, disturbance, noise) and
+                // the plant's extra input held over the sample.
+                let r_in = e_c + dot(&c_cl, &x);
+                mat_vec(&a_cl, &x, &mut next);
+                for ((xi, gu), gr) in next.iter_mut().zip(&g_u).zip(&g_r) {
+                    *xi += gu * (u_in + d_in) + gr * r_in;
+                }
+            }
+            std::mem::swap(&mut x, &mut next);
+        }
+        rec
+    }
+}
+
+/// The feedback interconnection of a plant `(A, B, C)` and a controller
+/// `(A_c, B_c, C_c, D_c)`: `A_cl = [[A - B D_c C, B C_c], [-B_c C, A_c]]`,
+/// `b_u = [B; 0]`, `b_r = [B D_c; B_c]`, `c = [C, 0]` (the operations in the
+/// order the paper's loop always used, so its numbers keep every bit).
+fn join(
+    (a, b, c): (&Mat<f64>, &[f64], &[f64]),
+    (ac, bc, cc, dc): (&Mat<f64>, &[f64], &[f64], f64),
+) -> (Mat<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = b.len();
+    let m = bc.len();
+    let acl = Mat::from_fn(n + m, n + m, |i, j| match (i < n, j < n) {
+        (true, true) => a[(i, j)] - b[i] * dc * c[j],
+        (true, false) => b[i] * cc[j - n],
+        (false, true) => -bc[i - n] * c[j],
+        (false, false) => ac[(i - n, j - n)],
+    });
+    let mut b_u = b.to_vec();
+    b_u.extend(std::iter::repeat_n(0.0, m));
+    let mut b_r: Vec<f64> = b.iter().map(|bi| bi * dc).collect();
+    b_r.extend(bc);
+    let mut cv = c.to_vec();
+    cv.extend(std::iter::repeat_n(0.0, m));
+    (acl, b_u, b_r, cv)
+}
+
+/// The ZOH of `x' = A x + b_u u + b_r r` at `ts`:
+/// `exp([[A, b_u, b_r], [0, 0, 0]] ts)`.
+fn zoh_two_inputs(
+    a: &Mat<f64>,
+    b_u: &[f64],
+    b_r: &[f64],
+    ts: f64,
+) -> (Mat<f64>, Vec<f64>, Vec<f64>) {
+    let n = b_u.len();
+    let m = Mat::from_fn(n + 2, n + 2, |i, j| {
+        if i >= n {
+            0.0
+        } else if j < n {
+            a[(i, j)] * ts
+        } else if j == n {
+            b_u[i] * ts
+        } else {
+            b_r[i] * ts
+        }
+    });
+    let e = super::expm::expm(&m).expect("a stable loop's exponential is finite");
+    (
+        Mat::from_fn(n, n, |i, j| e[(i, j)]),
+        (0..n).map(|i| e[(i, n)]).collect(),
+        (0..n).map(|i| e[(i, n + 1)]).collect(),
+    )
+}
+
+fn continuous_limits() -> Error {
+    Error::InvalidParameter {
+        name: "actuator",
+        reason: "a loop closed in continuous time runs without a drive's limits here: a \
+                 saturating continuous loop needs an ODE solver, which fbilc does not have; \
+                 use feedback = \"sampled\" for limits"
+            .into(),
     }
 }
 
@@ -308,198 +657,5 @@ pub fn divergence_bound(y_d: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
-#[allow(clippy::excessive_precision)] // reference values pasted as printed
-mod tests {
-    use super::*;
-    use crate::plant::dc_motor;
-    use approx::assert_relative_eq;
-
-    /// A record rebuilt from a simulated trial's output is that trial.
-    #[test]
-    fn from_measured_rebuilds_a_simulated_trial() {
-        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-        let y_d = crate::plant::reference::paper_known_task()
-            .sample(0.01)
-            .unwrap();
-        let u_ff: Vec<f64> = (0..1000).map(|t| (t as f64 * 0.01).sin()).collect();
-        let sim = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
-        let rec = TrialRecord::from_measured(&y_d, &sim.y, &u_ff, cl.gains(), 0.01).unwrap();
-        assert_eq!(rec, sim);
-        let e = TrialRecord::from_measured(&y_d, &sim.y[..5], &u_ff, cl.gains(), 0.01).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "measured output y: expected 1001 entries, found 5"
-        );
-    }
-
-    /// Reference: roots of 1 + H(z) C(theta, z) (4.4) by numpy.roots on the
-    /// python-control transfer function, tools/reference_values.py.
-    #[test]
-    fn initial_loop_poles_match_python_control() {
-        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-        let poles = cl.poles().unwrap();
-        let expected = [
-            (0.998555497535986, 0.007063903569674),
-            (0.998555497535986, -0.007063903569674),
-            (0.995652288051749, 0.0),
-            (0.818699999999965, 0.0),
-            (-0.105004383123686, 0.0),
-        ];
-        assert_eq!(poles.len(), 5);
-        for (p, (re, im)) in poles.iter().zip(expected) {
-            assert_relative_eq!(p.re, re, epsilon = 1e-10);
-            assert_relative_eq!(p.im, im, epsilon = 1e-10);
-        }
-        assert_relative_eq!(
-            cl.max_pole_radius().unwrap(),
-            0.998580482681783,
-            epsilon = 1e-10
-        );
-
-        let zoh = ClosedLoop::new(
-            dc_motor::table1_zoh(0.01).unwrap(),
-            PidGains::paper_initial(),
-        )
-        .unwrap();
-        assert_relative_eq!(
-            zoh.max_pole_radius().unwrap(),
-            0.999992222382724,
-            epsilon = 1e-10
-        );
-    }
-
-    /// Reference: scipy.signal.dimpulse of python-control's feedback(H, C),
-    /// tools/reference_values.py.
-    #[test]
-    fn markov_parameters_match_scipy() {
-        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-        let g = cl.augmented().markov_uff(10);
-        let expected = [
-            0.02110000000000145,
-            0.0189814627900011,
-            0.01929890947711741,
-            0.01935850680329048,
-            0.01944312305619152,
-            0.01952305989659743,
-            0.01960143993339388,
-            0.01967793951393253,
-            0.01975259693960748,
-            0.01982541258613046,
-        ];
-        for (a, b) in g.iter().zip(expected) {
-            assert_relative_eq!(*a, b, max_relative = 1e-10);
-        }
-        let zoh = ClosedLoop::new(
-            dc_motor::table1_zoh(0.01).unwrap(),
-            PidGains::paper_initial(),
-        )
-        .unwrap();
-        let g = zoh.augmented().markov_uff(3);
-        let expected = [
-            4.0048978799944734e-08,
-            2.6814730516781940e-07,
-            6.9314460359763425e-07,
-        ];
-        // python-control's feedback() realisation of this badly scaled loop
-        // loses about 1e-8 relative; g_1 = C B is also pinned exactly to c2d's B_d[2].
-        for (a, b) in g.iter().zip(expected) {
-            assert_relative_eq!(*a, b, max_relative = 1e-7);
-        }
-        assert_relative_eq!(g[0], 4.004897918684500e-08, max_relative = 1e-12);
-    }
-
-    #[test]
-    fn unstable_loop_is_refused_with_its_radius() {
-        let cl =
-            ClosedLoop::new(dc_motor::printed_5_3(), PidGains::new(105.7, 43.1, -5.76)).unwrap();
-        let err = cl.require_stable().unwrap_err();
-        let Error::UnstableLoop { radius } = err else {
-            panic!("wrong error {err:?}")
-        };
-        assert!(radius > 9.0 && radius < 10.0, "{radius}");
-        assert!(err.to_string().starts_with(
-            "the closed loop with these PID gains is unstable: largest pole |z| = 9.6"
-        ));
-    }
-
-    #[test]
-    fn diverging_run_is_truncated_without_nan() {
-        let cl =
-            ClosedLoop::new(dc_motor::printed_5_3(), PidGains::new(105.7, 43.1, -5.76)).unwrap();
-        let y_d: Vec<f64> = (0..=2000).map(|t| (t as f64 * 0.01).sin()).collect();
-        let rec = cl
-            .simulate(&y_d, &vec![0.0; 2000], &Disturbances::none())
-            .unwrap();
-        let at = rec.diverged_at.expect("must diverge");
-        assert_eq!(rec.len(), at);
-        assert!(rec.y.iter().chain(&rec.u).all(|v| v.is_finite()));
-    }
-
-    #[test]
-    fn noise_reaches_the_controller_but_not_the_true_output() {
-        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-        let y_d = vec![0.0; 11];
-        let noise: Vec<f64> = (0..11).map(|t| if t == 0 { 1.0 } else { 0.0 }).collect();
-        let dist = Disturbances {
-            noise: Some(noise),
-            ..Disturbances::none()
-        };
-        let rec = cl.simulate(&y_d, &[0.0; 10], &dist).unwrap();
-        assert_eq!(rec.y[0], 0.0);
-        assert_eq!(rec.y_measured[0], 1.0);
-        assert_eq!(rec.e[0], -1.0);
-        assert!(rec.y[2] != 0.0, "the controller reacted to the noise");
-    }
-
-    /// Limits that never bind change no bit of a trial, whatever the
-    /// anti-windup; limits that bind clip the applied input only.
-    #[test]
-    fn limits_that_never_bind_change_nothing() {
-        use crate::plant::{Actuator, AntiWindup};
-        let y_d = crate::plant::reference::paper_known_task()
-            .sample(0.01)
-            .unwrap();
-        let u_ff: Vec<f64> = (0..1000).map(|t| (t as f64 * 0.01).sin()).collect();
-        let free = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial()).unwrap();
-        let want = free.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
-        for aw in [
-            AntiWindup::None,
-            AntiWindup::Clamping,
-            AntiWindup::BackCalculation { tracking_time: 0.5 },
-        ] {
-            let wide = Actuator {
-                u_min: -1e6,
-                u_max: 1e6,
-                rate_max: Some(1e9),
-                anti_windup: aw,
-            };
-            let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
-                .unwrap()
-                .with_actuator(Some(wide))
-                .unwrap();
-            let rec = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
-            assert_eq!(rec, want, "{aw:?}");
-            assert_eq!(rec.saturated_fraction(), 0.0);
-        }
-        let tight = Actuator::new(-1.0, 1.0).unwrap();
-        let cl = ClosedLoop::new(dc_motor::printed_5_3(), PidGains::paper_initial())
-            .unwrap()
-            .with_actuator(Some(tight))
-            .unwrap();
-        let rec = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
-        assert!(rec.u_applied.iter().all(|u| u.abs() <= 1.0));
-        assert!(
-            rec.saturated_fraction() > 0.1,
-            "{}",
-            rec.saturated_fraction()
-        );
-        assert!(rec.max_abs_u() > 1.0);
-    }
-
-    #[test]
-    fn direct_feedthrough_is_refused() {
-        let p = DiscreteSs::new(&[vec![0.5]], vec![1.0], vec![1.0], 0.3, 0.1).unwrap();
-        let err = ClosedLoop::new(p, PidGains::paper_initial()).unwrap_err();
-        assert_eq!(err, Error::NotStrictlyProper { d: 0.3 });
-    }
-}
+#[path = "closed_loop_tests.rs"]
+mod tests;

@@ -128,58 +128,81 @@ impl PlantResponse {
             .map(move |(h, (i, d))| h * (kp + i * ki + d * kd))
     }
 
-    /// The crossings of `L` (given on the grid by `l`), each bracketed by a
-    /// sign change between neighbouring grid points and refined by
-    /// [`bisect`]; an error when `L` is not finite at some grid point.
     fn crossovers_of(&self, gains: PidGains, l: impl Iterator<Item = c64>) -> Result<Crossovers> {
         let plant = &self.plant;
-        let omega = &self.omega;
-        let lg = |w: f64| loop_gain(plant, gains, w);
-        let mut c = Crossovers {
-            gain_margin: None,
-            phase_crossover: None,
-            phase_margin_deg: None,
-            gain_crossover: None,
-        };
-        let mut prev: Option<(c64, bool)> = None;
-        for (k, b) in l.enumerate() {
-            if !(b.re.is_finite() && b.im.is_finite()) {
-                return Err(Error::Numerical(
-                    "the loop gain is not finite on the unit circle",
-                ));
-            }
-            // |L| < 1 at each grid point, once per point, as |L|^2 < 1: the
-            // same test as `norm() < 1` except within an ulp of |L| = 1, and
-            // without a hypot (the costliest part of the scan).
-            let b_inside = b.norm_sqr() < 1.0;
-            if let Some((a, a_inside)) = prev {
-                if (a.im < 0.0) != (b.im < 0.0) && (a.re < 0.0 || b.re < 0.0) {
-                    let w = bisect(|w| lg(w).im, omega[k - 1], omega[k]);
-                    let v = lg(w);
-                    if v.re < 0.0 {
-                        let g = 1.0 / v.norm();
-                        if c.gain_margin.is_none_or(|m| g.ln().abs() < m.ln().abs()) {
-                            c.gain_margin = Some(g);
-                            c.phase_crossover = Some(w);
-                        }
-                    }
-                }
-                if a_inside != b_inside {
-                    let w = bisect(|w| lg(w).norm() - 1.0, omega[k - 1], omega[k]);
-                    let mut p = 180.0 + lg(w).arg().to_degrees();
-                    if p > 180.0 {
-                        p -= 360.0;
-                    }
-                    if c.phase_margin_deg.is_none_or(|m| p.abs() < m.abs()) {
-                        c.phase_margin_deg = Some(p);
-                        c.gain_crossover = Some(w);
-                    }
-                }
-            }
-            prev = Some((b, b_inside));
-        }
-        Ok(c)
+        crossings(&self.omega, l, |w| loop_gain(plant, gains, w))
     }
+}
+
+/// The margins and `Ms` of any loop whose gain is `lg(omega)`, on the
+/// 4000-point margin grid up to `pi / Ts` (for a loop closed in continuous
+/// time, `lg` is `P(j omega) C(j omega)`, up to the learner's Nyquist
+/// frequency).
+pub fn margins_of(ts: f64, lg: impl Fn(f64) -> c64) -> Result<Margins> {
+    let omega = grid(ts, 4000);
+    let l: Vec<c64> = omega.iter().map(|&w| lg(w)).collect();
+    let c = crossings(&omega, l.iter().copied(), &lg)?;
+    Ok(peak_of(&lg, &omega, &l, c))
+}
+
+/// Bode data of any loop gain `lg` on `omega`.
+pub fn bode_of(omega: &[f64], lg: impl Fn(f64) -> c64) -> Bode {
+    let l: Vec<c64> = omega.iter().map(|&w| lg(w)).collect();
+    bode_from(omega, &l)
+}
+
+/// The crossings of `L` (given on the grid by `l`), each bracketed by a
+/// sign change between neighbouring grid points and refined by
+/// [`bisect`]; an error when `L` is not finite at some grid point.
+fn crossings(
+    omega: &[f64],
+    l: impl Iterator<Item = c64>,
+    lg: impl Fn(f64) -> c64,
+) -> Result<Crossovers> {
+    let mut c = Crossovers {
+        gain_margin: None,
+        phase_crossover: None,
+        phase_margin_deg: None,
+        gain_crossover: None,
+    };
+    let mut prev: Option<(c64, bool)> = None;
+    for (k, b) in l.enumerate() {
+        if !(b.re.is_finite() && b.im.is_finite()) {
+            return Err(Error::Numerical(
+                "the loop gain is not finite on the unit circle",
+            ));
+        }
+        // |L| < 1 at each grid point, once per point, as |L|^2 < 1: the
+        // same test as `norm() < 1` except within an ulp of |L| = 1, and
+        // without a hypot (the costliest part of the scan).
+        let b_inside = b.norm_sqr() < 1.0;
+        if let Some((a, a_inside)) = prev {
+            if (a.im < 0.0) != (b.im < 0.0) && (a.re < 0.0 || b.re < 0.0) {
+                let w = bisect(|w| lg(w).im, omega[k - 1], omega[k]);
+                let v = lg(w);
+                if v.re < 0.0 {
+                    let g = 1.0 / v.norm();
+                    if c.gain_margin.is_none_or(|m| g.ln().abs() < m.ln().abs()) {
+                        c.gain_margin = Some(g);
+                        c.phase_crossover = Some(w);
+                    }
+                }
+            }
+            if a_inside != b_inside {
+                let w = bisect(|w| lg(w).norm() - 1.0, omega[k - 1], omega[k]);
+                let mut p = 180.0 + lg(w).arg().to_degrees();
+                if p > 180.0 {
+                    p -= 360.0;
+                }
+                if c.phase_margin_deg.is_none_or(|m| p.abs() < m.abs()) {
+                    c.phase_margin_deg = Some(p);
+                    c.gain_crossover = Some(w);
+                }
+            }
+        }
+        prev = Some((b, b_inside));
+    }
+    Ok(c)
 }
 
 /// The gain and phase margins with their crossover frequencies (the part of
@@ -236,10 +259,13 @@ pub fn grid(ts: f64, points: usize) -> Vec<f64> {
 
 /// Bode data of `L` on `omega`.
 pub fn bode(plant: &DiscreteSs, gains: PidGains, omega: &[f64]) -> Bode {
-    let l: Vec<c64> = omega.iter().map(|&w| loop_gain(plant, gains, w)).collect();
+    bode_of(omega, |w| loop_gain(plant, gains, w))
+}
+
+fn bode_from(omega: &[f64], l: &[c64]) -> Bode {
     let mut phase_deg = Vec::with_capacity(l.len());
     let mut prev: Option<f64> = None;
-    for v in &l {
+    for v in l {
         let mut p = v.arg().to_degrees();
         if let Some(q) = prev {
             p += 360.0 * ((q - p) / 360.0).round();
@@ -326,7 +352,10 @@ fn sensitivity_peak(
     l: &[c64],
     c: Crossovers,
 ) -> Margins {
-    let lg = |w: f64| loop_gain(plant, gains, w);
+    peak_of(&|w: f64| loop_gain(plant, gains, w), omega, l, c)
+}
+
+fn peak_of(lg: &impl Fn(f64) -> c64, omega: &[f64], l: &[c64], c: Crossovers) -> Margins {
     let s = |v: c64| 1.0 / (c64::new(1.0, 0.0) + v).norm();
     let (mut kmax, mut smax) = (0, 0.0);
     for (k, v) in l.iter().enumerate() {

@@ -78,6 +78,12 @@ impl ContinuousSs {
         Self::new(&a, b, c, 0.0)
     }
 
+    /// A system from validated parts (any order, zero included).
+    pub(crate) fn from_parts(a: Mat<f64>, b: Vec<f64>, c: Vec<f64>, d: f64) -> Self {
+        debug_assert!(a.nrows() == b.len() && a.ncols() == b.len() && c.len() == b.len());
+        Self { a, b, c, d }
+    }
+
     /// Number of states.
     pub fn order(&self) -> usize {
         self.b.len()

@@ -59,11 +59,14 @@ pub struct TrialRecord {
     pub y_measured: Vec<f64>,
     /// Measured tracking error `e(t) = y_d(t) - y_measured(t)`.
     pub e: Vec<f64>,
-    /// Feedforward `u_ff(t)`.
+    /// Feedforward `u_ff(t)`: the learned signal (with reference injection,
+    /// [`crate::plant::closed_loop::Injection::Reference`], the signal added
+    /// to the setpoint).
     pub u_ff: Vec<f64>,
-    /// PID output `u_fb(t)` (2.5).
+    /// Feedback controller output `u_fb(t)` (the PID's (2.5)).
     pub u_fb: Vec<f64>,
-    /// Total controller output `u(t) = u_ff(t) + u_fb(t)` (2.3), as commanded.
+    /// Total controller output `u(t) = u_ff(t) + u_fb(t)` (2.3), as commanded
+    /// (`u_fb(t)` with reference injection).
     pub u: Vec<f64>,
     /// The input the drive applied: `u` clipped to the actuator's limits
     /// ([`crate::plant::actuator`]); equal to `u` without limits. On a rig, the
@@ -73,7 +76,48 @@ pub struct TrialRecord {
     pub diverged_at: Option<usize>,
 }
 
+/// One sample of a trial, as [`TrialRecord::push`] appends it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sample {
+    pub y_d: f64,
+    pub y: f64,
+    pub y_measured: f64,
+    pub e: f64,
+    pub u_ff: f64,
+    pub u_fb: f64,
+    pub u: f64,
+    pub u_applied: f64,
+}
+
 impl TrialRecord {
+    /// An empty record with room for `len` samples.
+    pub(crate) fn with_capacity(ts: f64, len: usize) -> Self {
+        Self {
+            ts,
+            y_d: Vec::with_capacity(len),
+            y: Vec::with_capacity(len),
+            y_measured: Vec::with_capacity(len),
+            e: Vec::with_capacity(len),
+            u_ff: Vec::with_capacity(len),
+            u_fb: Vec::with_capacity(len),
+            u: Vec::with_capacity(len),
+            u_applied: Vec::with_capacity(len),
+            diverged_at: None,
+        }
+    }
+
+    /// Appends one sample.
+    pub(crate) fn push(&mut self, s: Sample) {
+        self.y_d.push(s.y_d);
+        self.y.push(s.y);
+        self.y_measured.push(s.y_measured);
+        self.e.push(s.e);
+        self.u_ff.push(s.u_ff);
+        self.u_fb.push(s.u_fb);
+        self.u.push(s.u);
+        self.u_applied.push(s.u_applied);
+    }
+
     /// The record of a trial run on a rig, rebuilt from its logged output:
     /// `y(0..N)` measured, `u_ff(0..N-1)` applied, `e = y_d - y`, and the
     /// drive's PID `gains` applied to `e` as in [`crate::plant::ClosedLoop::simulate`]

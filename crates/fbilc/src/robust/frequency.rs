@@ -44,7 +44,7 @@
 //!   Springer 2016, Ch. 9.
 
 use crate::error::{check_finite, Error, Result};
-use crate::plant::freq::{pid_response, plant_response};
+use crate::plant::freq::plant_response;
 use crate::plant::ClosedLoop;
 use faer::c64;
 
@@ -157,7 +157,7 @@ impl LoopSet {
             .zip(&measured.radius)
         {
             let omega = 2.0 * std::f64::consts::PI * f;
-            let c = pid_response(model.gains(), ts, omega);
+            let c = model.controller().response(omega, ts);
             let p0 = plant_response(model.plant(), omega);
             g.push(p0 / (one + c * p0));
             let z0 = one + c * p_hat;
@@ -336,7 +336,7 @@ mod tests {
         let bound = set.bound(q, r, s);
         for i in 0..f.len() {
             let omega = 2.0 * std::f64::consts::PI * f[i];
-            let c = pid_response(cl.gains(), cl.ts(), omega);
+            let c = cl.controller().response(omega, cl.ts());
             let (centre, rho) = set.set()[i].unwrap();
             let g = set.model()[i];
             let mut worst = 0.0f64;

@@ -156,7 +156,7 @@ impl ConstrainedNoilc {
         let shifted = aug.shifted(rdeg);
         let m = aug.b_ff.len();
         let a: Vec<f64> = (0..m * m).map(|i| aug.a[(i / m, i % m)]).collect();
-        let pid = nominal.gains().to_state_space(ts)?;
+        let pid = nominal.controller_ss();
         let order = nominal.plant().order();
         let mut k: Vec<f64> = nominal.plant().c().iter().map(|c| -pid.d() * c).collect();
         k.extend(pid.c());
@@ -174,7 +174,7 @@ impl ConstrainedNoilc {
         }
         let d_u = free.u[..y_d.len() - 1].to_vec();
         debug_assert_eq!(k.len(), m);
-        debug_assert_eq!(order + 2, m);
+        debug_assert_eq!(order + pid.order(), m);
         let l = Self {
             inner: Box::new(inner),
             limits,

@@ -314,9 +314,13 @@ impl<'a> Guard<'a> {
     /// The guard of `learner`, built on the loop `nominal`.
     pub fn new(learner: &'a NoilcLearner, nominal: &ClosedLoop, settings: GuardSettings) -> Self {
         let n = learner.trial_len();
+        // The correction's model P0 f / (1 + C P0 f) is of a sampled loop
+        // learning at the plant input: off for any other loop.
         let adaptive = settings.model == ModelMode::Adaptive
             && learner.n() <= ADAPTIVE_MAX_SAMPLES
-            && !matches!(learner, NoilcLearner::Constrained(_));
+            && !matches!(learner, NoilcLearner::Constrained(_))
+            && nominal.injection() == crate::plant::closed_loop::Injection::Input
+            && !nominal.is_continuous();
         Self {
             learner,
             nominal: nominal.linear(),
@@ -539,11 +543,11 @@ impl<'a> Guard<'a> {
     /// The lifted-window Markov parameters `g_r..g_N` of the loop
     /// `P0 f / (1 + C P0 f)` with the PID (2.5) of the nominal loop.
     pub fn corrected_loop(&self, plant_markov: &[f64], f: &[f64]) -> Vec<f64> {
-        let g = closed_loop_markov(
-            &causal_convolution(f, plant_markov),
-            self.nominal.gains(),
-            self.nominal.ts(),
-        );
+        let h = causal_convolution(f, plant_markov);
+        let g = match self.nominal.pid_gains() {
+            Some(pid) => closed_loop_markov(&h, pid, self.nominal.ts()),
+            None => closed_loop_markov_with(&h, &self.nominal.controller_ss().markov(h.len())),
+        };
         g[self.learner.relative_degree()..].to_vec()
     }
 
@@ -656,7 +660,14 @@ pub fn closed_loop_markov(h: &[f64], pid: PidGains, ts: f64) -> Vec<f64> {
             _ => pid.ki * ts,
         })
         .collect();
-    let q = causal_convolution(&c, h);
+    closed_loop_markov_with(h, &c)
+}
+
+/// [`closed_loop_markov`] for any controller given by its impulse response
+/// `c(0..len)` (`c(0) = D_c`).
+pub fn closed_loop_markov_with(h: &[f64], c: &[f64]) -> Vec<f64> {
+    let len = h.len();
+    let q = causal_convolution(c, h);
     let mut g = vec![0.0; len];
     for t in 0..len {
         let mut v = h[t];

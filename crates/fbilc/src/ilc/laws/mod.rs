@@ -40,7 +40,6 @@ pub use run::{run_law, LawOutcome};
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::ilc::LiftedSystem;
-use crate::plant::freq::{pid_response, plant_response};
 use crate::plant::{eigenvalues, AugmentedLoop, ClosedLoop};
 use faer::{c64, Mat};
 use filters::{QFilter, QFilterSpec};
@@ -301,9 +300,7 @@ impl Heuristic {
 
 /// The learned path's frequency response `P / (1 + C P)` at `omega` rad/s.
 pub fn path_response(model: &ClosedLoop, omega: f64) -> c64 {
-    let p = plant_response(model.plant(), omega);
-    let c = pid_response(model.gains(), model.ts(), omega);
-    p / (c64::new(1.0, 0.0) + c * p)
+    model.path_response(omega)
 }
 
 /// The gradient law `a+ = a + beta G_w^T e` (module docs).
@@ -485,6 +482,45 @@ pub struct Convergence {
     pub monotone: bool,
 }
 
+/// `|1 - beta conj(G_model) G_plant|` at `omega`: the gradient laws' long-trial factor.
+fn gradient_factor(model: &ClosedLoop, plant: &ClosedLoop, beta: f64, omega: f64) -> f64 {
+    let gm = path_response(model, omega);
+    let gp = path_response(plant, omega);
+    (c64::new(1.0, 0.0) - gm.conj() * gp * beta).norm()
+}
+
+/// The long-trial condition of `law` built on `model` and run on `plant`
+/// at each frequency of `omega` (rad/s): `|Q|^2 |1 - L G|` (heuristic) or
+/// `|1 - beta conj(G) G|` (gradient; the model-free law's adjoint is the
+/// plant's own); below 1 at every frequency, the long-trial iteration
+/// contracts ([`Convergence::frequency_sup`] is its supremum on the
+/// 2000-point grid). NOILC's condition is (4.6)/(4.27) instead.
+pub fn frequency_condition(
+    model: &ClosedLoop,
+    plant: &ClosedLoop,
+    n: usize,
+    law: &Law,
+    omega: &[f64],
+) -> Result<Vec<f64>> {
+    Ok(match law {
+        Law::Heuristic { q, l } => {
+            let h = Heuristic::new(model, n, *q, *l)?;
+            omega
+                .iter()
+                .map(|w| h.frequency_factor_on(model, plant, *w))
+                .collect()
+        }
+        Law::Gradient { step } => omega
+            .iter()
+            .map(|w| gradient_factor(model, plant, *step, *w))
+            .collect(),
+        Law::ModelFree { step, .. } => omega
+            .iter()
+            .map(|w| gradient_factor(plant, plant, *step, *w))
+            .collect(),
+    })
+}
+
 /// How close to 1 a contraction factor proves no useful convergence rate.
 pub const NO_RATE: f64 = 1e-6;
 
@@ -569,11 +605,7 @@ pub fn lifted_iteration_on(
             }
             let f = omega
                 .iter()
-                .map(|w| {
-                    let gm = path_response(on, *w);
-                    let gp = path_response(plant, *w);
-                    (c64::new(1.0, 0.0) - gm.conj() * gp * *step).norm()
-                })
+                .map(|w| gradient_factor(on, plant, *step, *w))
                 .fold(0.0, f64::max);
             (t, f)
         }
