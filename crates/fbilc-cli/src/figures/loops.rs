@@ -109,16 +109,12 @@ fn whole_plane(
     .dashed()];
     for c in loops {
         let outside = c.poles.iter().filter(|z| z.norm() > 1.5).count();
-        let mut label = format!(
-            "{}: max |z| = {}",
-            c.id.label(),
-            fmt_radius(c.max_pole_radius)
-        );
+        let mut label = format!("{}: max |z| = {}", c.label(), fmt_radius(c.max_pole_radius));
         if outside > 0 {
             label.push_str(&format!(", {outside} off the plot"));
         }
         whole.push(Series::points(
-            c.id.label(),
+            c.label(),
             pole_points(c),
             style_of(&c.id, res).0,
         ));
@@ -186,7 +182,7 @@ fn zoom_panel(
             labels.push(Label {
                 x: z.re,
                 y: z.im,
-                text: format!("{}: |z| = {}", c.id.label(), fmt_radius(z.norm())),
+                text: format!("{}: |z| = {}", c.label(), fmt_radius(z.norm())),
                 color,
             });
         }
@@ -262,7 +258,7 @@ fn db(m: f64) -> f64 {
 
 /// Phase of `L` at `omega` on the same turn as the curve's `near` value.
 fn phase_at(plant: &DiscreteSs, c: &ControllerAnalysis, omega: f64, near: f64) -> f64 {
-    let p = freq::loop_gain(plant, c.gains, omega).arg().to_degrees();
+    let p = c.loop_gain(plant, omega).arg().to_degrees();
     p + 360.0 * ((near - p) / 360.0).round()
 }
 
@@ -286,7 +282,7 @@ pub fn fig_bode(dir: &Path, res: &ExperimentResult, plant: &DiscreteSs) -> Resul
     let bodes: Vec<freq::Bode> = res
         .controllers
         .iter()
-        .map(|c| freq::bode(plant, c.gains, &omega))
+        .map(|c| freq::bode_of(&omega, |w| c.loop_gain(plant, w)))
         .collect();
     let mut header = vec!["omega".to_string()];
     for c in &res.controllers {
@@ -374,9 +370,9 @@ fn bode_series(
             let pm = m
                 .phase_margin_deg
                 .map_or("PM ∞".into(), |p| format!("PM {p:.0}°"));
-            format!("{}: {gm}, {pm}", c.id.label())
+            format!("{}: {gm}, {pm}", c.label())
         } else {
-            format!("{}: unstable loop", c.id.label())
+            format!("{}: unstable loop", c.label())
         };
         let mag_db: Vec<f64> = b.magnitude.iter().map(|v| db(*v)).collect();
         let ph = shift_phase(&b.phase_deg);
@@ -389,12 +385,12 @@ fn bode_series(
             .styled(dash)
         };
         mag.push(curve(label, &mag_db));
-        phase.push(curve(c.id.label(), &ph));
+        phase.push(curve(c.label(), &ph));
         if !c.stable() {
             continue;
         }
         if let Some(w) = m.phase_crossover {
-            let at = (w, db(freq::loop_gain(plant, c.gains, w).norm()));
+            let at = (w, db(c.loop_gain(plant, w).norm()));
             marks_mag.push(Series::points("", vec![at], color).unlisted());
         }
         if let Some(w) = m.gain_crossover {
@@ -426,10 +422,7 @@ pub fn fig_nyquist(
     let mut header = vec!["omega".to_string()];
     for c in loops(res) {
         let (color, dash) = style_of(&c.id, res);
-        let l: Vec<fbilc::c64> = omega
-            .iter()
-            .map(|&w| freq::loop_gain(plant, c.gains, w))
-            .collect();
+        let l: Vec<fbilc::c64> = omega.iter().map(|&w| c.loop_gain(plant, w)).collect();
         header.push(format!("re_{}", c.id.key()));
         header.push(format!("im_{}", c.id.key()));
         for (r, v) in rows.iter_mut().zip(&l) {
@@ -437,16 +430,16 @@ pub fn fig_nyquist(
             r.push(Some(v.im));
         }
         let label = if c.stable() {
-            format!("{}: Ms = {}", c.id.label(), sig(c.margins.sensitivity_peak))
+            format!("{}: Ms = {}", c.label(), sig(c.margins.sensitivity_peak))
         } else {
-            format!("{}: unstable loop", c.id.label())
+            format!("{}: unstable loop", c.label())
         };
         series.push(
             Series::line(label, l.iter().map(|v| (v.re, v.im)).collect(), color).styled(dash),
         );
         let w = c.margins.sensitivity_peak_omega;
         if c.stable() && w > 0.0 {
-            let v = freq::loop_gain(plant, c.gains, w);
+            let v = c.loop_gain(plant, w);
             marks.push(Series::points("", vec![(v.re, v.im)], color).unlisted());
         }
     }

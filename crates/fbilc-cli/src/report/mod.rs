@@ -342,14 +342,14 @@ fn settings_section(h: &mut String, loaded: &Loaded, res: &ExperimentResult) {
 
 /// Every controller's loop on the actual plant.
 fn controller_table(h: &mut String, res: &ExperimentResult) {
-    if !res.controllers.is_empty() {
+    if res.controllers.iter().any(|c| c.general.is_none()) {
         h.push_str("<h3>Controllers</h3>\n<p>Every PID run on the tasks, analysed on the actual plant. \
             Margins follow python-control's convention (the crossing closest to instability; a gain margin below 1 \
             is a lower gain margin of a conditionally stable loop). <code>model_based_best</code> is a model-based \
             reference (it minimises the known task's RMSE by simulation under the same constraint), not a learned PID.</p>\n\
             <table>\n<tr><th>controller</th><th>Kp</th><th>Ki</th><th>Kd</th><th>largest pole |z|</th><th>stable</th>\
             <th>gain margin</th><th>phase margin [deg]</th><th>Ms</th></tr>\n");
-        for c in &res.controllers {
+        for c in res.controllers.iter().filter(|c| c.general.is_none()) {
             row(
                 h,
                 &[

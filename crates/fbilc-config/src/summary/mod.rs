@@ -533,10 +533,12 @@ fn tasks(res: &ExperimentResult) -> BTreeMap<String, BTreeMap<String, TaskSummar
         .collect()
 }
 
-/// `controllers`: every controller run on the tasks, by key.
+/// `controllers`: every PID run on the tasks, by key (a general loop's
+/// controller is `initial_loop`).
 fn controllers(res: &ExperimentResult) -> BTreeMap<String, ControllerSummary> {
     res.controllers
         .iter()
+        .filter(|c| c.general.is_none())
         .map(|c| {
             (
                 c.id.key(),

@@ -26,6 +26,10 @@ pub struct ControllerAnalysis {
     pub max_pole_radius: f64,
     /// Margins and sensitivity peak of `H C`.
     pub margins: Margins,
+    /// The loop itself when its controller is not the paper's PID
+    /// ([`ControllerAnalysis::of_loop`]; `gains` are then zero and mean
+    /// nothing): the figures read `L` from it.
+    pub general: Option<Box<ClosedLoop>>,
 }
 
 impl ControllerAnalysis {
@@ -38,7 +42,39 @@ impl ControllerAnalysis {
             max_pole_radius: poles.first().map_or(0.0, |z| z.norm()),
             poles,
             margins: margins(plant, gains)?,
+            general: None,
         })
+    }
+
+    /// Analyses a loop other than the paper's (any controller, continuous
+    /// feedback): its poles and the margins of [`ClosedLoop::loop_response`].
+    pub fn of_loop(id: ControllerId, cl: &ClosedLoop) -> Result<Self> {
+        let poles = cl.poles()?;
+        Ok(Self {
+            id,
+            gains: PidGains::new(0.0, 0.0, 0.0),
+            max_pole_radius: poles.first().map_or(0.0, |z| z.norm()),
+            poles,
+            margins: cl.margins()?,
+            general: Some(Box::new(cl.linear())),
+        })
+    }
+
+    /// `L` at `omega` rad/s: `H C(gains)` on `plant`, or the general loop's own.
+    pub fn loop_gain(&self, plant: &DiscreteSs, omega: f64) -> c64 {
+        match &self.general {
+            Some(l) => l.loop_response(omega),
+            None => crate::plant::freq::loop_gain(plant, self.gains, omega),
+        }
+    }
+
+    /// The label in figures and tables: the controller's id, or "initial
+    /// controller (...)" for a general loop.
+    pub fn label(&self) -> String {
+        match &self.general {
+            Some(l) => format!("initial controller ({})", l.controller().describe()),
+            None => self.id.label(),
+        }
     }
 
     /// `max_pole_radius < 1`.

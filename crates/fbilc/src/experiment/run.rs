@@ -328,7 +328,10 @@ fn general_result(
         constrained: None,
         constrained_variants: Vec::new(),
         model_based: None,
-        controllers: Vec::new(),
+        controllers: vec![ControllerAnalysis::of_loop(
+            ControllerId::InitialPid,
+            exp.actual_loop(),
+        )?],
         comparison: None,
         tasks,
         recommended: None,
