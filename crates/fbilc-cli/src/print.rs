@@ -184,6 +184,16 @@ pub fn analysis(res: &ExperimentResult, units: &config::Units) {
             fbilc::experiment::run::FEEDFORWARD_ONLY
         ),
     }
+    for c in &res.law_comparison {
+        say!(
+            "  compared law {:<10} ||e||_2 {:.4e} -> {:.4e} in {} trials, {} plant runs",
+            c.law,
+            c.error_norm.first().copied().unwrap_or(f64::NAN),
+            c.error_norm.last().copied().unwrap_or(f64::NAN),
+            c.error_norm.len().saturating_sub(1),
+            c.plant_runs
+        );
+    }
     if let Some(g) = &res.guard {
         guard(g, res.solution.first.ts);
     }

@@ -72,6 +72,8 @@ pub const FIXED_OUTPUTS: &[&str] = &[
     "plant_correction.svg",
     "convergence.csv",
     "convergence.svg",
+    "laws.csv",
+    "laws.svg",
     "fig6.svg",
     "fig7.svg",
     "fig7_rmse.csv",
@@ -364,6 +366,7 @@ fn write_files(
                 .into_iter()
                 .collect())
         }),
+        Box::new(|| Ok(figures::fig_laws(out, res)?.into_iter().collect())),
         Box::new(|| {
             Ok(
                 figures::fig_plant_correction(out, res, &exp.nominal, &exp.actual)?

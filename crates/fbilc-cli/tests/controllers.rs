@@ -152,6 +152,17 @@ fn bad_controllers_and_loops_are_refused_by_key() {
              pid_ilc = { q = 0.1, r = 1.0 }",
             "[comparison]: the Section 5.3 baselines tune the PID (2.5)",
         ),
+        (
+            "baselines_apart",
+            "[pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\n[comparison]\n\
+             ift = { iterations = 2, gamma = 1.0, lambda = 0.0 }",
+            "comparison: the Section 5.3 baselines run together",
+        ),
+        (
+            "law_keys",
+            "[pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\n[comparison]\nlaws = [\"gradient\"]",
+            "learning.step: required with law = Gradient (for [comparison] laws)",
+        ),
     ];
     for (name, controller, want) in cases {
         let o = run_text(&s_curve(controller), work.path(), name);

@@ -95,3 +95,40 @@ fn the_law_keys_are_checked() {
         assert!(stderr(&o).contains(want), "case {i}: {}", stderr(&o));
     }
 }
+
+/// `[comparison] laws`: every law on the same loop and trials, the
+/// model-free law on the gradient law's curve with three times the plant runs.
+#[test]
+fn the_laws_compare_on_one_loop() {
+    let work = tempfile::tempdir().unwrap();
+    let v = run("laws-comparison", work.path());
+    let c = &v["law_comparison"];
+    let norms = |k: &str| -> Vec<f64> {
+        c[k]["error_norm"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(f)
+            .collect()
+    };
+    let (g, m) = (norms("gradient"), norms("model_free"));
+    for (a, b) in g.iter().zip(&m) {
+        assert!((a - b).abs() <= 1e-9 * a, "{a} vs {b}");
+    }
+    assert_eq!(c["gradient"]["plant_runs"], 31);
+    assert_eq!(c["model_free"]["plant_runs"], 93);
+    // The same trial 0 for every law, and NOILC's entry is the run's own.
+    let noilc = norms("noilc");
+    assert_eq!(noilc[0], norms("heuristic")[0]);
+    let main: Vec<f64> = v["nominal"]["error_norm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert!(
+        (noilc[30] - main[30]).abs() <= 1e-9 * main[30],
+        "{noilc:?} vs {main:?}"
+    );
+    assert!(work.path().join("laws-comparison/laws.svg").exists());
+}

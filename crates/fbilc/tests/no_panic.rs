@@ -279,6 +279,7 @@ mod recommendation {
                 law: None,
                 controller: None,
                 loop_form: Default::default(),
+                law_comparison: Vec::new(),
             };
             let y_d = reference.sample(0.02).unwrap();
             let exp = exp.check().unwrap();

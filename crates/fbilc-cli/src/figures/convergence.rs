@@ -102,3 +102,84 @@ pub fn fig_convergence(
         files: vec!["convergence.csv".into(), "convergence.svg".into()],
     }))
 }
+
+/// `laws.svg`: `[comparison] laws`, each law's error norm per trial on the
+/// same loop and trials, with the plant runs it used.
+pub fn fig_laws(dir: &Path, res: &ExperimentResult) -> Result<Option<Figure>> {
+    if res.law_comparison.is_empty() {
+        return Ok(None);
+    }
+    let mut header = vec!["trial".to_string()];
+    header.extend(
+        res.law_comparison
+            .iter()
+            .map(|c| format!("error_norm_{}", c.law)),
+    );
+    let href: Vec<&str> = header.iter().map(String::as_str).collect();
+    let trials = res.law_comparison[0].error_norm.len();
+    write_csv(
+        &dir.join("laws.csv"),
+        &href,
+        (0..trials).map(|k| {
+            std::iter::once(Some(k as f64))
+                .chain(
+                    res.law_comparison
+                        .iter()
+                        .map(|c| c.error_norm.get(k).copied()),
+                )
+                .collect()
+        }),
+    )?;
+    let colors = [plot::BLUE, plot::ORANGE, plot::GREEN, plot::SKY, plot::GREY];
+    let series = res
+        .law_comparison
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let s = Series::line(
+                format!("{} ({} plant runs)", c.law, c.plant_runs),
+                c.error_norm
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k as f64, *v))
+                    .collect(),
+                colors[i % colors.len()],
+            );
+            // The model-free law follows the gradient law's curve on a
+            // linear plant: dashed, so both show.
+            if c.law == "model_free" {
+                s.dashed()
+            } else {
+                s
+            }
+        })
+        .collect();
+    let svg = plot::render(
+        &[Panel {
+            title: "the learning laws on the same loop and trials".into(),
+            x_label: "trial".into(),
+            y_label: "‖e‖₂ over the trial".into(),
+            series,
+            log_y: true,
+            ..Default::default()
+        }],
+        1,
+        (800, 420),
+    )?;
+    write_svg(dir, "laws.svg", &svg)?;
+    Ok(Some(Figure {
+        id: "laws".into(),
+        caption: format!(
+            "[comparison] laws: the error norm ||e||_2 per trial of {} on the same loop, \
+             reference and trials from the same initial feedforward; the legend gives the plant \
+             runs each used (the model-free law runs the plant three times per update).",
+            res.law_comparison
+                .iter()
+                .map(|c| c.law)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        svg,
+        files: vec!["laws.csv".into(), "laws.svg".into()],
+    }))
+}

@@ -24,7 +24,7 @@ pub mod loops;
 pub mod tasks;
 pub mod trials;
 
-pub use convergence::fig_convergence;
+pub use convergence::{fig_convergence, fig_laws};
 pub use learning::{fig4, fig5, fig_model_check, fig_plant_correction};
 pub use loops::{fig_bode, fig_nyquist, fig_poles};
 pub use tasks::{fig10, fig11, fig6};

@@ -24,25 +24,43 @@ pub struct PidIlcSpec {
     pub r_theta: Option<[f64; 3]>,
 }
 
-#[derive(Debug, Deserialize, Clone, Copy)]
+/// `[comparison]`: the Section 5.3 baselines (`ift`, `dl_ift`, `pid_ilc`,
+/// all three) and/or `laws`, the learning laws to run side by side.
+#[derive(Debug, Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 pub struct ComparisonSpec {
-    pub ift: IftSpec,
-    pub dl_ift: IftSpec,
-    pub pid_ilc: PidIlcSpec,
+    pub ift: Option<IftSpec>,
+    pub dl_ift: Option<IftSpec>,
+    pub pid_ilc: Option<PidIlcSpec>,
+    pub laws: Option<Vec<super::learning::LawSpec>>,
 }
 
 impl ComparisonSpec {
-    pub fn build(&self) -> Result<fbilc::experiment::ComparisonSettings> {
+    /// The baselines, when the section names them (all three or none).
+    pub fn build(&self) -> Result<Option<fbilc::experiment::ComparisonSettings>> {
+        match (&self.ift, &self.dl_ift, &self.pid_ilc) {
+            (Some(a), Some(b), Some(c)) => Self::baselines(a, b, c).map(Some),
+            (None, None, None) if self.laws.is_some() => Ok(None),
+            _ => anyhow::bail!(
+                "comparison: the Section 5.3 baselines run together: give ift, dl_ift and pid_ilc \
+                 (or laws = [...] alone for the learning laws)"
+            ),
+        }
+    }
+
+    fn baselines(
+        ift_spec: &IftSpec,
+        dl_ift_spec: &IftSpec,
+        p: &PidIlcSpec,
+    ) -> Result<fbilc::experiment::ComparisonSettings> {
         let ift = |s: &IftSpec| fbilc::baselines::IftSettings {
             iterations: s.iterations,
             gamma: s.gamma,
             lambda: s.lambda,
         };
-        let p = &self.pid_ilc;
         let settings = fbilc::experiment::ComparisonSettings {
-            ift: ift(&self.ift),
-            dl_ift: ift(&self.dl_ift),
+            ift: ift(ift_spec),
+            dl_ift: ift(dl_ift_spec),
             pid_ilc: fbilc::baselines::PidIlcSettings {
                 q: p.q,
                 r: p.r,

@@ -185,18 +185,42 @@ pub enum NoiseGainSpec {
 impl LearningSpec {
     /// The classic law (`None`: NOILC), each key checked against the law
     /// that uses it.
-    pub fn law(&self) -> anyhow::Result<Option<fbilc::ilc::laws::Law>> {
+    /// The NOILC backend.
+    pub fn backend_choice(&self) -> fbilc::ilc::Backend {
+        match self.backend {
+            BackendSpec::Dense => fbilc::ilc::Backend::Dense,
+            BackendSpec::Riccati => fbilc::ilc::Backend::Riccati,
+            BackendSpec::Auto => fbilc::ilc::Backend::Auto,
+        }
+    }
+
+    /// The laws of `[comparison] laws`, each with the `[learning]` keys it
+    /// uses (`None`: NOILC).
+    pub fn compared_laws(
+        &self,
+        compared: &[LawSpec],
+    ) -> anyhow::Result<Vec<Option<fbilc::ilc::laws::Law>>> {
+        compared
+            .iter()
+            .map(|spec| self.law_of(*spec))
+            .collect::<anyhow::Result<Vec<_>>>()
+            .map_err(|e| anyhow::anyhow!("{e} (for [comparison] laws)"))
+    }
+
+    /// The law; a key is refused unless this law or one of `compared` (the
+    /// `[comparison] laws`) uses it.
+    pub fn law(&self, compared: &[LawSpec]) -> anyhow::Result<Option<fbilc::ilc::laws::Law>> {
         use anyhow::bail;
-        use fbilc::ilc::laws::filters::QFilterSpec;
-        use fbilc::ilc::laws::{LFilterSpec, Law};
         let uses = |key: &str, set: bool, laws: &str| -> anyhow::Result<()> {
             if set {
                 bail!("learning.{key}: only used with law = {laws}");
             }
             Ok(())
         };
-        let heuristic = self.law == LawSpec::Heuristic;
-        let gradient = matches!(self.law, LawSpec::Gradient | LawSpec::ModelFree);
+        let any = |f: &dyn Fn(LawSpec) -> bool| f(self.law) || compared.iter().any(|l| f(*l));
+        let heuristic = any(&|l| l == LawSpec::Heuristic);
+        let gradient = any(&|l| matches!(l, LawSpec::Gradient | LawSpec::ModelFree));
+        let model_free = any(&|l| l == LawSpec::ModelFree);
         uses(
             "q_filter",
             self.q_filter.is_some() && !heuristic,
@@ -214,13 +238,21 @@ impl LearningSpec {
         )?;
         uses(
             "alpha",
-            self.alpha.is_some() && self.law != LawSpec::ModelFree,
+            self.alpha.is_some() && !model_free,
             "\"model_free\"",
         )?;
+        self.law_of(self.law)
+    }
+
+    /// `law` built from the `[learning]` keys it uses.
+    fn law_of(&self, law: LawSpec) -> anyhow::Result<Option<fbilc::ilc::laws::Law>> {
+        use anyhow::bail;
+        use fbilc::ilc::laws::filters::QFilterSpec;
+        use fbilc::ilc::laws::{LFilterSpec, Law};
         let need = |key: &str, v: Option<f64>| {
-            v.ok_or_else(|| anyhow::anyhow!("learning.{key}: required with law = {:?}", self.law))
+            v.ok_or_else(|| anyhow::anyhow!("learning.{key}: required with law = {law:?}"))
         };
-        Ok(match self.law {
+        Ok(match law {
             LawSpec::Noilc => None,
             LawSpec::Heuristic => {
                 let q = match self.q_filter.unwrap_or(QFilterToml::None) {

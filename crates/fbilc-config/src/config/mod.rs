@@ -35,7 +35,7 @@ use fbilc::ilc::{NoilcWeights, Weight};
 use fbilc::plant::{DiscreteSs, PidGains};
 use fbilc::robust;
 use fit::{ComparisonSpec, FeedforwardSpec, FitSpec};
-use learning::{ActuatorSpec, BackendSpec, ConstraintsSpec, LearningSpec, PidSpec, WeightsSpec};
+use learning::{ActuatorSpec, ConstraintsSpec, LearningSpec, PidSpec, WeightsSpec};
 use model::ModelSpec;
 use reference::{TaskSpec, TrajectorySpec};
 use serde::Deserialize;
@@ -477,6 +477,19 @@ impl ExperimentFile {
         })
     }
 
+    /// `[comparison]`: the baselines (all three or none) and the laws.
+    fn comparison_parts(
+        &self,
+    ) -> Result<(
+        Option<fbilc::experiment::ComparisonSettings>,
+        Vec<learning::LawSpec>,
+    )> {
+        match &self.comparison {
+            Some(c) => Ok((c.build()?, c.laws.clone().unwrap_or_default())),
+            None => Ok((None, Vec::new())),
+        }
+    }
+
     pub fn build(self, default_name: &str, origin: &str, resolved: String) -> Result<Loaded> {
         self.check_text()?;
         let studies = studies::studies(
@@ -485,7 +498,8 @@ impl ExperimentFile {
             self.uncertainty.as_ref(),
             self.saturation_study.as_ref(),
         );
-        let comparison = self.comparison.as_ref().map(|c| c.build()).transpose()?;
+        let (comparison, compared) = self.comparison_parts()?;
+        let compared = compared.as_slice();
         // Without [fit], the constrained fit with margins (a learned PID
         // that is safe by default); the literal fit (3.17) is always computed.
         let fit = match &self.fit {
@@ -548,17 +562,14 @@ impl ExperimentFile {
             tasks,
             fit,
             comparison,
-            backend: match self.learning.backend {
-                BackendSpec::Dense => fbilc::ilc::Backend::Dense,
-                BackendSpec::Riccati => fbilc::ilc::Backend::Riccati,
-                BackendSpec::Auto => fbilc::ilc::Backend::Auto,
-            },
+            backend: self.learning.backend_choice(),
             memory_budget: Some(memory_budget),
             feedforward,
             relearn_tasks,
             constraints,
             guard: self.learning.guard(input_loop)?,
-            law: self.learning.law()?,
+            law: self.learning.law(compared)?,
+            law_comparison: self.learning.compared_laws(compared)?,
             controller,
             loop_form,
         }

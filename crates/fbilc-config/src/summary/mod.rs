@@ -57,6 +57,10 @@ pub struct Summary {
     /// The classic law's convergence and plant runs (absent: NOILC).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub convergence: Option<guard::LawSummary>,
+    /// `[comparison] laws`: each law's `rmse` and `error_norm` per trial and
+    /// its `plant_runs`, by law (absent: no comparison).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub law_comparison: Option<BTreeMap<&'static str, LawComparisonSummary>>,
     /// The plant identified from excitation trials (`model = "identified"`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub identified_plant: Option<guard::IdentifiedPlantSummary>,
@@ -173,6 +177,33 @@ pub struct Settings {
     #[serde(rename = "loop")]
     pub loop_form: LoopSummary,
     pub weights: BTreeMap<&'static str, String>,
+}
+
+/// `law_comparison`, by law (`None`: no comparison asked).
+fn law_comparison(res: &ExperimentResult) -> Option<BTreeMap<&'static str, LawComparisonSummary>> {
+    (!res.law_comparison.is_empty()).then(|| {
+        res.law_comparison
+            .iter()
+            .map(|c| {
+                (
+                    c.law,
+                    LawComparisonSummary {
+                        rmse: c.rmse.clone(),
+                        error_norm: c.error_norm.clone(),
+                        plant_runs: c.plant_runs,
+                    },
+                )
+            })
+            .collect()
+    })
+}
+
+/// One law of `[comparison] laws`.
+#[derive(Serialize)]
+pub struct LawComparisonSummary {
+    pub rmse: Vec<f64>,
+    pub error_norm: Vec<f64>,
+    pub plant_runs: usize,
 }
 
 #[derive(Serialize)]
@@ -488,6 +519,7 @@ pub fn build(loaded: &Loaded, res: &ExperimentResult, studies: StudiesSummary) -
             .map(|g| guard::guard_summary(g, exp.ts())),
         identified_model: res.guard.as_ref().and_then(guard::identified_summary),
         convergence: res.law.as_ref().map(guard::law_summary),
+        law_comparison: law_comparison(res),
         identified_plant: loaded
             .identified_plant
             .as_ref()

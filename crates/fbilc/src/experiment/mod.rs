@@ -20,6 +20,7 @@
 
 pub mod analysis;
 pub mod budget;
+pub mod compare_laws;
 pub mod export;
 pub mod id;
 pub mod learned;
@@ -35,6 +36,7 @@ pub mod warning;
 
 pub use analysis::{analyse_loop, prepare, ControllerAnalysis, LoopAnalysis};
 pub use budget::MemoryEstimate;
+pub use compare_laws::LawComparison;
 pub use export::{export_feedforward, ExportedFeedforward};
 pub use id::ControllerId;
 pub use learned::{

@@ -54,6 +54,7 @@ pub fn paper_experiment() -> Experiment {
         law: None,
         controller: None,
         loop_form: Default::default(),
+        law_comparison: Vec::new(),
         tasks: vec![
             Task {
                 name: "known".into(),

@@ -77,6 +77,8 @@ pub struct ExperimentResult {
     pub guard: Option<GuardRun>,
     /// The classic law's run and convergence (`None`: NOILC).
     pub law: Option<LawRun>,
+    /// `law_comparison`'s runs, in its order (empty: none asked).
+    pub law_comparison: Vec<super::LawComparison>,
 }
 
 /// A classic law's run ([`crate::ilc::laws`]).
@@ -212,8 +214,9 @@ pub fn run_experiment<O: Observer>(
     });
     let analysis = analysis.expect("the scope waited for the analysis")?;
     let (solution, guard, law) = run?;
+    let law_comparison = super::compare_laws::compare_laws(exp, &learner)?;
     if !exp.is_paper_loop() {
-        return general_result(exp, analysis, solution, guard, law);
+        return general_result(exp, analysis, solution, (guard, law, law_comparison));
     }
     let last = &solution.last;
     let ilc_final = solution.stats.last().map_or(f64::NAN, |s| s.rmse);
@@ -273,6 +276,7 @@ pub fn run_experiment<O: Observer>(
     Ok(ExperimentResult {
         guard,
         law,
+        law_comparison,
         exported,
         transfer_warnings,
         analysis,
@@ -304,8 +308,7 @@ fn general_result(
     exp: &CheckedExperiment,
     analysis: LoopAnalysis,
     solution: IlcSolution,
-    guard: Option<GuardRun>,
-    law: Option<LawRun>,
+    (guard, law, law_comparison): (Option<GuardRun>, Option<LawRun>, Vec<super::LawComparison>),
 ) -> Result<ExperimentResult> {
     let controllers = vec![(
         ControllerId::InitialPid,
@@ -317,6 +320,7 @@ fn general_result(
     Ok(ExperimentResult {
         guard,
         law,
+        law_comparison,
         exported,
         transfer_warnings: Vec::new(),
         analysis,

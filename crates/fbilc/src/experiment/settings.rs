@@ -133,6 +133,9 @@ pub struct Experiment {
     /// How the loop is closed ([`LoopForm::default`]: the paper's sampled
     /// loop with the learned signal at the plant input).
     pub loop_form: LoopForm,
+    /// Laws to run side by side on the same loop and trials (`None`: NOILC
+    /// (3.5)); empty: no comparison ([`super::compare_laws`]).
+    pub law_comparison: Vec<Option<crate::ilc::laws::Law>>,
 }
 
 /// How the loop is closed beyond the paper's.
@@ -356,6 +359,12 @@ impl Experiment {
             }
             crate::ilc::laws::check_law(&nominal.linear(), n, law)
                 .map_err(|e| e.in_field("law"))?;
+        }
+        for (i, law) in self.law_comparison.iter().enumerate() {
+            if let Some(law) = law {
+                crate::ilc::laws::check_law(&nominal.linear(), n, law)
+                    .map_err(|e| e.in_field(format!("law_comparison[{i}]")))?;
+            }
         }
         if let Some(a) = actuator.as_ref().filter(|a| a.rate_max.is_some()) {
             // Learning, constrained or not, needs a reference the rate limit
