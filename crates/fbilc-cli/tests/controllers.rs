@@ -159,6 +159,16 @@ fn bad_controllers_and_loops_are_refused_by_key() {
             "comparison: the Section 5.3 baselines run together",
         ),
         (
+            "zero_controller",
+            "[controller]\nkind = \"transfer_function\"\nnum = []\nden = [1.0]",
+            "controller.num: the numerator is zero: the controller gives no feedback",
+        ),
+        (
+            "law_twice",
+            "[pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\n[comparison]\nlaws = [\"noilc\", \"noilc\"]",
+            "comparison.laws[1]: \"noilc\" is listed twice",
+        ),
+        (
             "law_keys",
             "[pid]\nkp = 2.0\nki = 1.0\nkd = 0.1\n\n[comparison]\nlaws = [\"gradient\"]",
             "learning.step: required with law = Gradient (for [comparison] laws)",

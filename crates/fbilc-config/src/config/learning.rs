@@ -141,6 +141,18 @@ pub enum LawSpec {
     ModelFree,
 }
 
+impl LawSpec {
+    /// The name a user writes.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Noilc => "noilc",
+            Self::Heuristic => "heuristic",
+            Self::Gradient => "gradient",
+            Self::ModelFree => "model_free",
+        }
+    }
+}
+
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum QFilterToml {
@@ -200,6 +212,17 @@ impl LearningSpec {
         &self,
         compared: &[LawSpec],
     ) -> anyhow::Result<Vec<Option<fbilc::ilc::laws::Law>>> {
+        if let Some((i, l)) = compared
+            .iter()
+            .enumerate()
+            .find(|(i, l)| compared[..*i].contains(l))
+        {
+            anyhow::bail!(
+                "comparison.laws[{i}]: \"{}\" is listed twice; each law runs once (with the \
+                 [learning] keys it uses)",
+                l.key()
+            );
+        }
         compared
             .iter()
             .map(|spec| self.law_of(*spec))

@@ -413,6 +413,14 @@ pub(crate) fn proper_realisation(num: &[f64], den: &[f64]) -> Result<SsMatrices>
         return Err(invalid("den", "the denominator is zero".into()));
     }
     let n = den.len() - 1;
+    if num.is_empty() {
+        return Err(invalid(
+            "num",
+            "the numerator is zero: the controller gives no feedback (a loop without feedback \
+             is the plant alone; give a controller that acts)"
+                .into(),
+        ));
+    }
     if num.len() > den.len() {
         return Err(invalid(
             "num",
