@@ -98,9 +98,41 @@ def main():
     sr = control.feedback(gd * cd)
     lines.append("sampled_input " + " ".join(repr(float(v)) for v in markov(su)))
     lines.append("sampled_reference " + " ".join(repr(float(v)) for v in markov(sr)))
+    lines.extend(filtered_fits())
     out = Path(__file__).resolve().parents[1] / "crates/fbilc/tests/data/controller_reference.txt"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out} ({len(lines)} vectors)")
+
+
+FIT_LEN = 300
+
+
+def fit_data():
+    """The error and input the filtered-PID fit is tested on (any signals)."""
+    t = np.arange(FIT_LEN, dtype=float)
+    e = np.sin(0.05 * t) + 0.3 * np.cos(0.011 * t) + 0.1 * (np.arange(FIT_LEN) % 7)
+    u = 3.0 * np.cos(0.02 * t) + 0.5 * np.sin(0.31 * t)
+    return e, u
+
+
+def filtered_fits():
+    """Algorithm 2 over the filtered PIDs with one tf (issue 25, item 5):
+    theta = [kp, ki, kd] of kp + ki/s + kd s/(tf s + 1), each basis term
+    discretised by c2d, its response to e from rest the regressor's column,
+    fitted to u(1..N) by numpy's lstsq. One line per form's tf and method."""
+    e, u = fit_data()
+    s = control.tf("s")
+    lines = []
+    for name, (_, _, _, _, tf) in CONTROLLERS.items():
+        for ours, theirs in METHODS.items():
+            cols = []
+            for basis in (control.tf([1.0], [1.0]), 1 / s, s / (tf * s + 1)):
+                h = markov(c2d(basis, theirs), FIT_LEN)
+                cols.append(np.convolve(h, e)[:FIT_LEN])
+            phi = np.column_stack(cols)[1:]
+            theta, *_ = np.linalg.lstsq(phi, u[1:], rcond=None)
+            lines.append(f"fit_{name}_{ours} " + " ".join(repr(float(v)) for v in theta))
+    return lines
 
 
 if __name__ == "__main__":

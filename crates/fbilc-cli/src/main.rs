@@ -121,9 +121,14 @@ enum Command {
     Learn {
         #[arg(long)]
         state: PathBuf,
-        /// Trial CSV: columns t, y and optionally u_ff, y_d; rows t = 0..N.
-        #[arg(long)]
-        trial: PathBuf,
+        /// Trial CSV: columns t, y and optionally u_ff, y_d, u; rows t = 0..N.
+        #[arg(long, required_unless_present = "extra")]
+        trial: Option<PathBuf>,
+        /// The model-free law's two extra runs' logs (columns as --trial), in
+        /// the order `learn` wrote their inputs (STATE/extra_1_u_ff.csv, then
+        /// extra_2_u_ff.csv).
+        #[arg(long, num_args = 2, value_names = ["LOG1", "LOG2"], conflicts_with_all = ["trial", "again", "accept_implausible"])]
+        extra: Option<Vec<PathBuf>>,
         /// Where to write the next feedforward (default STATE/next_u_ff.csv):
         /// a regular file or a new path, outside STATE, never the trial file.
         #[arg(long)]
@@ -237,18 +242,25 @@ fn main() -> ExitCode {
         Command::Learn {
             state,
             trial,
+            extra,
             out,
             config,
             again,
             accept_implausible,
-        } => rig::learn(
-            &state,
-            &trial,
-            out.as_deref(),
-            config.as_deref(),
-            again,
-            accept_implausible,
-        ),
+        } => match (trial, extra) {
+            (_, Some(logs)) => rig::learn_extra(&state, &logs, out.as_deref(), config.as_deref()),
+            (Some(trial), None) => rig::learn(
+                &state,
+                &trial,
+                out.as_deref(),
+                config.as_deref(),
+                again,
+                accept_implausible,
+            ),
+            (None, None) => Err(anyhow::anyhow!(
+                "learn: give --trial TRIAL.csv, or --extra LOG1 LOG2"
+            )),
+        },
         Command::Status {
             state,
             json,

@@ -108,6 +108,17 @@ pub fn margins_text(m: &fbilc::plant::freq::Margins) -> String {
 
 /// The literal and constrained fits.
 fn learned_pids(res: &ExperimentResult) {
+    if let Some(f) = res
+        .analysis
+        .pid_family
+        .as_ref()
+        .filter(|f| *f != "pid (2.5)")
+    {
+        say!(
+            "  learned PIDs: {f}, the initial controller's filter and discretisation, fitted in \
+             parallel gains (Algorithm 2 generalised)"
+        );
+    }
     match &res.literal {
         Ok(l) => say!(
             "  learned PID (literal fit 3.17): {}; largest pole |z| = {:.6} -> {}",

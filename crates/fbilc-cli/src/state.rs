@@ -75,6 +75,10 @@ pub struct TrialEntry {
     /// safeguard returned to the best trial (absent: nothing).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub guard_notes: Vec<String>,
+    /// The model-free law's extra runs learned from after this trial
+    /// (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extra_runs: Option<usize>,
 }
 
 /// The checksums of the state's parts (see the module docs).
@@ -90,6 +94,9 @@ pub struct Checksums {
     /// old `all`).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub guard: String,
+    /// The pending extra runs' part (empty without them).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub pending_extra: String,
     pub all: String,
 }
 
@@ -119,7 +126,26 @@ pub struct State {
     /// or a state written before fbilc had it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub guard: Option<crate::guard_state::GuardJson>,
+    /// The model-free law's two extra runs awaited after the last trial
+    /// (absent: none; `learn --extra` takes their logs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pending_extra: Option<PendingExtra>,
     pub checksums: Checksums,
+}
+
+/// The model-free law's extra runs after trial `trial` (which ran `a` with
+/// error `e`): the two inputs written to `files`, run from rest with the
+/// reference, in that order.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PendingExtra {
+    pub trial: usize,
+    /// The learned signal `a(0..N-1)` the trial ran.
+    pub a: Vec<f64>,
+    /// `a_hat = mean(a)` and `alpha rev(e) + a_hat`.
+    pub inputs: [Vec<f64>; 2],
+    /// Where they were written (absolute paths).
+    pub files: [String; 2],
 }
 
 fn hash_of<T: Serialize>(part: &T) -> String {
@@ -135,8 +161,12 @@ impl State {
         let last_trial = hash_of(&(&self.last_u, &self.last_e));
         let history = hash_of(&self.history);
         let guard = self.guard.as_ref().map(hash_of).unwrap_or_default();
+        let pending_extra = self.pending_extra.as_ref().map(hash_of).unwrap_or_default();
         let all = sha256_hex(
-            format!("{experiment}{reference}{feedforward}{last_trial}{history}{guard}").as_bytes(),
+            format!(
+                "{experiment}{reference}{feedforward}{last_trial}{history}{guard}{pending_extra}"
+            )
+            .as_bytes(),
         );
         Checksums {
             experiment,
@@ -145,6 +175,7 @@ impl State {
             last_trial,
             history,
             guard,
+            pending_extra,
             all,
         }
     }
@@ -202,6 +233,11 @@ impl State {
             ),
             ("history", &s.checksums.history, &want.history),
             ("learning guard", &s.checksums.guard, &want.guard),
+            (
+                "pending extra runs",
+                &s.checksums.pending_extra,
+                &want.pending_extra,
+            ),
             ("whole state", &s.checksums.all, &want.all),
         ];
         for (part, stored, computed) in parts {
@@ -235,6 +271,20 @@ impl State {
                 s.n + 1,
             ),
         ];
+        if let Some(p) = &s.pending_extra {
+            for (name, found, expected) in [
+                ("pending_extra.a", p.a.len(), s.n),
+                ("pending_extra.inputs[0]", p.inputs[0].len(), s.n),
+                ("pending_extra.inputs[1]", p.inputs[1].len(), s.n),
+            ] {
+                if found != expected {
+                    bail!(
+                        "{origin}: {name} has {found} values, expected {expected} for N = {}",
+                        s.n
+                    );
+                }
+            }
+        }
         for (name, found, expected) in lengths {
             if found != expected {
                 bail!(
@@ -279,6 +329,12 @@ impl State {
                     h.uff_norm,
                     h.cost
                 );
+            }
+        }
+        if let Some(p) = &self.pending_extra {
+            let all = p.a.iter().chain(&p.inputs[0]).chain(&p.inputs[1]);
+            if all.clone().any(|v| !v.is_finite()) {
+                bail!("the new state's pending extra runs have a non-finite value; nothing was written");
             }
         }
         if self.guard.as_ref().is_some_and(|g| !g.all_finite()) {
@@ -365,6 +421,7 @@ mod tests {
             last_e: None,
             history: vec![],
             guard: None,
+            pending_extra: None,
             checksums: Checksums::default(),
         };
         s.seal();

@@ -101,6 +101,92 @@ fn the_papers_pid_in_every_form_learns_the_same() {
     for (a, b) in rmse[0].iter().zip(&rmse[2]) {
         assert!((a - b).abs() <= 1e-9 * a, "{a} vs {b}");
     }
+    // The filtered PID's family with tf = 0 in discrete time is (2.5): its
+    // literal learned PID is the paper's, through the basis responses.
+    let (p, q) = (
+        summary(work.path(), "pid"),
+        summary(work.path(), "filtered"),
+    );
+    for k in ["kp", "ki", "kd"] {
+        let (a, b) = (
+            f(&p["learned_pid"]["literal"][k]),
+            f(&q["learned_pid"]["literal"][k]),
+        );
+        assert!((a - b).abs() <= 1e-7 * (1.0 + a.abs()), "{k}: {a} vs {b}");
+    }
+    assert_eq!(p["recommended_pid"]["controller"], "pid (2.5)");
+    assert_eq!(
+        q["recommended_pid"]["controller"],
+        "pid_filtered (parallel, tf 0, discrete)"
+    );
+}
+
+/// Algorithm 2 on a filtered PID's loop (configs/examples/filtered-pid-two-mass.toml):
+/// the learned PIDs keep the initial controller's tf and discretisation, the
+/// recommended one meets the [fit] constraints on the actual plant, its
+/// discrete transfer function is the filtered PID's, and the learned 2-DOF
+/// controller pairs it with F. The baselines stay refused by key.
+#[test]
+fn a_filtered_pid_learns_its_gains_with_the_same_filter() {
+    let work = tempfile::tempdir().unwrap();
+    let cfg = repo_root().join("configs/examples/filtered-pid-two-mass.toml");
+    let o = fbilc(&["run", s(&cfg), "--out", s(&work.path().join("fp"))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("learned PIDs: pid_filtered (parallel, tf 0.02, tustin)"),
+        "{}",
+        stdout(&o)
+    );
+    let v = summary(work.path(), "fp");
+    let r = &v["recommended_pid"];
+    assert_eq!(r["controller"], "pid_filtered (parallel, tf 0.02, tustin)");
+    assert_eq!(r["key"], "learned_constrained");
+    assert!(f(&r["max_pole_radius"]) < 1.0);
+    let c = &v["controllers"]["learned_constrained"];
+    assert!(f(&c["max_pole_radius"]) <= 0.995, "{c}");
+    assert!(f(&c["gain_margin"]).ln().abs() >= 2f64.ln() - 1e-9, "{c}");
+    assert!(f(&c["phase_margin_deg"]) >= 30.0 - 1e-6, "{c}");
+    // Tustin's filter pole (2 tf - Ts) / (2 tf + Ts) = 1/3 beside the integrator.
+    let den: Vec<f64> = r["discrete_tf"]["den"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert_eq!(den.len(), 3);
+    assert!(
+        (den[1] + 4.0 / 3.0).abs() < 1e-12 && (den[2] - 1.0 / 3.0).abs() < 1e-12,
+        "{den:?}"
+    );
+    // The integrator's residue at z = 1: C(z) (1 - z^-1) -> num(1) / (1 - 1/3),
+    // which for Tustin's ki (Ts / 2) (1 + z^-1) / (1 - z^-1) is ki Ts.
+    let num: Vec<f64> = r["discrete_tf"]["num"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    let at_one = num.iter().sum::<f64>() / (1.0 - 1.0 / 3.0);
+    assert!(
+        (at_one - f(&r["ki"]) * 0.02).abs() < 1e-9 * (1.0 + at_one.abs()),
+        "{num:?}"
+    );
+    assert!(v["learned_2dof"].is_object(), "{}", v["learned_2dof"]);
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let with_baselines = format!(
+        "{}\n[comparison]\nift = {{ iterations = 2, gamma = 1.0, lambda = 0.0 }}\ndl_ift = {{ iterations = 2, gamma = 1.0, lambda = 0.0 }}\npid_ilc = {{ q = 0.1, r = 1.0 }}\n",
+        text.replace("file = \"ilc2-benchmark.csv\"", &format!(
+            "file = \"{}\"",
+            repo_root().join("configs/examples/ilc2-benchmark.csv").display()
+        ))
+    );
+    let o = run_text(&with_baselines, work.path(), "baselines");
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("this loop's controller is a filtered PID"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

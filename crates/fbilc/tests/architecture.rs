@@ -62,8 +62,12 @@ fn sources() -> Vec<PathBuf> {
 }
 
 /// True for a file of tests (`tests.rs`, or a file under a `tests` folder).
+/// A file of tests only: `tests.rs`, `*_tests.rs` (a module's tests moved
+/// beside it, included under `#[cfg(test)]`), or under a `tests` folder.
 fn is_test_file(p: &Path) -> bool {
-    p.file_name().is_some_and(|n| n == "tests.rs")
+    p.file_name()
+        .and_then(|n| n.to_str())
+        .is_some_and(|n| n == "tests.rs" || n.ends_with("_tests.rs"))
         || p.components().any(|c| c.as_os_str() == "tests")
 }
 

@@ -178,3 +178,119 @@ fn loops_refuse_what_they_cannot_be() {
         "{e}"
     );
 }
+
+/// Algorithm 2 on the sampled benchmark loop (a series filtered PID): the
+/// constrained fit over the filtered PIDs with the same `tf` meets its
+/// constraints, and the margins the search used (the plant response times
+/// the family's basis on the grid) are the loop's own margins, computed
+/// from its controller's state space.
+#[test]
+fn the_filtered_pid_fit_meets_its_constraints_with_the_loops_own_margins() {
+    use fbilc::fit::{fit_pid_constrained_on, fit_pid_on, FitConstraints, FitOptions};
+    let base = benchmark_loop(false, Injection::Input);
+    let initial = base.family_gains().unwrap();
+    let n = 250;
+    let y_d: Vec<f64> = (0..=n)
+        .map(|t| {
+            let s = t as f64 / n as f64;
+            s * s * (3.0 - 2.0 * s)
+        })
+        .collect();
+    // A feedforward that the PID alone would not produce: the fit is not exact.
+    let u_ff: Vec<f64> = (0..n).map(|t| 20.0 * (t as f64 * 0.07).sin()).collect();
+    let rec = base.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+    let literal = fit_pid_on(&base, &rec.u, &rec.e).unwrap();
+    assert!(literal.relative_residual > 1e-3, "{literal:?}");
+    let c = FitConstraints {
+        rho_max: 0.995,
+        gain_margin_min: Some(2.0),
+        phase_margin_min_deg: Some(30.0),
+        nonnegative_gains: false,
+    };
+    let fit =
+        fit_pid_constrained_on(&base, &rec.u, &rec.e, initial, &c, &FitOptions::default()).unwrap();
+    let cl = base.with_gains(fit.pid.gains).unwrap();
+    assert!(cl.max_pole_radius().unwrap() <= 0.995);
+    let m = cl.margins().unwrap();
+    let f = fit.pid.margins;
+    for (a, b) in [
+        (m.gain_margin, f.gain_margin),
+        (m.phase_margin_deg, f.phase_margin_deg),
+        (Some(m.sensitivity_peak), Some(f.sensitivity_peak)),
+    ] {
+        match (a, b) {
+            (Some(a), Some(b)) => assert!((a - b).abs() < 1e-8 * (1.0 + a.abs()), "{m:?} {f:?}"),
+            (a, b) => assert_eq!(a, b),
+        }
+    }
+    assert!(
+        m.gain_margin
+            .is_none_or(|g| g.ln().abs() >= 2f64.ln() - 1e-9),
+        "{m:?}"
+    );
+    assert!(m.phase_margin_deg.is_none_or(|p| p >= 30.0 - 1e-6), "{m:?}");
+    // The least-squares objective is no better than the literal fit's.
+    assert!(fit.fit.residual_norm >= literal.residual_norm * (1.0 - 1e-12));
+}
+
+/// The filtered-PID fit (Algorithm 2 over the filtered PIDs with the same
+/// `tf`) equals numpy's least squares on the c2d'd basis responses, for
+/// each form's `tf` and each discretisation.
+#[test]
+fn the_filtered_pid_fit_matches_numpy() {
+    use fbilc::fit::fit_pid_on;
+    let len = 300;
+    let e: Vec<f64> = (0..len)
+        .map(|t| {
+            let t = t as f64;
+            (0.05 * t).sin() + 0.3 * (0.011 * t).cos() + 0.1 * (t as usize % 7) as f64
+        })
+        .collect();
+    let u: Vec<f64> = (0..len)
+        .map(|t| {
+            let t = t as f64;
+            3.0 * (0.02 * t).cos() + 0.5 * (0.31 * t).sin()
+        })
+        .collect();
+    let plant = double_mass().c2d_zoh(TS).unwrap();
+    for (name, form) in [
+        ("parallel", PidForm::Parallel),
+        ("standard", PidForm::Standard),
+        ("series", PidForm::Series),
+    ] {
+        for (method, d) in [
+            ("zoh", Discretisation::Zoh),
+            ("tustin", Discretisation::Tustin),
+            ("backward_euler", Discretisation::BackwardEuler),
+        ] {
+            let c = Controller::pid_filtered(pid(form), Domain::Continuous(d), TS).unwrap();
+            let base = ClosedLoop::with_controller(plant.clone(), c).unwrap();
+            let fit = fit_pid_on(&base, &u, &e).unwrap();
+            close(
+                &fit.gains.to_array(),
+                &reference(&format!("fit_{name}_{method}")),
+                1e-9,
+                &format!("fit {name} {method}"),
+            );
+        }
+    }
+}
+
+/// A rig's trial rebuilt from its logged output with the loop's controller
+/// (`ClosedLoop::record_from_measured`) is the simulated trial: the
+/// controller's output and the total input, at the input and at the setpoint.
+#[test]
+fn a_trial_rebuilt_from_its_log_is_the_simulated_one() {
+    let n = 200;
+    let y_d: Vec<f64> = (0..=n).map(|t| (t as f64 * 0.03).sin()).collect();
+    let u_ff: Vec<f64> = (0..n).map(|t| 0.5 * (t as f64 * 0.11).cos()).collect();
+    for injection in [Injection::Input, Injection::Reference] {
+        let cl = benchmark_loop(false, injection);
+        let sim = cl.simulate(&y_d, &u_ff, &Disturbances::none()).unwrap();
+        let rec = cl.record_from_measured(&y_d, &sim.y, &u_ff).unwrap();
+        close(&rec.e, &sim.e, 1e-13, "e");
+        close(&rec.u_fb, &sim.u_fb, 1e-12, "u_fb");
+        close(&rec.u, &sim.u, 1e-12, "u");
+        close(&rec.u_ff, &sim.u_ff, 0.0, "u_ff");
+    }
+}

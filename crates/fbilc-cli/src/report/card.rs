@@ -63,9 +63,13 @@ pub(super) fn summary_card(h: &mut String, loaded: &Loaded, res: &ExperimentResu
     kv(
         "recommended PID",
         format!(
-            "{}: {}",
+            "{}: {}{}",
             r.id.label(),
-            fbilc_config::text::gains_text(r.gains, 5)
+            fbilc_config::text::gains_text(r.gains, 5),
+            match res.analysis.pid_family.as_deref() {
+                Some(f) if f != "pid (2.5)" => format!(" as {f}"),
+                _ => String::new(),
+            }
         ),
     );
     kv("its loop", {

@@ -7,6 +7,17 @@ use super::*;
 /// prints).
 fn learned_from_state(dir: &Path, config: Option<&Path>) -> Result<(State, Loaded, LearnedPids)> {
     let last = last_trial(dir, config)?;
+    if !last.loaded.experiment.learns_pid() {
+        bail!(
+            "feedforward: {} (the controller: {})",
+            fbilc::fit::FEEDFORWARD_ONLY,
+            last.loaded
+                .experiment
+                .nominal_loop()
+                .controller()
+                .describe()
+        );
+    }
     let learned = fbilc::experiment::learn_pids(
         &last.loaded.experiment,
         &fbilc::experiment::LearnedTrial {
@@ -25,6 +36,8 @@ struct FeedforwardCmdJson {
     /// The PID to run beside the feedforward (the recommended one).
     pid: crate::summary::Gains,
     pid_key: String,
+    /// How the gains are read: `pid (2.5)` or `pid_filtered (parallel, tf .., ..)`.
+    pid_controller: String,
     /// The margins of that PID's loop on the plant.
     pid_margins: crate::summary::MarginsSummary,
     pid_max_pole_radius: f64,
@@ -99,6 +112,11 @@ pub fn feedforward_cmd(
             .filter(|w| w.topic() == fbilc::experiment::Topic::Feedforward)
             .map(crate::summary::warning_text),
     );
+    let family = loaded
+        .experiment
+        .nominal_loop()
+        .pid_family()?
+        .map_or_else(|| "pid (2.5)".to_string(), |f| f.describe());
     if json {
         let out = FeedforwardCmdJson {
             pid: crate::summary::Gains {
@@ -107,6 +125,7 @@ pub fn feedforward_cmd(
                 kd: two.gains.kd,
             },
             pid_key: two.pid_id.key(),
+            pid_controller: family.clone(),
             pid_margins: (&learned.recommended.analysis.margins).into(),
             pid_max_pole_radius: learned.recommended.analysis.max_pole_radius,
             feedforward: crate::summary::feedforward_json(&fit),
@@ -131,7 +150,7 @@ pub fn feedforward_cmd(
         abs.display()
     );
     say!(
-        "run it with the PID {} ({}): {}",
+        "run it with the PID {} ({}): {} as {family}",
         two.pid_id.key(),
         two.pid_id.label(),
         fbilc_config::text::gains_text(two.gains, 9)

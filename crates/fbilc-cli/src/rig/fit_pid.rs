@@ -43,6 +43,26 @@ struct FitPidJson {
     learned_2dof: Option<crate::summary::TwoDofSummary>,
 }
 
+/// The literal fit (3.17): over the experiment's PID family (the paper's
+/// PID, or a filtered PID with its `tf`), or the paper's PID without one;
+/// an error naming why for a loop that learns its feedforward only.
+fn literal_fit(
+    u: &[f64],
+    e: &[f64],
+    ts: f64,
+    loaded: Option<&Loaded>,
+) -> Result<fbilc::fit::PidFit> {
+    match loaded {
+        Some(l) if !l.experiment.learns_pid() => bail!(
+            "fit-pid: {} (the controller: {})",
+            fbilc::fit::FEEDFORWARD_ONLY,
+            l.experiment.nominal_loop().controller().describe()
+        ),
+        Some(l) => Ok(fbilc::fit::fit_pid_on(l.experiment.actual_loop(), u, e)?),
+        None => Ok(fit_pid(u, e, ts)?),
+    }
+}
+
 /// `fit-pid --json`: the literal fit and, with the experiment, the
 /// `recommended_pid` object of `summary.json`.
 fn fit_pid_json(
@@ -53,9 +73,9 @@ fn fit_pid_json(
     loaded: Option<&Loaded>,
     ilc_final: f64,
 ) -> Result<()> {
-    let fit = fit_pid(u, e, ts)?;
+    let fit = literal_fit(u, e, ts, loaded)?;
     let analysed = loaded
-        .map(|l| analyse_fit(&l.experiment.actual, fit.clone()))
+        .map(|l| analyse_fit_on(l.experiment.actual_loop(), fit.clone()))
         .transpose()?;
     let learned = match loaded {
         Some(l) => {
@@ -83,9 +103,13 @@ fn fit_pid_json(
             max_pole_radius: analysed.as_ref().map(|a| a.max_pole_radius),
             stable: analysed.as_ref().map(|a| a.stable),
             margins: match (loaded, &analysed) {
-                (Some(l), Some(a)) if a.stable => {
-                    Some((&fbilc::plant::freq::margins(&l.experiment.actual, fit.gains)?).into())
-                }
+                (Some(l), Some(a)) if a.stable => Some(
+                    (&l.experiment
+                        .actual_loop()
+                        .with_gains(fit.gains)?
+                        .margins()?)
+                        .into(),
+                ),
                 _ => None,
             },
         },
@@ -165,7 +189,7 @@ pub fn fit_pid_cmd(
     if json {
         return fit_pid_json(&u, &e, &u_ff, ts, loaded.as_ref(), ilc_final);
     }
-    let plant = loaded.as_ref().map(|l| l.experiment.actual.clone());
+    let plant = loaded.as_ref().map(|l| l.experiment.actual_loop().linear());
     let initial = loaded
         .as_ref()
         .map_or(fbilc::plant::PidGains::paper_initial(), |l| {
@@ -181,7 +205,7 @@ pub fn fit_pid_cmd(
     };
     let gains = match method {
         "literal" => {
-            let fit = fit_pid(&u, &e, ts)?;
+            let fit = literal_fit(&u, &e, ts, loaded.as_ref())?;
             say!(
                 "literal fit (3.17): {}; residual {:.6e} (relative {:.4}), cond(phi) = {:.4e}",
                 fbilc_config::text::gains_text(fit.gains, 9),
@@ -203,7 +227,7 @@ pub fn fit_pid_cmd(
             } else {
                 "fbilc's defaults; the experiment has no constrained [fit]"
             };
-            let f = fit_pid_constrained(p, &u, &e, initial, &constraints, &options)?;
+            let f = fit_pid_constrained_on(p, &u, &e, initial, &constraints, &options)?;
             say!(
                 "constrained fit ({}; {source}): {}; residual {:.6e}",
                 constraints.describe(),
@@ -216,7 +240,7 @@ pub fn fit_pid_cmd(
     };
     match plant {
         Some(p) => {
-            let l = analyse_fit(&p, gains)?;
+            let l = analyse_fit_on(&p, gains)?;
             say!("closed-loop poles:");
             for z in &l.poles {
                 say!("  {:+.9} {:+.9}i   |z| = {:.9}", z.re, z.im, z.norm());
@@ -227,7 +251,7 @@ pub fn fit_pid_cmd(
                 if l.stable { "stable" } else { "UNSTABLE" }
             );
             if l.stable {
-                let m = fbilc::plant::freq::margins(&p, l.fit.gains)?;
+                let m = p.with_gains(l.fit.gains)?.margins()?;
                 say!("margins: {}", crate::print::margins_text(&m));
             } else {
                 warn!("warning: the fitted PID gives an unstable loop; do not deploy it");

@@ -8,14 +8,6 @@ pub fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf]) -> R
         return Ok(());
     };
     let exp = &loaded.experiment;
-    if !exp.is_paper_loop() {
-        bail!(
-            "{origin}: the rig workflow rebuilds each trial's feedback from the logged output \
-             with the PID (2.5) in a sampled loop learning at the input; a [controller] other \
-             than kind = \"pid\" or a [loop] other than the default runs in `fbilc run` only \
-             so far (docs/laws.md, \"Not built yet\")"
-        );
-    }
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     learner_for(&loaded).with_context(|| format!("{origin}: cannot build the learner"))?;
@@ -50,6 +42,7 @@ pub fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf]) -> R
         last_e: None,
         history: Vec::new(),
         guard: None,
+        pending_extra: None,
         checksums: Checksums::default(),
     };
     state.check_finite()?;

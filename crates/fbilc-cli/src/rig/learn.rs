@@ -4,6 +4,13 @@
 use super::*;
 use fbilc::ilc::guard::{Guard, GuardAction, GuardState, TrialCheck};
 
+/// What one trial gives: the next feedforward (with the guard's check), or
+/// the model-free law's two extra runs to make first.
+enum Step {
+    Next(Vec<f64>, Option<Box<TrialCheck>>),
+    Extra([Vec<f64>; 2]),
+}
+
 pub fn learn(
     dir: &Path,
     trial: &Path,
@@ -18,6 +25,7 @@ pub fn learn(
     fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
     let mut state = State::load(dir)?;
     check_config(&state, config)?;
+    refuse_if_pending(&state, dir, trial)?;
     let loaded = loaded_from(&state, dir)?;
     let n = state.n;
     let out_path = check_out_path(out.unwrap_or(&dir.join(FEEDFORWARD_FILE)), dir, trial)?;
@@ -51,9 +59,11 @@ pub fn learn(
             );
         }
     }
-    let rec =
-        TrialRecord::from_measured(&state.y_d, y, &u_applied, loaded.experiment.pid, state.ts)
-            .with_context(|| format!("{origin}: the error is out of range"))?;
+    let rec = loaded
+        .experiment
+        .nominal_loop()
+        .record_from_measured(&state.y_d, y, &u_applied)
+        .with_context(|| format!("{origin}: the error is out of range"))?;
     let saturated_fraction = match table.get("u") {
         Some(u) => Some(logged_saturation(
             &loaded, &origin, &table, u, &rec.u, state.ts,
@@ -68,8 +78,12 @@ pub fn learn(
     let e = rec.e.clone();
     let learner = learner_for(&loaded)?;
     let k = state.history.len();
-    let (next, check) = guarded_update(&loaded, &learner, &mut state, k, &u_applied, &rec)
+    let step = next_step(&loaded, &learner, &mut state, k, &u_applied, &rec)
         .with_context(|| format!("{origin}: the learning update from this trial failed"))?;
+    let check = match &step {
+        Step::Next(_, c) => c.as_deref().cloned(),
+        Step::Extra(_) => None,
+    };
     let u_prev = state.u_prev.clone().unwrap_or_else(|| u_applied.clone());
     let cost = learner.cost(
         learner.window_error(&e)?,
@@ -91,22 +105,18 @@ pub fn learn(
         guard_notes: check
             .as_ref()
             .map_or_else(Vec::new, |c| guard_notes(c, state.ts)),
+        extra_runs: None,
     });
-    state.u_prev = Some(u_applied);
-    state.u_ff = next;
+    state.u_prev = Some(u_applied.clone());
     state.last_u = Some(last_u);
     state.last_e = Some(e);
-    state.feedforward_file = Some(out_path.display().to_string());
-    let state_text = state.to_text()?;
-    let tag = feedforward_tag(k + 1, &state.checksums.all);
-    let feedforward = feedforward_csv(&state.u_ff, state.ts, &tag);
-    // The feedforward, then the state, both checked and staged first: a bad
-    // target changes neither.
-    fsio::write_all(&[
-        (&out_path, feedforward.as_bytes(), "--out"),
-        (&dir.join(STATE_FILE), state_text.as_bytes(), "state"),
-    ])?;
-    crate::out::commit();
+    let next = match step {
+        Step::Next(next, _) => next,
+        Step::Extra(inputs) => {
+            return super::extra::write_pending(dir, &loaded, &mut state, k, u_applied, inputs)
+        }
+    };
+    write_next(dir, &mut state, next, &out_path, k)?;
     say!(
         "trial {k}: RMSE = {rmse:.6e}{}; feedforward for trial {} written to {}",
         loaded.units.out(),
@@ -119,6 +129,46 @@ pub fn learn(
     if let Some(c) = &check {
         print_check(c, state.guard.as_ref(), state.ts);
     }
+    Ok(())
+}
+
+/// Refuses a trial while the model-free law awaits its extra runs.
+fn refuse_if_pending(state: &State, dir: &Path, trial: &Path) -> Result<()> {
+    if let Some(p) = &state.pending_extra {
+        bail!(
+            "{}: the model-free law awaits its two extra runs after trial {}: run {} and then {} \
+             (each from rest, with the reference), and give their logs with `fbilc learn --state {} \
+             --extra LOG1 LOG2`; nothing was learned from {}",
+            dir.display(),
+            p.trial,
+            p.files[0],
+            p.files[1],
+            dir.display(),
+            trial.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes the feedforward for trial `k + 1` to `out_path` and the state,
+/// both checked and staged first: a bad target changes neither.
+pub(super) fn write_next(
+    dir: &Path,
+    state: &mut State,
+    next: Vec<f64>,
+    out_path: &Path,
+    k: usize,
+) -> Result<()> {
+    state.u_ff = next;
+    state.feedforward_file = Some(out_path.display().to_string());
+    let state_text = state.to_text()?;
+    let tag = feedforward_tag(k + 1, &state.checksums.all);
+    let feedforward = feedforward_csv(&state.u_ff, state.ts, &tag);
+    fsio::write_all(&[
+        (out_path, feedforward.as_bytes(), "--out"),
+        (&dir.join(STATE_FILE), state_text.as_bytes(), "state"),
+    ])?;
+    crate::out::commit();
     Ok(())
 }
 
@@ -161,19 +211,32 @@ fn implausible(loaded: &Loaded, state: &State, u_ff: &[f64], y: &[f64]) -> Resul
     Ok(None)
 }
 
-/// The next feedforward from this trial: plain NOILC (3.5), or through the
-/// learning guard with its state kept in `state` ([`fbilc::ilc::guard`]).
-fn guarded_update(
+/// The next feedforward from this trial: a classic law's
+/// ([`fbilc::ilc::laws`]; the model-free law's extra runs first), plain
+/// NOILC (3.5), or NOILC through the learning guard with its state kept in
+/// `state` ([`fbilc::ilc::guard`]).
+fn next_step(
     loaded: &Loaded,
     learner: &NoilcLearner,
     state: &mut State,
     k: usize,
     u_applied: &[f64],
     rec: &TrialRecord,
-) -> Result<(Vec<f64>, Option<TrialCheck>)> {
+) -> Result<Step> {
+    if let Some(law) = &loaded.experiment.law {
+        let updater = super::extra::updater(loaded, learner, law)?;
+        if let Some(inputs) = updater.probes(u_applied, &rec.e)? {
+            return Ok(Step::Extra(inputs));
+        }
+        let next = updater.update(u_applied, &rec.e)?;
+        return Ok(Step::Next(
+            learner.full_feedforward(&next[..learner.n()])?,
+            None,
+        ));
+    }
     let settings = loaded.experiment.guard;
     if settings.is_plain() {
-        return Ok((learner.update_trial(u_applied, &rec.e)?, None));
+        return Ok(Step::Next(learner.update_trial(u_applied, &rec.e)?, None));
     }
     let guard = Guard::new(learner, loaded.experiment.nominal_loop(), settings);
     let mut gs = match &state.guard {
@@ -190,7 +253,10 @@ fn guarded_update(
         rec,
     )?;
     state.guard = Some((&gs).into());
-    Ok((learner.full_feedforward(&next)?, Some(check)))
+    Ok(Step::Next(
+        learner.full_feedforward(&next)?,
+        Some(Box::new(check)),
+    ))
 }
 
 /// The guard's warning and revert of a trial, for the history.

@@ -13,8 +13,8 @@
 
 use anyhow::{bail, Context, Result};
 use fbilc::experiment::LearnedPids;
-use fbilc::fit::{analyse_fit, fit_pid};
-use fbilc::fit::{fit_pid_constrained, FitConstraints, FitOptions};
+use fbilc::fit::{analyse_fit_on, fit_pid};
+use fbilc::fit::{fit_pid_constrained_on, FitConstraints, FitOptions};
 use fbilc::ilc::{Learner, NoilcLearner};
 use fbilc::plant::{rms, TrialRecord};
 use serde::Serialize;
@@ -28,12 +28,14 @@ use crate::state::{
 };
 use crate::trialcsv;
 
+mod extra;
 mod feedforward;
 mod fit_pid;
 mod init;
 mod learn;
 mod status;
 
+pub use extra::learn_extra;
 pub use feedforward::feedforward_cmd;
 pub use fit_pid::fit_pid_cmd;
 pub use init::init;

@@ -31,9 +31,18 @@ enum FeedforwardAgreement {
     Stale,
     /// The file is missing or unreadable.
     Missing,
+    /// The model-free law awaits its two extra runs: no feedforward for
+    /// the next trial yet.
+    AwaitingExtraRuns,
 }
 
 fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>) {
+    if state.pending_extra.is_some() {
+        return (
+            FeedforwardAgreement::AwaitingExtraRuns,
+            state.feedforward_file.clone(),
+        );
+    }
     let Some(path) = &state.feedforward_file else {
         return (FeedforwardAgreement::Missing, None);
     };
@@ -80,6 +89,20 @@ struct StatusJson {
     model_mismatch: Vec<Option<f64>>,
     /// The learning guard (null: plain NOILC).
     guard: Option<GuardStatus>,
+    /// `noilc`, or the classic law of `[learning] law`.
+    law: &'static str,
+    /// What the rig runs next: `trial`, or the model-free law's `extra_runs`.
+    next_run: &'static str,
+    /// The model-free law's two extra runs awaited, in order (null: none).
+    pending_extra: Option<PendingStatus>,
+    /// Per trial, the extra runs learned from after it (model-free law: 2).
+    extra_runs: Vec<usize>,
+}
+
+#[derive(Serialize)]
+struct PendingStatus {
+    after_trial: usize,
+    files: [String; 2],
 }
 
 #[derive(Serialize)]
@@ -151,11 +174,41 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         feedforward: agreement,
         model_mismatch: state.history.iter().map(|h| h.model_mismatch).collect(),
         guard: guard_status(&loaded, &state),
+        law: loaded.experiment.law.as_ref().map_or("noilc", |l| l.name()),
+        next_run: if state.pending_extra.is_some() {
+            "extra_runs"
+        } else {
+            "trial"
+        },
+        pending_extra: state.pending_extra.as_ref().map(|p| PendingStatus {
+            after_trial: p.trial,
+            files: p.files.clone(),
+        }),
+        extra_runs: state
+            .history
+            .iter()
+            .map(|h| h.extra_runs.unwrap_or(0))
+            .collect(),
     };
     if json {
         say!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
+    print_status(dir, &loaded, &state, &out, backend, ff_file);
+    Ok(())
+}
+
+/// The status in words.
+fn print_status(
+    dir: &Path,
+    loaded: &Loaded,
+    state: &State,
+    out: &StatusJson,
+    backend: &str,
+    ff_file: Option<String>,
+) {
+    let rmse = &out.rmse;
+    let beta = out.beta;
     let unit = loaded.units.out();
     say!(
         "state {}: {} trials, N = {}, Ts = {} {}, {} backend, constraints {}",
@@ -168,7 +221,7 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
         out.constraints
     );
     if !rmse.is_empty() {
-        say!("  RMSE per trial (log scale): {}", sparkline(&rmse));
+        say!("  RMSE per trial (log scale): {}", sparkline(rmse));
         for h in &state.history {
             let sat = h.saturated_fraction.map_or(String::new(), |f| {
                 format!("   saturated {:.2} %", 100.0 * f)
@@ -211,6 +264,23 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
             "  feedforward file {file}: does NOT hold the state's next feedforward (an older trial or another state); do not apply it"
         ),
         FeedforwardAgreement::Missing => say!("  feedforward file {file}: missing"),
+        FeedforwardAgreement::AwaitingExtraRuns => {}
     }
-    Ok(())
+    match &out.pending_extra {
+        Some(p) => say!(
+            "  next: the {} law's two extra runs after trial {}: run {} and then {} (each from \
+             rest, with the reference), then `fbilc learn --state {} --extra LOG1 LOG2`",
+            out.law,
+            p.after_trial,
+            p.files[0],
+            p.files[1],
+            dir.display()
+        ),
+        None => say!(
+            "  next: trial {} ({} law), then `fbilc learn --state {} --trial TRIAL.csv`",
+            out.next_trial,
+            out.law,
+            dir.display()
+        ),
+    }
 }

@@ -108,9 +108,9 @@ pub struct ExperimentFile {
 }
 
 /// Why a loop other than the paper's learns no PID, for errors.
-const GENERAL_LOOP: &str = "this loop (a [controller] other than kind = \"pid\", or [loop] \
-    feedback = \"continuous\" or injection = \"reference\") learns its feedforward only \
-    (docs/laws.md)";
+const GENERAL_LOOP: &str = "this loop (a [controller] other than kind = \"pid\" or \
+    \"pid_filtered\", or [loop] feedback = \"continuous\" or injection = \"reference\") learns \
+    its feedforward only (docs/laws.md)";
 
 /// Everything the faces need besides the library's checked experiment.
 pub struct Loaded {
@@ -455,20 +455,31 @@ impl ExperimentFile {
     }
 
     /// `[feedforward]` (F and relearning), off by default on a loop that
-    /// learns its feedforward only, which also refuses `[comparison]`.
+    /// learns its feedforward only (no learned PID, `learns_pid` false);
+    /// `[comparison]` only on the paper's loop.
     fn feedforward_settings(
         &self,
-        paper_loop: bool,
+        controller: Option<&fbilc::plant::Controller>,
         comparison: bool,
     ) -> Result<(Option<fbilc::fit::feedforward::FeedforwardSettings>, bool)> {
+        let paper_loop = controller.is_none() && self.loop_form.is_default();
+        let learns_pid = self.loop_form.is_default()
+            && controller.is_none_or(|c| fbilc::plant::PidFamily::gains_of(c).is_some());
         if !paper_loop && comparison {
-            bail!("[comparison]: the Section 5.3 baselines tune the PID (2.5), and {GENERAL_LOOP}");
+            bail!(
+                "[comparison]: the Section 5.3 baselines tune the PID (2.5), and {}",
+                if learns_pid {
+                    "this loop's controller is a filtered PID"
+                } else {
+                    GENERAL_LOOP
+                }
+            );
         }
         Ok(match &self.feedforward {
             // A loop that learns its feedforward only has no learned PID for
             // F to pair with: no 2-DOF controller by default.
-            None if !paper_loop => (None, false),
-            Some(f) if !paper_loop && f.enabled != Some(false) => bail!(
+            None if !learns_pid => (None, false),
+            Some(f) if !learns_pid && f.enabled != Some(false) => bail!(
                 "feedforward.enabled: the learned 2-DOF controller pairs F with a learned PID, \
                  and {}: set enabled = false or remove [feedforward]",
                 GENERAL_LOOP
@@ -546,10 +557,8 @@ impl ExperimentFile {
             })
             .collect::<Result<Vec<_>>>()?;
         let task_names: Vec<String> = tasks.iter().map(|t| t.name.clone()).collect();
-        let (feedforward, relearn_tasks) = self.feedforward_settings(
-            controller.is_none() && self.loop_form.is_default(),
-            comparison.is_some(),
-        )?;
+        let (feedforward, relearn_tasks) =
+            self.feedforward_settings(controller.as_ref(), comparison.is_some())?;
         let experiment = Experiment {
             nominal,
             actual,

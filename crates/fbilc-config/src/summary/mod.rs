@@ -105,16 +105,19 @@ pub struct Evaluation {
 
 #[derive(Serialize)]
 pub struct DiscreteTf {
-    /// `[b0, b1, b2]` of `C(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 - z^-1)`.
-    pub num: [f64; 3],
-    /// `[1, -1]`.
-    pub den: [f64; 2],
+    /// `[b0, b1, b2]` of `C(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2)`.
+    pub num: Vec<f64>,
+    /// `[1, -1]` for the PID (2.5); `[1, a1, a2]` for a filtered PID.
+    pub den: Vec<f64>,
 }
 
 #[derive(Serialize)]
 pub struct RecommendedPid {
     pub label: String,
     pub key: String,
+    /// How the gains are read: `pid (2.5)`, or `pid_filtered (parallel,
+    /// tf .., discretisation)` with the initial controller's filter.
+    pub controller: String,
     pub kp: f64,
     pub ki: f64,
     pub kd: f64,
@@ -134,14 +137,37 @@ pub struct RecommendedPid {
     pub warnings: Vec<String>,
 }
 
-/// The `recommended_pid` object (also printed by `fit-pid --json`).
+/// The `recommended_pid` object (also printed by `fit-pid --json`): for a
+/// filtered PID (the loop in `r.analysis.general`), its parallel gains with
+/// the loop's `tf`, and its discrete transfer function and difference
+/// equation from its state space.
 pub fn recommended_pid(r: &fbilc::experiment::Recommendation, ts: f64) -> RecommendedPid {
     let g = r.gains;
-    let (num, den) = g.discrete_tf(ts);
+    let filtered = r.analysis.general.as_deref().and_then(|l| {
+        let family = l.pid_family().ok().flatten()?;
+        let (num, den) = l.controller_ss().transfer_function().ok()?;
+        Some((family.describe(), num, den))
+    });
+    let (controller, num, den, difference_equation) = match filtered {
+        Some((controller, num, den)) => {
+            let eq = filtered_difference_equation(&num, &den, ts);
+            (controller, num, den, eq)
+        }
+        None => {
+            let (num, den) = g.discrete_tf(ts);
+            (
+                "pid (2.5)".to_string(),
+                num.to_vec(),
+                den.to_vec(),
+                g.difference_equation(ts),
+            )
+        }
+    };
     let stable = r.analysis.stable();
     RecommendedPid {
         label: r.id.label(),
         key: r.id.key(),
+        controller,
         kp: g.kp,
         ki: g.ki,
         kd: g.kd,
@@ -155,7 +181,7 @@ pub fn recommended_pid(r: &fbilc::experiment::Recommendation, ts: f64) -> Recomm
         initial_pid_known_task_rmse: r.initial_pid_known_task_rmse,
         ilc_final_rmse: r.ilc_final_rmse,
         discrete_tf: DiscreteTf { num, den },
-        difference_equation: g.difference_equation(ts),
+        difference_equation,
         warnings: r.warnings.iter().map(warning_text).collect(),
     }
 }
@@ -565,12 +591,46 @@ fn tasks(res: &ExperimentResult) -> BTreeMap<String, BTreeMap<String, TaskSummar
         .collect()
 }
 
-/// `controllers`: every PID run on the tasks, by key (a general loop's
-/// controller is `initial_loop`).
+/// `u_fb(t) = -a1 u_fb(t-1) - ... + b0 e(t) + ...` of a discrete `C(z)`.
+fn filtered_difference_equation(num: &[f64], den: &[f64], ts: f64) -> String {
+    let term = |s: &mut String, c: f64, what: String| {
+        let sign = if c < 0.0 { '-' } else { '+' };
+        if s.ends_with('=') {
+            s.push_str(&format!(
+                " {}{} {what}",
+                if c < 0.0 { "-" } else { "" },
+                c.abs()
+            ));
+        } else {
+            s.push_str(&format!(" {sign} {} {what}", c.abs()));
+        }
+    };
+    let mut s = "u_fb(t) =".to_string();
+    for (k, a) in den.iter().enumerate().skip(1) {
+        term(&mut s, -a, format!("u_fb(t-{k})"));
+    }
+    for (k, b) in num.iter().enumerate() {
+        let e = if k == 0 {
+            "e(t)".to_string()
+        } else {
+            format!("e(t-{k})")
+        };
+        term(&mut s, *b, e);
+    }
+    s.push_str(&format!(", from rest (Ts = {ts} s)"));
+    s
+}
+
+/// `controllers`: every PID run on the tasks, by key (a loop without PID
+/// gains has its controller in `initial_loop`).
 fn controllers(res: &ExperimentResult) -> BTreeMap<String, ControllerSummary> {
     res.controllers
         .iter()
-        .filter(|c| c.general.is_none())
+        .filter(|c| {
+            c.general
+                .as_ref()
+                .is_none_or(|l| l.family_gains().is_some())
+        })
         .map(|c| {
             (
                 c.id.key(),

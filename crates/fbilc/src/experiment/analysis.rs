@@ -46,6 +46,21 @@ impl ControllerAnalysis {
         })
     }
 
+    /// Analyses `gains` in `base`'s PID family ([`ClosedLoop::with_gains`]):
+    /// for the paper's PID [`ControllerAnalysis::new`] on `base`'s plant;
+    /// for a filtered PID the loop with those parallel gains and `base`'s
+    /// `tf` (kept in `general`, which the figures read).
+    pub fn on(id: ControllerId, base: &ClosedLoop, gains: PidGains) -> Result<Self> {
+        if base.pid_gains().is_some() {
+            return Self::new(id, base.plant(), gains);
+        }
+        Ok(Self {
+            id,
+            gains,
+            ..Self::of_loop(id, &base.with_gains(gains)?)?
+        })
+    }
+
     /// Analyses a loop other than the paper's (any controller, continuous
     /// feedback): its poles and the margins of [`ClosedLoop::loop_response`].
     pub fn of_loop(id: ControllerId, cl: &ClosedLoop) -> Result<Self> {
@@ -69,11 +84,13 @@ impl ControllerAnalysis {
     }
 
     /// The label in figures and tables: the controller's id, or "initial
-    /// controller (...)" for a general loop.
+    /// controller (...)" for a loop without PID gains.
     pub fn label(&self) -> String {
         match &self.general {
-            Some(l) => format!("initial controller ({})", l.controller().describe()),
-            None => self.id.label(),
+            Some(l) if l.family_gains().is_none() => {
+                format!("initial controller ({})", l.controller().describe())
+            }
+            _ => self.id.label(),
         }
     }
 
@@ -114,6 +131,10 @@ pub struct LoopAnalysis {
     pub notes: Vec<String>,
     /// The feedback controller ([`crate::plant::Controller::describe`]).
     pub controller: String,
+    /// The family the learned PIDs are fitted over ([`crate::plant::PidFamily`]:
+    /// `pid (2.5)` or `pid_filtered (parallel, tf .., ..)`); `None` when the
+    /// loop learns its feedforward only.
+    pub pid_family: Option<String>,
     /// Margins and `Ms` of the initial loop on the model
     /// ([`ClosedLoop::margins`]; `None` when not computable, see `notes`).
     pub margins: Option<Margins>,
@@ -191,6 +212,7 @@ pub fn analyse_loop(
         beta_m,
         notes,
         controller: nominal.controller().describe(),
+        pid_family: nominal.pid_family()?.map(|f| f.describe()),
         margins,
         n,
         backend,

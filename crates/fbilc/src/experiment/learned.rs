@@ -15,7 +15,9 @@ use crate::fit::feedforward::{
     LearnedFeedforward, TrialData,
 };
 use crate::fit::LearnedPid;
-use crate::fit::{analyse_fit, fit_pid, fit_pid_constrained, ConstrainedFit, FitConstraints};
+use crate::fit::{
+    analyse_fit_on, fit_pid_constrained_on, fit_pid_on, ConstrainedFit, FitConstraints,
+};
 use crate::plant::{ClosedLoop, Disturbances, PidGains};
 use rayon::prelude::*;
 
@@ -72,7 +74,6 @@ pub struct LearnedTrial<'a> {
 /// task the candidates are judged on. With `exp.feedforward`, also fits `F`
 /// ([`crate::fit::feedforward`]) and forms the 2-DOF controller.
 pub fn learn_pids(exp: &CheckedExperiment, trial: &LearnedTrial<'_>) -> Result<LearnedPids> {
-    let ts = exp.ts();
     let LearnedTrial {
         y_d,
         u,
@@ -80,9 +81,10 @@ pub fn learn_pids(exp: &CheckedExperiment, trial: &LearnedTrial<'_>) -> Result<L
         u_ff: _,
         ilc_final_rmse,
     } = *trial;
-    let literal = fit_pid(u, e, ts).and_then(|f| analyse_fit(&exp.actual, f));
+    let base = exp.actual_loop();
+    let literal = fit_pid_on(base, u, e).and_then(|f| analyse_fit_on(base, f));
     let fit_with =
-        |c: &FitConstraints| fit_pid_constrained(&exp.actual, u, e, exp.pid, c, &exp.fit.options);
+        |c: &FitConstraints| fit_pid_constrained_on(base, u, e, exp.pid, c, &exp.fit.options);
     // The main fit and the comparison fits are independent searches: run
     // them in parallel, collected in order (the same numbers on any number
     // of threads).

@@ -136,7 +136,7 @@ pub(crate) fn recommend(
     let mut infeasible = Vec::new();
     if let Ok(l) = fits.literal {
         let id = ControllerId::LearnedLiteral;
-        let a = ControllerAnalysis::new(id, &exp.nominal, l.fit.gains)?;
+        let a = ControllerAnalysis::on(id, exp.nominal_loop(), l.fit.gains)?;
         let rmse = on_nominal(l.fit.gains)?;
         evaluations.push((id, rmse));
         fit_warnings.push((id, pid_warnings(id, &a, rmse, initial_rmse)));
@@ -153,7 +153,7 @@ pub(crate) fn recommend(
     for (id, f) in constrained {
         match f {
             Ok(f) => {
-                let a = ControllerAnalysis::new(id, &exp.nominal, f.pid.gains)?;
+                let a = ControllerAnalysis::on(id, exp.nominal_loop(), f.pid.gains)?;
                 let rmse = on_nominal(f.pid.gains)?;
                 evaluations.push((id, rmse));
                 fit_warnings.push((id, pid_warnings(id, &a, rmse, initial_rmse)));
@@ -189,7 +189,7 @@ pub(crate) fn recommend(
         None => (
             ControllerId::InitialPid,
             exp.pid,
-            ControllerAnalysis::new(ControllerId::InitialPid, &exp.nominal, exp.pid)?,
+            ControllerAnalysis::on(ControllerId::InitialPid, exp.nominal_loop(), exp.pid)?,
             initial_rmse,
         ),
     };

@@ -215,7 +215,7 @@ pub fn run_experiment<O: Observer>(
     let analysis = analysis.expect("the scope waited for the analysis")?;
     let (solution, guard, law) = run?;
     let law_comparison = super::compare_laws::compare_laws(exp, &learner)?;
-    if !exp.is_paper_loop() {
+    if !exp.learns_pid() {
         return general_result(exp, analysis, solution, (guard, law, law_comparison));
     }
     let last = &solution.last;
@@ -255,7 +255,7 @@ pub fn run_experiment<O: Observer>(
     push_references(&mut controllers, &model_based, &comparison);
     let analyses = controllers
         .par_iter()
-        .map(|(id, g, _)| ControllerAnalysis::new(*id, &exp.actual, *g))
+        .map(|(id, g, _)| ControllerAnalysis::on(*id, exp.actual_loop(), *g))
         .collect::<Result<Vec<_>>>()?;
     let tasks = run_tasks(exp, &controllers)?;
     let transfer_warnings = learned
@@ -295,11 +295,7 @@ pub fn run_experiment<O: Observer>(
     })
 }
 
-/// Why a loop other than the paper's learns no PID.
-pub const FEEDFORWARD_ONLY: &str = "only the feedforward is learned on this loop: Algorithm 2 \
-    fits the paper's PID (2.5), u = C(theta) e, linear in its three gains, to the converged \
-    trial; a general controller has no such gains, and with reference injection or a loop \
-    closed in continuous time the converged input is not u_ff + C(theta) e of a sampled PID";
+pub use crate::fit::FEEDFORWARD_ONLY;
 
 /// The result for a loop other than the paper's: the learning, its
 /// analysis and the exported feedforward; the tasks run with the loop's own
@@ -439,7 +435,7 @@ fn run_tasks(exp: &CheckedExperiment, controllers: &[Controller]) -> Result<Vec<
             let outcomes = controllers
                 .par_iter()
                 .map(|(id, gains, ff)| {
-                    let cl = if exp.is_paper_loop() {
+                    let cl = if exp.learns_pid() {
                         exp.actual_loop().with_gains(*gains)?
                     } else {
                         exp.actual_loop().clone()

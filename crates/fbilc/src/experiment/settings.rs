@@ -88,7 +88,9 @@ pub struct Experiment {
     pub nominal: DiscreteSs,
     /// The plant that is actually run (equal to `nominal` unless studying mismatch).
     pub actual: DiscreteSs,
-    /// The initial PID.
+    /// The initial PID. With a filtered-PID `controller`, [`Experiment::check`]
+    /// sets it to that controller's parallel gains ([`crate::plant::PidFamily`]):
+    /// the learned PIDs' starting point.
     pub pid: PidGains,
     /// The drive's limits and the PID's anti-windup, for every loop of the
     /// experiment (`None`: an unlimited drive).
@@ -345,6 +347,12 @@ impl Experiment {
             .sample(ts)
             .map_err(|e| e.in_field("reference"))?;
         let (nominal, actual) = self.loops(pid, actuator)?;
+        // A filtered PID's gains are the learned PIDs' starting point.
+        let pid = if self.controller.is_some() {
+            nominal.family_gains().unwrap_or(pid)
+        } else {
+            pid
+        };
         if let Some(law) = &self.law {
             if self.constraints == Constraints::Exact {
                 return Err(Error::InvalidParameter {
@@ -410,7 +418,7 @@ impl Experiment {
         let nominal = loop_of(&self.nominal, cont.map(|c| &c.0), "nominal")?;
         let actual = loop_of(&self.actual, cont.map(|c| &c.1), "actual")?;
         if !self.is_paper_loop() {
-            self.check_general_loop()?;
+            self.check_general_loop(nominal.family_gains().is_some())?;
             nominal
                 .linear()
                 .require_stable()
@@ -428,19 +436,40 @@ impl Experiment {
             && self.loop_form.continuous.is_none()
     }
 
-    /// What a loop other than the paper's cannot run, refused by field.
-    fn check_general_loop(&self) -> Result<()> {
+    /// Whether the loop learns a PID (Algorithm 2): the paper's PID or a
+    /// filtered PID ([`crate::plant::PidFamily`]), sampled, learning at the
+    /// plant input. Any other loop learns its feedforward only.
+    pub fn learns_pid(&self) -> bool {
+        self.loop_form.injection == Injection::Input
+            && self.loop_form.continuous.is_none()
+            && self
+                .controller
+                .as_ref()
+                .is_none_or(|c| crate::plant::PidFamily::gains_of(c).is_some())
+    }
+
+    /// What a loop other than the paper's cannot run, refused by field
+    /// (`learns_pid`: a filtered PID's loop, which learns its gains).
+    fn check_general_loop(&self, learns_pid: bool) -> Result<()> {
         let refuse = |field: &'static str, what: &str| {
             Err(Error::InvalidParameter {
                 name: field,
                 reason: format!(
                     "{what}, which needs the paper's PID (2.5) in a sampled loop with the \
-                     learned signal at the plant input; this loop learns its feedforward only"
+                     learned signal at the plant input; {}",
+                    if learns_pid {
+                        "this loop's controller is a filtered PID"
+                    } else {
+                        "this loop learns its feedforward only"
+                    }
                 ),
             })
         };
         if self.comparison.is_some() {
             return refuse("comparison", "the Section 5.3 baselines tune a PID's gains");
+        }
+        if learns_pid {
+            return Ok(());
         }
         if self.feedforward.is_some() {
             return refuse(

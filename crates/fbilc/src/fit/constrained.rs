@@ -33,11 +33,12 @@
 //!   (PID design under robustness constraints).
 
 use crate::error::{check_finite, check_len, check_reference_len, Error, Result};
-use crate::fit::{information_matrix, PidFit};
+use crate::fit::PidFit;
+use crate::fit::FEEDFORWARD_ONLY;
 use crate::plant::freq::{Margins, PlantResponse};
 use crate::plant::DiscreteSs;
 use crate::plant::PidGains;
-use crate::plant::{rms, ClosedLoop, Disturbances};
+use crate::plant::{rms, ClosedLoop, Controller, Disturbances, PidFamily};
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 use faer::linalg::solvers::SolveLstsq;
@@ -174,8 +175,9 @@ struct Assessment {
     violation: f64,
 }
 
-fn assess(plant: &DiscreteSs, freq: &PlantResponse, g: PidGains, c: &FitConstraints) -> Assessment {
-    let radius = ClosedLoop::new(plant.clone(), g)
+fn assess(base: &ClosedLoop, freq: &PlantResponse, g: PidGains, c: &FitConstraints) -> Assessment {
+    let radius = base
+        .with_gains(g)
         .and_then(|cl| cl.max_pole_radius())
         .unwrap_or(f64::INFINITY);
     let mut violation = (radius - c.rho_max).max(0.0);
@@ -231,7 +233,7 @@ pub struct ConstrainedFit {
 
 struct Barrier<'a> {
     objective: &'a (dyn Fn(PidGains) -> f64 + Sync),
-    plant: &'a DiscreteSs,
+    base: &'a ClosedLoop,
     freq: &'a PlantResponse,
     constraints: &'a FitConstraints,
     penalty: f64,
@@ -249,7 +251,7 @@ impl CostFunction for Barrier<'_> {
         if !p.iter().all(|v| v.is_finite()) {
             return Ok(self.penalty * 2.0);
         }
-        let a = assess(self.plant, self.freq, g, self.constraints);
+        let a = assess(self.base, self.freq, g, self.constraints);
         if a.violation > 0.0 {
             return Ok(self.penalty * (1.0 + a.violation.min(1e3)));
         }
@@ -286,12 +288,14 @@ fn nelder_mead(problem: Barrier<'_>, start: PidGains, iters: u64) {
         .run();
 }
 
-/// Minimises `objective` over PID gains subject to `constraints`, from the
-/// feasible starts described in the module docs. `center` is the feasible
-/// anchor (the initial gains), `target` the unconstrained optimum if known,
+/// Minimises `objective` over the gains of `base`'s PID family
+/// ([`ClosedLoop::pid_family`]: the paper's PID, or a filtered PID with
+/// `base`'s `tf`) subject to `constraints`, from the feasible starts
+/// described in the module docs. `center` is the feasible anchor (the
+/// initial gains), `target` the unconstrained optimum if known,
 /// `extra_starts` further candidates (used when feasible).
 pub fn constrained_minimum(
-    plant: &DiscreteSs,
+    base: &ClosedLoop,
     objective: &(dyn Fn(PidGains) -> f64 + Sync),
     constraints: &FitConstraints,
     center: PidGains,
@@ -300,9 +304,11 @@ pub fn constrained_minimum(
 ) -> Result<ConstrainedPid> {
     let constraints = &constraints.check()?;
     let center = center.check()?;
-    let freq = PlantResponse::shared(plant);
+    let family = require_family(base)?;
+    let freq = PlantResponse::shared_for(base.plant(), &family);
+    let base = &base.linear();
     let space = Space {
-        plant,
+        base,
         freq: &freq,
         constraints,
     };
@@ -311,7 +317,7 @@ pub fn constrained_minimum(
                   unconstrained: bool,
                   evaluations: usize|
      -> Result<ConstrainedPid> {
-        let a = assess(plant, &freq, g, constraints);
+        let a = assess(base, &freq, g, constraints);
         Ok(ConstrainedPid {
             gains: g,
             objective: objective_value,
@@ -338,14 +344,14 @@ pub fn constrained_minimum(
 /// response and the constraints.
 #[derive(Clone, Copy)]
 struct Space<'a> {
-    plant: &'a DiscreteSs,
+    base: &'a ClosedLoop,
     freq: &'a PlantResponse,
     constraints: &'a FitConstraints,
 }
 
 impl Space<'_> {
     fn feasible(&self, g: PidGains) -> bool {
-        assess(self.plant, self.freq, g, self.constraints).violation == 0.0
+        assess(self.base, self.freq, g, self.constraints).violation == 0.0
     }
 
     /// The feasible starts: the center, the last feasible point on the
@@ -457,7 +463,7 @@ impl Space<'_> {
                     let evaluations = RefCell::new(0usize);
                     let problem = Barrier {
                         objective,
-                        plant: self.plant,
+                        base: self.base,
                         freq: self.freq,
                         constraints: self.constraints,
                         penalty,
@@ -491,6 +497,20 @@ impl Space<'_> {
     }
 }
 
+/// `base`'s PID family, or the error that says what needs one.
+pub(crate) fn require_family(base: &ClosedLoop) -> Result<PidFamily> {
+    match base.pid_family()? {
+        Some(f) => Ok(f),
+        None => Err(Error::InvalidParameter {
+            name: "controller",
+            reason: format!(
+                "{FEEDFORWARD_ONLY} (this loop: {})",
+                base.controller().describe()
+            ),
+        }),
+    }
+}
+
 /// The spectral radius plus the violation, recording the smallest radius
 /// and the first feasible point met.
 struct Radius<'a> {
@@ -504,7 +524,7 @@ impl CostFunction for Radius<'_> {
     type Output = f64;
     fn cost(&self, p: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
         let g = PidGains::new(p[0], p[1], p[2]);
-        let a = assess(self.space.plant, self.space.freq, g, self.space.constraints);
+        let a = assess(self.space.base, self.space.freq, g, self.space.constraints);
         let mut b = self.best_radius.borrow_mut();
         *b = b.min(a.radius);
         if a.violation == 0.0 && self.found.borrow().is_none() {
@@ -514,7 +534,8 @@ impl CostFunction for Radius<'_> {
     }
 }
 
-/// The stability-constrained fit of (3.16) to `u(0..N)`, `e(0..N)`.
+/// The stability-constrained fit of (3.16) to `u(0..N)`, `e(0..N)` for the
+/// paper's PID (2.5) on `plant`.
 pub fn fit_pid_constrained(
     plant: &DiscreteSs,
     u: &[f64],
@@ -523,11 +544,25 @@ pub fn fit_pid_constrained(
     constraints: &FitConstraints,
     options: &FitOptions,
 ) -> Result<ConstrainedFit> {
-    plant.check_same_ts(plant.ts())?;
-    let ts = plant.ts();
+    let base = ClosedLoop::with_controller(plant.clone(), Controller::Pid(initial))?;
+    fit_pid_constrained_on(&base, u, e, initial, constraints, options)
+}
+
+/// The stability-constrained fit of (3.16) over `base`'s PID family
+/// ([`ClosedLoop::pid_family`]: for a filtered PID, its gains with the same
+/// `tf`, the regressor the basis controllers' responses), the loops closed
+/// around `base`'s plant.
+pub fn fit_pid_constrained_on(
+    base: &ClosedLoop,
+    u: &[f64],
+    e: &[f64],
+    initial: PidGains,
+    constraints: &FitConstraints,
+    options: &FitOptions,
+) -> Result<ConstrainedFit> {
     // Validates the data and gives the unconstrained weighted/ridge optimum.
-    let plain = crate::fit::fit_pid(u, e, ts)?;
-    let phi = information_matrix(e, ts);
+    let plain = crate::fit::fit_pid_on(base, u, e)?;
+    let phi = require_family(base)?.regressors(e, base.ts());
     let n = phi.nrows();
     let options = &options.clone().check()?;
     if let Some(w) = &options.sample_weights {
@@ -566,7 +601,7 @@ pub fn fit_pid_constrained(
         }
         v + options.ridge * (0..3).map(|i| (t[i] - theta0[i]).powi(2)).sum::<f64>()
     };
-    let pid = constrained_minimum(plant, &objective, constraints, initial, Some(target), &[])?;
+    let pid = constrained_minimum(base, &objective, constraints, initial, Some(target), &[])?;
     let t = pid.gains.to_array();
     let residual_norm = (0..n)
         .map(|r| {
@@ -604,7 +639,9 @@ pub fn best_tracking_pid(
 ) -> Result<ConstrainedPid> {
     check_reference_len(y_d)?;
     check_finite("reference y_d", y_d)?;
-    let start = base.require_pid("the model-based reference PID")?;
+    let start = base
+        .family_gains()
+        .map_or_else(|| base.require_pid("the model-based reference PID"), Ok)?;
     let n = y_d.len() - 1;
     let zeros = vec![0.0; n];
     let objective = |g: PidGains| match base
@@ -614,169 +651,9 @@ pub fn best_tracking_pid(
         Ok(rec) if rec.diverged_at.is_none() => rms(&rec.e),
         _ => f64::INFINITY,
     };
-    constrained_minimum(
-        base.plant(),
-        &objective,
-        constraints,
-        start,
-        None,
-        extra_starts,
-    )
+    constrained_minimum(base, &objective, constraints, start, None, extra_starts)
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::experiment::{paper_experiment, run_experiment};
-    use crate::plant::dc_motor;
-    use proptest::prelude::*;
-
-    #[test]
-    fn paper_example_meets_its_constraints() {
-        let mut exp = paper_experiment();
-        exp.tasks.clear();
-        exp.fit = crate::experiment::FitSettings::default();
-        let res = run_experiment(&exp.clone().check().unwrap(), &mut ()).unwrap();
-        let last = &res.solution.last;
-        let plant = dc_motor::printed_5_3();
-        for rho in [0.995, 0.99] {
-            let c = FitConstraints {
-                rho_max: rho,
-                ..Default::default()
-            };
-            let fit = fit_pid_constrained(
-                &plant,
-                &last.u,
-                &last.e,
-                exp.pid,
-                &c,
-                &FitOptions::default(),
-            )
-            .unwrap();
-            assert!(fit.pid.max_pole_radius <= rho, "{fit:?}");
-            assert!(!fit.pid.unconstrained_was_feasible);
-            // It explains the learned input better than the initial gains do.
-            let init = crate::fit::fit_pid(&last.u, &last.e, last.ts).unwrap();
-            assert!(fit.fit.residual_norm >= init.residual_norm);
-        }
-        let c = FitConstraints {
-            rho_max: 0.995,
-            gain_margin_min: Some(1.5),
-            phase_margin_min_deg: Some(30.0),
-            ..Default::default()
-        };
-        let fit = fit_pid_constrained(
-            &plant,
-            &last.u,
-            &last.e,
-            exp.pid,
-            &c,
-            &FitOptions::default(),
-        )
-        .unwrap();
-        let m = fit.pid.margins;
-        assert!(fit.pid.max_pole_radius <= 0.995);
-        assert!(
-            m.gain_margin
-                .is_none_or(|g| g.ln().abs() >= 1.5f64.ln() - 1e-12),
-            "{m:?}"
-        );
-        assert!(m.phase_margin_deg.is_none_or(|p| p >= 30.0 - 1e-9), "{m:?}");
-    }
-
-    #[test]
-    fn impossible_constraint_is_an_error_with_the_best_radius() {
-        // The motor has a pole at z = 1 (integrator) and one at 0.8187; no PID
-        // places every closed-loop pole inside |z| <= 0.05.
-        let plant = dc_motor::printed_5_3();
-        let u: Vec<f64> = (0..300).map(|t| (t as f64 * 0.05).sin()).collect();
-        let e: Vec<f64> = (0..300).map(|t| (t as f64 * 0.031).cos()).collect();
-        let c = FitConstraints {
-            rho_max: 0.05,
-            ..Default::default()
-        };
-        let err = fit_pid_constrained(
-            &plant,
-            &u,
-            &e,
-            PidGains::paper_initial(),
-            &c,
-            &FitOptions::default(),
-        )
-        .unwrap_err();
-        let Error::NoFeasibleController { best_radius, .. } = err else {
-            panic!("{err:?}")
-        };
-        assert!(best_radius > 0.05 && best_radius < 1.5, "{best_radius}");
-    }
-
-    #[test]
-    fn feasible_literal_fit_is_returned_unchanged() {
-        // Data produced by a stabilising PID: the literal fit recovers it and
-        // it meets the constraint, so the constrained fit returns it.
-        let plant = DiscreteSs::new(
-            &[vec![0.5, 0.2], vec![0.0, 0.6]],
-            vec![0.5, 0.5],
-            vec![1.0, 0.3],
-            0.0,
-            0.1,
-        )
-        .unwrap();
-        let g = PidGains::new(0.05, 0.5, 0.01);
-        let cl = ClosedLoop::new(plant.clone(), g).unwrap();
-        // python-control: largest closed-loop pole |z| = 0.8922.
-        assert!((cl.max_pole_radius().unwrap() - 0.8921715755502014).abs() < 1e-9);
-        let y_d: Vec<f64> = (0..=400)
-            .map(|t| (t as f64 * 0.05).sin() + 0.2 * (t as f64 * 0.17).cos())
-            .collect();
-        let rec = cl
-            .simulate(&y_d, &vec![0.0; 400], &Disturbances::none())
-            .unwrap();
-        let literal = crate::fit::fit_pid(&rec.u, &rec.e, 0.1).unwrap();
-        let fit = fit_pid_constrained(
-            &plant,
-            &rec.u,
-            &rec.e,
-            PidGains::paper_initial(),
-            &FitConstraints::default(),
-            &FitOptions::default(),
-        )
-        .unwrap();
-        assert!(fit.pid.unconstrained_was_feasible);
-        assert_eq!(fit.pid.gains, literal.gains);
-    }
-
-    #[test]
-    fn bad_constraints_are_errors() {
-        let plant = dc_motor::printed_5_3();
-        let c = FitConstraints {
-            rho_max: 1.2,
-            ..Default::default()
-        };
-        let e = constrained_minimum(&plant, &|_| 0.0, &c, PidGains::paper_initial(), None, &[])
-            .unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "invalid rho_max: must lie in (0, 1), got 1.2"
-        );
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(12))]
-        /// On random stable plants and random data the result always meets the constraint.
-        #[test]
-        fn constrained_fit_meets_the_constraint_on_random_plants(
-            p1 in -0.5f64..0.9, p2 in 0.0f64..0.9, b1 in 0.1f64..1.0,
-            seed in 0u64..1000, rho in 0.99f64..0.999,
-        ) {
-            let plant = DiscreteSs::new(&[vec![p1, 0.2], vec![0.0, p2]], vec![b1, 0.5], vec![1.0, 0.3], 0.0, 0.1).unwrap();
-            let initial = PidGains::new(0.05, 0.5, 0.0);
-            prop_assume!(ClosedLoop::new(plant.clone(), initial).unwrap().max_pole_radius().unwrap() < rho);
-            let u: Vec<f64> = (0..120).map(|t| ((t as f64 + seed as f64) * 0.13).sin() * 5.0).collect();
-            let e: Vec<f64> = (0..120).map(|t| ((t as f64 * 0.07) + seed as f64).cos()).collect();
-            let c = FitConstraints { rho_max: rho, ..Default::default() };
-            let fit = fit_pid_constrained(&plant, &u, &e, initial, &c, &FitOptions::default()).unwrap();
-            prop_assert!(fit.pid.max_pole_radius <= rho);
-        }
-    }
-}
+#[path = "constrained_tests.rs"]
+mod tests;

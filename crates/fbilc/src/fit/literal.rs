@@ -21,7 +21,7 @@
 use crate::error::{check_finite, check_ts, Error, Result};
 use crate::plant::DiscreteSs;
 use crate::plant::PidGains;
-use crate::plant::{ClosedLoop, TrialRecord};
+use crate::plant::{ClosedLoop, PidFamily, TrialRecord};
 use faer::linalg::solvers::SolveLstsq;
 use faer::{c64, Mat};
 
@@ -40,30 +40,32 @@ pub struct PidFit {
     pub rows: usize,
 }
 
-/// The information matrix (3.15): rows `phi(j)^T` for `j = 1..N` from `e(0..N)`.
-pub fn information_matrix(e: &[f64], ts: f64) -> Mat<f64> {
-    let n = e.len().saturating_sub(1);
-    let mut sums = Vec::with_capacity(e.len());
-    let mut acc = 0.0;
-    for v in e {
-        acc += v;
-        sums.push(acc);
-    }
-    Mat::from_fn(n, 3, |r, c| {
-        let j = r + 1;
-        match c {
-            0 => e[j],
-            1 => ts * sums[j],
-            _ => (e[j] - e[j - 1]) / ts,
-        }
-    })
-}
+pub use crate::plant::family::information_matrix;
 
 /// Fits (3.17) to `u(0..N)` and `e(0..N)` sampled at `ts`.
 ///
 /// Errors on mismatched lengths, fewer than 3 regression rows, non-finite
 /// data, or a rank-deficient `phi` (condition number above `1e12`).
 pub fn fit_pid(u: &[f64], e: &[f64], ts: f64) -> Result<PidFit> {
+    check_fit_data(u, e, ts)?;
+    fit_regression(&information_matrix(e, ts), u, ts)
+}
+
+/// Fits (3.17) over `base`'s PID family ([`ClosedLoop::pid_family`]): for
+/// the paper's PID [`fit_pid`] itself; for a filtered PID its parallel gains
+/// with `base`'s `tf`, the regressor the basis controllers' responses to `e`
+/// ([`crate::plant::PidFamily::regressors`]). Errors as [`fit_pid`], and for
+/// a loop without a PID family ([`crate::fit::FEEDFORWARD_ONLY`]).
+pub fn fit_pid_on(base: &ClosedLoop, u: &[f64], e: &[f64]) -> Result<PidFit> {
+    let family = super::constrained::require_family(base)?;
+    if family == PidFamily::Paper {
+        return fit_pid(u, e, base.ts());
+    }
+    check_fit_data(u, e, base.ts())?;
+    fit_regression(&family.regressors(e, base.ts()), u, base.ts())
+}
+
+fn check_fit_data(u: &[f64], e: &[f64], ts: f64) -> Result<()> {
     if u.len() != e.len() {
         return Err(Error::DimensionMismatch {
             what: "input u vs error e",
@@ -82,8 +84,11 @@ pub fn fit_pid(u: &[f64], e: &[f64], ts: f64) -> Result<PidFit> {
     }
     check_ts(ts)?;
     check_finite("input u", u)?;
-    check_finite("error e", e)?;
-    let phi = information_matrix(e, ts);
+    check_finite("error e", e)
+}
+
+/// The least-squares fit of `u(1..N)` on the rows of `phi`.
+fn fit_regression(phi: &Mat<f64>, u: &[f64], ts: f64) -> Result<PidFit> {
     for r in 0..phi.nrows() {
         for c in 0..3 {
             if !phi[(r, c)].is_finite() {
@@ -111,7 +116,7 @@ pub fn fit_pid(u: &[f64], e: &[f64], ts: f64) -> Result<PidFit> {
     let target = Mat::from_fn(phi.nrows(), 1, |r, _| u[r + 1]);
     let theta = phi.qr().solve_lstsq(&target);
     let gains = PidGains::new(theta[(0, 0)], theta[(1, 0)], theta[(2, 0)]);
-    let fitted = &phi * &theta;
+    let fitted = phi * &theta;
     let residual_norm = (0..phi.nrows())
         .map(|r| (target[(r, 0)] - fitted[(r, 0)]).powi(2))
         .sum::<f64>()
@@ -157,7 +162,13 @@ pub fn learned_pid_literal(plant: &DiscreteSs, last: &TrialRecord) -> Result<Lea
 /// Closes the loop of `fit` around `plant` and reports its poles.
 pub fn analyse_fit(plant: &DiscreteSs, fit: PidFit) -> Result<LearnedPid> {
     let cl = ClosedLoop::new(plant.clone(), fit.gains)?;
-    let poles = cl.poles()?;
+    analyse_fit_on(&cl, fit)
+}
+
+/// Closes `base`'s loop with the fitted gains (in its PID family,
+/// [`ClosedLoop::with_gains`]) and reports its poles.
+pub fn analyse_fit_on(base: &ClosedLoop, fit: PidFit) -> Result<LearnedPid> {
+    let poles = base.with_gains(fit.gains)?.poles()?;
     let max_pole_radius = poles.first().map_or(0.0, |z| z.norm());
     Ok(LearnedPid {
         fit,

@@ -326,22 +326,114 @@ impl ClosedLoop {
         self.plant.ts()
     }
 
-    /// The same plant and limits with other PID gains; errors for a loop
-    /// whose controller is not the paper's PID (its structure would be lost).
+    /// The same plant and limits with other gains `theta = [kp, ki, kd]`:
+    /// the paper's PID (2.5) with them, or for a filtered PID the parallel
+    /// filtered PID with them and the loop's `tf` and discretisation
+    /// ([`super::PidFamily`]). Errors for any other controller, or a loop
+    /// closed in continuous time or learning at the setpoint (its structure
+    /// would be lost).
     pub fn with_gains(&self, gains: PidGains) -> Result<Self> {
-        if self.pid_gains().is_none() || self.continuous.is_some() {
+        let Some(family) = self.family_kind() else {
             return Err(Error::InvalidParameter {
                 name: "controller",
                 reason: format!(
-                    "is a {}: PID gains replace only the paper's PID (2.5)",
-                    self.controller.describe()
+                    "is a {}{}: gains replace only a PID's, (2.5) or a filtered PID's, in a \
+                     sampled loop learning at the plant input",
+                    self.controller.describe(),
+                    if self.continuous.is_some() {
+                        " closed in continuous time"
+                    } else {
+                        ""
+                    }
                 ),
             });
-        }
+        };
+        let controller = match family {
+            None => Controller::Pid(gains.check()?),
+            Some(p) => Controller::pid_filtered(
+                super::FilteredPid {
+                    kp: gains.kp,
+                    ki: gains.ki,
+                    kd: gains.kd,
+                    tf: p.tf,
+                    form: super::PidForm::Parallel,
+                },
+                self.controller
+                    .domain()
+                    .expect("an LTI controller has a domain"),
+                self.ts(),
+            )?,
+        };
         Ok(Self {
-            controller: Controller::Pid(gains.check()?),
+            controller,
             ..self.clone()
         })
+    }
+
+    /// `Some(None)` for the paper's PID, `Some(Some(pid))` for a filtered
+    /// PID, in a sampled loop with input injection; else `None`.
+    fn family_kind(&self) -> Option<Option<super::FilteredPid>> {
+        if self.continuous.is_some() || self.injection != Injection::Input {
+            return None;
+        }
+        match (&self.controller, self.controller.kind()) {
+            (Controller::Pid(_), _) => Some(None),
+            (_, Some(super::controller::ControllerKind::PidFiltered(p))) => Some(Some(*p)),
+            _ => None,
+        }
+    }
+
+    /// The family the learned PID is fitted over (Algorithm 2 generalised,
+    /// [`super::PidFamily`]): the paper's PID or a filtered PID with this
+    /// loop's `tf`, in a sampled loop learning at the plant input; `None`
+    /// otherwise (such a loop learns its feedforward only).
+    pub fn pid_family(&self) -> Result<Option<super::PidFamily>> {
+        match self.family_kind() {
+            None => Ok(None),
+            Some(_) => super::PidFamily::of(&self.controller, self.ts()),
+        }
+    }
+
+    /// `theta = [kp, ki, kd]` of the loop's controller when it has a
+    /// [`ClosedLoop::pid_family`] (a filtered PID's parallel gains).
+    pub fn family_gains(&self) -> Option<PidGains> {
+        self.family_kind()?;
+        super::PidFamily::gains_of(&self.controller)
+    }
+
+    /// The record of a trial run on a rig with this loop's controller,
+    /// rebuilt from its logged output `y(0..N)` and the learned signal
+    /// `u_ff(0..N-1)` it ran with: `e = y_d - y`, and the controller run from
+    /// rest on what it saw (`e`, or `e + u_ff` with reference injection). For
+    /// the paper's PID, [`TrialRecord::from_measured`] exactly. A controller
+    /// closed in continuous time is replayed by its sampled form (the logged
+    /// `u`, when there is one, is what the drive applied; learning reads
+    /// `e` and `u_ff` only).
+    pub fn record_from_measured(
+        &self,
+        y_d: &[f64],
+        y: &[f64],
+        u_ff: &[f64],
+    ) -> Result<TrialRecord> {
+        if let (Some(g), Injection::Input, None) =
+            (self.pid_gains(), self.injection, &self.continuous)
+        {
+            return TrialRecord::from_measured(y_d, y, u_ff, g, self.ts());
+        }
+        let zeros = PidGains::new(0.0, 0.0, 0.0);
+        let mut rec = TrialRecord::from_measured(y_d, y, u_ff, zeros, self.ts())?;
+        let seen: Vec<f64> = match self.injection {
+            Injection::Input => rec.e.clone(),
+            Injection::Reference => rec.e.iter().zip(&rec.u_ff).map(|(e, a)| e + a).collect(),
+        };
+        rec.u_fb = self.controller_ss().forced_response(&seen);
+        check_finite("the controller's output to the measured error", &rec.u_fb)?;
+        rec.u = match self.injection {
+            Injection::Input => rec.u_ff.iter().zip(&rec.u_fb).map(|(a, b)| a + b).collect(),
+            Injection::Reference => rec.u_fb.clone(),
+        };
+        rec.u_applied = rec.u.clone();
+        Ok(rec)
     }
 
     /// The augmented state-space form of the loop, with `b_ff` the input

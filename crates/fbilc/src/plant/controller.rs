@@ -312,6 +312,14 @@ impl Controller {
         }
     }
 
+    /// How an LTI controller's parameters were given (`None` for (2.5)).
+    pub fn domain(&self) -> Option<Domain> {
+        match self {
+            Self::Pid(_) => None,
+            Self::Lti(c) => Some(c.domain),
+        }
+    }
+
     /// What it was given as.
     pub fn kind(&self) -> Option<&ControllerKind> {
         match self {

@@ -22,6 +22,7 @@
 
 use crate::error::{Error, Result};
 use crate::plant::DiscreteSs;
+use crate::plant::PidFamily;
 use crate::plant::PidGains;
 use faer::c64;
 
@@ -46,35 +47,60 @@ pub fn plant_response(plant: &DiscreteSs, omega: f64) -> c64 {
 }
 
 /// The plant's frequency response on the margin grid, computed once so that
-/// margins of many PIDs on the same plant are cheap.
+/// margins of many PIDs on the same plant are cheap; for a filtered PID's
+/// family ([`PidFamily`]) with its basis responses, so that `C(theta)` is
+/// three complex products per point.
 #[derive(Debug, Clone)]
 pub struct PlantResponse {
     plant: DiscreteSs,
+    family: PidFamily,
     omega: Vec<f64>,
     h: Vec<c64>,
     /// `z / (z - 1)` and `(z - 1) / z` at each grid point: `C(theta)` is
     /// then two real-complex products per point, no exponential.
     pid_basis: Vec<(c64, c64)>,
+    /// A filtered family's `(B_1, B_2, B_3)` at each grid point (empty for
+    /// the paper's PID).
+    basis: Vec<[c64; 3]>,
 }
 
 impl PlantResponse {
-    /// Evaluates `H` on the 4000-point margin grid.
+    /// Evaluates `H` on the 4000-point margin grid, for the paper's PID.
     pub fn new(plant: &DiscreteSs) -> Self {
+        Self::for_family(plant, PidFamily::Paper)
+    }
+
+    /// Evaluates `H` and the family's basis on the 4000-point margin grid.
+    pub fn for_family(plant: &DiscreteSs, family: PidFamily) -> Self {
         let omega = grid(plant.ts(), 4000);
         let h = omega.iter().map(|&w| plant_response(plant, w)).collect();
         let one = c64::new(1.0, 0.0);
-        let pid_basis = omega
-            .iter()
-            .map(|&w| {
-                let z = c64::new(0.0, w * plant.ts()).exp();
-                (z / (z - one), (z - one) / z)
-            })
-            .collect();
+        let (pid_basis, basis) = match family {
+            PidFamily::Paper => (
+                omega
+                    .iter()
+                    .map(|&w| {
+                        let z = c64::new(0.0, w * plant.ts()).exp();
+                        (z / (z - one), (z - one) / z)
+                    })
+                    .collect(),
+                Vec::new(),
+            ),
+            PidFamily::Filtered(_) => (
+                Vec::new(),
+                omega
+                    .iter()
+                    .map(|&w| family.basis_response(w, plant.ts()))
+                    .collect(),
+            ),
+        };
         Self {
             plant: plant.clone(),
+            family,
             omega,
             h,
             pid_basis,
+            basis,
         }
     }
 
@@ -83,16 +109,21 @@ impl PlantResponse {
     /// would otherwise evaluate `H` on the 4000-point grid again. A pure
     /// function of the plant, so the memo never changes a result.
     pub fn shared(plant: &DiscreteSs) -> std::rc::Rc<PlantResponse> {
+        Self::shared_for(plant, &PidFamily::Paper)
+    }
+
+    /// [`PlantResponse::shared`] for a family.
+    pub fn shared_for(plant: &DiscreteSs, family: &PidFamily) -> std::rc::Rc<PlantResponse> {
         thread_local! {
             static MEMO: std::cell::RefCell<Vec<std::rc::Rc<PlantResponse>>> =
                 const { std::cell::RefCell::new(Vec::new()) };
         }
         MEMO.with(|m| {
             let mut m = m.borrow_mut();
-            if let Some(r) = m.iter().find(|r| r.plant == *plant) {
+            if let Some(r) = m.iter().find(|r| r.plant == *plant && r.family == *family) {
                 return r.clone();
             }
-            let r = std::rc::Rc::new(PlantResponse::new(plant));
+            let r = std::rc::Rc::new(PlantResponse::for_family(plant, family.clone()));
             if m.len() >= 8 {
                 m.remove(0);
             }
@@ -106,7 +137,8 @@ impl PlantResponse {
         gains.check()?;
         let l: Vec<c64> = self.loop_response(gains).collect();
         let c = self.crossovers_of(gains, l.iter().copied())?;
-        Ok(sensitivity_peak(&self.plant, gains, &self.omega, &l, c))
+        let lg = |w: f64| self.loop_gain(gains, w);
+        Ok(peak_of(&lg, &self.omega, &l, c))
     }
 
     /// The gain and phase margins of `H C(gains)` without the sensitivity
@@ -117,20 +149,42 @@ impl PlantResponse {
         self.crossovers_of(gains, self.loop_response(gains))
     }
 
+    /// `L` at any `omega` (off the grid), for the refinements.
+    fn loop_gain(&self, gains: PidGains, omega: f64) -> c64 {
+        match self.family {
+            PidFamily::Paper => loop_gain(&self.plant, gains, omega),
+            PidFamily::Filtered(_) => {
+                plant_response(&self.plant, omega)
+                    * self.family.response(gains, omega, self.plant.ts())
+            }
+        }
+    }
+
     /// `L` on the grid, point by point.
-    fn loop_response(&self, gains: PidGains) -> impl Iterator<Item = c64> + '_ {
+    fn loop_response(&self, gains: PidGains) -> Box<dyn Iterator<Item = c64> + '_> {
+        if !self.basis.is_empty() {
+            return Box::new(
+                self.h
+                    .iter()
+                    .zip(&self.basis)
+                    .map(move |(h, [b1, b2, b3])| {
+                        h * (b1 * gains.kp + b2 * gains.ki + b3 * gains.kd)
+                    }),
+            );
+        }
         let ts = self.plant.ts();
         let (ki, kd) = (gains.ki * ts, gains.kd / ts);
         let kp = c64::new(gains.kp, 0.0);
-        self.h
-            .iter()
-            .zip(&self.pid_basis)
-            .map(move |(h, (i, d))| h * (kp + i * ki + d * kd))
+        Box::new(
+            self.h
+                .iter()
+                .zip(&self.pid_basis)
+                .map(move |(h, (i, d))| h * (kp + i * ki + d * kd)),
+        )
     }
 
     fn crossovers_of(&self, gains: PidGains, l: impl Iterator<Item = c64>) -> Result<Crossovers> {
-        let plant = &self.plant;
-        crossings(&self.omega, l, |w| loop_gain(plant, gains, w))
+        crossings(&self.omega, l, |w| self.loop_gain(gains, w))
     }
 }
 
@@ -345,16 +399,6 @@ pub fn margins(plant: &DiscreteSs, gains: PidGains) -> Result<Margins> {
 
 /// Completes `c` with `Ms = max |1 / (1 + L)|`: the largest grid value,
 /// refined by golden section between its neighbours.
-fn sensitivity_peak(
-    plant: &DiscreteSs,
-    gains: PidGains,
-    omega: &[f64],
-    l: &[c64],
-    c: Crossovers,
-) -> Margins {
-    peak_of(&|w: f64| loop_gain(plant, gains, w), omega, l, c)
-}
-
 fn peak_of(lg: &impl Fn(f64) -> c64, omega: &[f64], l: &[c64], c: Crossovers) -> Margins {
     let s = |v: c64| 1.0 / (c64::new(1.0, 0.0) + v).norm();
     let (mut kmax, mut smax) = (0, 0.0);

@@ -8,6 +8,7 @@ pub mod closed_loop;
 pub mod controller;
 pub mod dc_motor;
 pub mod expm;
+pub mod family;
 pub mod freq;
 pub mod model;
 pub mod pid;
@@ -23,6 +24,7 @@ pub const FEEDFORWARD: &str =
     "feedforward u_ff (N values u_ff(0..N-1), or the N + 1 of a trial record)";
 pub use closed_loop::{divergence_bound, AugmentedLoop, ClosedLoop};
 pub use controller::{Controller, Discretisation, Domain, FilteredPid, PidForm};
+pub use family::PidFamily;
 pub use model::{eigenvalues, ContinuousSs, DiscreteSs};
 pub use pid::{Pid, PidGains};
 pub use record::{clipped, rms, Disturbances, TrialRecord, CLIP_TOL};

@@ -280,6 +280,31 @@ impl DiscreteSs {
         }
     }
 
+    /// `H(z) = num(z^-1) / den(z^-1)` in powers of `z^-1`, `den[0] = 1`,
+    /// both of `n + 1` coefficients: `den` the characteristic polynomial of
+    /// `A` (from its eigenvalues), `num` the first `n + 1` terms of `den`
+    /// convolved with the Markov parameters (`den(z^-1) H(z) = num(z^-1)`).
+    /// For the small realisations of controllers; not reduced.
+    pub fn transfer_function(&self) -> Result<(Vec<f64>, Vec<f64>)> {
+        let n = self.order();
+        let mut den = vec![c64::new(1.0, 0.0)];
+        for p in self.poles()? {
+            // den <- den * (1 - p z^-1).
+            let mut next = den.clone();
+            next.push(c64::new(0.0, 0.0));
+            for k in 1..next.len() {
+                next[k] -= p * den[k - 1];
+            }
+            den = next;
+        }
+        let den: Vec<f64> = den.iter().map(|c| c.re).collect();
+        let h = self.markov(n + 1);
+        let num = (0..=n)
+            .map(|k| (0..=k).map(|j| den[j] * h[k - j]).sum())
+            .collect();
+        Ok((num, den))
+    }
+
     /// Markov parameters `h_0 = D, h_i = C A^{i-1} B` for `i = 1..len-1`.
     ///
     /// This is the impulse response: the output to a unit pulse at `t = 0`

@@ -36,7 +36,7 @@
 pub mod filters;
 mod run;
 
-pub use run::{run_law, LawOutcome};
+pub use run::{run_law, LawOutcome, LawUpdater};
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::ilc::LiftedSystem;
@@ -365,6 +365,22 @@ pub fn model_free_update(
     beta: f64,
     mut rollout: impl FnMut(&[f64]) -> Result<Vec<f64>>,
 ) -> Result<Vec<f64>> {
+    let [a_hat, probe] = model_free_probes(a, e, r, alpha, beta)?;
+    let y_hat = rollout(&a_hat)?;
+    let y_probe = rollout(&probe)?;
+    model_free_finish(a, r, alpha, beta, &y_hat, &y_probe)
+}
+
+/// The two inputs of the model-free law's extra rollouts after the trial
+/// that ran `a` with error `e`: `a_hat = mean(a)` and
+/// `alpha rev(e) + a_hat` (the error over the window reversed in time).
+pub fn model_free_probes(
+    a: &[f64],
+    e: &[f64],
+    r: usize,
+    alpha: f64,
+    beta: f64,
+) -> Result<[Vec<f64>; 2]> {
     let n = a.len();
     check_trial("model-free update", a, e, n)?;
     if !(alpha.is_finite() && alpha > 0.0 && beta.is_finite() && beta > 0.0) {
@@ -379,17 +395,33 @@ pub fn model_free_update(
             reason: format!("must lie in 1..={n}, got {r}"),
         });
     }
-    let m = n + 1 - r;
     let mean = a.iter().sum::<f64>() / n as f64;
     let a_hat = vec![mean; n];
     let mut probe = a_hat.clone();
     for (i, v) in e[r..].iter().rev().enumerate() {
         probe[i] += alpha * v;
     }
-    let y_hat = rollout(&a_hat)?;
-    let y_probe = rollout(&probe)?;
-    check_len("rollout output y(0..N)", &y_hat, n + 1)?;
-    check_len("rollout output y(0..N)", &y_probe, n + 1)?;
+    check_finite("model-free probe", &probe)?;
+    Ok([a_hat, probe])
+}
+
+/// The model-free update from the outputs `y(0..N)` of the two rollouts of
+/// [`model_free_probes`]: `a + (beta / alpha) rev(y_probe - y_hat)` over
+/// the window.
+pub fn model_free_finish(
+    a: &[f64],
+    r: usize,
+    alpha: f64,
+    beta: f64,
+    y_hat: &[f64],
+    y_probe: &[f64],
+) -> Result<Vec<f64>> {
+    let n = a.len();
+    check_len("rollout output y(0..N)", y_hat, n + 1)?;
+    check_len("rollout output y(0..N)", y_probe, n + 1)?;
+    check_finite("rollout output y(0..N)", y_hat)?;
+    check_finite("rollout output y(0..N)", y_probe)?;
+    let m = n + 1 - r;
     let mut out = a.to_vec();
     // J over the window: a(j) moves with y(r + m - 1 - j).
     let diff = y_probe[r..].iter().zip(&y_hat[r..]).rev();
