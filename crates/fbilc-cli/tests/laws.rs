@@ -132,3 +132,48 @@ fn the_laws_compare_on_one_loop() {
     );
     assert!(work.path().join("laws-comparison/laws.svg").exists());
 }
+
+/// `configs/examples/laws-uncertainty.toml`: the heuristic law over the 20
+/// drawn plants of its `[uncertainty]` study. On each causal draw the lifted
+/// norm of the 400-sample trial matches the long-trial frequency supremum
+/// (two independent computations: a dense SVD of the iteration matrix and
+/// the condition on the unit circle), every draw converges monotonically,
+/// and the band is drawn.
+#[test]
+fn the_law_converges_over_the_uncertainty_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run("laws-uncertainty", dir.path());
+    let l = &v["uncertainty"]["law_convergence"];
+    assert_eq!(l["law"], "heuristic");
+    assert_eq!(l["draws"], 20);
+    let sup: Vec<f64> = l["frequency_sup"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    let norm: Vec<f64> = l["lifted_norm"].as_array().unwrap().iter().map(f).collect();
+    assert_eq!((sup.len(), norm.len()), (20, 20));
+    // Where the stationary factor is small (0.03) the trial's edges (Q runs
+    // from rest at both ends) add up to 0.02; elsewhere they agree to 1e-4.
+    for (a, b) in norm.iter().zip(&sup) {
+        assert!((a - b).abs() < 0.02, "{a} vs {b}");
+    }
+    assert!(
+        norm.iter()
+            .zip(&sup)
+            .filter(|(a, b)| (*a - *b).abs() < 1e-4)
+            .count()
+            >= 15
+    );
+    // The nominal factor is 1 - 0.8 = 0.2; the draws spread it.
+    assert!(
+        sup.iter().any(|s| *s > 0.3) && f(&l["frequency_sup_max"]) < 1.0,
+        "{sup:?}"
+    );
+    assert_eq!(l["monotone_draws"], 20);
+    let out = dir.path().join("laws-uncertainty");
+    let csv = std::fs::read_to_string(out.join("convergence_uncertainty.csv")).unwrap();
+    assert!(csv.starts_with("omega,min_over_draws,max_over_draws,without_uncertainty"));
+    assert!(out.join("convergence_uncertainty.svg").exists());
+}

@@ -22,6 +22,7 @@ fn the_library_preset_is_the_shipped_paper_config() {
         noise: None,
         step: None,
         uncertainty: None,
+        law_uncertainty: None,
         saturation: None,
     };
     let json = |loaded: &fbilc_config::config::Loaded, res| {

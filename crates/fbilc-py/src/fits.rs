@@ -71,6 +71,64 @@ pub(crate) fn fit_pid_constrained<'py>(
     Ok(d)
 }
 
+/// Algorithm 2 over `loop`'s PID family (the paper's PID, or a filtered PID
+/// with the loop's `tf` and discretisation, [`fbilc::plant::PidFamily`]):
+/// the literal fit, or with `constrained` the fit under the spectral radius
+/// and optional margins, from the loop's own gains.
+#[pyfunction]
+#[pyo3(signature = (r#loop, u, e, constrained=false, rho_max=None, gain_margin_min=None, phase_margin_min_deg=None, nonnegative_gains=false))]
+#[allow(clippy::too_many_arguments)] // the Python signature
+pub(crate) fn fit_pid_loop<'py>(
+    py: Python<'py>,
+    r#loop: &PyClosedLoop,
+    u: PyReadonlyArray1<'_, f64>,
+    e: PyReadonlyArray1<'_, f64>,
+    constrained: bool,
+    rho_max: Option<f64>,
+    gain_margin_min: Option<f64>,
+    phase_margin_min_deg: Option<f64>,
+    nonnegative_gains: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let base = &r#loop.cl;
+    let (u, e) = (slice(&u, "u")?, slice(&e, "e")?);
+    let family = ok(base.pid_family())?.ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "fit_pid_loop: {} (the controller: {})",
+            fbilc::fit::FEEDFORWARD_ONLY,
+            base.controller().describe()
+        ))
+    })?;
+    let fit = if constrained {
+        let c = fbilc::fit::FitConstraints {
+            rho_max: rho_max.unwrap_or(fbilc::fit::FitConstraints::default().rho_max),
+            gain_margin_min,
+            phase_margin_min_deg,
+            nonnegative_gains,
+        };
+        let initial = base
+            .family_gains()
+            .expect("a loop with a PID family has its gains");
+        let f = ok(fbilc::fit::fit_pid_constrained_on(
+            base,
+            u,
+            e,
+            initial,
+            &c,
+            &fbilc::fit::FitOptions::default(),
+        ))?;
+        f.fit
+    } else {
+        ok(fbilc::fit::fit_pid_on(base, u, e))?
+    };
+    let cl = ok(base.with_gains(fit.gains))?;
+    let d = gains_dict(py, fit.gains)?;
+    d.set_item("controller", family.describe())?;
+    d.set_item("relative_residual", fit.relative_residual)?;
+    d.set_item("cond_phi", fit.cond_phi)?;
+    d.set_item("max_pole_radius", ok(cl.max_pole_radius())?)?;
+    Ok(d)
+}
+
 /// The margins of the loop `plant` x `gains` into `d`, from
 /// `ClosedLoop.margins`' tuple: `gain_margin`, `phase_margin_deg` (inf
 /// without a crossover), `sensitivity_peak` (Ms) and the crossover

@@ -15,7 +15,7 @@ mod learning;
 mod loops;
 mod systems;
 
-use fits::{fit_feedforward, fit_pid, fit_pid_constrained, Feedforward};
+use fits::{fit_feedforward, fit_pid, fit_pid_constrained, fit_pid_loop, Feedforward};
 use learning::{_run_ilc, Noilc};
 use loops::{Pid, PyClosedLoop, Record};
 use systems::{_ss, _tf, c2d, StateSpace};
@@ -128,6 +128,7 @@ fn _fbilc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_run_ilc, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pid, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pid_constrained, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_pid_loop, m)?)?;
     m.add_function(wrap_pyfunction!(fit_feedforward, m)?)?;
     m.add_function(wrap_pyfunction!(_run_experiment_json, m)?)?;
     m.add_function(wrap_pyfunction!(rmse, m)?)?;

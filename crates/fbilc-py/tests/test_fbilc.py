@@ -517,3 +517,34 @@ def test_the_laws_learn_from_python_as_the_cli():
     np.testing.assert_allclose(g["error_norm"], g["rmse"] * np.sqrt(201), rtol=1e-12)
     with pytest.raises(ValueError, match="step: required"):
         fbilc._fbilc._Law(loop, y_d, "gradient")
+
+
+def test_a_filtered_pid_is_fitted_with_its_own_filter_against_numpy():
+    # Algorithm 2 over the filtered PIDs with the loop's tf: numpy's least
+    # squares on python-control's Tustin c2d of kp + ki/s + kd s/(tf s + 1).
+    ts, tf = 0.02, 0.02
+    a, b, c = _double_mass()
+    loop = fbilc.ClosedLoop(
+        fbilc.c2d(fbilc.ss(a, b, c, [[0.0]]), ts),
+        fbilc.Controller.pid_filtered(10.0, 1.0, 1.0, tf, ts, form="series"),
+    )
+    n = 250
+    t = np.arange(n + 1)
+    y_d = np.clip(t / n * 2.0, 0.0, 1.0)
+    rec = loop.simulate(y_d, 20.0 * np.sin(0.07 * t[:n]))
+    got = fbilc.fit_pid_loop(loop, rec.u, rec.e)
+    assert got["controller"] == "pid_filtered (parallel, tf 0.02, tustin)"
+    s = control.tf("s")
+    cols = []
+    for basis in (control.tf([1.0], [1.0]), 1 / s, s / (tf * s + 1)):
+        d = control.c2d(control.ss(basis), ts, method="tustin")
+        cols.append(np.convolve(_markov(d, n + 1), rec.e)[: n + 1])
+    phi = np.column_stack(cols)[1:]
+    theta = np.linalg.lstsq(phi, np.asarray(rec.u)[1:], rcond=None)[0]
+    np.testing.assert_allclose([got["kp"], got["ki"], got["kd"]], theta, rtol=1e-8)
+    con = fbilc.fit_pid_loop(loop, rec.u, rec.e, constrained=True, gain_margin_min=2.0)
+    assert con["max_pole_radius"] <= 0.995
+    other = fbilc.ClosedLoop(fbilc.c2d(fbilc.ss(a, b, c, [[0.0]]), ts),
+                             fbilc.Controller.tf([5.0, 10.0], [1.0, 20.0], ts))
+    with pytest.raises(ValueError, match="only the feedforward is learned"):
+        fbilc.fit_pid_loop(other, rec.u, rec.e)

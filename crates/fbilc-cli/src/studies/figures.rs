@@ -49,6 +49,9 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
     if let Some((s, runs)) = &res.uncertainty {
         out.push(fig9(dir, s, runs, units)?);
     }
+    if let Some(l) = res.law_uncertainty.as_ref().filter(|l| !l.omega.is_empty()) {
+        out.push(fig_law_uncertainty(dir, l)?);
+    }
     if let Some((s, r)) = &res.saturation {
         out.push(fig_saturation(dir, s, r, units)?);
     }
@@ -467,5 +470,84 @@ fn fig_saturation(
         ),
         svg,
         files: vec!["saturation.csv".into(), "saturation.svg".into()],
+    })
+}
+
+/// `convergence_uncertainty.svg`: a classic law's long-trial condition over
+/// the uncertainty study's causal draws, the band from the least to the
+/// greatest value at each frequency, with the line at 1 (docs/laws.md).
+fn fig_law_uncertainty(dir: &Path, l: &fbilc::robust::LawSetConvergence) -> Result<Figure> {
+    write_csv(
+        &dir.join("convergence_uncertainty.csv"),
+        &[
+            "omega",
+            "min_over_draws",
+            "max_over_draws",
+            "without_uncertainty",
+        ],
+        (0..l.omega.len()).map(|k| {
+            vec![
+                Some(l.omega[k]),
+                Some(l.band_min[k]),
+                Some(l.band_max[k]),
+                Some(l.unperturbed[k]),
+            ]
+        }),
+    )?;
+    let band = (0..l.omega.len())
+        .map(|k| (l.omega[k], l.band_min[k], l.band_max[k]))
+        .collect();
+    let (first, last) = (l.omega[0], l.omega[l.omega.len() - 1]);
+    let series = vec![
+        Series::line(
+            format!("greatest over the {} draws", l.draws),
+            pts(&l.omega, &l.band_max),
+            plot::ORANGE,
+        )
+        .with_band(band),
+        Series::line(
+            "the actual loop without uncertainty",
+            pts(&l.omega, &l.unperturbed),
+            plot::BLUE,
+        )
+        .styled(plot::Dash::Dotted),
+        Series::line(
+            "1: contraction below",
+            vec![(first, 1.0), (last, 1.0)],
+            plot::GREY,
+        )
+        .dashed(),
+    ];
+    let svg = plot::render(
+        &[Panel {
+            title: format!(
+                "law {}: the long-trial condition over the uncertainty set",
+                l.law
+            ),
+            x_label: "ω [rad/s]".into(),
+            y_label: "convergence factor".into(),
+            series,
+            log_x: true,
+            ..Default::default()
+        }],
+        1,
+        (800, 420),
+    )?;
+    write(dir, "convergence_uncertainty.svg", &svg)?;
+    let sup = l.frequency_sup.iter().copied().fold(0.0, f64::max);
+    Ok(Figure {
+        id: "convergence_uncertainty".into(),
+        caption: format!(
+            "Law {}: its long-trial condition on each of the {} drawn plants G (I + W Lambda) of \
+             the uncertainty study (causal Lambda), least to greatest at each frequency (the \
+             greatest sup {sup:.4}); {} of {} draws shown monotone (summary.json \
+             studies.uncertainty.law_convergence).",
+            l.law, l.draws, l.monotone_draws, l.draws
+        ),
+        svg,
+        files: vec![
+            "convergence_uncertainty.csv".into(),
+            "convergence_uncertainty.svg".into(),
+        ],
     })
 }

@@ -124,6 +124,22 @@ pub fn print(res: &StudyResults) {
             );
         }
     }
+    if let Some(l) = &res.law_uncertainty {
+        let max = |v: &mut dyn Iterator<Item = f64>| v.fold(f64::NAN, f64::max);
+        say!(
+            "  law {} over the {} drawn plants: {} of {} shown monotone; sup_w of its condition up to {}, ||T||_2 up to {}",
+            l.law,
+            l.draws,
+            l.monotone_draws,
+            l.draws,
+            Some(max(&mut l.frequency_sup.iter().copied()))
+                .filter(|v| v.is_finite())
+                .map_or("not computed (diagonal Lambda)".into(), |v| format!("{v:.5}")),
+            Some(max(&mut l.lifted.iter().map(|c| c.lifted_norm)))
+                .filter(|v| v.is_finite())
+                .map_or("not computed (N > 2000)".into(), |v| format!("{v:.5}")),
+        );
+    }
     if let Some((s, r)) = &res.saturation {
         say!(
             "  saturation: |u| <= {:.4} ({:.0} % of the peak input {:.4} of unconstrained learning)",

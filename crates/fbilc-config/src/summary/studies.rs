@@ -67,6 +67,28 @@ pub struct UncertaintySummary {
     pub rmse_by_r: BTreeMap<String, Vec<f64>>,
     pub rmse_min_by_r: BTreeMap<String, Vec<f64>>,
     pub rmse_max_by_r: BTreeMap<String, Vec<f64>>,
+    /// With a classic `[learning] law`: its convergence on every drawn
+    /// plant (absent with NOILC, whose conditions are (4.26)-(4.28) above).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub law_convergence: Option<LawSetSummary>,
+}
+
+/// A classic law's convergence over the draws (docs/laws.md).
+#[derive(Serialize)]
+pub struct LawSetSummary {
+    pub law: &'static str,
+    pub draws: usize,
+    /// `sup_w` of the long-trial condition per draw (causal Lambda only).
+    pub frequency_sup: Vec<f64>,
+    /// Its greatest value over the draws (null: a diagonal Lambda).
+    pub frequency_sup_max: Option<f64>,
+    /// `||T||_2` per draw (empty above N = 2000).
+    pub lifted_norm: Vec<f64>,
+    pub spectral_radius: Vec<f64>,
+    /// Draws shown monotone (`||T||_2 < 1 - 1e-6`, else the frequency
+    /// supremum below 1).
+    pub monotone_draws: usize,
+    pub notes: Vec<String>,
 }
 
 #[derive(Serialize)]
@@ -242,6 +264,7 @@ pub fn summary(res: &StudyResults) -> StudiesSummary {
                 .iter()
                 .map(|u| (r_key(u.r), u.band.clone().max))
                 .collect(),
+            law_convergence: res.law_uncertainty.as_ref().map(law_set_summary),
         }
     });
     StudiesSummary {
@@ -334,4 +357,18 @@ pub fn measured_status(m: &crate::config::MeasuredAnalysis) -> String {
         "measured response ({} points, {:.3}-{:.3} Hz, long-trial frequency condition): {verdict}; {choice}",
         m.points, m.f_min_hz, m.f_max_hz
     )
+}
+
+/// `uncertainty.law_convergence`.
+fn law_set_summary(l: &fbilc::robust::LawSetConvergence) -> LawSetSummary {
+    LawSetSummary {
+        law: l.law,
+        draws: l.draws,
+        frequency_sup: l.frequency_sup.clone(),
+        frequency_sup_max: l.frequency_sup.iter().copied().reduce(f64::max),
+        lifted_norm: l.lifted.iter().map(|c| c.lifted_norm).collect(),
+        spectral_radius: l.lifted.iter().map(|c| c.spectral_radius).collect(),
+        monotone_draws: l.monotone_draws,
+        notes: l.notes.clone(),
+    }
 }

@@ -39,7 +39,7 @@ from ._fbilc import (
 __all__ = [
     "ClosedLoop", "Controller", "DivergedError", "Gradient", "Heuristic", "ModelFree", "FbilcError", "Feedforward", "NoFeasibleControllerError",
     "Noilc", "Pid", "RankDeficientError", "Record", "StateSpace", "UnstableLoopError",
-    "c2d", "excitation", "fit_feedforward", "identify_plant", "fit_pid", "fit_pid_constrained", "from_control", "run_experiment",
+    "c2d", "excitation", "fit_feedforward", "identify_plant", "fit_pid", "fit_pid_constrained", "fit_pid_loop", "from_control", "run_experiment",
     "run_ilc", "ss", "tf",
 ]
 
@@ -294,6 +294,24 @@ def fit_pid_constrained(plant: StateSpace, u: Any, e: Any, initial: Pid,
     return _fbilc.fit_pid_constrained(plant, _vec(u, "u"), _vec(e, "e"), initial, rho_max,
                                       gain_margin_min, phase_margin_min_deg,
                                       bool(nonnegative_gains))
+
+
+def fit_pid_loop(loop: ClosedLoop, u: Any, e: Any, constrained: bool = False,
+                 rho_max: Optional[float] = None,
+                 gain_margin_min: Optional[float] = None,
+                 phase_margin_min_deg: Optional[float] = None,
+                 nonnegative_gains: bool = False) -> dict:
+    """Algorithm 2 over ``loop``'s PID family: for the paper's PID its
+    gains, for a filtered PID (``Controller.pid_filtered``) its parallel
+    gains with the loop's own ``tf`` and discretisation (docs/laws.md). The
+    literal fit, or with ``constrained=True`` the fit under the spectral
+    radius (default 0.995) and optional margins, from the loop's own gains.
+    Returns ``{"controller", "kp", "ki", "kd", "relative_residual",
+    "cond_phi", "max_pole_radius"}``; raises ``ValueError`` for a loop that
+    learns its feedforward only (any other controller, reference injection,
+    continuous feedback)."""
+    return _fbilc.fit_pid_loop(loop, _vec(u, "u"), _vec(e, "e"), bool(constrained), rho_max,
+                               gain_margin_min, phase_margin_min_deg, bool(nonnegative_gains))
 
 
 def fit_feedforward(record: Record, loop: ClosedLoop, data: str = "auto",

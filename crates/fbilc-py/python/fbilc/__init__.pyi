@@ -147,6 +147,11 @@ def fit_pid_constrained(plant: StateSpace, u: ArrayLike, e: ArrayLike, initial: 
                         gain_margin_min: Optional[float] = None,
                         phase_margin_min_deg: Optional[float] = None,
                         nonnegative_gains: bool = False) -> dict: ...
+def fit_pid_loop(loop: ClosedLoop, u: ArrayLike, e: ArrayLike, constrained: bool = False,
+                 rho_max: Optional[float] = None,
+                 gain_margin_min: Optional[float] = None,
+                 phase_margin_min_deg: Optional[float] = None,
+                 nonnegative_gains: bool = False) -> dict: ...
 def fit_feedforward(record: Record, loop: ClosedLoop, data: str = "auto",
                     rho_max: Optional[float] = None,
                     zeta_min: Optional[float] = None) -> Feedforward: ...

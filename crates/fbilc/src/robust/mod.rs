@@ -34,6 +34,7 @@
 //!   Springer 2016, Ch. 9 (robustness of NOILC to multiplicative uncertainty).
 
 mod frequency;
+mod law_set;
 mod noise;
 mod saturation;
 mod stats;
@@ -44,6 +45,7 @@ mod uncertainty;
 pub use frequency::{
     default_r_grid, frequency_robust_choice, FrequencyCondition, LoopSet, MeasuredResponse,
 };
+pub use law_set::{law_set_convergence, LawSetConvergence};
 pub use noise::{gaussian_noise, run_noise, NoiseResult, NoiseStudy};
 pub use saturation::{
     run_saturation, SaturatedFit, SaturationCase, SaturationResult, SaturationStudy,

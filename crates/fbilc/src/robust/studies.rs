@@ -107,6 +107,9 @@ pub struct StudyResults {
     pub step: Option<(StepStudy, StepResult)>,
     /// Model uncertainty, one run per `R`.
     pub uncertainty: Option<(UncertaintyStudy, Vec<UncertaintyRun>)>,
+    /// With a classic `[learning] law`, its convergence over the
+    /// uncertainty study's draws ([`super::law_set_convergence`]).
+    pub law_uncertainty: Option<super::LawSetConvergence>,
     /// Actuator saturation.
     pub saturation: Option<(SaturationStudy, SaturationResult)>,
 }
@@ -143,8 +146,14 @@ pub fn run_studies(
         let total = s.runs * s.r_values.len();
         let r = run_uncertainty(exp, s, &|| progress.run_done(Study::Uncertainty, total))
             .map_err(named(Study::Uncertainty))?;
+        let law = exp
+            .law
+            .as_ref()
+            .map(|l| super::law_set_convergence(exp, l, s))
+            .transpose()
+            .map_err(named(Study::Uncertainty))?;
         progress.finished(Study::Uncertainty);
-        Ok(Some((s.clone(), r)))
+        Ok(Some(((s.clone(), r), law)))
     };
     let saturation = || -> Result<_> {
         let Some(s) = &studies.saturation else {
@@ -159,10 +168,15 @@ pub fn run_studies(
         || rayon::join(noise, step),
         || rayon::join(saturation, uncertainty),
     );
+    let (uncertainty, law_uncertainty) = match uncertainty? {
+        Some((u, l)) => (Some(u), l),
+        None => (None, None),
+    };
     Ok(StudyResults {
         noise: noise?,
         step: step?,
-        uncertainty: uncertainty?,
+        uncertainty,
+        law_uncertainty,
         saturation: saturation?,
     })
 }

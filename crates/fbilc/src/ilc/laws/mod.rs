@@ -35,8 +35,10 @@
 
 pub mod filters;
 mod run;
+mod set;
 
 pub use run::{run_law, LawOutcome, LawUpdater};
+pub use set::{frequency_condition_with, lifted_iteration_perturbed};
 
 use crate::error::{check_finite, check_len, Error, Result};
 use crate::ilc::LiftedSystem;
@@ -284,8 +286,13 @@ impl Heuristic {
 
     /// The same with `L` from `model` and `G` from `plant`.
     pub fn frequency_factor_on(&self, model: &ClosedLoop, plant: &ClosedLoop, omega: f64) -> f64 {
+        self.frequency_factor_at(model, omega, path_response(plant, omega))
+    }
+
+    /// The same with `L` from `model` and the actual path's response `g`
+    /// at `omega` (for a path that is not a [`ClosedLoop`]'s: an uncertain plant).
+    pub fn frequency_factor_at(&self, model: &ClosedLoop, omega: f64, g: c64) -> f64 {
         let q = self.q.response(omega, self.ts).norm_sqr();
-        let g = path_response(plant, omega);
         let lg = match self.l {
             // L = g z^r / G_model's window: L G = g G_plant / G_model.
             LFilterSpec::Inverse { gain } => g / path_response(model, omega) * gain,
@@ -516,8 +523,15 @@ pub struct Convergence {
 
 /// `|1 - beta conj(G_model) G_plant|` at `omega`: the gradient laws' long-trial factor.
 fn gradient_factor(model: &ClosedLoop, plant: &ClosedLoop, beta: f64, omega: f64) -> f64 {
-    let gm = path_response(model, omega);
-    let gp = path_response(plant, omega);
+    gradient_factor_at(
+        path_response(model, omega),
+        path_response(plant, omega),
+        beta,
+    )
+}
+
+/// `|1 - beta conj(gm) gp|`.
+fn gradient_factor_at(gm: c64, gp: c64, beta: f64) -> f64 {
     (c64::new(1.0, 0.0) - gm.conj() * gp * beta).norm()
 }
 
@@ -642,6 +656,12 @@ pub fn lifted_iteration_on(
             (t, f)
         }
     };
+    convergence_of(law, &t, freq)
+}
+
+/// [`Convergence`] of the lifted iteration matrix `t` with the frequency
+/// supremum `freq`.
+fn convergence_of(law: &Law, t: &Mat<f64>, freq: f64) -> Result<Convergence> {
     let lifted_norm = t
         .singular_values()
         .map_err(|_| Error::InvalidParameter {
@@ -651,10 +671,7 @@ pub fn lifted_iteration_on(
         .first()
         .copied()
         .unwrap_or(0.0);
-    let spectral_radius = eigenvalues(&t)?
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max);
+    let spectral_radius = eigenvalues(t)?.iter().map(|z| z.norm()).fold(0.0, f64::max);
     Ok(Convergence {
         law: law.name(),
         lifted_norm,
