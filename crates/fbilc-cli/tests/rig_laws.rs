@@ -116,6 +116,21 @@ fn drive(cfg: &Path, work: &Path, trials: usize) -> (Vec<f64>, usize) {
                 "{}",
                 stderr(&o)
             );
+            // One log given twice (without its u_ff column) is named.
+            let bare = work.join("bare.csv");
+            let text = std::fs::read_to_string(&logs[0]).unwrap();
+            let bare_text: String = text
+                .lines()
+                .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+                .collect();
+            std::fs::write(&bare, bare_text).unwrap();
+            let o = fbilc(&["learn", "--state", s(&state), "--extra", s(&bare), s(&bare)]);
+            assert!(!o.status.success());
+            assert!(
+                stderr(&o).contains("logged the same output"),
+                "{}",
+                stderr(&o)
+            );
             let o = fbilc(&[
                 "learn",
                 "--state",

@@ -116,6 +116,15 @@ pub fn learn_extra(
     }
     let y1 = extra_output(log1, &state, &pending.inputs[0], &pending.files[0])?;
     let y2 = extra_output(log2, &state, &pending.inputs[1], &pending.files[1])?;
+    if y1 == y2 && pending.inputs[0] != pending.inputs[1] {
+        bail!(
+            "{} and {}: the two extra runs logged the same output, bit for bit, for different \
+             inputs: one log was given twice (or the drive did not run the second input); \
+             nothing was learned",
+            log1.display(),
+            log2.display()
+        );
+    }
     let Some(law) = &loaded.experiment.law else {
         bail!("the stored experiment has no [learning] law, so no extra runs can be pending");
     };

@@ -159,6 +159,14 @@ pub fn learned_pid_literal(plant: &DiscreteSs, last: &TrialRecord) -> Result<Lea
     analyse_fit(plant, fit)
 }
 
+/// Algorithm 2 on the last learning trial over `base`'s PID family
+/// ([`fit_pid_on`]), analysed on `base`'s plant.
+pub fn learned_pid_literal_on(base: &ClosedLoop, last: &TrialRecord) -> Result<LearnedPid> {
+    base.plant().check_same_ts(last.ts)?;
+    let fit = fit_pid_on(base, &last.u_applied, &last.e)?;
+    analyse_fit_on(base, fit)
+}
+
 /// Closes the loop of `fit` around `plant` and reports its poles.
 pub fn analyse_fit(plant: &DiscreteSs, fit: PidFit) -> Result<LearnedPid> {
     let cl = ClosedLoop::new(plant.clone(), fit.gains)?;

@@ -14,7 +14,7 @@ pub use constrained::{
 };
 pub use literal::{
     analyse_fit, analyse_fit_on, fit_pid, fit_pid_on, information_matrix, learned_pid_literal,
-    LearnedPid, PidFit,
+    learned_pid_literal_on, LearnedPid, PidFit,
 };
 
 /// Why a loop learns no PID: its controller is not in a PID family

@@ -215,7 +215,8 @@ impl ClosedLoop {
                 return Err(Error::InvalidParameter {
                     name: "anti_windup",
                     reason: format!(
-                        "is {}: clamping and back-calculation are the PID (2.5)'s anti-windup;                          a {} runs behind plain limits (anti_windup = \"none\")",
+                        "is {}: clamping and back-calculation are the PID (2.5)'s anti-windup; \
+                         a {} runs behind plain limits (anti_windup = \"none\")",
                         a.anti_windup.name(),
                         self.controller.describe()
                     ),

@@ -3,7 +3,7 @@
 use super::{check_runs, rng, Band};
 use crate::error::{Error, Result};
 use crate::experiment::{run_task, CheckedExperiment, ReferenceFeedforward, TaskOutcome};
-use crate::fit::{learned_pid_literal, LearnedPid};
+use crate::fit::{learned_pid_literal_on, LearnedPid};
 use crate::ilc::{run_ilc, IlcSolution, NoilcLearner, SimulatedPlant};
 use crate::plant::Disturbances;
 use rand_distr::{Distribution, Normal};
@@ -172,7 +172,7 @@ pub fn run_noise(
     let (rmse, rmse_true): (Vec<Vec<f64>>, Vec<Vec<f64>>) = rest.into_iter().unzip();
     let band = Band::of(&rmse)?;
     let band_true = Band::of(&rmse_true)?;
-    let learned = learned_pid_literal(&exp.actual, &run0.last);
+    let learned = learned_pid_literal_on(exp.actual_loop(), &run0.last);
     let task_noise = Disturbances {
         noise: Some(gaussian_noise(
             study.std,

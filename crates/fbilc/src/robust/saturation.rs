@@ -10,6 +10,10 @@
 //! - (b) constrained NOILC ([`crate::ilc::constrained`]), whose updates keep
 //!   the limit on the predicted trial.
 //!
+//! A loop whose controller is not the PID (2.5) runs without the two
+//! anti-windup cases (they are that PID's), and one learning at the
+//! setpoint without the constrained case (its model is the plant input).
+//!
 //! Each case reports RMSE, `max |u|` and the clipped fraction per trial,
 //! where its learning stalls (the first trial whose RMSE is not 1 % below
 //! the one before) or diverges, and Algorithm 2's fits (literal (3.17) and
@@ -17,7 +21,7 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::{CheckedExperiment, LearnerOptions};
-use crate::fit::{fit_pid_constrained, FitOptions};
+use crate::fit::{fit_pid_constrained_on, FitOptions};
 use crate::ilc::{run_ilc, Backend, Constraints, SimulatedPlant};
 use crate::plant::{Actuator, AntiWindup};
 use rayon::prelude::*;
@@ -210,12 +214,13 @@ fn case_of(exp: &CheckedExperiment, spec: &Spec, run: Run) -> Result<SaturationC
     let constraints = exp.fit.constrained.unwrap_or_default();
     let (literal, constrained) = match &last {
         Some(last) => (
-            fit_of(crate::fit::learned_pid_literal(&exp.actual, last), |f| {
-                (f.fit.gains.to_array(), f.max_pole_radius)
-            }),
             fit_of(
-                fit_pid_constrained(
-                    &exp.actual,
+                crate::fit::learned_pid_literal_on(exp.actual_loop(), last),
+                |f| (f.fit.gains.to_array(), f.max_pole_radius),
+            ),
+            fit_of(
+                fit_pid_constrained_on(
+                    exp.actual_loop(),
                     &last.u_applied,
                     &last.e,
                     exp.pid,
@@ -278,8 +283,32 @@ pub fn run_saturation(
         anti_windup: AntiWindup::None,
     }
     .check()?;
-    let cases = specs(base, tracking_time)
+    // Clamping and back-calculation are the PID (2.5)'s anti-windup, and
+    // constrained NOILC models the plant input as the learned signal plus a
+    // sampled controller's output: a loop without them runs the other cases.
+    let nominal = exp.nominal_loop();
+    if nominal.is_continuous() {
+        return Err(Error::InvalidParameter {
+            name: "saturation_study",
+            reason: "a loop closed in continuous time has no model of a limited drive (no ODE solver): \
+                     the study cannot limit it"
+                .into(),
+        });
+    }
+    let paper_pid = nominal.pid_gains().is_some();
+    let input = nominal.injection() == crate::plant::closed_loop::Injection::Input;
+    let all = specs(base, tracking_time);
+    let kept: Vec<&Spec> = all
+        .iter()
+        .filter(|s| match s.0 {
+            "clipped_clamping" | "clipped_back_calculation" => paper_pid,
+            "constrained" => input,
+            _ => true,
+        })
+        .collect();
+    let cases = kept
         .par_iter()
+        .copied()
         .enumerate()
         .map(|(i, spec)| {
             let run = if i == 0 {
