@@ -290,9 +290,10 @@ pub fn run_saturation(
     if nominal.is_continuous() {
         return Err(Error::InvalidParameter {
             name: "saturation_study",
-            reason: "a loop closed in continuous time has no model of a limited drive (no ODE solver): \
+            reason:
+                "a loop closed in continuous time has no model of a limited drive (no ODE solver): \
                      the study cannot limit it"
-                .into(),
+                    .into(),
         });
     }
     let paper_pid = nominal.pid_gains().is_some();
