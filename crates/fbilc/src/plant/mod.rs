@@ -10,6 +10,7 @@ pub mod dc_motor;
 pub mod expm;
 pub mod family;
 pub mod freq;
+pub mod mimo;
 pub mod model;
 pub mod pid;
 mod realise;

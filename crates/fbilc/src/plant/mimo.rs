@@ -1,0 +1,240 @@
+//! Several axes (issue 28, first part): a multi-input multi-output state
+//! space `x(t+1) = A x(t) + B u(t)`, `y(t) = C x(t) + D u(t)` with `m`
+//! inputs and `p` outputs, its zero-order-hold discretisation, its Markov
+//! blocks, a trial from rest, and the lifted block-Toeplitz model of
+//! (2.7)-(2.9) in time-major order.
+//!
+//! Time-major: the lifted input stacks `u(0), u(1), .., u(N-1)` (each `m`
+//! values) and the lifted output `y(1), .., y(N)` (each `p` values), so block
+//! `(t, j)` of `G` (`p x m`) is the Markov block `H_{t - j + 1} = C A^{t-j} B`
+//! for `t >= j` and zero above the diagonal: the SISO `G_d` of (2.9) when
+//! `m = p = 1`. Time-major keeps the causal structure in one lower
+//! triangle, which is what the Riccati recursion and the constrained
+//! backend's banded structure need.
+//!
+//! Not yet used by the experiment, the learners or the faces (issue 28
+//! builds on it).
+
+use super::expm::expm;
+use crate::error::{check_finite, check_ts, Error, Result};
+use faer::Mat;
+
+/// A MIMO state space; `ts = None` is continuous time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MimoSs {
+    a: Mat<f64>,
+    b: Mat<f64>,
+    c: Mat<f64>,
+    d: Mat<f64>,
+    ts: Option<f64>,
+}
+
+fn shape_error(name: &'static str, reason: String) -> Error {
+    Error::InvalidParameter { name, reason }
+}
+
+/// Rows of equal length into a matrix; `name` names the matrix in errors.
+fn matrix(name: &'static str, rows: &[Vec<f64>], shape: (usize, usize)) -> Result<Mat<f64>> {
+    if rows.len() != shape.0 || rows.iter().any(|r| r.len() != shape.1) {
+        return Err(shape_error(
+            name,
+            format!(
+                "must be {} x {}, got {} rows of lengths {:?}",
+                shape.0,
+                shape.1,
+                rows.len(),
+                rows.iter().map(Vec::len).collect::<Vec<_>>()
+            ),
+        ));
+    }
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    check_finite(name, &flat)?;
+    Ok(Mat::from_fn(shape.0, shape.1, |i, j| rows[i][j]))
+}
+
+impl MimoSs {
+    /// `A` (`n x n`), `B` (`n x m`), `C` (`p x n`), `D` (`p x m`) row by row;
+    /// `ts` the sample time (`None`: continuous). Errors name the matrix
+    /// whose shape or entries are wrong.
+    pub fn new(
+        a: &[Vec<f64>],
+        b: &[Vec<f64>],
+        c: &[Vec<f64>],
+        d: &[Vec<f64>],
+        ts: Option<f64>,
+    ) -> Result<Self> {
+        let n = a.len();
+        let m = b.first().map_or(0, Vec::len);
+        let p = c.len();
+        if n == 0 || m == 0 || p == 0 {
+            return Err(shape_error(
+                "A, B, C",
+                format!("need at least one state, input and output, got n = {n}, m = {m}, p = {p}"),
+            ));
+        }
+        if let Some(t) = ts {
+            check_ts(t)?;
+        }
+        Ok(Self {
+            a: matrix("A", a, (n, n))?,
+            b: matrix("B", b, (n, m))?,
+            c: matrix("C", c, (p, n))?,
+            d: matrix("D", d, (p, m))?,
+            ts,
+        })
+    }
+
+    /// States `n`.
+    pub fn order(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Inputs `m`.
+    pub fn inputs(&self) -> usize {
+        self.b.ncols()
+    }
+
+    /// Outputs `p`.
+    pub fn outputs(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// The sample time (`None`: continuous).
+    pub fn ts(&self) -> Option<f64> {
+        self.ts
+    }
+
+    /// `A`.
+    pub fn a(&self) -> &Mat<f64> {
+        &self.a
+    }
+
+    /// `B`.
+    pub fn b(&self) -> &Mat<f64> {
+        &self.b
+    }
+
+    /// `C`.
+    pub fn c(&self) -> &Mat<f64> {
+        &self.c
+    }
+
+    /// `D`.
+    pub fn d(&self) -> &Mat<f64> {
+        &self.d
+    }
+
+    /// The zero-order hold at `ts` of a continuous system:
+    /// `exp([[A, B], [0, 0]] ts) = [[A_d, B_d], [0, I]]` (Padé 13 with scaling
+    /// and squaring), `C` and `D` unchanged.
+    pub fn c2d_zoh(&self, ts: f64) -> Result<Self> {
+        check_ts(ts)?;
+        if self.ts.is_some() {
+            return Err(shape_error(
+                "ts",
+                "the system is already discrete: a discrete system is not discretised".into(),
+            ));
+        }
+        let (n, m) = (self.order(), self.inputs());
+        let big = Mat::from_fn(n + m, n + m, |i, j| match (i < n, j < n) {
+            (true, true) => self.a[(i, j)] * ts,
+            (true, false) => self.b[(i, j - n)] * ts,
+            _ => 0.0,
+        });
+        let e = expm(&big)?;
+        Ok(Self {
+            a: Mat::from_fn(n, n, |i, j| e[(i, j)]),
+            b: Mat::from_fn(n, m, |i, j| e[(i, n + j)]),
+            c: self.c.clone(),
+            d: self.d.clone(),
+            ts: Some(ts),
+        })
+    }
+
+    fn require_discrete(&self, what: &'static str) -> Result<()> {
+        match self.ts {
+            Some(_) => Ok(()),
+            None => Err(shape_error(
+                what,
+                "needs a discrete system: discretise it first (c2d_zoh)".into(),
+            )),
+        }
+    }
+
+    /// The Markov blocks `H_0 = D, H_i = C A^{i-1} B` (`p x m`), `i < len`.
+    pub fn markov(&self, len: usize) -> Result<Vec<Mat<f64>>> {
+        self.require_discrete("markov")?;
+        let mut out = Vec::with_capacity(len);
+        if len == 0 {
+            return Ok(out);
+        }
+        out.push(self.d.clone());
+        let mut ab = self.b.clone();
+        for _ in 1..len {
+            out.push(&self.c * &ab);
+            ab = &self.a * &ab;
+        }
+        Ok(out)
+    }
+
+    /// The outputs `y(0..len)` for inputs `u(0..len)` (each `m` values) from
+    /// the zero state.
+    pub fn simulate(&self, u: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
+        self.require_discrete("simulate")?;
+        let (n, m, p) = (self.order(), self.inputs(), self.outputs());
+        if let Some(k) = u.iter().position(|v| v.len() != m) {
+            return Err(Error::DimensionMismatch {
+                what: "input u(t) (one value per input)",
+                expected: m,
+                found: u[k].len(),
+            });
+        }
+        let mut x = vec![0.0; n];
+        let mut out = Vec::with_capacity(u.len());
+        for ut in u {
+            check_finite("input u(t)", ut)?;
+            let y: Vec<f64> = (0..p)
+                .map(|i| {
+                    (0..n).map(|k| self.c[(i, k)] * x[k]).sum::<f64>()
+                        + (0..m).map(|k| self.d[(i, k)] * ut[k]).sum::<f64>()
+                })
+                .collect();
+            x = (0..n)
+                .map(|i| {
+                    (0..n).map(|k| self.a[(i, k)] * x[k]).sum::<f64>()
+                        + (0..m).map(|k| self.b[(i, k)] * ut[k]).sum::<f64>()
+                })
+                .collect();
+            out.push(y);
+        }
+        Ok(out)
+    }
+
+    /// The lifted model over `N = n_samples` (time-major, module docs):
+    /// `pN x mN`, block `(t, j)` = `H_{t-j+1}` for `t >= j`. Errors above
+    /// `max_entries` entries (the caller's memory budget).
+    pub fn lifted(&self, n_samples: usize, max_entries: usize) -> Result<Mat<f64>> {
+        self.require_discrete("lifted")?;
+        let (m, p) = (self.inputs(), self.outputs());
+        let (rows, cols) = (p * n_samples, m * n_samples);
+        if rows.saturating_mul(cols) > max_entries {
+            return Err(shape_error(
+                "lifted model",
+                format!(
+                    "{rows} x {cols} is over the {max_entries} entries allowed: use a linear-time \
+                     backend for trials this long"
+                ),
+            ));
+        }
+        let h = self.markov(n_samples + 1)?;
+        Ok(Mat::from_fn(rows, cols, |r, c| {
+            let (t, i) = (r / p, r % p);
+            let (j, k) = (c / m, c % m);
+            if t >= j {
+                h[t - j + 1][(i, k)]
+            } else {
+                0.0
+            }
+        }))
+    }
+}

@@ -1,0 +1,142 @@
+//! The MIMO state space (issue 28, first part) against scipy
+//! (`tools/mimo_reference.py`): the ZOH of two coupled plants (two carts, 2 x 2;
+//! three carts, 3 x 3) and their Markov blocks to 1e-12; the lifted
+//! block-Toeplitz model (time-major) equals the simulation to 1e-12; bad
+//! shapes are named.
+
+use fbilc::plant::mimo::MimoSs;
+
+fn reference(name: &str) -> Vec<f64> {
+    let text = include_str!("data/mimo_reference.txt");
+    let line = text
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(name))
+        .unwrap_or_else(|| panic!("no reference {name}"));
+    line.split_whitespace()
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect()
+}
+
+fn rows(v: &[f64], cols: usize) -> Vec<Vec<f64>> {
+    v.chunks(cols).map(<[f64]>::to_vec).collect()
+}
+
+/// The continuous plant `name` with `k` carts.
+fn plant(name: &str, k: usize) -> MimoSs {
+    let n = 2 * k;
+    let a = rows(&reference(&format!("{name}_a")), n);
+    let b = rows(&reference(&format!("{name}_b")), k);
+    let c: Vec<Vec<f64>> = (0..k)
+        .map(|i| (0..n).map(|j| if j == 2 * i { 1.0 } else { 0.0 }).collect())
+        .collect();
+    MimoSs::new(&a, &b, &c, &vec![vec![0.0; k]; k], None).unwrap()
+}
+
+fn close(ours: impl Iterator<Item = f64>, theirs: &[f64], tol: f64, what: &str) {
+    let ours: Vec<f64> = ours.collect();
+    assert_eq!(ours.len(), theirs.len(), "{what}");
+    let scale = theirs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (k, (a, b)) in ours.iter().zip(theirs).enumerate() {
+        assert!((a - b).abs() <= tol * scale, "{what}[{k}]: {a} vs {b}");
+    }
+}
+
+fn row_major(m: &faer::Mat<f64>) -> impl Iterator<Item = f64> + '_ {
+    (0..m.nrows()).flat_map(move |i| (0..m.ncols()).map(move |j| m[(i, j)]))
+}
+
+#[test]
+fn zoh_and_markov_blocks_match_scipy() {
+    for (name, k) in [("two_carts", 2), ("three_carts", 3)] {
+        let d = plant(name, k).c2d_zoh(0.05).unwrap();
+        assert_eq!((d.order(), d.inputs(), d.outputs()), (2 * k, k, k));
+        close(
+            row_major(d.a()),
+            &reference(&format!("{name}_ad")),
+            1e-12,
+            name,
+        );
+        close(
+            row_major(d.b()),
+            &reference(&format!("{name}_bd")),
+            1e-12,
+            name,
+        );
+        let h = d.markov(6).unwrap();
+        for (i, hi) in h.iter().enumerate().skip(1) {
+            close(
+                row_major(hi),
+                &reference(&format!("{name}_h{i}")),
+                1e-12,
+                name,
+            );
+        }
+    }
+}
+
+#[test]
+fn the_lifted_model_is_the_simulation() {
+    for (name, k) in [("two_carts", 2), ("three_carts", 3)] {
+        let d = plant(name, k).c2d_zoh(0.05).unwrap();
+        let n = 60;
+        let u: Vec<Vec<f64>> = (0..n)
+            .map(|t| {
+                (0..k)
+                    .map(|i| ((t * (i + 2)) as f64 * 0.13).sin())
+                    .collect()
+            })
+            .collect();
+        let y = d.simulate(&u).unwrap();
+        let g = d.lifted(n, usize::MAX).unwrap();
+        assert_eq!((g.nrows(), g.ncols()), (k * n, k * n));
+        let uv: Vec<f64> = u.iter().flatten().copied().collect();
+        let gy: Vec<f64> = (0..g.nrows())
+            .map(|r| (0..g.ncols()).map(|c| g[(r, c)] * uv[c]).sum())
+            .collect();
+        // Time-major y(1..N) from u(0..N-1): the simulation one sample longer
+        // (its last input does not reach y(N), D being zero).
+        let mut u_next = u.clone();
+        u_next.push(vec![0.0; k]);
+        let want: Vec<f64> = d.simulate(&u_next).unwrap()[1..]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        close(gy.into_iter(), &want, 1e-12, name);
+        assert_eq!(y.len(), n);
+    }
+}
+
+#[test]
+fn bad_shapes_and_uses_are_named() {
+    let a = vec![vec![0.0, 1.0], vec![-1.0, -0.5]];
+    let b = vec![vec![0.0, 0.0], vec![1.0, 1.0]];
+    let c = vec![vec![1.0, 0.0]];
+    let e = MimoSs::new(&a, &b, &c, &[vec![0.0]], None).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid D: must be 1 x 2, got 1 rows of lengths [1]"
+    );
+    let e = MimoSs::new(&a, &[vec![0.0], vec![1.0, 2.0]], &c, &[vec![0.0]], None).unwrap_err();
+    assert!(e.to_string().starts_with("invalid B: must be 2 x 1"), "{e}");
+    let s = MimoSs::new(&a, &b, &c, &[vec![0.0, 0.0]], None).unwrap();
+    assert!(s
+        .markov(3)
+        .unwrap_err()
+        .to_string()
+        .contains("needs a discrete system"));
+    let d = s.c2d_zoh(0.1).unwrap();
+    assert!(d
+        .c2d_zoh(0.1)
+        .unwrap_err()
+        .to_string()
+        .contains("already discrete"));
+    assert!(d
+        .lifted(1000, 1000)
+        .unwrap_err()
+        .to_string()
+        .contains("over the 1000 entries"));
+    let e = d.simulate(&[vec![1.0]]).unwrap_err();
+    assert!(e.to_string().contains("expected 2"), "{e}");
+}
