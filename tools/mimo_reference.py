@@ -59,9 +59,81 @@ def main():
         for i in range(1, MARKOV):
             lines.append(line(f"{name}_h{i}", cd @ x))
             x = ad @ x
+    lines.extend(noilc_lines())
     out = Path(__file__).resolve().parents[1] / "crates/fbilc/tests/data/mimo_reference.txt"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out} ({len(lines)} vectors)")
+
+
+# Decentralised PID (2.5) per axis and the NOILC runs (issue 28, item 4).
+PIDS = {
+    "two_carts": [(20.0, 5.0, 2.0), (10.0, 2.0, 1.0)],
+    "three_carts": [(20.0, 5.0, 2.0), (10.0, 2.0, 1.0), (15.0, 3.0, 1.5)],
+}
+WEIGHTS = {
+    "two_carts": ([1.0, 2.0], [1e-3, 2e-3], [0.0, 1e-4]),
+    "three_carts": ([1.0, 2.0, 0.5], [1e-3, 2e-3, 1e-3], [0.0, 1e-4, 0.0]),
+}
+N = 100
+TRIALS = 5
+
+
+def reference(k):
+    """y_d(0..N) per output: an S-curve to a different height per axis."""
+    t = np.arange(N + 1) / N
+    s = t * t * (3.0 - 2.0 * t)
+    return np.column_stack([(0.5 + 0.3 * i) * s for i in range(k)])
+
+
+def trial(ad, bd, cd, pids, y_d, u_ff):
+    """One trial from rest, sample by sample, with each axis's PID (2.5):
+    u_i = u_ff,i + kp e + ki Ts sum_{j<=t} e + kd (e - e_prev) / Ts."""
+    n_s, k = ad.shape[0], len(pids)
+    x = np.zeros(n_s)
+    acc = np.zeros(k)
+    prev = np.zeros(k)
+    ys = []
+    for t in range(N + 1):
+        y = cd @ x
+        e = y_d[t] - y
+        acc += e
+        u = u_ff[min(t, N - 1)] + np.array(
+            [kp * e[i] + ki * TS * acc[i] + kd * (e[i] - prev[i]) / TS for i, (kp, ki, kd) in enumerate(pids)]
+        )
+        prev = e
+        ys.append(y)
+        x = ad @ x + bd @ u
+    return np.array(ys)
+
+
+def noilc_lines():
+    lines = []
+    for name, (a, b, c, d) in PLANTS.items():
+        k = b.shape[1]
+        ad, bd, cd, _, _ = signal.cont2discrete((a, b, c, d), TS, method="zoh")
+        pids = PIDS[name]
+        zero = np.zeros((N + 1, k))
+        # The lifted model by impulses: column (j, input i) is y(1..N) for a
+        # unit u_ff,i(j), time-major.
+        g = np.zeros((k * N, k * N))
+        for j in range(N):
+            for i in range(k):
+                u = np.zeros((N, k))
+                u[j, i] = 1.0
+                g[:, j * k + i] = trial(ad, bd, cd, pids, zero, u)[1:].ravel()
+        q, r, s = (np.tile(np.array(w), N) for w in WEIGHTS[name])
+        m = g.T @ (q[:, None] * g) + np.diag(r + s)
+        y_d = reference(k)
+        u = np.zeros(k * N)
+        rmse = []
+        for trial_k in range(TRIALS + 1):
+            y = trial(ad, bd, cd, pids, y_d, u.reshape(N, k))
+            e = y_d - y
+            rmse.append(np.sqrt(np.sum(e * e) / (k * (N + 1))))
+            u = u + np.linalg.solve(m, g.T @ (q * e[1:].ravel()) - s * u)
+        lines.append(line(f"{name}_noilc_rmse", rmse))
+        lines.append(line(f"{name}_g_col7", g[:, 7]))
+    return lines
 
 
 if __name__ == "__main__":

@@ -140,3 +140,82 @@ fn bad_shapes_and_uses_are_named() {
     let e = d.simulate(&[vec![1.0]]).unwrap_err();
     assert!(e.to_string().contains("expected 2"), "{e}");
 }
+
+/// Dense MIMO NOILC (3.5) under a decentralised PID (2.5) per axis equals a
+/// plain numpy block-lifted NOILC (`tools/mimo_reference.py`: its own
+/// sample-by-sample PID loop, its lifted model built from impulses) on both
+/// coupled plants: a column of the lifted model to 1e-12 and the RMSE of
+/// every trial to 1e-9.
+#[test]
+fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
+    use fbilc::ilc::mimo::{run_mimo_noilc, DecentralisedLoop, MimoNoilc};
+    use fbilc::plant::PidGains;
+    let cases = [
+        (
+            "two_carts",
+            2,
+            vec![(20.0, 5.0, 2.0), (10.0, 2.0, 1.0)],
+            (vec![1.0, 2.0], vec![1e-3, 2e-3], vec![0.0, 1e-4]),
+        ),
+        (
+            "three_carts",
+            3,
+            vec![(20.0, 5.0, 2.0), (10.0, 2.0, 1.0), (15.0, 3.0, 1.5)],
+            (
+                vec![1.0, 2.0, 0.5],
+                vec![1e-3, 2e-3, 1e-3],
+                vec![0.0, 1e-4, 0.0],
+            ),
+        ),
+    ];
+    let n = 100;
+    for (name, k, pids, (q, r, s)) in cases {
+        let d = plant(name, k).c2d_zoh(0.05).unwrap();
+        let gains: Vec<PidGains> = pids
+            .iter()
+            .map(|&(a, b, c)| PidGains::new(a, b, c))
+            .collect();
+        let lp = DecentralisedLoop::new(&d, &gains).unwrap();
+        assert!(lp.max_pole_radius().unwrap() < 1.0, "{name}");
+        let g = lp.lifted(n, usize::MAX).unwrap();
+        close(
+            (0..g.nrows()).map(|i| g[(i, 7)]),
+            &reference(&format!("{name}_g_col7")),
+            1e-12,
+            name,
+        );
+        let y_d: Vec<Vec<f64>> = (0..=n)
+            .map(|t| {
+                let x = t as f64 / n as f64;
+                let s = x * x * (3.0 - 2.0 * x);
+                (0..k).map(|i| (0.5 + 0.3 * i as f64) * s).collect()
+            })
+            .collect();
+        let learner = MimoNoilc::new(g, k, &q, &r, &s).unwrap();
+        let rmse = run_mimo_noilc(&lp, &learner, &y_d, 5).unwrap();
+        close(
+            rmse.into_iter(),
+            &reference(&format!("{name}_noilc_rmse")),
+            1e-9,
+            name,
+        );
+    }
+}
+
+#[test]
+fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
+    use fbilc::ilc::mimo::{DecentralisedLoop, MimoNoilc};
+    use fbilc::plant::PidGains;
+    let d = plant("two_carts", 2).c2d_zoh(0.05).unwrap();
+    let e = DecentralisedLoop::new(&d, &[PidGains::new(1.0, 0.0, 0.0)]).unwrap_err();
+    assert!(e.to_string().contains("one PID per axis"), "{e}");
+    let e = DecentralisedLoop::new(&plant("two_carts", 2), &[PidGains::new(1.0, 0.0, 0.0); 2])
+        .unwrap_err();
+    assert!(e.to_string().contains("must be discrete"), "{e}");
+    let lp = DecentralisedLoop::new(&d, &[PidGains::new(20.0, 5.0, 2.0); 2]).unwrap();
+    let g = lp.lifted(10, usize::MAX).unwrap();
+    let e = MimoNoilc::new(g.clone(), 2, &[1.0], &[1.0, 1.0], &[0.0, 0.0]).unwrap_err();
+    assert!(e.to_string().contains("one weight per output"), "{e}");
+    let e = MimoNoilc::new(g, 2, &[1.0, 1.0], &[1.0, -1.0], &[0.0, 0.0]).unwrap_err();
+    assert!(e.to_string().contains("r[1] = -1 is negative"), "{e}");
+}

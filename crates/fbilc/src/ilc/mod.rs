@@ -13,6 +13,7 @@ pub mod identify;
 pub mod laws;
 pub mod learner;
 pub mod lifted;
+pub mod mimo;
 pub mod riccati;
 pub mod runner;
 pub mod terminal;

@@ -1,0 +1,314 @@
+//! Several axes (issue 28, second part): a square MIMO plant under a
+//! decentralised PID (2.5) per axis (`u_i = u_ff,i + C_i(theta_i) e_i`), its
+//! lifted model from the feedforward, and dense NOILC (3.1)-(3.6) on it with
+//! per-output `Q` and per-input `R`, `S`.
+//!
+//! The loop joins the plant `(A, B, C, 0)` and the block-diagonal PID
+//! `(A_c, B_c, C_c, D_c)` (each axis's [`PidGains::to_state_space`]):
+//! `A_cl = [[A - B D_c C, B C_c], [-B_c C, A_c]]`, the feedforward entering
+//! through `[B; 0]` and the reference through `[B D_c; B_c]`, as the SISO
+//! [`crate::plant::ClosedLoop`]. The lifted model is time-major
+//! ([`crate::plant::mimo`]): `u_ff(0..N-1)` to `y(1..N)`, a common shift of
+//! one sample on every channel, which needs every `C B` block of the sampled
+//! plant to reach its output in one sample (checked: `G_d`'s diagonal blocks
+//! `H_1 = C B` must be nonsingular, the MIMO form of `g_1 != 0`).
+//!
+//! NOILC's update is the SISO one with block weights: `u_{k+1} = u_k +
+//! M^{-1} (G^T Q e_k - S u_k)`, `M = G^T Q G + R + S`, `Q = I_N (x) diag(q)`,
+//! `R = I_N (x) diag(r)`, `S = I_N (x) diag(s)` (time-major), `M` factored
+//! once by Cholesky.
+//!
+//! Not yet reachable from the experiment files or the faces.
+
+use crate::error::{check_finite, Error, Result};
+use crate::plant::mimo::MimoSs;
+use crate::plant::PidGains;
+use faer::linalg::solvers::{Llt, Solve};
+use faer::{Mat, Side};
+
+/// Signals per sample, each a vector over the channels.
+pub type Signals = Vec<Vec<f64>>;
+
+/// A square discrete MIMO plant under one PID (2.5) per axis.
+#[derive(Debug, Clone)]
+pub struct DecentralisedLoop {
+    /// The joined loop from `[u_ff; y_d]` (`m + p` inputs) to `y`.
+    joined: MimoSs,
+    m: usize,
+}
+
+impl DecentralisedLoop {
+    /// Joins `plant` (discrete, square, no feedthrough) with `pids[i]` on
+    /// axis `i`. Errors name what is wrong.
+    pub fn new(plant: &MimoSs, pids: &[PidGains]) -> Result<Self> {
+        let ts = plant.ts().ok_or_else(|| Error::InvalidParameter {
+            name: "plant",
+            reason: "must be discrete: discretise it first (c2d_zoh)".into(),
+        })?;
+        let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
+        if m != p || pids.len() != m {
+            return Err(Error::InvalidParameter {
+                name: "pid",
+                reason: format!(
+                    "a decentralised PID needs a square plant and one PID per axis: the plant \
+                     has {m} inputs and {p} outputs, {} PIDs were given",
+                    pids.len()
+                ),
+            });
+        }
+        let d = plant.d();
+        if (0..p).any(|i| (0..m).any(|j| d[(i, j)] != 0.0)) {
+            return Err(Error::InvalidParameter {
+                name: "d",
+                reason: "the plant has feedthrough: the loop would be algebraic".into(),
+            });
+        }
+        let pid: Vec<_> = pids
+            .iter()
+            .enumerate()
+            .map(|(i, g)| {
+                g.to_state_space(ts).map_err(|e| Error::InvalidParameter {
+                    name: "pid",
+                    reason: format!("axis {i}: {e}"),
+                })
+            })
+            .collect::<Result<_>>()?;
+        // Block-diagonal controller: 2 states per axis.
+        let nc = 2 * m;
+        let ac = |i: usize, j: usize| {
+            if i / 2 == j / 2 {
+                pid[i / 2].a()[(i % 2, j % 2)]
+            } else {
+                0.0
+            }
+        };
+        let bc = |i: usize, k: usize| if i / 2 == k { pid[k].b()[i % 2] } else { 0.0 };
+        let cc = |k: usize, j: usize| if j / 2 == k { pid[k].c()[j % 2] } else { 0.0 };
+        let dc: Vec<f64> = pid.iter().map(|s| s.d()).collect();
+        let (a, b, c) = (plant.a(), plant.b(), plant.c());
+        let size = n + nc;
+        let a_cl = Mat::from_fn(size, size, |i, j| match (i < n, j < n) {
+            // A - B D_c C
+            (true, true) => a[(i, j)] - (0..m).map(|k| b[(i, k)] * dc[k] * c[(k, j)]).sum::<f64>(),
+            // B C_c
+            (true, false) => (0..m).map(|k| b[(i, k)] * cc(k, j - n)).sum(),
+            // -B_c C
+            (false, true) => -(0..p).map(|k| bc(i - n, k) * c[(k, j)]).sum::<f64>(),
+            (false, false) => ac(i - n, j - n),
+        });
+        // Inputs [u_ff (m); y_d (p)].
+        let b_cl = Mat::from_fn(size, m + p, |i, j| match (i < n, j < m) {
+            (true, true) => b[(i, j)],
+            (true, false) => b[(i, j - m)] * dc[j - m],
+            (false, true) => 0.0,
+            (false, false) => bc(i - n, j - m),
+        });
+        let rows = |x: &Mat<f64>| -> Vec<Vec<f64>> {
+            (0..x.nrows())
+                .map(|i| (0..x.ncols()).map(|j| x[(i, j)]).collect())
+                .collect()
+        };
+        let c_cl = Mat::from_fn(p, size, |i, j| if j < n { c[(i, j)] } else { 0.0 });
+        let joined = MimoSs::new(
+            &rows(&a_cl),
+            &rows(&b_cl),
+            &rows(&c_cl),
+            &vec![vec![0.0; m + p]; p],
+            Some(ts),
+        )?;
+        Ok(Self { joined, m })
+    }
+
+    /// Axes.
+    pub fn axes(&self) -> usize {
+        self.m
+    }
+
+    /// The joined loop's spectral radius (below 1: stable).
+    pub fn max_pole_radius(&self) -> Result<f64> {
+        Ok(crate::plant::eigenvalues(self.joined.a())?
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max))
+    }
+
+    /// One trial from rest: `y(0..N)` and `e = y_d - y` for the reference
+    /// `y_d(0..N)` and the feedforward `u_ff(0..N-1)` (held at `t = N`).
+    pub fn simulate(&self, y_d: &[Vec<f64>], u_ff: &[Vec<f64>]) -> Result<(Signals, Signals)> {
+        let m = self.m;
+        if y_d.len() != u_ff.len() + 1 {
+            return Err(Error::DimensionMismatch {
+                what: "feedforward u_ff(0..N-1) for the reference y_d(0..N)",
+                expected: y_d.len().saturating_sub(1),
+                found: u_ff.len(),
+            });
+        }
+        let inputs: Vec<Vec<f64>> = (0..y_d.len())
+            .map(|t| {
+                let mut v = u_ff[t.min(u_ff.len().saturating_sub(1))].clone();
+                if v.len() != m {
+                    v.resize(m, f64::NAN);
+                }
+                v.extend_from_slice(&y_d[t]);
+                v
+            })
+            .collect();
+        let y = self.joined.simulate(&inputs)?;
+        let e = y_d
+            .iter()
+            .zip(&y)
+            .map(|(r, yt)| r.iter().zip(yt).map(|(a, b)| a - b).collect())
+            .collect();
+        Ok((y, e))
+    }
+
+    /// The lifted model from `u_ff(0..N-1)` to `y(1..N)`, time-major
+    /// (`mN x mN`), and a check that every `H_1 = C B` is nonsingular.
+    pub fn lifted(&self, n: usize, max_entries: usize) -> Result<Mat<f64>> {
+        let m = self.m;
+        // The feedforward part of the joined loop: its first m inputs.
+        let j = &self.joined;
+        let rows = |x: &Mat<f64>, cols: usize| -> Vec<Vec<f64>> {
+            (0..x.nrows())
+                .map(|i| (0..cols).map(|k| x[(i, k)]).collect())
+                .collect()
+        };
+        let ff = MimoSs::new(
+            &rows(j.a(), j.order()),
+            &rows(j.b(), m),
+            &rows(j.c(), j.order()),
+            &vec![vec![0.0; m]; m],
+            j.ts(),
+        )?;
+        let h1 = &ff.markov(2)?[1];
+        let det = h1.determinant();
+        if !(det.is_finite() && det.abs() > 1e-300) {
+            return Err(Error::InvalidParameter {
+                name: "plant",
+                reason: format!(
+                    "H_1 = C B of the loop is singular (det {det:e}): some channel needs more \
+                     than one sample to reach its output, and a common one-sample shift does \
+                     not fit it"
+                ),
+            });
+        }
+        ff.lifted(n, max_entries)
+    }
+}
+
+/// Dense NOILC (3.5) on a lifted MIMO model (module docs).
+#[derive(Debug)]
+pub struct MimoNoilc {
+    g: Mat<f64>,
+    llt: Llt<f64>,
+    q: Vec<f64>,
+    s: Vec<f64>,
+    m: usize,
+    p: usize,
+}
+
+impl MimoNoilc {
+    /// `g` time-major (`pN x mN`), `q` per output (`p`), `r` and `s` per
+    /// input (`m`), all `>= 0` and finite, `q` and `r + s` making `M`
+    /// positive definite.
+    pub fn new(g: Mat<f64>, m: usize, q: &[f64], r: &[f64], s: &[f64]) -> Result<Self> {
+        // N samples from the columns, p outputs from the rows.
+        let n = if m > 0 && g.ncols().is_multiple_of(m) {
+            g.ncols() / m
+        } else {
+            0
+        };
+        let p = if n > 0 && g.nrows().is_multiple_of(n) {
+            g.nrows() / n
+        } else {
+            0
+        };
+        if p == 0 || q.len() != p || r.len() != m || s.len() != m {
+            return Err(Error::InvalidParameter {
+                name: "weights",
+                reason: format!(
+                    "q needs one weight per output and r, s one per input: the lifted model \
+                     ({} x {}) has {p} outputs and {m} inputs; got {}, {}, {}",
+                    g.nrows(),
+                    g.ncols(),
+                    q.len(),
+                    r.len(),
+                    s.len()
+                ),
+            });
+        }
+        for (name, w) in [("q", q), ("r", r), ("s", s)] {
+            check_finite(name, w)?;
+            if let Some(i) = w.iter().position(|v| *v < 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "weights",
+                    reason: format!("{name}[{i}] = {} is negative", w[i]),
+                });
+            }
+        }
+        let cols = g.ncols();
+        let qg = Mat::from_fn(g.nrows(), cols, |i, j| q[i % p] * g[(i, j)]);
+        let mut mm = g.transpose() * qg;
+        for i in 0..cols {
+            mm[(i, i)] += r[i % m] + s[i % m];
+        }
+        let llt = mm
+            .llt(Side::Lower)
+            .map_err(|_| Error::Numerical("G^T Q G + R + S is not positive definite"))?;
+        Ok(Self {
+            g,
+            llt,
+            q: q.to_vec(),
+            s: s.to_vec(),
+            m,
+            p,
+        })
+    }
+
+    /// `u_{k+1} = u_k + M^{-1} (G^T Q e_k - S u_k)`: `u` time-major over
+    /// `0..N-1` (`mN`), `e` time-major over `y(1..N)` (`pN`).
+    pub fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let (rows, cols) = (self.g.nrows(), self.g.ncols());
+        if u.len() != cols || e.len() != rows {
+            return Err(Error::DimensionMismatch {
+                what: "time-major u (m N) and e (p N)",
+                expected: cols + rows,
+                found: u.len() + e.len(),
+            });
+        }
+        let qe = Mat::from_fn(rows, 1, |i, _| self.q[i % self.p] * e[i]);
+        let mut rhs = self.g.transpose() * qe;
+        for (i, ui) in u.iter().enumerate() {
+            rhs[(i, 0)] -= self.s[i % self.m] * ui;
+        }
+        let du = self.llt.solve(&rhs);
+        Ok(u.iter().enumerate().map(|(i, v)| v + du[(i, 0)]).collect())
+    }
+}
+
+/// Trials `0..=trials` of dense MIMO NOILC on `lp` tracking `y_d(0..N)` from
+/// zero feedforward: the RMSE of each trial over all outputs and samples,
+/// `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`.
+pub fn run_mimo_noilc(
+    lp: &DecentralisedLoop,
+    learner: &MimoNoilc,
+    y_d: &[Vec<f64>],
+    trials: usize,
+) -> Result<Vec<f64>> {
+    let m = lp.axes();
+    let n = y_d.len().saturating_sub(1);
+    let mut u = vec![0.0; m * n];
+    let mut rmse = Vec::with_capacity(trials + 1);
+    for k in 0..=trials {
+        let u_rows: Vec<Vec<f64>> = u.chunks(m).map(<[f64]>::to_vec).collect();
+        let (_, e) = lp.simulate(y_d, &u_rows)?;
+        let p = e.first().map_or(0, Vec::len);
+        let ss: f64 = e.iter().flatten().map(|v| v * v).sum();
+        rmse.push((ss / (p * (n + 1)) as f64).sqrt());
+        if k < trials {
+            let window: Vec<f64> = e[1..].iter().flatten().copied().collect();
+            u = learner.update(&u, &window)?;
+        }
+    }
+    Ok(rmse)
+}
