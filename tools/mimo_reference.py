@@ -93,6 +93,7 @@ def trial(ad, bd, cd, pids, y_d, u_ff):
     acc = np.zeros(k)
     prev = np.zeros(k)
     ys = []
+    us = []
     for t in range(N + 1):
         y = cd @ x
         e = y_d[t] - y
@@ -102,7 +103,9 @@ def trial(ad, bd, cd, pids, y_d, u_ff):
         )
         prev = e
         ys.append(y)
+        us.append(u)
         x = ad @ x + bd @ u
+    trial.inputs = np.array(us)
     return np.array(ys)
 
 
@@ -132,6 +135,14 @@ def noilc_lines():
             rmse.append(np.sqrt(np.sum(e * e) / (k * (N + 1))))
             u = u + np.linalg.solve(m, g.T @ (q * e[1:].ravel()) - s * u)
         lines.append(line(f"{name}_noilc_rmse", rmse))
+        # Algorithm 2 per axis on the last trial (the one the last RMSE is
+        # of): u_i(1..N) on [e_i, Ts sum e_i, (e_i(t) - e_i(t-1)) / Ts].
+        u_last = trial.inputs
+        for i in range(k):
+            ei = e[:, i]
+            phi = np.column_stack([ei, TS * np.cumsum(ei), np.diff(ei, prepend=0.0) / TS])[1:]
+            theta = np.linalg.lstsq(phi, u_last[1:, i], rcond=None)[0]
+            lines.append(line(f"{name}_fit_axis{i}", theta))
         lines.append(line(f"{name}_g_col7", g[:, 7]))
     return lines
 

@@ -1,8 +1,9 @@
 //! The MIMO state space (issue 28, first part) against scipy
 //! (`tools/mimo_reference.py`): the ZOH of two coupled plants (two carts, 2 x 2;
 //! three carts, 3 x 3) and their Markov blocks to 1e-12; the lifted
-//! block-Toeplitz model (time-major) equals the simulation to 1e-12; bad
-//! shapes are named.
+//! block-Toeplitz model (time-major) equals the simulation to 1e-12; dense
+//! MIMO NOILC under a decentralised PID and Algorithm 2 per axis equal a
+//! plain numpy implementation; bad shapes are named.
 
 use fbilc::plant::mimo::MimoSs;
 
@@ -199,6 +200,28 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
             1e-9,
             name,
         );
+        // Algorithm 2 per axis on the last trial equals numpy's lstsq per axis.
+        let mut u = vec![0.0; k * n];
+        let mut last = None;
+        for trial in 0..=5 {
+            let rows: Vec<Vec<f64>> = u.chunks(k).map(<[f64]>::to_vec).collect();
+            let rec = lp.simulate(&y_d, &rows).unwrap();
+            if trial < 5 {
+                let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
+                u = learner.update(&u, &window).unwrap();
+            }
+            last = Some(rec);
+        }
+        let fit = fbilc::fit::decentralised::fit_decentralised(&d, &last.unwrap()).unwrap();
+        for (i, axis) in fit.axes.iter().enumerate() {
+            close(
+                axis.gains.to_array().into_iter(),
+                &reference(&format!("{name}_fit_axis{i}")),
+                1e-9,
+                &format!("{name} axis {i}"),
+            );
+        }
+        assert!(fit.max_pole_radius.is_finite());
     }
 }
 

@@ -5,6 +5,7 @@
 //! ([`crate::experiment`]).
 
 pub mod constrained;
+pub mod decentralised;
 pub mod feedforward;
 pub mod literal;
 

@@ -35,6 +35,20 @@ pub struct DecentralisedLoop {
     /// The joined loop from `[u_ff; y_d]` (`m + p` inputs) to `y`.
     joined: MimoSs,
     m: usize,
+    pids: Vec<PidGains>,
+    ts: f64,
+}
+
+/// One MIMO trial: per sample `t = 0..N`, the outputs, the errors
+/// `y_d - y` and the total inputs `u_ff + C_i e_i` per axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MimoTrial {
+    /// `y(0..N)`.
+    pub y: Signals,
+    /// `e(0..N)`.
+    pub e: Signals,
+    /// `u(0..N)`.
+    pub u: Signals,
 }
 
 impl DecentralisedLoop {
@@ -116,7 +130,12 @@ impl DecentralisedLoop {
             &vec![vec![0.0; m + p]; p],
             Some(ts),
         )?;
-        Ok(Self { joined, m })
+        Ok(Self {
+            joined,
+            m,
+            pids: pids.to_vec(),
+            ts,
+        })
     }
 
     /// Axes.
@@ -132,9 +151,15 @@ impl DecentralisedLoop {
             .fold(0.0, f64::max))
     }
 
-    /// One trial from rest: `y(0..N)` and `e = y_d - y` for the reference
-    /// `y_d(0..N)` and the feedforward `u_ff(0..N-1)` (held at `t = N`).
-    pub fn simulate(&self, y_d: &[Vec<f64>], u_ff: &[Vec<f64>]) -> Result<(Signals, Signals)> {
+    /// The PIDs, axis by axis.
+    pub fn pids(&self) -> &[PidGains] {
+        &self.pids
+    }
+
+    /// One trial from rest for the reference `y_d(0..N)` and the
+    /// feedforward `u_ff(0..N-1)` (held at `t = N`); the inputs are each
+    /// axis's PID (2.5) run on its error, plus the feedforward.
+    pub fn simulate(&self, y_d: &[Vec<f64>], u_ff: &[Vec<f64>]) -> Result<MimoTrial> {
         let m = self.m;
         if y_d.len() != u_ff.len() + 1 {
             return Err(Error::DimensionMismatch {
@@ -154,12 +179,26 @@ impl DecentralisedLoop {
             })
             .collect();
         let y = self.joined.simulate(&inputs)?;
-        let e = y_d
+        let e: Signals = y_d
             .iter()
             .zip(&y)
             .map(|(r, yt)| r.iter().zip(yt).map(|(a, b)| a - b).collect())
             .collect();
-        Ok((y, e))
+        let mut pids = self
+            .pids
+            .iter()
+            .map(|g| crate::plant::Pid::new(*g, self.ts))
+            .collect::<Result<Vec<_>>>()?;
+        let u = e
+            .iter()
+            .zip(&inputs)
+            .map(|(et, it)| {
+                (0..m)
+                    .map(|i| it[i] + pids[i].step(et[i]))
+                    .collect::<Vec<f64>>()
+            })
+            .collect();
+        Ok(MimoTrial { y, e, u })
     }
 
     /// The lifted model from `u_ff(0..N-1)` to `y(1..N)`, time-major
@@ -301,7 +340,7 @@ pub fn run_mimo_noilc(
     let mut rmse = Vec::with_capacity(trials + 1);
     for k in 0..=trials {
         let u_rows: Vec<Vec<f64>> = u.chunks(m).map(<[f64]>::to_vec).collect();
-        let (_, e) = lp.simulate(y_d, &u_rows)?;
+        let e = lp.simulate(y_d, &u_rows)?.e;
         let p = e.first().map_or(0, Vec::len);
         let ss: f64 = e.iter().flatten().map(|v| v * v).sum();
         rmse.push((ss / (p * (n + 1)) as f64).sqrt());
