@@ -201,6 +201,8 @@ fn the_laws_on_the_rig_learn_as_the_run_does() {
                 .replace("_inverse", "")
         );
         assert!(rig.last().unwrap() < &rig[0], "{name}: {rig:?}");
+        let best = st["best_trial"].as_u64().unwrap() as usize;
+        assert!(rig.iter().all(|r| *r >= rig[best]), "{name}: {rig:?}");
     }
 }
 

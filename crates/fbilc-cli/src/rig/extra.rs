@@ -149,28 +149,12 @@ pub fn learn_extra(
     Ok(())
 }
 
-/// The measured output `y(0..N)` of an extra run's log: `N + 1` rows at the
-/// state's sample time, its `u_ff` (when logged) the input it was given, its
-/// `y_d` (when logged) the reference, within the divergence bound.
+/// The measured output `y(0..N)` of an extra run's log, read and checked as
+/// a trial's ([`super::learn::read_trial`]: rows, time, reference, the
+/// divergence bound), its `u_ff` (when logged) the input it was given.
 fn extra_output(log: &Path, state: &State, input: &[f64], file: &str) -> Result<Vec<f64>> {
     let origin = log.display().to_string();
-    let n = state.n;
-    let text = fsio::read_text(log, "extra run log", trialcsv::byte_cap(n + 1))?;
-    let table = trialcsv::parse(
-        &text,
-        &origin,
-        &["t", "y"],
-        &["u_ff", "y_d", "u"],
-        Some(n + 1),
-    )?;
-    if table.rows != n + 1 {
-        bail!(
-            "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
-            table.rows,
-            n + 1
-        );
-    }
-    table.check_time(state.ts, &origin)?;
+    let table = super::learn::read_trial(log, &origin, state)?;
     if let Some(u) = table.get("u_ff") {
         for (k, (a, b)) in u.iter().zip(input).enumerate() {
             if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {
@@ -183,26 +167,5 @@ fn extra_output(log: &Path, state: &State, input: &[f64], file: &str) -> Result<
             }
         }
     }
-    if let Some(yd) = table.get("y_d") {
-        for (k, (a, b)) in yd.iter().zip(&state.y_d).enumerate() {
-            if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {
-                bail!(
-                    "{origin}: line {}: y_d = {a} differs from the state's reference {b} at \
-                     sample {k}: the extra run tracked another reference",
-                    table.lines[k]
-                );
-            }
-        }
-    }
-    let y = table.column("y")?;
-    let bound = fbilc::plant::divergence_bound(&state.y_d);
-    if let Some(k) = y.iter().position(|v| v.abs() > bound) {
-        bail!(
-            "{origin}: line {}, column `y`: {:e} is beyond the divergence bound {bound:e}: the \
-             extra run diverged or the sensor failed; nothing was learned from it",
-            table.lines[k],
-            y[k]
-        );
-    }
-    Ok(y.to_vec())
+    Ok(table.column("y")?.to_vec())
 }

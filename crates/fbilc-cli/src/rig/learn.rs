@@ -316,7 +316,7 @@ fn print_check(c: &TrialCheck, g: Option<&crate::guard_state::GuardJson>, ts: f6
 /// The logged trial, checked against the state: N + 1 rows at its sample
 /// time, its reference if it has one, and every output within the
 /// divergence bound.
-fn read_trial(trial: &Path, origin: &str, state: &State) -> Result<trialcsv::Table> {
+pub(super) fn read_trial(trial: &Path, origin: &str, state: &State) -> Result<trialcsv::Table> {
     let n = state.n;
     let text = fsio::read_text(trial, "trial file", trialcsv::byte_cap(n + 1))?;
     let table = trialcsv::parse(

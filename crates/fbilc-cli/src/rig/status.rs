@@ -97,6 +97,8 @@ struct StatusJson {
     pending_extra: Option<PendingStatus>,
     /// Per trial, the extra runs learned from after it (model-free law: 2).
     extra_runs: Vec<usize>,
+    /// The trial with the smallest RMSE so far (null: no trial yet).
+    best_trial: Option<usize>,
 }
 
 #[derive(Serialize)]
@@ -189,6 +191,7 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
             .iter()
             .map(|h| h.extra_runs.unwrap_or(0))
             .collect(),
+        best_trial: (0..rmse.len()).min_by(|&a, &b| rmse[a].total_cmp(&rmse[b])),
     };
     if json {
         say!("{}", serde_json::to_string_pretty(&out)?);
@@ -240,6 +243,18 @@ fn print_status(
             for n in &h.guard_notes {
                 say!("               {n}");
             }
+        }
+    }
+    if let (Some(b), Some(last)) = (out.best_trial, rmse.last()) {
+        // The law learns on; it does not return to its best trial by itself
+        // (NOILC's safeguard does, docs/robust-learning.md).
+        if *last > 1.01 * rmse[b] {
+            warn!(
+                "warning: the last trial's RMSE {last:.4e}{unit} is {:.1} % above the best, trial {b} \
+                 ({:.4e}{unit}); to return to it, run again the feedforward that trial ran with",
+                100.0 * (last / rmse[b] - 1.0),
+                rmse[b]
+            );
         }
     }
     match beta {

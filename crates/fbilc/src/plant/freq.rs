@@ -135,7 +135,11 @@ impl PlantResponse {
     /// Margins of `H C(gains)`; see [`margins`].
     pub fn margins(&self, gains: PidGains) -> Result<Margins> {
         gains.check()?;
-        let l: Vec<c64> = self.loop_response(gains).collect();
+        let l: Vec<c64> = if self.basis.is_empty() {
+            self.paper_response(gains).collect()
+        } else {
+            self.basis_response(gains).collect()
+        };
         let c = self.crossovers_of(gains, l.iter().copied())?;
         let lg = |w: f64| self.loop_gain(gains, w);
         Ok(peak_of(&lg, &self.omega, &l, c))
@@ -146,7 +150,12 @@ impl PlantResponse {
     /// its cost, for searches that evaluate them thousands of times.
     pub fn crossovers(&self, gains: PidGains) -> Result<Crossovers> {
         gains.check()?;
-        self.crossovers_of(gains, self.loop_response(gains))
+        // Statically dispatched: the searches call this thousands of times.
+        if self.basis.is_empty() {
+            self.crossovers_of(gains, self.paper_response(gains))
+        } else {
+            self.crossovers_of(gains, self.basis_response(gains))
+        }
     }
 
     /// `L` at any `omega` (off the grid), for the refinements.
@@ -160,27 +169,23 @@ impl PlantResponse {
         }
     }
 
-    /// `L` on the grid, point by point.
-    fn loop_response(&self, gains: PidGains) -> Box<dyn Iterator<Item = c64> + '_> {
-        if !self.basis.is_empty() {
-            return Box::new(
-                self.h
-                    .iter()
-                    .zip(&self.basis)
-                    .map(move |(h, [b1, b2, b3])| {
-                        h * (b1 * gains.kp + b2 * gains.ki + b3 * gains.kd)
-                    }),
-            );
-        }
+    /// `L` on the grid, point by point, for the paper's PID.
+    fn paper_response(&self, gains: PidGains) -> impl Iterator<Item = c64> + '_ {
         let ts = self.plant.ts();
         let (ki, kd) = (gains.ki * ts, gains.kd / ts);
         let kp = c64::new(gains.kp, 0.0);
-        Box::new(
-            self.h
-                .iter()
-                .zip(&self.pid_basis)
-                .map(move |(h, (i, d))| h * (kp + i * ki + d * kd)),
-        )
+        self.h
+            .iter()
+            .zip(&self.pid_basis)
+            .map(move |(h, (i, d))| h * (kp + i * ki + d * kd))
+    }
+
+    /// `L` on the grid for a filtered family: three products per point.
+    fn basis_response(&self, gains: PidGains) -> impl Iterator<Item = c64> + '_ {
+        self.h
+            .iter()
+            .zip(&self.basis)
+            .map(move |(h, [b1, b2, b3])| h * (b1 * gains.kp + b2 * gains.ki + b3 * gains.kd))
     }
 
     fn crossovers_of(&self, gains: PidGains, l: impl Iterator<Item = c64>) -> Result<Crossovers> {

@@ -14,7 +14,7 @@
 //!   iteration matrix `T` of every draw: `||T||_2` (monotone convergence
 //!   below 1) and its spectral radius.
 
-use super::uncertainty::{draw_lambda, CausalFilter, Lambda, UncertaintyStructure};
+use super::uncertainty::{study_draws, CausalFilter, Lambda, UncertaintyStructure};
 use super::UncertaintyStudy;
 use crate::error::Result;
 use crate::experiment::CheckedExperiment;
@@ -68,18 +68,7 @@ pub fn law_set_convergence(
 ) -> Result<LawSetConvergence> {
     let (model, plant) = (exp.nominal_loop().linear(), exp.actual_loop().linear());
     let (n, ts, w) = (exp.n(), exp.ts(), study.w_norm);
-    let lambdas: Vec<Lambda> = (0..study.runs)
-        .into_par_iter()
-        .map(|run| {
-            draw_lambda(
-                study.structure,
-                n,
-                study.lambda_norm,
-                study.seed,
-                run as u64,
-            )
-        })
-        .collect::<Result<_>>()?;
+    let lambdas = study_draws(study, n)?;
     let mut notes = Vec::new();
     let omega = match study.structure {
         UncertaintyStructure::Causal => crate::plant::freq::grid(ts, 2000),

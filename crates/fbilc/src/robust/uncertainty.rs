@@ -206,6 +206,23 @@ pub fn draw_lambda(
     })
 }
 
+/// The study's draws of `Lambda` over `n` samples: run `k` on stream `k`
+/// of the study's seed (the same on any number of threads).
+pub(super) fn study_draws(study: &UncertaintyStudy, n: usize) -> Result<Vec<Lambda>> {
+    (0..study.runs)
+        .into_par_iter()
+        .map(|run| {
+            draw_lambda(
+                study.structure,
+                n,
+                study.lambda_norm,
+                study.seed,
+                run as u64,
+            )
+        })
+        .collect()
+}
+
 /// The actual system `G_d (I + w Lambda)` of (4.25) as a trial plant.
 pub struct UncertainPlant {
     loop_: ClosedLoop,
@@ -475,18 +492,7 @@ pub fn run_uncertainty(
     } else {
         None
     };
-    let lambdas: Vec<Lambda> = (0..study.runs)
-        .into_par_iter()
-        .map(|run| {
-            draw_lambda(
-                study.structure,
-                n,
-                study.lambda_norm,
-                study.seed,
-                run as u64,
-            )
-        })
-        .collect::<Result<_>>()?;
+    let lambdas = study_draws(study, n)?;
     let u0 = exp.u0().to_vec();
     let counted = CountedLoop::from_loop(nominal, &y_d)?;
     study
