@@ -149,7 +149,8 @@ fn bad_shapes_and_uses_are_named() {
 /// every trial to 1e-9.
 #[test]
 fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
-    use fbilc::ilc::mimo::{run_mimo_noilc, DecentralisedLoop, MimoNoilc};
+    use fbilc::ilc::mimo::riccati::MimoRiccati;
+    use fbilc::ilc::mimo::{run_mimo_noilc, DecentralisedLoop, MimoLearner, MimoNoilc};
     use fbilc::plant::PidGains;
     let cases = [
         (
@@ -200,6 +201,24 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
             1e-9,
             name,
         );
+        // The Riccati backend: the same trials, and the same update.
+        let ric = MimoRiccati::new(&lp, n, &q, &r, &s).unwrap();
+        let rmse = run_mimo_noilc(&lp, &ric, &y_d, 5).unwrap();
+        close(
+            rmse.into_iter(),
+            &reference(&format!("{name}_noilc_rmse")),
+            1e-9,
+            &format!("{name} riccati"),
+        );
+        let u0: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.37).cos()).collect();
+        let e0: Vec<f64> = (0..k * n).map(|i| (i as f64 * 0.11).sin()).collect();
+        let dense_step = learner.update(&u0, &e0).unwrap();
+        close(
+            ric.update(&u0, &e0).unwrap().into_iter(),
+            &dense_step,
+            1e-9,
+            &format!("{name} riccati update"),
+        );
         // Algorithm 2 per axis on the last trial equals numpy's lstsq per axis.
         let mut u = vec![0.0; k * n];
         let mut last = None;
@@ -227,6 +246,7 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
 
 #[test]
 fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
+    use fbilc::ilc::mimo::riccati::MimoRiccati;
     use fbilc::ilc::mimo::{DecentralisedLoop, MimoNoilc};
     use fbilc::plant::PidGains;
     let d = plant("two_carts", 2).c2d_zoh(0.05).unwrap();
@@ -241,4 +261,9 @@ fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
     assert!(e.to_string().contains("one weight per output"), "{e}");
     let e = MimoNoilc::new(g, 2, &[1.0, 1.0], &[1.0, -1.0], &[0.0, 0.0]).unwrap_err();
     assert!(e.to_string().contains("r[1] = -1 is negative"), "{e}");
+    let e = MimoRiccati::new(&lp, 10, &[1.0, 1.0], &[1.0, 0.0], &[0.0, 0.0]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight R + S is not positive on every input for the Riccati backend: r[1] + s[1] = 0"
+    );
 }

@@ -18,13 +18,23 @@
 //! `R = I_N (x) diag(r)`, `S = I_N (x) diag(s)` (time-major), `M` factored
 //! once by Cholesky.
 //!
-//! Not yet reachable from the experiment files or the faces.
+//! [`riccati::MimoRiccati`] computes the same update in `O(N n^2)` per
+//! trial without forming `G` (issue 28, item 4).
 
 use crate::error::{check_finite, Error, Result};
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
+
+pub mod riccati;
+
+/// One NOILC update on time-major signals, whichever backend computes it.
+pub trait MimoLearner {
+    /// `u_{k+1}` from `u_k` (`m N`) and the lifted error `e_k` over
+    /// `y(1..N)` (`p N`).
+    fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>>;
+}
 
 /// Signals per sample, each a vector over the channels.
 pub type Signals = Vec<Vec<f64>>;
@@ -204,35 +214,71 @@ impl DecentralisedLoop {
     /// The lifted model from `u_ff(0..N-1)` to `y(1..N)`, time-major
     /// (`mN x mN`), and a check that every `H_1 = C B` is nonsingular.
     pub fn lifted(&self, n: usize, max_entries: usize) -> Result<Mat<f64>> {
+        let ff = self.feedforward_system()?;
+        let h1 = &ff.markov(2)?[1];
+        let det = h1.determinant();
+        if !(det.is_finite() && det.abs() > 1e-300) {
+            return Err(singular_h1(det));
+        }
+        ff.lifted(n, max_entries)
+    }
+
+    /// The joined loop from the feedforward alone (its first `m` inputs)
+    /// to `y`: the system the lifted model and the Riccati backend use.
+    pub fn feedforward_system(&self) -> Result<MimoSs> {
         let m = self.m;
-        // The feedforward part of the joined loop: its first m inputs.
         let j = &self.joined;
         let rows = |x: &Mat<f64>, cols: usize| -> Vec<Vec<f64>> {
             (0..x.nrows())
                 .map(|i| (0..cols).map(|k| x[(i, k)]).collect())
                 .collect()
         };
-        let ff = MimoSs::new(
+        MimoSs::new(
             &rows(j.a(), j.order()),
             &rows(j.b(), m),
             &rows(j.c(), j.order()),
             &vec![vec![0.0; m]; m],
             j.ts(),
-        )?;
-        let h1 = &ff.markov(2)?[1];
-        let det = h1.determinant();
-        if !(det.is_finite() && det.abs() > 1e-300) {
+        )
+    }
+}
+
+/// The error of a loop whose `H_1 = C B` is singular.
+pub(crate) fn singular_h1(det: f64) -> Error {
+    Error::InvalidParameter {
+        name: "plant",
+        reason: format!(
+            "H_1 = C B of the loop is singular (det {det:e}): some channel needs more than one \
+             sample to reach its output, and a common one-sample shift does not fit it"
+        ),
+    }
+}
+
+/// One weight per output in `q`, per input in `r` and `s`, finite and
+/// nonnegative.
+pub(crate) fn check_weights(p: usize, m: usize, q: &[f64], r: &[f64], s: &[f64]) -> Result<()> {
+    if q.len() != p || r.len() != m || s.len() != m {
+        return Err(Error::InvalidParameter {
+            name: "weights",
+            reason: format!(
+                "q needs one weight per output and r, s one per input: the loop has {p} outputs \
+                 and {m} inputs; got {}, {}, {}",
+                q.len(),
+                r.len(),
+                s.len()
+            ),
+        });
+    }
+    for (name, w) in [("q", q), ("r", r), ("s", s)] {
+        check_finite(name, w)?;
+        if let Some(i) = w.iter().position(|v| *v < 0.0) {
             return Err(Error::InvalidParameter {
-                name: "plant",
-                reason: format!(
-                    "H_1 = C B of the loop is singular (det {det:e}): some channel needs more \
-                     than one sample to reach its output, and a common one-sample shift does \
-                     not fit it"
-                ),
+                name: "weights",
+                reason: format!("{name}[{i}] = {} is negative", w[i]),
             });
         }
-        ff.lifted(n, max_entries)
     }
+    Ok(())
 }
 
 /// Dense NOILC (3.5) on a lifted MIMO model (module docs).
@@ -262,29 +308,17 @@ impl MimoNoilc {
         } else {
             0
         };
-        if p == 0 || q.len() != p || r.len() != m || s.len() != m {
+        if p == 0 {
             return Err(Error::InvalidParameter {
                 name: "weights",
                 reason: format!(
-                    "q needs one weight per output and r, s one per input: the lifted model \
-                     ({} x {}) has {p} outputs and {m} inputs; got {}, {}, {}",
+                    "the lifted model ({} x {}) does not hold {m} inputs over whole samples",
                     g.nrows(),
-                    g.ncols(),
-                    q.len(),
-                    r.len(),
-                    s.len()
+                    g.ncols()
                 ),
             });
         }
-        for (name, w) in [("q", q), ("r", r), ("s", s)] {
-            check_finite(name, w)?;
-            if let Some(i) = w.iter().position(|v| *v < 0.0) {
-                return Err(Error::InvalidParameter {
-                    name: "weights",
-                    reason: format!("{name}[{i}] = {} is negative", w[i]),
-                });
-            }
-        }
+        check_weights(p, m, q, r, s)?;
         let cols = g.ncols();
         let qg = Mat::from_fn(g.nrows(), cols, |i, j| q[i % p] * g[(i, j)]);
         let mut mm = g.transpose() * qg;
@@ -303,10 +337,12 @@ impl MimoNoilc {
             p,
         })
     }
+}
 
+impl MimoLearner for MimoNoilc {
     /// `u_{k+1} = u_k + M^{-1} (G^T Q e_k - S u_k)`: `u` time-major over
     /// `0..N-1` (`mN`), `e` time-major over `y(1..N)` (`pN`).
-    pub fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+    fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>> {
         let (rows, cols) = (self.g.nrows(), self.g.ncols());
         if u.len() != cols || e.len() != rows {
             return Err(Error::DimensionMismatch {
@@ -330,7 +366,7 @@ impl MimoNoilc {
 /// `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`.
 pub fn run_mimo_noilc(
     lp: &DecentralisedLoop,
-    learner: &MimoNoilc,
+    learner: &dyn MimoLearner,
     y_d: &[Vec<f64>],
     trials: usize,
 ) -> Result<Vec<f64>> {
