@@ -267,3 +267,102 @@ fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
         "weight R + S is not positive on every input for the Riccati backend: r[1] + s[1] = 0"
     );
 }
+
+fn analysis_reference(name: &str) -> Vec<f64> {
+    let text = include_str!("data/mimo_analysis_reference.txt");
+    let line = text
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(name))
+        .unwrap_or_else(|| panic!("no reference {name}"));
+    line.split_whitespace()
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect()
+}
+
+/// Poles, loop-at-a-time gains, margins and disk margins and singular
+/// values of the decentralised loops against python-control
+/// (`tools/mimo_analysis_reference.py`: its `feedback` closes the other
+/// loops, its `stability_margins` and `disk_margins` give the margins).
+#[test]
+fn mimo_analysis_matches_python_control() {
+    use fbilc::ilc::mimo::DecentralisedLoop;
+    use fbilc::plant::PidGains;
+    let cases = [
+        ("two_carts", vec![(20.0, 5.0, 2.0), (10.0, 2.0, 1.0)]),
+        (
+            "three_carts",
+            vec![(20.0, 5.0, 2.0), (10.0, 2.0, 1.0), (15.0, 3.0, 1.5)],
+        ),
+    ];
+    for (name, pids) in cases {
+        let k = pids.len();
+        let d = plant(name, k).c2d_zoh(0.05).unwrap();
+        let gains: Vec<PidGains> = pids
+            .iter()
+            .map(|&(a, b, c)| PidGains::new(a, b, c))
+            .collect();
+        let lp = DecentralisedLoop::new(&d, &gains).unwrap();
+        let rho = lp.poles().unwrap()[0].norm();
+        close(
+            [rho].into_iter(),
+            &analysis_reference(&format!("{name}_rho")),
+            1e-9,
+            name,
+        );
+        let margins = lp.axis_margins().unwrap();
+        for (i, m) in margins.iter().enumerate() {
+            let l: Vec<f64> = [0.5, 3.0, 20.0]
+                .iter()
+                .flat_map(|&w| {
+                    let v = lp.loop_at_a_time(i, w).unwrap();
+                    [v.re, v.im]
+                })
+                .collect();
+            close(
+                l.into_iter(),
+                &analysis_reference(&format!("{name}_axis{i}_l")),
+                1e-9,
+                &format!("{name} L_{i}"),
+            );
+            let want = analysis_reference(&format!("{name}_axis{i}_margins"));
+            // The disk margin and its phase on the same grid.
+            assert!(
+                (m.disk_alpha - want[2]).abs() < 1e-9,
+                "{name} {i}: {m:?} vs {want:?}"
+            );
+            assert!((m.disk_phase_deg - want[3]).abs() < 1e-7, "{name} {i}");
+            // Gain and phase margins against a 400001-point grid.
+            let gm = m.margins.gain_margin.unwrap();
+            let pm = m.margins.phase_margin_deg.unwrap();
+            assert!(
+                (gm - want[0]).abs() < 1e-8 * want[0],
+                "{name} {i}: gm {gm} vs {}",
+                want[0]
+            );
+            assert!(
+                (pm - want[1]).abs() < 1e-6,
+                "{name} {i}: pm {pm} vs {}",
+                want[1]
+            );
+            assert!(m.disk_gain[0] < 1.0 && m.disk_gain[1] > 1.0 && m.disk_gain[1] < gm);
+        }
+        let sv = lp.singular_values(&[0.5, 3.0, 20.0]).unwrap();
+        let ours: Vec<f64> = (0..3)
+            .flat_map(|f| {
+                [&sv.plant[f], &sv.sensitivity[f], &sv.complementary[f]]
+                    .into_iter()
+                    .flat_map(|v| v.iter().copied())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let want = analysis_reference(&format!("{name}_sv"));
+        for (a, b) in ours.iter().zip(&want) {
+            assert!(
+                (a - b).abs() < 1e-9 * b.abs().max(1.0),
+                "{name} sv {a} vs {b}"
+            );
+        }
+        assert_eq!(ours.len(), want.len());
+    }
+}

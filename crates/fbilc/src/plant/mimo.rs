@@ -17,7 +17,8 @@
 
 use super::expm::expm;
 use crate::error::{check_finite, check_ts, Error, Result};
-use faer::Mat;
+use faer::linalg::solvers::Solve;
+use faer::{c64, Mat};
 
 /// A MIMO state space; `ts = None` is continuous time.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,6 +209,29 @@ impl MimoSs {
             out.push(y);
         }
         Ok(out)
+    }
+
+    /// `H(e^{j omega Ts}) = C (zI - A)^{-1} B + D` (`p x m`) of a discrete
+    /// system.
+    pub fn frequency_response(&self, omega: f64) -> Result<Mat<c64>> {
+        self.require_discrete("frequency_response")?;
+        let ts = self.ts.unwrap_or(1.0);
+        let z = c64::new(0.0, omega * ts).exp();
+        let n = self.order();
+        let zi_a = Mat::<c64>::from_fn(n, n, |i, j| {
+            let diag = if i == j { z } else { c64::new(0.0, 0.0) };
+            diag - c64::new(self.a[(i, j)], 0.0)
+        });
+        let b = Mat::<c64>::from_fn(n, self.inputs(), |i, j| c64::new(self.b[(i, j)], 0.0));
+        let x = zi_a.partial_piv_lu().solve(&b);
+        let c = Mat::<c64>::from_fn(self.outputs(), n, |i, j| c64::new(self.c[(i, j)], 0.0));
+        let mut h = c * x;
+        for i in 0..self.outputs() {
+            for j in 0..self.inputs() {
+                h[(i, j)] += c64::new(self.d[(i, j)], 0.0);
+            }
+        }
+        Ok(h)
     }
 
     /// The lifted model over `N = n_samples` (time-major, module docs):

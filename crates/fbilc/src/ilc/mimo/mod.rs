@@ -27,6 +27,7 @@ use crate::plant::PidGains;
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
 
+pub mod analysis;
 pub mod riccati;
 
 /// One NOILC update on time-major signals, whichever backend computes it.
@@ -44,6 +45,8 @@ pub type Signals = Vec<Vec<f64>>;
 pub struct DecentralisedLoop {
     /// The joined loop from `[u_ff; y_d]` (`m + p` inputs) to `y`.
     joined: MimoSs,
+    /// The plant alone (frequency responses, [`analysis`]).
+    plant: MimoSs,
     m: usize,
     pids: Vec<PidGains>,
     ts: f64,
@@ -142,6 +145,7 @@ impl DecentralisedLoop {
         )?;
         Ok(Self {
             joined,
+            plant: plant.clone(),
             m,
             pids: pids.to_vec(),
             ts,
