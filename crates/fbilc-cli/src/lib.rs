@@ -11,6 +11,7 @@ pub mod bench_law;
 pub mod figures;
 pub mod fsio;
 pub mod guard_state;
+pub mod mimo;
 pub mod plot;
 pub mod print;
 pub mod report;

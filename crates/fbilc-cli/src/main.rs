@@ -210,8 +210,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Reproduce { run } => config::paper_reproduction()
             .and_then(|loaded| run::run_and_write(loaded, &run.options())),
-        Command::Run { config, run } => ExperimentFile::load(&config)
-            .and_then(|loaded| run::run_and_write(loaded, &run.options())),
+        Command::Run { config, run } => {
+            ExperimentFile::load_any(&config).and_then(|loaded| match loaded {
+                config::AnyLoaded::Siso(l) => run::run_and_write(*l, &run.options()),
+                config::AnyLoaded::Mimo(l) => fbilc_cli::mimo::run_and_write(*l, &run.options()),
+            })
+        }
         Command::Bench {
             backend,
             n,

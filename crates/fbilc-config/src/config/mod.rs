@@ -15,6 +15,7 @@ pub mod extends;
 pub mod fit;
 pub mod identified;
 pub mod learning;
+pub mod mimo;
 pub mod model;
 pub mod reference;
 pub mod studies;
@@ -138,6 +139,13 @@ pub struct Loaded {
     pub identified_plant: Option<identified::IdentifiedPlant>,
 }
 
+/// An experiment with one axis (the paper's loop and its generalisations)
+/// or several ([`mimo`]).
+pub enum AnyLoaded {
+    Siso(Box<Loaded>),
+    Mimo(Box<mimo::MimoLoaded>),
+}
+
 /// Parses, resolves and builds an experiment from its text; errors name
 /// `origin`.
 pub fn load_text(
@@ -158,6 +166,13 @@ impl ExperimentFile {
     /// there is no `extends`).
     pub fn parse_in(text: &str, origin: &str, dir: Option<&Path>) -> Result<(Self, String)> {
         let (table, files) = resolve(text, origin, dir)?;
+        if mimo::is_mimo(&table) {
+            bail!(
+                "{origin}: this experiment has several axes: `fbilc run` runs it; the rig \
+                 (init, learn, status), analyze, fit-pid and feedforward take one axis for now \
+                 (docs/mimo.md)"
+            );
+        }
         let resolved = toml::to_string(&table)
             .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
         // Parse the file's own text when resolving changed nothing, so
@@ -185,6 +200,24 @@ impl ExperimentFile {
         let (file, resolved, origin, stem) = Self::read(path)?;
         file.build(&stem, &origin, resolved)
             .with_context(|| format!("{origin}: invalid experiment"))
+    }
+
+    /// Reads an experiment file with one axis or several (docs/mimo.md).
+    pub fn load_any(path: &Path) -> Result<AnyLoaded> {
+        let text = crate::read::read_text(path, "experiment file", crate::read::CONFIG_CAP)?;
+        let origin = path.display().to_string();
+        let dir = crate::read::parent_of(path);
+        let (table, _) = resolve(&text, &origin, Some(dir))?;
+        if mimo::is_mimo(&table) {
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "experiment".into());
+            return mimo::build(&table, &origin, &stem)
+                .map(|m| AnyLoaded::Mimo(Box::new(m)))
+                .with_context(|| format!("{origin}: invalid experiment"));
+        }
+        Self::load(path).map(|l| AnyLoaded::Siso(Box::new(l)))
     }
 
     /// An experiment file parsed and resolved but not built: the file, its

@@ -107,6 +107,7 @@ fn inline_reference_file(
     dir: Option<&Path>,
     files: &mut super::extends::ReferenceFiles,
     budget: u64,
+    outputs: Option<&[String]>,
 ) -> Result<()> {
     let Some(file) = table.get("file").cloned() else {
         return Ok(());
@@ -144,14 +145,21 @@ fn inline_reference_file(
     }
     let text = crate::read::read_text(&path, "reference file", cap)
         .with_context(|| format!("{key}.file"))?;
-    let csv = crate::trialcsv::parse(&text, &origin, &["t", "y_d"], &[], Some(max_rows))
+    // Several axes: a column per output, named as the model's outputs.
+    let columns: Vec<&str> = match outputs {
+        Some(names) => std::iter::once("t")
+            .chain(names.iter().map(String::as_str))
+            .collect(),
+        None => vec!["t", "y_d"],
+    };
+    let csv = crate::trialcsv::parse(&text, &origin, &columns, &[], Some(max_rows))
         .with_context(|| {
             format!(
                 "{key}.file: a run within the memory budget of {} MiB holds at most {max_rows} samples",
                 budget >> 20
             )
         })?;
-    let (t, y) = (csv.column("t")?, csv.column("y_d")?);
+    let t = csv.column("t")?;
     if t.len() < 2 {
         bail!("{origin}: a reference needs at least 2 rows (t = 0..N)");
     }
@@ -162,10 +170,17 @@ fn inline_reference_file(
     csv.check_time(spacing, &origin)?;
     table.remove("file");
     files.push((key.to_string(), origin.clone()));
-    table.insert(
-        "values".into(),
-        toml::Value::Array(y.iter().map(|v| toml::Value::Float(*v)).collect()),
-    );
+    let array = |y: &[f64]| toml::Value::Array(y.iter().map(|v| toml::Value::Float(*v)).collect());
+    let values = match outputs {
+        Some(names) => toml::Value::Array(
+            names
+                .iter()
+                .map(|n| csv.column(n).map(array))
+                .collect::<Result<_>>()?,
+        ),
+        None => array(csv.column("y_d")?),
+    };
+    table.insert("values".into(), values);
     table.insert("sample_time".into(), toml::Value::Float(spacing));
     Ok(())
 }
@@ -221,8 +236,10 @@ pub(super) fn inline_files(
     files: &mut super::extends::ReferenceFiles,
     budget: u64,
 ) -> Result<()> {
+    let outputs = super::mimo::output_names(table);
+    let outputs = outputs.as_deref();
     if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
-        inline_reference_file(r, "reference", dir, files, budget)?;
+        inline_reference_file(r, "reference", dir, files, budget, outputs)?;
     }
     if let Some(toml::Value::Table(m)) = table.get_mut("measured_response") {
         inline_response_file(m, dir, files)?;
@@ -230,7 +247,7 @@ pub(super) fn inline_files(
     if let Some(toml::Value::Array(tasks)) = table.get_mut("tasks") {
         for (i, t) in tasks.iter_mut().enumerate() {
             if let toml::Value::Table(t) = t {
-                inline_reference_file(t, &format!("tasks[{i}]"), dir, files, budget)?;
+                inline_reference_file(t, &format!("tasks[{i}]"), dir, files, budget, outputs)?;
             }
         }
     }

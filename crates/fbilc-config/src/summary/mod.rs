@@ -346,6 +346,7 @@ pub fn actuator(a: Option<&fbilc::plant::Actuator>) -> Option<ActuatorSummary> {
 pub mod baselines;
 pub mod feedforward;
 pub mod guard;
+pub mod mimo;
 pub mod pid;
 pub mod studies;
 

@@ -25,6 +25,7 @@ pub mod export;
 pub mod id;
 pub mod learned;
 pub mod learner;
+pub mod mimo;
 pub mod paper;
 pub mod recommend;
 pub mod run;

@@ -22,7 +22,7 @@ pub fn response(a: &Mat<f64>, b: &[f64], c: &[f64], d: f64, z: c64) -> c64 {
 }
 
 /// Orders solved on the stack by [`small_response`].
-const SMALL: usize = 8;
+pub(crate) const SMALL: usize = 8;
 
 /// `C (zI - A)^{-1} B + D` for `n <= SMALL` by Gaussian elimination with
 /// partial pivoting on a stack array. The margins evaluate `H` thousands of
@@ -31,12 +31,34 @@ const SMALL: usize = 8;
 fn small_response(a: &Mat<f64>, b: &[f64], c: &[f64], d: f64, z: c64) -> c64 {
     let n = b.len();
     let zero = c64::new(0.0, 0.0);
+    let x = small_solve(
+        n,
+        |i, j| if i == j { z } else { zero } - c64::new(a[(i, j)], 0.0),
+        |i| c64::new(b[i], 0.0),
+    );
+    match x {
+        Some(x) => (0..n).fold(c64::new(d, 0.0), |acc, i| acc + c64::new(c[i], 0.0) * x[i]),
+        None => c64::new(f64::NAN, f64::NAN),
+    }
+}
+
+/// Solves `M x = r` for `n <= SMALL` (`M` and `r` given entrywise) by
+/// Gaussian elimination with partial pivoting on a stack array; `None`
+/// when a pivot is zero. For the many small complex solves of a frequency
+/// sweep, where a heap-allocated LU costs more than the arithmetic.
+pub(crate) fn small_solve(
+    n: usize,
+    entry: impl Fn(usize, usize) -> c64,
+    rhs: impl Fn(usize) -> c64,
+) -> Option<[c64; SMALL]> {
+    assert!(n <= SMALL, "small_solve is for n <= {SMALL}");
+    let zero = c64::new(0.0, 0.0);
     let mut m = [[zero; SMALL + 1]; SMALL];
     for (i, row) in m.iter_mut().enumerate().take(n) {
         for (j, v) in row.iter_mut().enumerate().take(n) {
-            *v = if i == j { z } else { zero } - c64::new(a[(i, j)], 0.0);
+            *v = entry(i, j);
         }
-        row[n] = c64::new(b[i], 0.0);
+        row[n] = rhs(i);
     }
     for k in 0..n {
         let p = (k..n)
@@ -45,7 +67,7 @@ fn small_response(a: &Mat<f64>, b: &[f64], c: &[f64], d: f64, z: c64) -> c64 {
         m.swap(k, p);
         let pivot = m[k][k];
         if pivot == zero {
-            return c64::new(f64::NAN, f64::NAN);
+            return None;
         }
         let (top, rest) = m.split_at_mut(k + 1);
         let pivot_row = &top[k];
@@ -66,7 +88,7 @@ fn small_response(a: &Mat<f64>, b: &[f64], c: &[f64], d: f64, z: c64) -> c64 {
         }
         x[i] = v / m[i][i];
     }
-    (0..n).fold(c64::new(d, 0.0), |acc, i| acc + c64::new(c[i], 0.0) * x[i])
+    Some(x)
 }
 
 #[cfg(test)]

@@ -53,6 +53,40 @@ fn matrix(name: &'static str, rows: &[Vec<f64>], shape: (usize, usize)) -> Resul
     Ok(Mat::from_fn(shape.0, shape.1, |i, j| rows[i][j]))
 }
 
+/// An orthonormal basis of the block Krylov space `[B, A B, A^2 B, ..]`
+/// (the controllable subspace of `(A, B)`): each block projected off the
+/// basis so far (twice, for orthogonality to rounding), its new directions
+/// the left singular vectors above `1e-9` of the block's scale.
+fn krylov_basis(a: &Mat<f64>, b: &Mat<f64>) -> Result<Mat<f64>> {
+    let n = a.nrows();
+    let scale = |m: &Mat<f64>| m.norm_l2().max(f64::MIN_POSITIVE);
+    let mut basis = Mat::<f64>::zeros(n, 0);
+    let mut block = b.clone();
+    let mut tol = 1e-9 * scale(b);
+    while basis.ncols() < n && block.ncols() > 0 {
+        for _ in 0..2 {
+            let proj = &basis * (basis.transpose() * &block);
+            block -= proj;
+        }
+        let svd = block
+            .thin_svd()
+            .map_err(|_| Error::Numerical("the Krylov block has no SVD"))?;
+        let s = svd.S().column_vector();
+        let keep = (0..s.nrows()).take_while(|&i| s[i] > tol).count();
+        if keep == 0 {
+            break;
+        }
+        let new = svd.U().subcols(0, keep).to_owned();
+        let mut joined = Mat::zeros(n, basis.ncols() + keep);
+        joined.subcols_mut(0, basis.ncols()).copy_from(&basis);
+        joined.subcols_mut(basis.ncols(), keep).copy_from(&new);
+        basis = joined;
+        block = a * &new;
+        tol = 1e-9 * scale(a).max(f64::MIN_POSITIVE);
+    }
+    Ok(basis)
+}
+
 impl MimoSs {
     /// `A` (`n x n`), `B` (`n x m`), `C` (`p x n`), `D` (`p x m`) row by row;
     /// `ts` the sample time (`None`: continuous). Errors name the matrix
@@ -82,6 +116,119 @@ impl MimoSs {
             c: matrix("C", c, (p, n))?,
             d: matrix("D", d, (p, m))?,
             ts,
+        })
+    }
+
+    /// A transfer-function matrix, entry `(i, j)` from input `j` to output
+    /// `i` as numerator and denominator coefficients (highest power first):
+    /// each nonzero entry realised on its own (its controllable canonical
+    /// form, [`super::ContinuousSs::from_tf`] or
+    /// [`super::DiscreteSs::from_tf`]), the realisations stacked and the
+    /// result reduced to a minimal realisation ([`MimoSs::minimal`]): the
+    /// stacked one has copies of shared poles that no input reaches or no
+    /// output sees, which would stay where they are under feedback (an
+    /// integrator's copy at `z = 1` would make every loop look unstable).
+    /// `ts = None`: in `s`.
+    pub fn from_tf_matrix(
+        num: &[Vec<Vec<f64>>],
+        den: &[Vec<Vec<f64>>],
+        ts: Option<f64>,
+    ) -> Result<Self> {
+        let p = num.len();
+        let m = num.first().map_or(0, Vec::len);
+        let shape_ok = |x: &[Vec<Vec<f64>>]| x.len() == p && x.iter().all(|r| r.len() == m);
+        if p == 0 || m == 0 || !shape_ok(num) || !shape_ok(den) {
+            return Err(shape_error(
+                "num, den",
+                format!(
+                    "need one entry per output and input, the same shape in both: num is {} x {:?}, \
+                     den is {} x {:?}",
+                    num.len(),
+                    num.iter().map(Vec::len).collect::<Vec<_>>(),
+                    den.len(),
+                    den.iter().map(Vec::len).collect::<Vec<_>>()
+                ),
+            ));
+        }
+        // (A, B, C, D) per entry.
+        let mut blocks = Vec::new();
+        let mut d = vec![vec![0.0; m]; p];
+        for i in 0..p {
+            for j in 0..m {
+                let (nu, de) = (&num[i][j], &den[i][j]);
+                if nu.iter().all(|v| *v == 0.0) {
+                    continue;
+                }
+                let entry = |e: Error| {
+                    shape_error(
+                        "num, den",
+                        format!("entry ({i}, {j}) (output {i}, input {j}): {e}"),
+                    )
+                };
+                let (a, b, c, dd) = match ts {
+                    None => {
+                        let s = super::ContinuousSs::from_tf(nu, de).map_err(entry)?;
+                        (s.a().clone(), s.b().to_vec(), s.c().to_vec(), s.d())
+                    }
+                    Some(t) => {
+                        let s = super::DiscreteSs::from_tf(nu, de, t).map_err(entry)?;
+                        (s.a().clone(), s.b().to_vec(), s.c().to_vec(), s.d())
+                    }
+                };
+                d[i][j] = dd;
+                blocks.push((i, j, a, b, c));
+            }
+        }
+        let n: usize = blocks.iter().map(|b| b.3.len()).sum();
+        if n == 0 {
+            return Err(shape_error("num", "every entry is zero".into()));
+        }
+        let (mut am, mut bm, mut cm) = (
+            vec![vec![0.0; n]; n],
+            vec![vec![0.0; m]; n],
+            vec![vec![0.0; n]; p],
+        );
+        let mut off = 0;
+        for (i, j, a, b, c) in &blocks {
+            let k = b.len();
+            for r in 0..k {
+                for q in 0..k {
+                    am[off + r][off + q] = a[(r, q)];
+                }
+                bm[off + r][*j] = b[r];
+                cm[*i][off + r] = c[r];
+            }
+            off += k;
+        }
+        Self::new(&am, &bm, &cm, &d, ts)?.minimal()
+    }
+
+    /// A minimal realisation: the controllable part, then its observable
+    /// part (Kalman's decomposition by orthonormal block-Krylov bases,
+    /// each block's new directions kept where its singular values exceed
+    /// `1e-9` of the block's scale). Same input-output behaviour; hidden
+    /// modes removed (a stacked realisation of a transfer-function matrix
+    /// has copies of its poles that no input reaches or no output sees).
+    pub fn minimal(&self) -> Result<Self> {
+        let v = krylov_basis(&self.a, &self.b)?;
+        let (a, b, c) = (
+            v.transpose() * &self.a * &v,
+            v.transpose() * &self.b,
+            &self.c * &v,
+        );
+        let w = krylov_basis(&a.transpose().to_owned(), &c.transpose().to_owned())?;
+        if w.ncols() == 0 {
+            return Err(shape_error(
+                "A, B, C",
+                "no state is both reached by an input and seen by an output".into(),
+            ));
+        }
+        Ok(Self {
+            a: w.transpose() * &a * &w,
+            b: w.transpose() * &b,
+            c: &c * &w,
+            d: self.d.clone(),
+            ts: self.ts,
         })
     }
 

@@ -50,6 +50,25 @@ pub struct SingularValues {
     pub complementary: Vec<Vec<f64>>,
 }
 
+/// A plant's frequency response on the 4000-point margin grid.
+#[derive(Debug, Clone)]
+pub struct PlantGrid {
+    omega: Vec<f64>,
+    g: Vec<Mat<c64>>,
+}
+
+impl PlantGrid {
+    /// `G(e^{j omega Ts})` of the loop's plant on the margin grid.
+    pub fn new(lp: &DecentralisedLoop) -> Result<Self> {
+        let omega = grid(lp.ts, 4000);
+        let g = omega
+            .iter()
+            .map(|&w| lp.plant.frequency_response(w))
+            .collect::<Result<_>>()?;
+        Ok(Self { omega, g })
+    }
+}
+
 fn identity(n: usize) -> Mat<c64> {
     Mat::from_fn(n, n, |i, j| c64::new(if i == j { 1.0 } else { 0.0 }, 0.0))
 }
@@ -83,19 +102,50 @@ impl DecentralisedLoop {
             });
         }
         let g = self.plant.frequency_response(omega)?;
-        let c = self.controller_response(omega);
+        Ok(self.loop_at_a_time_with(axis, &g, omega))
+    }
+
+    /// `L_i` from the plant's response `g` at `omega`: `c_i` times entry `i`
+    /// of the solution of `(I + G C_~i) x = G e_i`.
+    fn loop_at_a_time_with(&self, axis: usize, g: &Mat<c64>, omega: f64) -> c64 {
         let m = self.m;
-        // I + G C_~i
-        let mut a = identity(m);
-        for r in 0..m {
-            for k in 0..m {
-                if k != axis {
-                    a[(r, k)] += g[(r, k)] * c[k];
-                }
+        let c: Vec<c64> = self.controller_response(omega);
+        let one = c64::new(1.0, 0.0);
+        let entry = |r: usize, k: usize| {
+            let eye = if r == k { one } else { c64::new(0.0, 0.0) };
+            if k == axis {
+                eye
+            } else {
+                eye + g[(r, k)] * c[k]
             }
+        };
+        if m <= crate::linalg::response::SMALL {
+            return match crate::linalg::response::small_solve(m, entry, |r| g[(r, axis)]) {
+                Some(x) => c[axis] * x[axis],
+                None => c64::new(f64::NAN, f64::NAN),
+            };
         }
-        let x = a.partial_piv_lu().solve(&g);
-        Ok(c[axis] * x[(axis, axis)])
+        let a = Mat::from_fn(m, m, entry);
+        let x = a.partial_piv_lu().solve(g.col(axis).as_mat());
+        c[axis] * x[(axis, 0)]
+    }
+
+    /// Each axis's loop-at-a-time gain and phase margins, with the plant's
+    /// response on the margin grid taken from `grid` (a search over many
+    /// controllers on one plant computes it once).
+    pub fn axis_crossovers(&self, grid: &PlantGrid) -> Result<Vec<Margins>> {
+        (0..self.m)
+            .map(|i| {
+                margins_of(self.ts, |w| {
+                    match grid.omega.binary_search_by(|x| x.total_cmp(&w)) {
+                        Ok(k) => self.loop_at_a_time_with(i, &grid.g[k], w),
+                        Err(_) => self
+                            .loop_at_a_time(i, w)
+                            .unwrap_or(c64::new(f64::NAN, f64::NAN)),
+                    }
+                })
+            })
+            .collect()
     }
 
     /// The loop-at-a-time margins and disk margin of every axis on the

@@ -291,6 +291,7 @@ pub struct MimoNoilc {
     g: Mat<f64>,
     llt: Llt<f64>,
     q: Vec<f64>,
+    r: Vec<f64>,
     s: Vec<f64>,
     m: usize,
     p: usize,
@@ -336,10 +337,30 @@ impl MimoNoilc {
             g,
             llt,
             q: q.to_vec(),
+            r: r.to_vec(),
             s: s.to_vec(),
             m,
             p,
         })
+    }
+
+    /// `beta = ||M^{-1} R||_2` of (4.6) (below 1: the geometric decay of
+    /// Theorem 4.1) and `cond(G_d)`, both by dense SVDs (`O((m N)^3)`).
+    pub fn spectral(&self) -> Result<(f64, f64)> {
+        let cols = self.g.ncols();
+        let mut x = Mat::from_fn(
+            cols,
+            cols,
+            |i, j| if i == j { self.r[i % self.m] } else { 0.0 },
+        );
+        self.llt.solve_in_place(x.as_mut());
+        let beta = crate::linalg::dense_norm2(x.as_ref())?;
+        let sv = self
+            .g
+            .singular_values()
+            .map_err(|_| Error::Numerical("the singular values of G_d did not converge"))?;
+        let (hi, lo) = (sv[0], sv[sv.len() - 1]);
+        Ok((beta, if lo > 0.0 { hi / lo } else { f64::INFINITY }))
     }
 }
 

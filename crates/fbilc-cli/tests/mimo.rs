@@ -1,0 +1,239 @@
+//! `fbilc run` on experiments with several axes (issue 28, docs/mimo.md):
+//! the outputs per channel, the two backends equal through the file, the
+//! reference file with a column per output, the transfer-function matrix
+//! equal to the state space it came from, and the refusals by key.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::path::Path;
+
+/// Two carts on a spring, N = 200 at Ts = 0.02, a reference per output.
+fn carts(extra: &str, learning: &str) -> String {
+    format!(
+        r#"
+name = "carts"
+[model]
+kind = "continuous"
+a = [[0, 1, 0, 0], [-2, -0.1, 2, 0], [0, 0, 0, 1], [4, 0, -4, -0.2]]
+b = [[0, 0], [1, 0], [0, 0], [0, 2]]
+c = [[1, 0, 0, 0], [0, 0, 1, 0]]
+ts = 0.02
+outputs = ["x1", "x2"]
+inputs = ["f1", "f2"]
+[pid]
+kp = [20.0, 10.0]
+ki = [5.0, 2.0]
+kd = [4.0, 2.0]
+[weights]
+q = [1.0, 2.0]
+r = 1e-3
+{extra}
+[learning]
+{learning}
+"#
+    )
+}
+
+const REFERENCE: &str = r#"
+[reference]
+duration = 4.0
+x1 = { segments = [{ start = 0.0, shape = { kind = "abs_sine", amplitude = 0.3, omega = 0.8 } }] }
+x2 = { segments = [{ start = 0.0, shape = { kind = "parabola", amplitude = 0.2, period = 4.0 } }] }
+"#;
+
+fn run_text(dir: &Path, name: &str, text: &str) -> (std::process::Output, std::path::PathBuf) {
+    let cfg = dir.join(format!("{name}.toml"));
+    std::fs::write(&cfg, text).unwrap();
+    let out = dir.join(format!("{name}-out"));
+    (fbilc(&["run", s(&cfg), "--out", s(&out)]), out)
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_mimo_run_writes_every_channel_and_both_backends_agree() {
+    let work = tempfile::tempdir().unwrap();
+    let mut by_backend = Vec::new();
+    for backend in ["dense", "riccati"] {
+        let text = carts(REFERENCE, &format!("trials = 4\nbackend = \"{backend}\""));
+        let (o, out) = run_text(work.path(), backend, &text);
+        assert!(o.status.success(), "{backend}: {}", stderr(&o));
+        let sm = summary(&out);
+        assert_eq!(sm["kind"], "mimo");
+        assert_eq!(sm["nominal"]["backend"], backend);
+        let rmse = floats(&sm["nominal"]["rmse"]);
+        let x1 = floats(&sm["nominal"]["rmse_by_output"]["x1"]);
+        let x2 = floats(&sm["nominal"]["rmse_by_output"]["x2"]);
+        assert_eq!((rmse.len(), x1.len(), x2.len()), (5, 5, 5));
+        // The RMSE over all outputs is the root mean of the per-output ones.
+        for k in 0..5 {
+            let want = ((x1[k] * x1[k] + x2[k] * x2[k]) / 2.0).sqrt();
+            assert!((rmse[k] - want).abs() <= 1e-12 * want, "{k}");
+        }
+        // NOILC on the model itself: the error decreases every trial.
+        assert!(rmse.windows(2).all(|w| w[1] < w[0]), "{rmse:?}");
+        let margins = &sm["initial_loop"]["margins"];
+        assert!(margins["f1"]["disk_margin"].as_f64().unwrap() > 0.0);
+        assert!(margins["f2"]["phase_margin_deg"].as_f64().is_some());
+        let signals = std::fs::read_to_string(out.join("signals.csv")).unwrap();
+        let header = signals.lines().find(|l| !l.starts_with('#')).unwrap();
+        assert_eq!(
+            header,
+            "trial,t,y_d_x1,y_x1,e_x1,y_d_x2,y_x2,e_x2,u_ff_f1,u_fb_f1,u_f1,u_ff_f2,u_fb_f2,u_f2"
+        );
+        // Trial 0 and trial 4, t = 0..200 each.
+        assert_eq!(
+            signals.lines().filter(|l| !l.starts_with('#')).count(),
+            1 + 2 * 201
+        );
+        let ff = std::fs::read_to_string(out.join("feedforward.csv")).unwrap();
+        assert_eq!(ff.lines().nth(1), Some("t,u_ff_f1,u_ff_f2"));
+        assert_eq!(ff.lines().count(), 2 + 200);
+        for f in [
+            "tracking.svg",
+            "rmse.svg",
+            "inputs.svg",
+            "singular_values.svg",
+        ] {
+            let svg = std::fs::read_to_string(out.join(f)).unwrap();
+            assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
+        }
+        by_backend.push(rmse);
+    }
+    for (a, b) in by_backend[0].iter().zip(&by_backend[1]) {
+        assert!((a - b).abs() <= 1e-9 * a, "dense {a} vs riccati {b}");
+    }
+}
+
+#[test]
+fn a_reference_file_has_a_column_per_output_and_a_tf_matrix_is_its_state_space() {
+    let work = tempfile::tempdir().unwrap();
+    let mut csv = String::from("t,x1,x2\n");
+    for k in 0..=150 {
+        let t = k as f64 * 0.02;
+        csv.push_str(&format!(
+            "{t:.2},{},{}\n",
+            0.2 * (t * 0.9).sin(),
+            -0.1 * t / 3.0
+        ));
+    }
+    std::fs::write(work.path().join("ref.csv"), &csv).unwrap();
+    let (o, out) = run_text(
+        work.path(),
+        "file",
+        &carts("[reference]\nfile = \"ref.csv\"", "trials = 2"),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let from_ss = floats(&summary(&out)["nominal"]["rmse"]);
+    // The same plant as a transfer-function matrix (x1 and x2 from f1 and
+    // f2): num/den from the state space by hand, (s I - A)^-1 B.
+    let tf = r#"
+name = "carts"
+[model]
+kind = "transfer_function"
+# den = s (s^3 + 0.3 s^2 + 6.02 s + 0.8), the characteristic polynomial of A (scipy ss2tf)
+num = [[[1, 0.2, 4], [4]], [[4], [2, 0.2, 4]]]
+den = [[[1, 0.3, 6.02, 0.8, 0], [1, 0.3, 6.02, 0.8, 0]], [[1, 0.3, 6.02, 0.8, 0], [1, 0.3, 6.02, 0.8, 0]]]
+ts = 0.02
+outputs = ["x1", "x2"]
+inputs = ["f1", "f2"]
+[pid]
+kp = [20.0, 10.0]
+ki = [5.0, 2.0]
+kd = [4.0, 2.0]
+[weights]
+q = [1.0, 2.0]
+r = 1e-3
+[reference]
+file = "ref.csv"
+[learning]
+trials = 2
+"#;
+    let (o, out) = run_text(work.path(), "tf", tf);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sm = summary(&out);
+    assert!(sm["settings"]["model"].as_str().unwrap().contains(
+        "transfer-function matrix (continuous), ZOH at Ts = 0.02 s, 2 inputs, 2 outputs, order 4"
+    ));
+    for (a, b) in from_ss.iter().zip(floats(&sm["nominal"]["rmse"])) {
+        assert!(
+            (a - b).abs() <= 1e-7 * a,
+            "state space {a} vs tf matrix {b}"
+        );
+    }
+    // A reference file without a column per output is named with its column.
+    std::fs::write(work.path().join("bad.csv"), "t,x1,y\n0,0,0\n0.02,0,0\n").unwrap();
+    let (o, _) = run_text(
+        work.path(),
+        "badfile",
+        &carts("[reference]\nfile = \"bad.csv\"", "trials = 1"),
+    );
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("bad.csv: line 1: unknown column `y`; expected t, x1, x2"),
+        "{e}"
+    );
+}
+
+#[test]
+fn mimo_files_are_refused_by_key() {
+    let work = tempfile::tempdir().unwrap();
+    let cases: [(&str, String, &str); 5] = [
+        (
+            "pidlen",
+            carts(REFERENCE, "trials = 1").replace("kp = [20.0, 10.0]", "kp = [20.0]"),
+            "pid.kp: 1 values for 2 axes",
+        ),
+        (
+            "section",
+            carts(&format!("{REFERENCE}\n[noise]\nstd = 0.1"), "trials = 1"),
+            "[noise]: not available with several axes yet",
+        ),
+        (
+            "refcount",
+            carts("[reference]\nvalues = [[0, 1, 2]]", "trials = 1"),
+            "reference.values: 1 arrays for the 2 outputs (x1, x2)",
+        ),
+        (
+            "names",
+            carts(REFERENCE, "trials = 1")
+                .replace("outputs = [\"x1\", \"x2\"]", "outputs = [\"x1\"]"),
+            "model.outputs: 1 names for the plant's 2 outputs",
+        ),
+        (
+            "backend",
+            carts(REFERENCE, "trials = 1\nbackend = \"fast\""),
+            "learning.backend: `fast`; expected auto, dense or riccati",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let (o, _) = run_text(work.path(), name, &text);
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        let e = stderr(&o);
+        assert!(e.contains(want), "{name}: {e}");
+    }
+    // The rig takes one axis for now, and says so.
+    let cfg = work.path().join("rig.toml");
+    std::fs::write(&cfg, carts(REFERENCE, "trials = 1")).unwrap();
+    let st = work.path().join("state");
+    let o = fbilc(&["init", "--config", s(&cfg), "--state", s(&st)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("this experiment has several axes"),
+        "{}",
+        stderr(&o)
+    );
+}

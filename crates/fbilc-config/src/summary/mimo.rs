@@ -1,0 +1,287 @@
+//! `summary.json` of an experiment with several axes (docs/mimo.md,
+//! docs/outputs.md): the same top-level names as one axis where they mean
+//! the same (`nominal.rmse`, `nominal.error_norm`, `tasks`), per-axis lists
+//! and maps keyed by the output and input names where they do not.
+
+use super::pid::MarginsSummary;
+use crate::config::mimo::MimoLoaded;
+use fbilc::experiment::mimo::MimoResult;
+use fbilc::plant::PidGains;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+#[derive(Serialize)]
+pub struct MimoSummary {
+    pub fbilc_version: &'static str,
+    pub experiment: String,
+    pub description: String,
+    /// `mimo`: several axes (a SISO summary has no `kind`).
+    pub kind: &'static str,
+    pub settings: MimoSettings,
+    pub nominal: MimoNominal,
+    pub initial_loop: MimoLoop,
+    pub learned_pid: MimoLearned,
+    /// task name (`reference`: the learned task) -> controller -> errors.
+    pub tasks: BTreeMap<String, BTreeMap<String, MimoTaskSummary>>,
+}
+
+#[derive(Serialize)]
+pub struct MimoSettings {
+    pub model: String,
+    pub actual_model: Option<String>,
+    pub outputs: Vec<String>,
+    pub inputs: Vec<String>,
+    pub ts: f64,
+    pub n: usize,
+    pub trials: usize,
+    /// As configured (`auto`, `dense`, `riccati`).
+    pub backend_setting: String,
+    /// Per input name: `[kp, ki, kd]`.
+    pub pid: BTreeMap<String, [f64; 3]>,
+    /// Per output.
+    pub q: BTreeMap<String, f64>,
+    /// Per input.
+    pub r: BTreeMap<String, f64>,
+    pub s: BTreeMap<String, f64>,
+}
+
+#[derive(Serialize)]
+pub struct MimoNominal {
+    /// `dense` or `riccati`.
+    pub backend: &'static str,
+    /// Per trial, over all outputs and samples:
+    /// `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`.
+    pub rmse: Vec<f64>,
+    /// Output name -> RMSE per trial.
+    pub rmse_by_output: BTreeMap<String, Vec<f64>>,
+    /// `||e_k||_2` over all outputs and samples per trial.
+    pub error_norm: Vec<f64>,
+    /// `||M^-1 R||_2` (dense, m N <= 2000; null otherwise, see `notes`).
+    pub beta: Option<f64>,
+    pub beta_below_one: Option<bool>,
+    pub cond_gd: Option<f64>,
+    pub notes: Vec<String>,
+    /// How the relative degree is handled.
+    pub shift: &'static str,
+}
+
+#[derive(Serialize)]
+pub struct AxisMarginsSummary {
+    #[serde(flatten)]
+    pub margins: MarginsSummary,
+    /// The symmetric disk margin alpha and what it guarantees.
+    pub disk_margin: f64,
+    pub disk_gain_margin: [Option<f64>; 2],
+    pub disk_phase_margin_deg: f64,
+}
+
+impl From<&fbilc::ilc::mimo::analysis::AxisMargins> for AxisMarginsSummary {
+    fn from(m: &fbilc::ilc::mimo::analysis::AxisMargins) -> Self {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        Self {
+            margins: (&m.margins).into(),
+            disk_margin: m.disk_alpha,
+            disk_gain_margin: [finite(m.disk_gain[0]), finite(m.disk_gain[1])],
+            disk_phase_margin_deg: m.disk_phase_deg,
+        }
+    }
+}
+
+#[derive(Serialize)]
+pub struct MimoLoop {
+    pub max_pole_radius: f64,
+    /// `[re, im]`, largest modulus first.
+    pub poles: Vec<[f64; 2]>,
+    /// Input name -> loop-at-a-time margins (the other loops closed).
+    pub margins: BTreeMap<String, AxisMarginsSummary>,
+}
+
+#[derive(Serialize)]
+pub struct LiteralAxes {
+    /// Input name -> `[kp, ki, kd]`, Algorithm 2 (3.17) on that axis alone.
+    pub gains: Option<BTreeMap<String, [f64; 3]>>,
+    pub relative_residual: Option<BTreeMap<String, f64>>,
+    /// The MIMO loop these PIDs close (null without a fit).
+    pub max_pole_radius: Option<f64>,
+    pub stable: Option<bool>,
+    pub error: Option<String>,
+}
+
+#[derive(Serialize)]
+pub struct ConstrainedAxes {
+    pub gains: Option<BTreeMap<String, [f64; 3]>>,
+    /// The summed per-axis least-squares cost (3.16) over the literal
+    /// fit's (1: the literal fit itself).
+    pub cost_ratio: Option<f64>,
+    /// Cost evaluations of the search (0: the literal fit kept the limits).
+    pub evaluations: Option<usize>,
+    pub max_pole_radius: Option<f64>,
+    pub margins: Option<BTreeMap<String, AxisMarginsSummary>>,
+    /// What was kept: `[max_pole_radius, min_gain_margin,
+    /// min_phase_margin_deg]`, the requested limits loosened where the
+    /// initial loop misses them.
+    pub limits: [f64; 3],
+    pub error: Option<String>,
+}
+
+#[derive(Serialize)]
+pub struct MimoLearned {
+    pub literal: LiteralAxes,
+    pub constrained: ConstrainedAxes,
+}
+
+#[derive(Serialize)]
+pub struct MimoTaskSummary {
+    pub rmse: f64,
+    pub rmse_by_output: BTreeMap<String, f64>,
+}
+
+fn by_name<T: Clone>(names: &[String], v: &[T]) -> BTreeMap<String, T> {
+    names.iter().cloned().zip(v.iter().cloned()).collect()
+}
+
+fn gains_by(names: &[String], g: &[PidGains]) -> BTreeMap<String, [f64; 3]> {
+    names
+        .iter()
+        .cloned()
+        .zip(g.iter().map(|g| g.to_array()))
+        .collect()
+}
+
+/// The literal and the constrained per-axis fits.
+fn learned(l: &MimoLoaded, res: &MimoResult) -> (LiteralAxes, ConstrainedAxes) {
+    let (e, ins) = (&l.experiment, &l.inputs);
+    let literal = match &res.literal {
+        Ok(f) => LiteralAxes {
+            gains: Some(gains_by(
+                ins,
+                &f.axes.iter().map(|a| a.gains).collect::<Vec<_>>(),
+            )),
+            relative_residual: Some(by_name(
+                ins,
+                &f.axes
+                    .iter()
+                    .map(|a| a.relative_residual)
+                    .collect::<Vec<_>>(),
+            )),
+            max_pole_radius: Some(f.max_pole_radius),
+            stable: Some(f.max_pole_radius < 1.0),
+            error: None,
+        },
+        Err(msg) => LiteralAxes {
+            gains: None,
+            relative_residual: None,
+            max_pole_radius: None,
+            stable: None,
+            error: Some(msg.clone()),
+        },
+    };
+    let lim = e.fit_limits;
+    let limits = [
+        lim.max_pole_radius,
+        lim.min_gain_margin,
+        lim.min_phase_margin_deg,
+    ];
+    let constrained = match &res.constrained {
+        Ok(c) => ConstrainedAxes {
+            gains: Some(gains_by(ins, &c.gains)),
+            cost_ratio: Some(c.cost_ratio),
+            evaluations: Some(c.evaluations),
+            max_pole_radius: Some(c.max_pole_radius),
+            margins: Some(
+                ins.iter()
+                    .cloned()
+                    .zip(c.margins.iter().map(Into::into))
+                    .collect(),
+            ),
+            limits: [
+                c.limits.max_pole_radius,
+                c.limits.min_gain_margin,
+                c.limits.min_phase_margin_deg,
+            ],
+            error: None,
+        },
+        Err(msg) => ConstrainedAxes {
+            gains: None,
+            cost_ratio: None,
+            evaluations: None,
+            max_pole_radius: None,
+            margins: None,
+            limits,
+            error: Some(msg.clone()),
+        },
+    };
+    (literal, constrained)
+}
+
+impl MimoSummary {
+    pub fn new(l: &MimoLoaded, res: &MimoResult) -> Self {
+        let e = &l.experiment;
+        let (outs, ins) = (&l.outputs, &l.inputs);
+        let by_output = (0..outs.len())
+            .map(|i| {
+                (
+                    outs[i].clone(),
+                    res.trials.iter().map(|t| t.rmse_by_output[i]).collect(),
+                )
+            })
+            .collect();
+        let a = &res.analysis;
+        let (literal, constrained) = learned(l, res);
+        let mut tasks: BTreeMap<String, BTreeMap<String, MimoTaskSummary>> = BTreeMap::new();
+        for t in &res.tasks {
+            tasks.entry(t.task.clone()).or_default().insert(
+                t.controller.to_string(),
+                MimoTaskSummary {
+                    rmse: t.errors.rmse,
+                    rmse_by_output: by_name(outs, &t.errors.rmse_by_output),
+                },
+            );
+        }
+        Self {
+            fbilc_version: env!("CARGO_PKG_VERSION"),
+            experiment: l.name.clone(),
+            description: l.description.clone(),
+            kind: "mimo",
+            settings: MimoSettings {
+                model: l.model_description.clone(),
+                actual_model: l.actual_description.clone(),
+                outputs: outs.clone(),
+                inputs: ins.clone(),
+                ts: l.ts,
+                n: e.reference.len() - 1,
+                trials: e.trials,
+                backend_setting: l.backend.clone(),
+                pid: gains_by(ins, &e.pids),
+                q: by_name(outs, &e.q),
+                r: by_name(ins, &e.r),
+                s: by_name(ins, &e.s),
+            },
+            nominal: MimoNominal {
+                backend: res.backend,
+                rmse: res.trials.iter().map(|t| t.rmse).collect(),
+                rmse_by_output: by_output,
+                error_norm: res.trials.iter().map(|t| t.error_norm).collect(),
+                beta: a.beta,
+                beta_below_one: a.beta.map(|b| b < 1.0),
+                cond_gd: a.cond_gd,
+                notes: a.notes.clone(),
+                shift: "common one-sample shift: u_ff(0..N-1) to y(1..N), H_1 = C B nonsingular",
+            },
+            initial_loop: MimoLoop {
+                max_pole_radius: a.max_pole_radius,
+                poles: a.poles.iter().map(|z| [z.re, z.im]).collect(),
+                margins: ins
+                    .iter()
+                    .cloned()
+                    .zip(a.margins.iter().map(Into::into))
+                    .collect(),
+            },
+            learned_pid: MimoLearned {
+                literal,
+                constrained,
+            },
+            tasks,
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! A whole experiment on several axes (issue 28): a square MIMO plant under
+//! one PID (2.5) per axis, MIMO NOILC (3.1)-(3.6) from trial to trial on the
+//! dense or the Riccati backend, the analysis of the initial loop, the
+//! learned PIDs per axis (Algorithm 2 (3.17) per axis, literal and
+//! constrained so the MIMO loop keeps its stability and margins) and every
+//! controller on every task.
+//!
+//! The learner uses the model; the trials run on the actual plant when one
+//! is given (a learner is judged on plants that are not its model).
+//!
+//! RMSE over all outputs and samples: `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`;
+//! per output: `sqrt(sum_t e_i(t)^2 / (N + 1))`.
+
+use crate::error::{Error, Result};
+use crate::fit::decentralised::{
+    constrain_decentralised, fit_decentralised, AxisLimits, ConstrainedDecentralised,
+    DecentralisedFit,
+};
+use crate::ilc::mimo::analysis::AxisMargins;
+use crate::ilc::mimo::riccati::MimoRiccati;
+use crate::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, Signals};
+use crate::plant::mimo::MimoSs;
+use crate::plant::PidGains;
+use faer::c64;
+
+/// Which MIMO NOILC backend computes the updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MimoBackend {
+    /// Dense up to [`DENSE_AUTO_MAX`] lifted inputs, Riccati above.
+    #[default]
+    Auto,
+    /// The block-Toeplitz model and a Cholesky factor of `M`.
+    Dense,
+    /// The Riccati recursion, `O(N n^2)` per trial.
+    Riccati,
+}
+
+/// The largest `m N` the automatic choice runs densely.
+pub const DENSE_AUTO_MAX: usize = 2000;
+
+/// The largest `m N` for which `beta` and `cond(G_d)` are computed (dense
+/// SVDs, `O((m N)^3)`).
+pub const SPECTRAL_MAX: usize = 2000;
+
+/// A MIMO experiment's settings.
+#[derive(Debug, Clone)]
+pub struct MimoExperiment {
+    /// The learner's model (discrete).
+    pub model: MimoSs,
+    /// The plant the trials run on, when it is not the model (discrete,
+    /// the model's shape).
+    pub actual: Option<MimoSs>,
+    /// One PID per axis.
+    pub pids: Vec<PidGains>,
+    /// `y_d(0..N)`, each sample one value per output.
+    pub reference: Signals,
+    /// Learning trials `kappa`.
+    pub trials: usize,
+    /// The NOILC backend.
+    pub backend: MimoBackend,
+    /// Per output.
+    pub q: Vec<f64>,
+    /// Per input.
+    pub r: Vec<f64>,
+    /// Per input.
+    pub s: Vec<f64>,
+    /// What the constrained learned PIDs keep.
+    pub fit_limits: AxisLimits,
+    /// Named references the learned controllers are tried on.
+    pub tasks: Vec<(String, Signals)>,
+    /// The most entries a dense lifted model may have.
+    pub max_dense_entries: usize,
+}
+
+/// Errors per trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialErrors {
+    /// Over all outputs and samples (module docs).
+    pub rmse: f64,
+    /// Per output.
+    pub rmse_by_output: Vec<f64>,
+    /// `||e||_2` over all outputs and samples.
+    pub error_norm: f64,
+}
+
+impl TrialErrors {
+    /// The errors of `e(0..N)`.
+    pub fn of(e: &[Vec<f64>]) -> Self {
+        let p = e.first().map_or(0, Vec::len);
+        let len = e.len().max(1) as f64;
+        let by: Vec<f64> = (0..p)
+            .map(|i| (e.iter().map(|v| v[i] * v[i]).sum::<f64>() / len).sqrt())
+            .collect();
+        let ss: f64 = e.iter().flatten().map(|v| v * v).sum();
+        Self {
+            rmse: (ss / (len * p.max(1) as f64)).sqrt(),
+            rmse_by_output: by,
+            error_norm: ss.sqrt(),
+        }
+    }
+}
+
+/// The initial loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MimoLoopAnalysis {
+    /// Poles of the joined loop, largest modulus first.
+    pub poles: Vec<c64>,
+    /// Their largest modulus.
+    pub max_pole_radius: f64,
+    /// Loop-at-a-time margins per axis.
+    pub margins: Vec<AxisMargins>,
+    /// `||M^{-1} R||_2` of (4.6), dense, `m N <= SPECTRAL_MAX`.
+    pub beta: Option<f64>,
+    /// `cond(G_d)`, dense, `m N <= SPECTRAL_MAX`.
+    pub cond_gd: Option<f64>,
+    /// Why `beta` or `cond_gd` is absent.
+    pub notes: Vec<String>,
+}
+
+/// One controller on one task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MimoTaskResult {
+    /// `reference` (the learned task) or the task's name.
+    pub task: String,
+    /// `initial`, `learned_literal` or `learned_constrained`.
+    pub controller: &'static str,
+    /// Its errors without feedforward.
+    pub errors: TrialErrors,
+}
+
+/// Everything a MIMO experiment produces.
+#[derive(Debug, Clone)]
+pub struct MimoResult {
+    /// `dense` or `riccati`.
+    pub backend: &'static str,
+    /// The initial loop.
+    pub analysis: MimoLoopAnalysis,
+    /// Trials `0..=kappa`.
+    pub trials: Vec<TrialErrors>,
+    /// Trial 0.
+    pub first: MimoTrial,
+    /// The last trial.
+    pub last: MimoTrial,
+    /// The learned feedforward of the last trial, `u_ff(0..N-1)`.
+    pub u_ff: Signals,
+    /// The literal per-axis fit of the last trial, or why it failed.
+    pub literal: std::result::Result<DecentralisedFit, String>,
+    /// The constrained per-axis fit, or why there is none.
+    pub constrained: std::result::Result<ConstrainedDecentralised, String>,
+    /// Every controller on the reference and every task.
+    pub tasks: Vec<MimoTaskResult>,
+}
+
+impl MimoExperiment {
+    fn check(&self) -> Result<()> {
+        let (m, p) = (self.model.inputs(), self.model.outputs());
+        if let Some(a) = &self.actual {
+            if (a.inputs(), a.outputs(), a.ts()) != (m, p, self.model.ts()) {
+                return Err(Error::InvalidParameter {
+                    name: "actual plant",
+                    reason: format!(
+                        "must have the model's {m} inputs, {p} outputs and sample time; it has \
+                         {} inputs and {} outputs",
+                        a.inputs(),
+                        a.outputs()
+                    ),
+                });
+            }
+        }
+        let check_ref = |name: &str, r: &Signals| -> Result<()> {
+            if r.len() < 2 {
+                return Err(Error::InvalidParameter {
+                    name: "reference",
+                    reason: format!("{name}: needs at least 2 samples (t = 0..N)"),
+                });
+            }
+            if let Some(t) = r.iter().position(|v| v.len() != p) {
+                return Err(Error::InvalidParameter {
+                    name: "reference",
+                    reason: format!(
+                        "{name}: sample {t} has {} values, the plant has {p} outputs",
+                        r[t].len()
+                    ),
+                });
+            }
+            Ok(())
+        };
+        check_ref("reference", &self.reference)?;
+        for (name, r) in &self.tasks {
+            check_ref(name, r)?;
+        }
+        Ok(())
+    }
+
+    /// Runs the experiment (module docs).
+    pub fn run(&self) -> Result<MimoResult> {
+        self.check()?;
+        let model_loop = DecentralisedLoop::new(&self.model, &self.pids)?;
+        let actual_loop = match &self.actual {
+            Some(a) => DecentralisedLoop::new(a, &self.pids)?,
+            None => model_loop.clone(),
+        };
+        let m = model_loop.axes();
+        let n = self.reference.len() - 1;
+        let dense = match self.backend {
+            MimoBackend::Dense => true,
+            MimoBackend::Riccati => false,
+            MimoBackend::Auto => m * n <= DENSE_AUTO_MAX,
+        };
+        let mut analysis = self.analyse(&model_loop)?;
+        let (learner, backend): (Box<dyn MimoLearner>, _) = if dense {
+            let g = model_loop.lifted(n, self.max_dense_entries)?;
+            let learner = MimoNoilc::new(g, m, &self.q, &self.r, &self.s)?;
+            if m * n <= SPECTRAL_MAX {
+                let (beta, cond) = learner.spectral()?;
+                analysis.beta = Some(beta);
+                analysis.cond_gd = Some(cond);
+            }
+            (Box::new(learner), "dense")
+        } else {
+            (
+                Box::new(MimoRiccati::new(&model_loop, n, &self.q, &self.r, &self.s)?),
+                "riccati",
+            )
+        };
+        if analysis.beta.is_none() {
+            analysis.notes.push(format!(
+                "beta and cond(G_d) are computed densely up to m N = {SPECTRAL_MAX} (this run: {}, \
+                 {backend} backend)",
+                m * n
+            ));
+        }
+        let mut u = vec![0.0; m * n];
+        let mut trials = Vec::with_capacity(self.trials + 1);
+        let mut first = None;
+        let mut last = None;
+        for k in 0..=self.trials {
+            let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
+            let rec = actual_loop.simulate(&self.reference, &rows)?;
+            trials.push(TrialErrors::of(&rec.e));
+            if k < self.trials {
+                let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
+                u = learner.update(&u, &window)?;
+            }
+            if k == 0 {
+                first = Some(rec.clone());
+            }
+            last = Some(rec);
+        }
+        let (first, last) = (first.expect("trial 0 ran"), last.expect("a trial ran"));
+        let literal = fit_decentralised(&self.model, &last).map_err(|e| e.to_string());
+        let constrained = match &literal {
+            Ok(fit) => {
+                constrain_decentralised(&self.model, &self.pids, fit, &last, self.fit_limits)
+                    .map_err(|e| e.to_string())
+            }
+            Err(e) => Err(format!("no literal fit: {e}")),
+        };
+        let tasks = self.evaluate_tasks(&literal, &constrained)?;
+        Ok(MimoResult {
+            backend,
+            analysis,
+            trials,
+            first,
+            last,
+            u_ff: u.chunks(m).map(<[f64]>::to_vec).collect(),
+            literal,
+            constrained,
+            tasks,
+        })
+    }
+
+    fn analyse(&self, lp: &DecentralisedLoop) -> Result<MimoLoopAnalysis> {
+        let poles = lp.poles()?;
+        let max_pole_radius = poles.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        if max_pole_radius >= 1.0 {
+            return Err(Error::InvalidParameter {
+                name: "pid",
+                reason: format!(
+                    "the initial decentralised loop is unstable (largest pole modulus \
+                     {max_pole_radius:.4}): learning needs a stable loop"
+                ),
+            });
+        }
+        Ok(MimoLoopAnalysis {
+            poles,
+            max_pole_radius,
+            margins: lp.axis_margins()?,
+            beta: None,
+            cond_gd: None,
+            notes: Vec::new(),
+        })
+    }
+
+    /// The initial and learned PIDs on the reference and every task, on the
+    /// actual plant (a learned PID tracks without feedforward).
+    fn evaluate_tasks(
+        &self,
+        literal: &std::result::Result<DecentralisedFit, String>,
+        constrained: &std::result::Result<ConstrainedDecentralised, String>,
+    ) -> Result<Vec<MimoTaskResult>> {
+        let plant = self.actual.as_ref().unwrap_or(&self.model);
+        let mut controllers: Vec<(&'static str, Vec<PidGains>)> =
+            vec![("initial", self.pids.clone())];
+        if let Ok(f) = literal {
+            controllers.push(("learned_literal", f.axes.iter().map(|a| a.gains).collect()));
+        }
+        if let Ok(c) = constrained {
+            controllers.push(("learned_constrained", c.gains.clone()));
+        }
+        let mut out = Vec::new();
+        let known = ("reference".to_string(), self.reference.clone());
+        for (name, r) in std::iter::once(&known).chain(&self.tasks) {
+            for (controller, gains) in &controllers {
+                let lp = DecentralisedLoop::new(plant, gains)?;
+                // An unstable learned loop has no meaningful tracking error.
+                if lp.max_pole_radius()? >= 1.0 {
+                    continue;
+                }
+                let zero = vec![vec![0.0; lp.axes()]; r.len() - 1];
+                let rec = lp.simulate(r, &zero)?;
+                out.push(MimoTaskResult {
+                    task: name.clone(),
+                    controller,
+                    errors: TrialErrors::of(&rec.e),
+                });
+            }
+        }
+        Ok(out)
+    }
+}
