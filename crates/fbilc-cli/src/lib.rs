@@ -8,6 +8,7 @@ pub mod out;
 pub mod analyze;
 pub mod bench;
 pub mod bench_law;
+pub mod bench_mimo;
 pub mod figures;
 pub mod fsio;
 pub mod guard_state;

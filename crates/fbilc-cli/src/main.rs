@@ -99,6 +99,10 @@ enum Command {
         /// --n (a comma-separated list).
         #[arg(long, value_delimiter = ',', conflicts_with_all = ["suite", "compare", "constrained"])]
         law: Vec<String>,
+        /// MIMO NOILC on two axes (issue 28): the dense and Riccati
+        /// backends' set-up and update at each --n (a comma-separated list).
+        #[arg(long, conflicts_with_all = ["suite", "compare", "constrained", "law"])]
+        mimo: bool,
     },
     /// Create a learner state for a rig from an experiment file.
     Init {
@@ -226,7 +230,9 @@ fn main() -> ExitCode {
             peer,
             constrained,
             law,
+            mimo,
         } => match (suite, constrained, n.as_slice()) {
+            _ if mimo => fbilc_cli::bench_mimo::mimo(&n, json),
             _ if !law.is_empty() => bench::bench_laws(&law, &n, json),
             (true, _, _) => bench::suite(json, peer.as_deref()),
             (_, true, []) => bench::constrained(&[1000], json),

@@ -94,6 +94,20 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
             .collect();
         say!("  trial {k:>3}: RMSE {:.4e} ({})", t.rmse, by.join(", "));
     }
+    print_learned(ins, &res);
+    for t in &res.tasks {
+        say!(
+            "  task {:<12} {:<20} RMSE {:.4e}",
+            t.task,
+            t.controller,
+            t.errors.rmse
+        );
+    }
+    write_outputs(&loaded, &res, &args.out)
+}
+
+/// The learned PIDs and feedforward, as the terminal shows them.
+fn print_learned(ins: &[String], res: &MimoResult) {
     match &res.literal {
         Ok(f) => {
             say!(
@@ -132,15 +146,22 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
         }
         Err(e) => say!("  learned PIDs, constrained: none ({e})"),
     }
-    for t in &res.tasks {
-        say!(
-            "  task {:<12} {:<20} RMSE {:.4e}",
-            t.task,
-            t.controller,
-            t.errors.rmse
-        );
+    match &res.feedforward {
+        Ok(f) => {
+            let r: Vec<String> = ins
+                .iter()
+                .zip(&f.relative_residual)
+                .map(|(n, v)| format!("{n} {v:.2e}"))
+                .collect();
+            say!(
+                "  learned feedforward F: FIR from every output, {} past and {} preview samples; relative residual {}",
+                f.back,
+                f.ahead,
+                r.join(", ")
+            );
+        }
+        Err(e) => say!("  learned feedforward F: none ({e})"),
     }
-    write_outputs(&loaded, &res, &args.out)
 }
 
 fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
@@ -346,12 +367,8 @@ fn inputs_figure(l: &MimoLoaded, res: &MimoResult, out: &Path, t: &[f64]) -> Res
                 l.units.t(),
                 l.units.input_label(&ins[i]),
                 vec![
-                    Series::line(
-                        "u trial 0",
-                        series_of(t, &col(&res.first.u, i)),
-                        plot::GREY,
-                    )
-                    .dashed(),
+                    Series::line("u trial 0", series_of(t, &col(&res.first.u, i)), plot::GREY)
+                        .dashed(),
                     Series::line(
                         format!("u trial {kappa}"),
                         series_of(t, &col(&res.last.u, i)),

@@ -84,6 +84,19 @@ fn a_mimo_run_writes_every_channel_and_both_backends_agree() {
         }
         // NOILC on the model itself: the error decreases every trial.
         assert!(rmse.windows(2).all(|w| w[1] < w[0]), "{rmse:?}");
+        // The learned feedforward from every output to each input, and the
+        // 2-DOF controller on the known task beside the initial PIDs alone.
+        assert_eq!(
+            sm["learned_feedforward"]["taps"]["f1"]
+                .as_array()
+                .unwrap()
+                .len(),
+            2 * 6
+        );
+        let known = &sm["tasks"]["reference"];
+        let pid_alone = known["initial"]["rmse"].as_f64().unwrap();
+        assert!((pid_alone - rmse[0]).abs() <= 1e-12 * pid_alone);
+        assert!(known["two_dof_initial"]["rmse"].as_f64().unwrap() < pid_alone);
         let margins = &sm["initial_loop"]["margins"];
         assert!(margins["f1"]["disk_margin"].as_f64().unwrap() > 0.0);
         assert!(margins["f2"]["phase_margin_deg"].as_f64().is_some());

@@ -21,6 +21,8 @@ pub struct MimoSummary {
     pub nominal: MimoNominal,
     pub initial_loop: MimoLoop,
     pub learned_pid: MimoLearned,
+    /// The learned reference feedforward `F` (every output to each input).
+    pub learned_feedforward: MimoFeedforward,
     /// task name (`reference`: the learned task) -> controller -> errors.
     pub tasks: BTreeMap<String, BTreeMap<String, MimoTaskSummary>>,
 }
@@ -128,6 +130,19 @@ pub struct ConstrainedAxes {
 pub struct MimoLearned {
     pub literal: LiteralAxes,
     pub constrained: ConstrainedAxes,
+}
+
+#[derive(Serialize)]
+pub struct MimoFeedforward {
+    /// `fir_preview`: `u_i(t) = sum_j sum_k b_ijk y_j(t + k)`.
+    pub structure: &'static str,
+    pub back: Option<usize>,
+    pub ahead: Option<usize>,
+    /// Input name -> its taps, output-major, `k = -back..=ahead`.
+    pub taps: Option<BTreeMap<String, Vec<f64>>>,
+    /// Input name -> `||u_i - F_i(y)|| / ||u_i||` on the learned trial.
+    pub relative_residual: Option<BTreeMap<String, f64>>,
+    pub error: Option<String>,
 }
 
 #[derive(Serialize)]
@@ -280,6 +295,24 @@ impl MimoSummary {
             learned_pid: MimoLearned {
                 literal,
                 constrained,
+            },
+            learned_feedforward: match &res.feedforward {
+                Ok(f) => MimoFeedforward {
+                    structure: "fir_preview",
+                    back: Some(f.back),
+                    ahead: Some(f.ahead),
+                    taps: Some(by_name(ins, &f.taps)),
+                    relative_residual: Some(by_name(ins, &f.relative_residual)),
+                    error: None,
+                },
+                Err(e) => MimoFeedforward {
+                    structure: "fir_preview",
+                    back: None,
+                    ahead: None,
+                    taps: None,
+                    relative_residual: None,
+                    error: Some(e.clone()),
+                },
             },
             tasks,
         }

@@ -16,6 +16,7 @@ use crate::fit::decentralised::{
     constrain_decentralised, fit_decentralised, AxisLimits, ConstrainedDecentralised,
     DecentralisedFit,
 };
+use crate::fit::mimo_feedforward::{fit_mimo_fir, MimoFir, AHEAD, BACK};
 use crate::ilc::mimo::analysis::AxisMargins;
 use crate::ilc::mimo::riccati::MimoRiccati;
 use crate::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, Signals};
@@ -147,6 +148,9 @@ pub struct MimoResult {
     pub literal: std::result::Result<DecentralisedFit, String>,
     /// The constrained per-axis fit, or why there is none.
     pub constrained: std::result::Result<ConstrainedDecentralised, String>,
+    /// The learned reference feedforward `F` (every output to each input),
+    /// or why there is none.
+    pub feedforward: std::result::Result<MimoFir, String>,
     /// Every controller on the reference and every task.
     pub tasks: Vec<MimoTaskResult>,
 }
@@ -256,7 +260,9 @@ impl MimoExperiment {
             }
             Err(e) => Err(format!("no literal fit: {e}")),
         };
-        let tasks = self.evaluate_tasks(&literal, &constrained)?;
+        let u_applied: Signals = last.u[..n].to_vec();
+        let feedforward = fit_mimo_fir(&last.y, &u_applied, BACK, AHEAD).map_err(|e| e.to_string());
+        let tasks = self.evaluate_tasks(&literal, &constrained, &feedforward)?;
         Ok(MimoResult {
             backend,
             analysis,
@@ -266,6 +272,7 @@ impl MimoExperiment {
             u_ff: u.chunks(m).map(<[f64]>::to_vec).collect(),
             literal,
             constrained,
+            feedforward,
             tasks,
         })
     }
@@ -292,33 +299,50 @@ impl MimoExperiment {
         })
     }
 
-    /// The initial and learned PIDs on the reference and every task, on the
-    /// actual plant (a learned PID tracks without feedforward).
+    /// The initial and learned PIDs, alone and beside the learned
+    /// feedforward (`two_dof_*`: `u = F(y_d) + C (y_d - y)`), on the
+    /// reference and every task, on the actual plant; an unstable loop is
+    /// left out.
     fn evaluate_tasks(
         &self,
         literal: &std::result::Result<DecentralisedFit, String>,
         constrained: &std::result::Result<ConstrainedDecentralised, String>,
+        feedforward: &std::result::Result<MimoFir, String>,
     ) -> Result<Vec<MimoTaskResult>> {
         let plant = self.actual.as_ref().unwrap_or(&self.model);
-        let mut controllers: Vec<(&'static str, Vec<PidGains>)> =
-            vec![("initial", self.pids.clone())];
-        if let Ok(f) = literal {
-            controllers.push(("learned_literal", f.axes.iter().map(|a| a.gains).collect()));
+        let f = feedforward.as_ref().ok();
+        let mut controllers: Vec<(&'static str, Vec<PidGains>, Option<&MimoFir>)> =
+            vec![("initial", self.pids.clone(), None)];
+        if let Ok(fit) = literal {
+            controllers.push((
+                "learned_literal",
+                fit.axes.iter().map(|a| a.gains).collect(),
+                None,
+            ));
         }
         if let Ok(c) = constrained {
-            controllers.push(("learned_constrained", c.gains.clone()));
+            controllers.push(("learned_constrained", c.gains.clone(), None));
+        }
+        if f.is_some() {
+            controllers.push(("two_dof_initial", self.pids.clone(), f));
+            if let Ok(c) = constrained {
+                controllers.push(("two_dof_constrained", c.gains.clone(), f));
+            }
         }
         let mut out = Vec::new();
         let known = ("reference".to_string(), self.reference.clone());
         for (name, r) in std::iter::once(&known).chain(&self.tasks) {
-            for (controller, gains) in &controllers {
+            for (controller, gains, ff) in &controllers {
                 let lp = DecentralisedLoop::new(plant, gains)?;
                 // An unstable learned loop has no meaningful tracking error.
                 if lp.max_pole_radius()? >= 1.0 {
                     continue;
                 }
-                let zero = vec![vec![0.0; lp.axes()]; r.len() - 1];
-                let rec = lp.simulate(r, &zero)?;
+                let u_ff = match ff {
+                    Some(f) => f.apply(r)?,
+                    None => vec![vec![0.0; lp.axes()]; r.len() - 1],
+                };
+                let rec = lp.simulate(r, &u_ff)?;
                 out.push(MimoTaskResult {
                     task: name.clone(),
                     controller,

@@ -8,6 +8,7 @@ pub mod constrained;
 pub mod decentralised;
 pub mod feedforward;
 pub mod literal;
+pub mod mimo_feedforward;
 
 pub use constrained::{
     best_tracking_pid, constrained_minimum, fit_pid_constrained, fit_pid_constrained_on,
