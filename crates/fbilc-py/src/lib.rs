@@ -13,6 +13,7 @@ mod identify;
 mod laws;
 mod learning;
 mod loops;
+mod mimo;
 mod systems;
 
 use fits::{fit_feedforward, fit_pid, fit_pid_constrained, fit_pid_loop, Feedforward};
@@ -121,6 +122,12 @@ fn _fbilc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyClosedLoop>()?;
     m.add_class::<Noilc>()?;
     m.add_class::<Feedforward>()?;
+    m.add_class::<mimo::MimoStateSpace>()?;
+    m.add_class::<mimo::PyDecentralisedLoop>()?;
+    m.add_class::<mimo::PyMimoNoilc>()?;
+    m.add_function(wrap_pyfunction!(mimo::_mimo_ss, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo::_mimo_tf, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo::fit_decentralised, m)?)?;
     m.add_function(wrap_pyfunction!(_ss, m)?)?;
     m.add_function(wrap_pyfunction!(_tf, m)?)?;
     m.add_function(wrap_pyfunction!(c2d, m)?)?;

@@ -125,8 +125,9 @@ def test_from_control_duck_types_both_kinds():
     b = fbilc.from_control(control.c2d(control.ss(g), 0.01))
     np.testing.assert_allclose(a.markov(30), b.markov(30), rtol=1e-9, atol=1e-14)
     assert fbilc.from_control(control.tf([1.0], [1.0, -0.5], 0.1)).dt == 0.1
-    with pytest.raises(ValueError, match="SISO"):
-        fbilc.from_control(control.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+    # Several axes: a MimoStateSpace (tests/test_mimo.py).
+    two = fbilc.from_control(control.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+    assert isinstance(two, fbilc.MimoStateSpace) and (two.ninputs, two.noutputs) == (2, 2)
 
 
 def test_a_python_callable_rig_matches_the_simulated_plant():
@@ -174,8 +175,8 @@ def test_learned_feedforward_transfers_to_a_longer_reference():
 
 
 def test_bad_inputs_raise_with_the_library_message():
-    with pytest.raises(ValueError, match="SISO"):
-        fbilc.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), dt=0.1)
+    with pytest.raises(ValueError, match="invalid D: must be 2 x 2"):
+        fbilc.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((1, 2)), dt=0.1)
     loop = fbilc.ClosedLoop(motor(), fbilc.Pid(0.2, 0.1, 0.05, 0.01))
     y_d = paper_reference()
     y_d[3] = np.nan

@@ -21,6 +21,9 @@ import numpy as _np
 
 from . import _fbilc
 from ._fbilc import (
+    DecentralisedLoop as _DecentralisedLoop,
+    MimoNoilc,
+    MimoStateSpace,
     ClosedLoop,
     Controller,
     DivergedError,
@@ -32,15 +35,17 @@ from ._fbilc import (
     Record,
     StateSpace,
     UnstableLoopError,
-    c2d,
+    c2d as _c2d,
     excitation,
+    fit_decentralised,
 )
 
 __all__ = [
     "ClosedLoop", "Controller", "DivergedError", "Gradient", "Heuristic", "ModelFree", "FbilcError", "Feedforward", "NoFeasibleControllerError",
     "Noilc", "Pid", "RankDeficientError", "Record", "StateSpace", "UnstableLoopError",
     "c2d", "excitation", "fit_feedforward", "identify_plant", "fit_pid", "fit_pid_constrained", "fit_pid_loop", "from_control", "run_experiment",
-    "run_ilc", "ss", "tf",
+    "run_ilc", "ss", "tf", "MimoStateSpace", "DecentralisedLoop", "MimoNoilc", "run_mimo_ilc",
+    "fit_decentralised",
 ]
 
 __version__ = "0.1.0"
@@ -84,13 +89,24 @@ def _samples(k: Any, name: str) -> int:
 
 def ss(A: Any, B: Any, C: Any, D: Any = 0.0, dt: Any = None, input_delay: float = 0.0,
        delay_samples: int = 0) -> StateSpace:
-    """A SISO state-space model ``x' = A x + B u, y = C x + D u`` (``dt=None``)
-    or ``x(t+1) = A x(t) + B u(t)`` (``dt`` the sample time, (2.1)).
+    """A state-space model ``x' = A x + B u, y = C x + D u`` (``dt=None``)
+    or ``x(t+1) = A x(t) + B u(t)`` (``dt`` the sample time, (2.1)). With
+    ``B`` of several columns or ``C`` of several rows, a ``MimoStateSpace``
+    (``D`` a number or ``p x m``).
 
     A delay on the input as an experiment file's ``[model]`` takes it: a
     continuous model's ``input_delay`` in seconds (a whole number of samples
     of the ``Ts`` given to ``c2d``), a discrete model's ``delay_samples``."""
-    return _fbilc._ss(_mat(A, "A"), _mat(B, "B"), _mat(C, "C"), _mat(D, "D"), _dt(dt),
+    b, c = _mat(B, "B"), _mat(C, "C")
+    if b.shape[1] > 1 or c.shape[0] > 1:
+        # Several inputs or outputs: a MimoStateSpace (docs/mimo.md).
+        if input_delay or delay_samples:
+            raise ValueError("a MIMO model takes no input delay yet")
+        d = _np.asarray(D, dtype=_np.float64)
+        if d.size == 1:
+            d = _np.full((c.shape[0], b.shape[1]), float(d.ravel()[0]))
+        return _fbilc._mimo_ss(_mat(A, "A"), b, c, _mat(d, "D"), _dt(dt))
+    return _fbilc._ss(_mat(A, "A"), b, c, _mat(D, "D"), _dt(dt),
                       float(input_delay), _samples(delay_samples, "delay_samples"))
 
 
@@ -100,23 +116,64 @@ def tf(num: Any, den: Any, dt: Any = None, input_delay: float = 0.0,
     for ``dt=None``, of ``z`` otherwise), as a state-space model; the delay
     as in ``ss`` (``tf([1], [0.5, 1], input_delay=0.05)`` is
     ``e^{-0.05 s} / (0.5 s + 1)``)."""
+    if isinstance(num, (list, tuple)) and num and isinstance(num[0], (list, tuple)) \
+            and num[0] and isinstance(num[0][0], (list, tuple, _np.ndarray)):
+        # A transfer-function matrix num[i][j] / den[i][j] (output i, input j).
+        def nested(x):
+            return [[[float(v) for v in _np.ravel(e)] for e in row] for row in x]
+        return _fbilc._mimo_tf(nested(num), nested(den), _dt(dt))
     return _fbilc._tf(_vec(num, "num"), _vec(den, "den"), _dt(dt), float(input_delay),
                       _samples(delay_samples, "delay_samples"))
 
 
+def c2d(sys: Any, Ts: float) -> Any:
+    """Zero-order-hold discretisation at ``Ts`` of a ``StateSpace`` or a
+    ``MimoStateSpace`` (``control.c2d(sys, Ts, method="zoh")``)."""
+    if isinstance(sys, MimoStateSpace):
+        return sys.c2d(float(Ts))
+    return _c2d(sys, float(Ts))
+
+
+class DecentralisedLoop(_DecentralisedLoop):
+    """A square discrete MIMO plant under one PID (2.5) per axis:
+    ``DecentralisedLoop(plant, [(kp, ki, kd), ...])``. ``simulate(y_d, u_ff)``
+    takes ``y_d`` of shape ``(N + 1, p)`` and ``u_ff`` of shape ``(N, m)``
+    and returns ``{"y", "e", "u"}``; ``lifted(N)`` is the time-major lifted
+    model; ``poles()``; ``axis_margins()`` (loop at a time, with the disk
+    margin)."""
+
+    def poles(self) -> list:
+        return [complex(re, im) for re, im in self._poles()]
+
+
+def run_mimo_ilc(loop: Any, learner: Any, y_d: Any, trials: int) -> list:
+    """Trials ``0..=trials`` of MIMO NOILC from zero feedforward on ``loop``
+    tracking ``y_d`` (shape ``(N + 1, p)``): the RMSE of each over all
+    outputs and samples, ``sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))``."""
+    y_d = _np.ascontiguousarray(y_d, dtype=_np.float64)
+    m = loop.lifted(1).shape[1]
+    u = _np.zeros((y_d.shape[0] - 1, m))
+    out = []
+    for k in range(int(trials) + 1):
+        e = loop.simulate(y_d, u)["e"]
+        out.append(float(_np.sqrt(_np.sum(e * e) / e.size)))
+        if k < trials:
+            u = learner.update(u, e)
+    return out
+
+
 def from_control(sys: Any) -> StateSpace:
     """A python-control ``StateSpace`` or ``TransferFunction`` (duck typed: no
-    dependency on python-control), SISO only."""
+    dependency on python-control); a MIMO one becomes a ``MimoStateSpace``
+    (a transfer matrix realised minimally)."""
     dt = getattr(sys, "dt", None)
     if hasattr(sys, "A") and hasattr(sys, "B"):
         A, B, C, D = (_np.asarray(getattr(sys, k), dtype=float) for k in "ABCD")
-        if B.ndim == 2 and B.shape[1] != 1 or C.ndim == 2 and C.shape[0] != 1:
-            raise ValueError(f"fbilc is SISO: got {B.shape[1]} inputs and {C.shape[0]} outputs")
         return ss(A, B, C, D, dt)
     if hasattr(sys, "num") and hasattr(sys, "den"):
         num, den = sys.num, sys.den
         if len(num) != 1 or len(num[0]) != 1:
-            raise ValueError(f"fbilc is SISO: got a {len(num)} x {len(num[0])} transfer matrix")
+            return tf([[list(e) for e in row] for row in num], [[list(e) for e in row] for row in den], dt)
         return tf(_np.asarray(num[0][0], dtype=float), _np.asarray(den[0][0], dtype=float), dt)
     raise ValueError("from_control: expected a python-control StateSpace or TransferFunction")
 

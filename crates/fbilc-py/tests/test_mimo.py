@@ -1,0 +1,104 @@
+"""Several axes from Python (issue 28): a MIMO state space from arrays and
+from python-control, its ZOH against scipy, the lifted model against the
+simulation, MIMO NOILC on both backends against a plain numpy block-lifted
+NOILC, and Algorithm 2 per axis against numpy's least squares."""
+
+import control
+import numpy as np
+import pytest
+from scipy import signal
+
+import fbilc
+
+TS = 0.05
+A = np.array([[0, 1, 0, 0], [-2, -0.1, 2, 0], [0, 0, 0, 1], [4, 0, -4, -0.2]], float)
+B = np.array([[0, 0], [1, 0], [0, 0], [0, 2]], float)
+C = np.array([[1, 0, 0, 0], [0, 0, 1, 0]], float)
+PIDS = [(20.0, 5.0, 2.0), (10.0, 2.0, 1.0)]
+N = 80
+
+
+def plant():
+    return fbilc.c2d(fbilc.ss(A, B, C, 0.0), TS)
+
+
+def reference():
+    t = np.arange(N + 1) / N
+    s = t * t * (3 - 2 * t)
+    return np.column_stack([0.5 * s, -0.3 * s])
+
+
+def numpy_loop(ad, bd, cd, y_d, u_ff):
+    """The decentralised PID (2.5) loop sample by sample."""
+    x = np.zeros(ad.shape[0])
+    acc = np.zeros(2)
+    prev = np.zeros(2)
+    es = []
+    for t in range(y_d.shape[0]):
+        e = y_d[t] - cd @ x
+        acc += e
+        u = u_ff[min(t, u_ff.shape[0] - 1)] + np.array(
+            [kp * e[i] + ki * TS * acc[i] + kd * (e[i] - prev[i]) / TS for i, (kp, ki, kd) in enumerate(PIDS)])
+        prev = e
+        es.append(e)
+        x = ad @ x + bd @ u
+    return np.array(es)
+
+
+def test_a_mimo_state_space_is_scipys_zoh_and_python_controls():
+    p = plant()
+    assert (p.ninputs, p.noutputs, p.nstates) == (2, 2, 4)
+    ad, bd, *_ = signal.cont2discrete((A, B, C, np.zeros((2, 2))), TS, method="zoh")
+    np.testing.assert_allclose(p.A, ad, atol=1e-12)
+    np.testing.assert_allclose(p.B, bd, atol=1e-12)
+    q = fbilc.c2d(fbilc.from_control(control.ss(A, B, C, np.zeros((2, 2)))), TS)
+    np.testing.assert_allclose(q.B, bd, atol=1e-12)
+    # A python-control transfer matrix is realised minimally: same response.
+    num = [[[1, 0.2, 4], [4]], [[4], [2, 0.2, 4]]]
+    den = [[[1, 0.3, 6.02, 0.8, 0]] * 2] * 2
+    g = fbilc.c2d(fbilc.from_control(control.tf(num, den)), TS)
+    assert g.nstates == 4
+    u = np.column_stack([np.sin(0.3 * np.arange(50)), np.cos(0.2 * np.arange(50))])
+    np.testing.assert_allclose(g.simulate(u), p.simulate(u), atol=1e-9)
+
+
+def test_mimo_noilc_on_both_backends_equals_numpy():
+    p = plant()
+    lp = fbilc.DecentralisedLoop(p, PIDS)
+    assert max(abs(z) for z in lp.poles()) < 1
+    g = lp.lifted(N)
+    assert g.shape == (2 * N, 2 * N)
+    y_d = reference()
+    u = np.column_stack([np.sin(0.1 * np.arange(N)), np.cos(0.3 * np.arange(N))])
+    # The lifted model is the simulation (zero reference, feedforward only).
+    y = lp.simulate(np.zeros((N + 1, 2)), u)["y"]
+    np.testing.assert_allclose(g @ u.ravel(), y[1:].ravel(), atol=1e-12)
+    q, r, s = [1.0, 2.0], [1e-3, 2e-3], [0.0, 1e-4]
+    m = g.T @ (np.tile(q, N)[:, None] * g) + np.diag(np.tile(r, N) + np.tile(s, N))
+    ad, bd, cd = p.A, p.B, p.C
+    want, uu = [], np.zeros(2 * N)
+    for k in range(6):
+        e = numpy_loop(ad, bd, cd, y_d, uu.reshape(N, 2))
+        want.append(np.sqrt(np.sum(e * e) / e.size))
+        uu = uu + np.linalg.solve(m, g.T @ (np.tile(q, N) * e[1:].ravel()) - np.tile(s, N) * uu)
+    for backend in ("dense", "riccati"):
+        learner = fbilc.MimoNoilc(lp, N, q, r, s, backend=backend)
+        assert learner.backend == backend
+        np.testing.assert_allclose(fbilc.run_mimo_ilc(lp, learner, y_d, 5), want, rtol=1e-9)
+
+
+def test_algorithm_2_per_axis_is_numpys_least_squares():
+    p = plant()
+    lp = fbilc.DecentralisedLoop(p, PIDS)
+    rec = lp.simulate(reference(), np.zeros((N, 2)))
+    gains, radius = fbilc.fit_decentralised(p, rec["u"], rec["e"])
+    for i in range(2):
+        e = rec["e"][:, i]
+        phi = np.column_stack([e, TS * np.cumsum(e), np.diff(e, prepend=0.0) / TS])[1:]
+        theta = np.linalg.lstsq(phi, rec["u"][1:, i], rcond=None)[0]
+        np.testing.assert_allclose(gains[i], theta, rtol=1e-9, atol=1e-9)
+    assert radius > 0
+    with pytest.raises(ValueError, match="one PID per axis"):
+        fbilc.DecentralisedLoop(p, PIDS[:1])
+    with pytest.raises(ValueError, match="backend"):
+        fbilc.MimoNoilc(lp, N, [1, 1], [1, 1], [0, 0], backend="fast")
