@@ -280,6 +280,9 @@ impl PyMimoNoilc {
     }
 }
 
+/// `(kp, ki, kd)`.
+type Gains = (f64, f64, f64);
+
 /// Algorithm 2 (3.17) per axis on a trial's `u (N + 1, m)` and `e (N + 1,
 /// p)`: a list of `(kp, ki, kd)` and the MIMO loop's largest pole modulus.
 #[pyfunction]
@@ -287,7 +290,7 @@ pub(crate) fn fit_decentralised(
     plant: &MimoStateSpace,
     u: PyReadonlyArray2<'_, f64>,
     e: PyReadonlyArray2<'_, f64>,
-) -> PyResult<(Vec<(f64, f64, f64)>, f64)> {
+) -> PyResult<(Vec<Gains>, f64)> {
     let trial = fbilc::ilc::mimo::MimoTrial {
         y: Vec::new(),
         e: rows(&e),
