@@ -58,6 +58,22 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
         loaded.experiment.reference.len() - 1,
         loaded.experiment.trials
     );
+    if let Some(l) = &loaded.experiment.limits {
+        let r: Vec<String> = ins
+            .iter()
+            .enumerate()
+            .map(|(i, n)| format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]))
+            .collect();
+        say!(
+            "  actuator limits: {}; learning {}",
+            r.join(", "),
+            if loaded.experiment.constrained {
+                "keeps them on the predicted trial (constrained NOILC)"
+            } else {
+                "ignores them (the drive clips)"
+            }
+        );
+    }
     let res = loaded.experiment.run().context("the MIMO experiment")?;
     let a = &res.analysis;
     say!(

@@ -204,7 +204,7 @@ trials = 2
 #[test]
 fn mimo_files_are_refused_by_key() {
     let work = tempfile::tempdir().unwrap();
-    let cases: [(&str, String, &str); 5] = [
+    let cases: [(&str, String, &str); 7] = [
         (
             "pidlen",
             carts(REFERENCE, "trials = 1").replace("kp = [20.0, 10.0]", "kp = [20.0]"),
@@ -231,6 +231,19 @@ fn mimo_files_are_refused_by_key() {
             carts(REFERENCE, "trials = 1\nbackend = \"fast\""),
             "learning.backend: `fast`; expected auto, dense or riccati",
         ),
+        (
+            "exact",
+            carts(REFERENCE, "trials = 1\nconstraints = \"exact\""),
+            "learning.constraints: \"exact\" keeps the [actuator] limits, and there is no [actuator]",
+        ),
+        (
+            "limits",
+            carts(
+                &format!("{REFERENCE}\n[actuator]\nu_min = [-1, 2]\nu_max = [1, 1]"),
+                "trials = 1",
+            ),
+            "[actuator]: invalid limits: input 1: u_min = 2 must be below u_max = 1",
+        ),
     ];
     for (name, text, want) in cases {
         let (o, _) = run_text(work.path(), name, &text);
@@ -249,4 +262,55 @@ fn mimo_files_are_refused_by_key() {
         "{}",
         stderr(&o)
     );
+}
+
+/// Behind per-input limits on the model itself, constrained MIMO NOILC
+/// never asks for more than the drive gives and its error never grows;
+/// with `constraints = "none"` the drive clips what the learner asks for.
+#[test]
+fn limits_per_input_are_kept_by_constrained_learning() {
+    let work = tempfile::tempdir().unwrap();
+    let actuator = format!("{REFERENCE}\n[actuator]\nu_min = [-0.6, -0.5]\nu_max = [0.6, 0.5]");
+    let (o, out) = run_text(work.path(), "limited", &carts(&actuator, "trials = 4"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sm = summary(&out);
+    assert_eq!(sm["nominal"]["backend"], "constrained");
+    assert_eq!(sm["settings"]["constraints"], "exact");
+    assert_eq!(
+        sm["settings"]["actuator"]["f2"],
+        serde_json::json!([-0.5, 0.5])
+    );
+    // The cost the QP minimises bounds the Q-weighted error (q = [1, 2]):
+    // it never grows once the trials are linear (trial 0 saturates the drive,
+    // which the model does not know; from trial 1 on the predicted inputs
+    // are within the limits).
+    let x1 = floats(&sm["nominal"]["rmse_by_output"]["x1"]);
+    let x2 = floats(&sm["nominal"]["rmse_by_output"]["x2"]);
+    let weighted: Vec<f64> = x1
+        .iter()
+        .zip(&x2)
+        .map(|(a, b)| a * a + 2.0 * b * b)
+        .collect();
+    assert!(weighted[1] < weighted[0], "{weighted:?}");
+    assert!(
+        weighted[1..]
+            .windows(2)
+            .all(|w| w[1] <= w[0] * (1.0 + 1e-6)),
+        "{weighted:?}"
+    );
+    for (name, lim) in [("f1", 0.6), ("f2", 0.5)] {
+        let u = floats(&sm["nominal"]["max_abs_u_by_input"][name]);
+        assert!(u.iter().all(|v| *v <= lim + 1e-12), "{name}: {u:?}");
+        // The limits are active: the unconstrained loop needs more.
+        assert!(u.iter().any(|v| *v > lim - 1e-6), "{name}: {u:?}");
+    }
+    let (o, out) = run_text(
+        work.path(),
+        "clipped",
+        &carts(&actuator, "trials = 4\nconstraints = \"none\""),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sm = summary(&out);
+    assert_eq!(sm["settings"]["constraints"], "none");
+    assert_ne!(sm["nominal"]["backend"], "constrained");
 }

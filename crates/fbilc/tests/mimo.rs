@@ -366,3 +366,159 @@ fn mimo_analysis_matches_python_control() {
         assert_eq!(ours.len(), want.len());
     }
 }
+
+/// Constrained MIMO NOILC equals a dense reference QP in the feedforward
+/// (Clarabel on the lifted `G` and the lifted map `G_u` from feedforward to
+/// total input, both built from impulses: a different formulation from the
+/// stage-wise one) to 1e-6, keeps the limits on the predicted trial, and is
+/// the unconstrained update when the limits are loose. A drive with wide
+/// limits is the linear loop.
+#[test]
+fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
+    use fbilc::ilc::mimo::constrained::{InputLimits, MimoConstrained};
+    use fbilc::ilc::mimo::riccati::MimoRiccati;
+    use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner};
+    use fbilc::plant::PidGains;
+    let d = plant("two_carts", 2).c2d_zoh(0.05).unwrap();
+    let lp = DecentralisedLoop::new(
+        &d,
+        &[PidGains::new(20.0, 5.0, 2.0), PidGains::new(10.0, 2.0, 1.0)],
+    )
+    .unwrap();
+    let (n, m) = (40, 2);
+    let y_d: Vec<Vec<f64>> = (0..=n)
+        .map(|t| {
+            let x = t as f64 / n as f64;
+            let s = x * x * (3.0 - 2.0 * x);
+            vec![0.5 * s, -0.3 * s]
+        })
+        .collect();
+    let (q, r, s) = ([1.0, 2.0], [1e-3, 2e-3], [0.0, 1e-4]);
+    let zero = vec![vec![0.0; m]; n];
+    let rec = lp.simulate(&y_d, &zero).unwrap();
+    let e: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
+    let u_k = vec![0.0; m * n];
+    // The unconstrained update's predicted peak input per axis.
+    let free = MimoRiccati::new(&lp, n, &q, &r, &s)
+        .unwrap()
+        .update(&u_k, &e)
+        .unwrap();
+    let rows: Vec<Vec<f64>> = free.chunks(m).map(<[f64]>::to_vec).collect();
+    let u_free = lp.simulate(&y_d, &rows).unwrap().u;
+    let peak: Vec<f64> = (0..m)
+        .map(|i| u_free[..n].iter().map(|v| v[i].abs()).fold(0.0, f64::max))
+        .collect();
+    let limits = InputLimits {
+        u_min: peak.iter().map(|p| -0.7 * p).collect(),
+        u_max: peak.iter().map(|p| 0.7 * p).collect(),
+    };
+    let learner = MimoConstrained::new(&lp, &y_d, &q, &r, &s, limits.clone()).unwrap();
+    let ours = learner.update(&u_k, &e).unwrap();
+    // The dense reference: G, G_u and d_u from impulses.
+    let g = lp.lifted(n, usize::MAX).unwrap();
+    let flat = |t: &fbilc::ilc::mimo::MimoTrial| -> Vec<f64> {
+        t.u[..n].iter().flatten().copied().collect()
+    };
+    let d_u = flat(&rec);
+    let zero_ref = vec![vec![0.0; m]; n + 1];
+    let gu: Vec<Vec<f64>> = (0..m * n)
+        .map(|c| {
+            let mut u = vec![vec![0.0; m]; n];
+            u[c / m][c % m] = 1.0;
+            flat(&lp.simulate(&zero_ref, &u).unwrap())
+        })
+        .collect(); // gu[c][row]
+    let dim = m * n;
+    let qg = |row: usize| q[row % 2];
+    let mut pt = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..dim {
+        for j in i..dim {
+            let mut v: f64 = (0..dim).map(|k| g[(k, i)] * qg(k) * g[(k, j)]).sum();
+            if i == j {
+                v += r[i % m] + s[i % m];
+            }
+            if v != 0.0 {
+                pt.0.push(i);
+                pt.1.push(j);
+                pt.2.push(v);
+            }
+        }
+    }
+    let lin: Vec<f64> = (0..dim)
+        .map(|i| -(0..dim).map(|k| g[(k, i)] * qg(k) * e[k]).sum::<f64>() - r[i % m] * u_k[i])
+        .collect();
+    let mut at = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = Vec::new();
+    for row in 0..dim {
+        for (c, col) in gu.iter().enumerate() {
+            if col[row] != 0.0 {
+                at.0.push(2 * row);
+                at.1.push(c);
+                at.2.push(col[row]);
+                at.0.push(2 * row + 1);
+                at.1.push(c);
+                at.2.push(-col[row]);
+            }
+        }
+        b.push(limits.u_max[row % m] - d_u[row]);
+        b.push(-(limits.u_min[row % m] - d_u[row]));
+    }
+    let p = CscMatrix::new_from_triplets(dim, dim, pt.0, pt.1, pt.2);
+    let a = CscMatrix::new_from_triplets(2 * dim, dim, at.0, at.1, at.2);
+    let settings = DefaultSettings {
+        verbose: false,
+        tol_gap_abs: 1e-12,
+        tol_gap_rel: 1e-12,
+        tol_feas: 1e-12,
+        ..DefaultSettings::default()
+    };
+    let mut solver =
+        DefaultSolver::new(&p, &lin, &a, &b, &[NonnegativeConeT(2 * dim)], settings).unwrap();
+    solver.solve();
+    let want = solver.solution.x.clone();
+    let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for (k, (a, b)) in ours.iter().zip(&want).enumerate() {
+        assert!((a - b).abs() <= 1e-6 * scale, "u_ff[{k}]: {a} vs {b}");
+    }
+    // The predicted trial keeps the limits; some are active.
+    let (pred, _) = learner.predict(&ours);
+    let active = pred
+        .iter()
+        .enumerate()
+        .filter(|(k, v)| (v.abs() - limits.u_max[k % m]).abs() < 1e-6 * limits.u_max[k % m])
+        .count();
+    assert!(active > 0);
+    for (k, v) in pred.iter().enumerate() {
+        assert!(
+            *v <= limits.u_max[k % m] * (1.0 + 1e-8) && *v >= limits.u_min[k % m] * (1.0 + 1e-8)
+        );
+    }
+    // Loose limits: the unconstrained update itself.
+    let loose = InputLimits {
+        u_min: vec![-1e6; 2],
+        u_max: vec![1e6; 2],
+    };
+    let l2 = MimoConstrained::new(&lp, &y_d, &q, &r, &s, loose.clone()).unwrap();
+    assert_eq!(l2.update(&u_k, &e).unwrap(), free);
+    // A drive with wide limits is the linear loop.
+    let lim = lp.simulate_limited(&y_d, &rows, &loose).unwrap();
+    let lin_rec = lp.simulate(&y_d, &rows).unwrap();
+    close(
+        lim.y.iter().flatten().copied(),
+        &lin_rec.y.iter().flatten().copied().collect::<Vec<_>>(),
+        1e-12,
+        "limited",
+    );
+    let e = InputLimits {
+        u_min: vec![1.0, 0.0],
+        u_max: vec![0.5, 1.0],
+    }
+    .check(2)
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid limits: input 0: u_min = 1 must be below u_max = 0.5"
+    );
+}

@@ -20,7 +20,8 @@ use fbilc::plant::PidGains;
 use serde::Deserialize;
 
 /// The sections a MIMO file may have.
-const SECTIONS: [&str; 11] = [
+const SECTIONS: [&str; 12] = [
+    "actuator",
     "name",
     "description",
     "model",
@@ -262,9 +263,18 @@ struct MimoWeightsSpec {
 #[serde(deny_unknown_fields)]
 struct MimoLearningSpec {
     trials: usize,
+    /// `exact` (default with `[actuator]`) or `none`.
+    constraints: Option<String>,
     #[serde(default)]
     backend: Option<String>,
     memory_budget_mib: Option<u64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MimoActuatorSpec {
+    u_min: toml::Value,
+    u_max: toml::Value,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -367,6 +377,33 @@ fn trajectories(key: &str, t: &toml::Table, outputs: &[String], ts: f64) -> Resu
     Ok((0..len)
         .map(|t| per_output.iter().map(|v| v[t]).collect())
         .collect())
+}
+
+/// `[actuator]` per input and whether learning keeps it.
+fn limits(
+    v: Option<toml::Value>,
+    constraints: Option<&str>,
+    m: usize,
+) -> Result<(Option<fbilc::ilc::mimo::constrained::InputLimits>, bool)> {
+    let limits = match v {
+        Some(v) => {
+            let a: MimoActuatorSpec = v.try_into().context("[actuator]")?;
+            let limits = fbilc::ilc::mimo::constrained::InputLimits {
+                u_min: per_axis("actuator.u_min", &a.u_min, m)?,
+                u_max: per_axis("actuator.u_max", &a.u_max, m)?,
+            };
+            limits.check(m).map_err(|e| anyhow!("[actuator]: {e}"))?;
+            Some(limits)
+        }
+        None => None,
+    };
+    let constrained = match constraints {
+        None | Some("exact") if limits.is_some() => true,
+        None | Some("none") => false,
+        Some("exact") => bail!("learning.constraints: \"exact\" keeps the [actuator] limits, and there is no [actuator]"),
+        Some(other) => bail!("learning.constraints: `{other}`; expected exact or none"),
+    };
+    Ok((limits, constrained))
 }
 
 /// `[actual_model]`: the plant the trials run on, the model's shape.
@@ -521,7 +558,10 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         Some(v) => v.try_into().context("[units]")?,
         None => Units::default(),
     };
+    let (limits, constrained) = limits(get("actuator"), learning.constraints.as_deref(), m)?;
     let experiment = MimoExperiment {
+        limits,
+        constrained,
         model: plant,
         actual: actual.as_ref().map(|a| a.0.clone()),
         pids,

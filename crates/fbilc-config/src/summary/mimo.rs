@@ -45,6 +45,10 @@ pub struct MimoSettings {
     /// Per input.
     pub r: BTreeMap<String, f64>,
     pub s: BTreeMap<String, f64>,
+    /// `[actuator]` per input: `[u_min, u_max]` (null: no limits).
+    pub actuator: Option<BTreeMap<String, [f64; 2]>>,
+    /// Whether each update keeps the limits on the predicted trial.
+    pub constraints: &'static str,
 }
 
 #[derive(Serialize)]
@@ -58,6 +62,8 @@ pub struct MimoNominal {
     pub rmse_by_output: BTreeMap<String, Vec<f64>>,
     /// `||e_k||_2` over all outputs and samples per trial.
     pub error_norm: Vec<f64>,
+    /// Input name -> the largest `|u|` the drive applied, per trial.
+    pub max_abs_u_by_input: BTreeMap<String, Vec<f64>>,
     /// `||M^-1 R||_2` (dense, m N <= 2000; null otherwise, see `notes`).
     pub beta: Option<f64>,
     pub beta_below_one: Option<bool>,
@@ -271,12 +277,29 @@ impl MimoSummary {
                 q: by_name(outs, &e.q),
                 r: by_name(ins, &e.r),
                 s: by_name(ins, &e.s),
+                actuator: e.limits.as_ref().map(|l| {
+                    ins.iter()
+                        .enumerate()
+                        .map(|(i, n)| (n.clone(), [l.u_min[i], l.u_max[i]]))
+                        .collect()
+                }),
+                constraints: if e.constrained { "exact" } else { "none" },
             },
             nominal: MimoNominal {
                 backend: res.backend,
                 rmse: res.trials.iter().map(|t| t.rmse).collect(),
                 rmse_by_output: by_output,
                 error_norm: res.trials.iter().map(|t| t.error_norm).collect(),
+                max_abs_u_by_input: ins
+                    .iter()
+                    .enumerate()
+                    .map(|(i, n)| {
+                        (
+                            n.clone(),
+                            res.trials.iter().map(|t| t.max_abs_u[i]).collect(),
+                        )
+                    })
+                    .collect(),
                 beta: a.beta,
                 beta_below_one: a.beta.map(|b| b < 1.0),
                 cond_gd: a.cond_gd,

@@ -18,6 +18,7 @@ use crate::fit::decentralised::{
 };
 use crate::fit::mimo_feedforward::{fit_mimo_fir, MimoFir, AHEAD, BACK};
 use crate::ilc::mimo::analysis::AxisMargins;
+use crate::ilc::mimo::constrained::{InputLimits, MimoConstrained};
 use crate::ilc::mimo::riccati::MimoRiccati;
 use crate::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, Signals};
 use crate::plant::mimo::MimoSs;
@@ -71,6 +72,12 @@ pub struct MimoExperiment {
     pub tasks: Vec<(String, Signals)>,
     /// The most entries a dense lifted model may have.
     pub max_dense_entries: usize,
+    /// The drive's per-input limits on the total input (none: linear).
+    pub limits: Option<InputLimits>,
+    /// Whether each update keeps `limits` on the predicted trial (a QP,
+    /// [`crate::ilc::mimo::constrained`]); with `false` the drive clips
+    /// what the learner asks for.
+    pub constrained: bool,
 }
 
 /// Errors per trial.
@@ -82,9 +89,22 @@ pub struct TrialErrors {
     pub rmse_by_output: Vec<f64>,
     /// `||e||_2` over all outputs and samples.
     pub error_norm: f64,
+    /// Per input, the largest `|u(t)|` the drive applied.
+    pub max_abs_u: Vec<f64>,
 }
 
 impl TrialErrors {
+    /// The errors of a trial, and its largest inputs.
+    pub fn of_trial(t: &MimoTrial) -> Self {
+        let m = t.u.first().map_or(0, Vec::len);
+        Self {
+            max_abs_u: (0..m)
+                .map(|i| t.u.iter().map(|v| v[i].abs()).fold(0.0, f64::max))
+                .collect(),
+            ..Self::of(&t.e)
+        }
+    }
+
     /// The errors of `e(0..N)`.
     pub fn of(e: &[Vec<f64>]) -> Self {
         let p = e.first().map_or(0, Vec::len);
@@ -97,6 +117,7 @@ impl TrialErrors {
             rmse: (ss / (len * p.max(1) as f64)).sqrt(),
             rmse_by_output: by,
             error_norm: ss.sqrt(),
+            max_abs_u: Vec::new(),
         }
     }
 }
@@ -132,7 +153,8 @@ pub struct MimoTaskResult {
 /// Everything a MIMO experiment produces.
 #[derive(Debug, Clone)]
 pub struct MimoResult {
-    /// `dense` or `riccati`.
+    /// `dense`, `riccati` or `constrained` (the QP of
+    /// [`crate::ilc::mimo::constrained`]).
     pub backend: &'static str,
     /// The initial loop.
     pub analysis: MimoLoopAnalysis,
@@ -189,6 +211,9 @@ impl MimoExperiment {
             }
             Ok(())
         };
+        if let Some(l) = &self.limits {
+            l.check(m)?;
+        }
         check_ref("reference", &self.reference)?;
         for (name, r) in &self.tasks {
             check_ref(name, r)?;
@@ -212,21 +237,34 @@ impl MimoExperiment {
             MimoBackend::Auto => m * n <= DENSE_AUTO_MAX,
         };
         let mut analysis = self.analyse(&model_loop)?;
-        let (learner, backend): (Box<dyn MimoLearner>, _) = if dense {
-            let g = model_loop.lifted(n, self.max_dense_entries)?;
-            let learner = MimoNoilc::new(g, m, &self.q, &self.r, &self.s)?;
-            if m * n <= SPECTRAL_MAX {
-                let (beta, cond) = learner.spectral()?;
-                analysis.beta = Some(beta);
-                analysis.cond_gd = Some(cond);
-            }
-            (Box::new(learner), "dense")
-        } else {
-            (
-                Box::new(MimoRiccati::new(&model_loop, n, &self.q, &self.r, &self.s)?),
-                "riccati",
-            )
-        };
+        let (learner, backend): (Box<dyn MimoLearner>, _) =
+            if let (Some(l), true) = (&self.limits, self.constrained) {
+                (
+                    Box::new(MimoConstrained::new(
+                        &model_loop,
+                        &self.reference,
+                        &self.q,
+                        &self.r,
+                        &self.s,
+                        l.clone(),
+                    )?),
+                    "constrained",
+                )
+            } else if dense {
+                let g = model_loop.lifted(n, self.max_dense_entries)?;
+                let learner = MimoNoilc::new(g, m, &self.q, &self.r, &self.s)?;
+                if m * n <= SPECTRAL_MAX {
+                    let (beta, cond) = learner.spectral()?;
+                    analysis.beta = Some(beta);
+                    analysis.cond_gd = Some(cond);
+                }
+                (Box::new(learner), "dense")
+            } else {
+                (
+                    Box::new(MimoRiccati::new(&model_loop, n, &self.q, &self.r, &self.s)?),
+                    "riccati",
+                )
+            };
         if analysis.beta.is_none() {
             analysis.notes.push(format!(
                 "beta and cond(G_d) are computed densely up to m N = {SPECTRAL_MAX} (this run: {}, \
@@ -240,8 +278,8 @@ impl MimoExperiment {
         let mut last = None;
         for k in 0..=self.trials {
             let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
-            let rec = actual_loop.simulate(&self.reference, &rows)?;
-            trials.push(TrialErrors::of(&rec.e));
+            let rec = self.trial(&actual_loop, &self.reference, &rows)?;
+            trials.push(TrialErrors::of_trial(&rec));
             if k < self.trials {
                 let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
                 u = learner.update(&u, &window)?;
@@ -275,6 +313,14 @@ impl MimoExperiment {
             feedforward,
             tasks,
         })
+    }
+
+    /// One trial of `lp`, behind the drive's limits when there are any.
+    fn trial(&self, lp: &DecentralisedLoop, y_d: &Signals, u_ff: &Signals) -> Result<MimoTrial> {
+        match &self.limits {
+            Some(l) => lp.simulate_limited(y_d, u_ff, l),
+            None => lp.simulate(y_d, u_ff),
+        }
     }
 
     fn analyse(&self, lp: &DecentralisedLoop) -> Result<MimoLoopAnalysis> {
@@ -342,11 +388,11 @@ impl MimoExperiment {
                     Some(f) => f.apply(r)?,
                     None => vec![vec![0.0; lp.axes()]; r.len() - 1],
                 };
-                let rec = lp.simulate(r, &u_ff)?;
+                let rec = self.trial(&lp, r, &u_ff)?;
                 out.push(MimoTaskResult {
                     task: name.clone(),
                     controller,
-                    errors: TrialErrors::of(&rec.e),
+                    errors: TrialErrors::of_trial(&rec),
                 });
             }
         }

@@ -28,6 +28,7 @@ use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
 
 pub mod analysis;
+pub mod constrained;
 pub mod riccati;
 
 /// One NOILC update on time-major signals, whichever backend computes it.
@@ -47,6 +48,9 @@ pub struct DecentralisedLoop {
     joined: MimoSs,
     /// The plant alone (frequency responses, [`analysis`]).
     plant: MimoSs,
+    /// The PIDs' output from the loop's state: the total input is
+    /// `u = u_ff + K xi + D_c y_d` (`m x (n + 2m)`).
+    k_fb: Mat<f64>,
     m: usize,
     pids: Vec<PidGains>,
     ts: f64,
@@ -143,9 +147,18 @@ impl DecentralisedLoop {
             &vec![vec![0.0; m + p]; p],
             Some(ts),
         )?;
+        // u_fb = C_c x_c + D_c (y_d - C x): K = [-D_c C, C_c].
+        let k_fb = Mat::from_fn(m, size, |i, j| {
+            if j < n {
+                -dc[i] * c[(i, j)]
+            } else {
+                cc(i, j - n)
+            }
+        });
         Ok(Self {
             joined,
             plant: plant.clone(),
+            k_fb,
             m,
             pids: pids.to_vec(),
             ts,

@@ -1,0 +1,376 @@
+//! MIMO NOILC under per-input limits (issue 28, item 5): each update
+//! minimises the cost (3.1) over the predicted next trial subject to
+//! `u_min,i <= u_i(t) <= u_max,i` on every input's **total** input, in the
+//! loop's state-space form, as the SISO [`crate::ilc::ConstrainedNoilc`]:
+//!
+//! the variables of sample `t` are `u(t)` (`m`) and the feedforward-driven
+//! loop state `xi(t+1)` (`n`), tied by
+//! `xi(t+1) = (A - B K) xi(t) + B u(t) - B d_u(t)` (`u = u_ff + K xi + d_u`,
+//! `d_u` the input the PIDs give the reference alone), and the predicted
+//! error is `e(t+1) = c_k(t+1) - C xi(t+1)` with `c_k = e_k + G u_k`. The box
+//! limits are bounds on `u(t)`; the KKT matrix is block-banded, so Clarabel's
+//! sparse LDL is a Riccati-like sweep, `O(N (n + m)^2)` per interior-point
+//! iteration. When the unconstrained update already keeps the limits on the
+//! predicted trial it is the QP's solution and is returned without a solve.
+//!
+//! Rate limits are not built for several axes.
+
+use super::riccati::MimoRiccati;
+use super::{DecentralisedLoop, MimoLearner, Signals};
+use crate::error::{check_finite, Error, Result};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+};
+
+/// Per-input limits of the total input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputLimits {
+    /// Per input.
+    pub u_min: Vec<f64>,
+    /// Per input.
+    pub u_max: Vec<f64>,
+}
+
+impl InputLimits {
+    /// One pair per input, finite, `u_min < u_max`.
+    pub fn check(&self, m: usize) -> Result<()> {
+        if self.u_min.len() != m || self.u_max.len() != m {
+            return Err(Error::InvalidParameter {
+                name: "limits",
+                reason: format!(
+                    "u_min and u_max need one value per input ({m}); got {} and {}",
+                    self.u_min.len(),
+                    self.u_max.len()
+                ),
+            });
+        }
+        check_finite("u_min", &self.u_min)?;
+        check_finite("u_max", &self.u_max)?;
+        if let Some(i) = (0..m).find(|&i| self.u_min[i] >= self.u_max[i]) {
+            return Err(Error::InvalidParameter {
+                name: "limits",
+                reason: format!(
+                    "input {i}: u_min = {} must be below u_max = {}",
+                    self.u_min[i], self.u_max[i]
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// `u` clipped to the limits.
+    pub fn clip(&self, u: &mut [f64]) {
+        for (i, v) in u.iter_mut().enumerate() {
+            *v = v.clamp(self.u_min[i], self.u_max[i]);
+        }
+    }
+}
+
+/// MIMO NOILC whose updates keep [`InputLimits`] on the predicted trial.
+#[derive(Debug)]
+pub struct MimoConstrained {
+    inner: MimoRiccati,
+    limits: InputLimits,
+    /// `A`, `B` (feedforward columns), `C`, `K`, row-major.
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    k: Vec<f64>,
+    n: usize,
+    m: usize,
+    p: usize,
+    horizon: usize,
+    /// `d_u(t)`, `t = 0..N-1`, time-major.
+    d_u: Vec<f64>,
+    q: Vec<f64>,
+    r: Vec<f64>,
+    s: Vec<f64>,
+}
+
+fn row_major(x: &faer::Mat<f64>) -> Vec<f64> {
+    (0..x.nrows())
+        .flat_map(|i| (0..x.ncols()).map(move |j| x[(i, j)]))
+        .collect()
+}
+
+#[derive(Default)]
+struct Triplets {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f64>,
+}
+
+impl Triplets {
+    fn push(&mut self, r: usize, c: usize, v: f64) {
+        if v != 0.0 {
+            self.rows.push(r);
+            self.cols.push(c);
+            self.vals.push(v);
+        }
+    }
+}
+
+impl MimoConstrained {
+    /// The learner for the model loop `lp` tracking `y_d(0..N)`, weights as
+    /// [`MimoRiccati::new`].
+    pub fn new(
+        lp: &DecentralisedLoop,
+        y_d: &[Vec<f64>],
+        q: &[f64],
+        r: &[f64],
+        s: &[f64],
+        limits: InputLimits,
+    ) -> Result<Self> {
+        let m = lp.axes();
+        limits.check(m)?;
+        let horizon = y_d.len().saturating_sub(1);
+        let inner = MimoRiccati::new(lp, horizon, q, r, s)?;
+        let sys = lp.feedforward_system()?;
+        let zero = vec![vec![0.0; m]; horizon];
+        let d_u: Vec<f64> = lp.simulate(y_d, &zero)?.u[..horizon]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        Ok(Self {
+            inner,
+            limits,
+            a: row_major(sys.a()),
+            b: row_major(sys.b()),
+            c: row_major(sys.c()),
+            k: row_major(&lp.k_fb),
+            n: sys.order(),
+            m,
+            p: sys.outputs(),
+            horizon,
+            d_u,
+            q: q.to_vec(),
+            r: r.to_vec(),
+            s: s.to_vec(),
+        })
+    }
+
+    /// The predicted total input `u(0..N-1)` and output `G u_ff` (`y(1..N)`)
+    /// of the model loop for the feedforward `u_ff`, both time-major.
+    pub fn predict(&self, u_ff: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (n, m, p) = (self.n, self.m, self.p);
+        let mut xi = vec![0.0; n];
+        let (mut u, mut y) = (Vec::with_capacity(m * self.horizon), Vec::new());
+        for t in 0..self.horizon {
+            let ut: Vec<f64> = (0..m)
+                .map(|i| {
+                    u_ff[t * m + i]
+                        + (0..n).map(|j| self.k[i * n + j] * xi[j]).sum::<f64>()
+                        + self.d_u[t * m + i]
+                })
+                .collect();
+            let next: Vec<f64> = (0..n)
+                .map(|i| {
+                    (0..n).map(|j| self.a[i * n + j] * xi[j]).sum::<f64>()
+                        + (0..m)
+                            .map(|j| self.b[i * m + j] * u_ff[t * m + j])
+                            .sum::<f64>()
+                })
+                .collect();
+            xi = next;
+            y.extend((0..p).map(|o| (0..n).map(|j| self.c[o * n + j] * xi[j]).sum::<f64>()));
+            u.extend(ut);
+        }
+        (u, y)
+    }
+
+    fn within(&self, u: &[f64]) -> bool {
+        u.iter().enumerate().all(|(k, v)| {
+            let i = k % self.m;
+            *v >= self.limits.u_min[i] - 1e-12 && *v <= self.limits.u_max[i] + 1e-12
+        })
+    }
+
+    /// The QP's solution: the next feedforward (module docs).
+    fn solve(&self, u_k: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let (n, m, p, len) = (self.n, self.m, self.p, self.horizon);
+        let w = m + n;
+        let ui = |t: usize, i: usize| t * w + i;
+        let xi = |t: usize, j: usize| t * w + m + j;
+        let (_, gu) = self.predict(u_k);
+        let c_k: Vec<f64> = e.iter().zip(&gu).map(|(a, b)| a + b).collect();
+        let mut pm = Triplets::default();
+        let mut lin = vec![0.0; len * w];
+        let add = |pm: &mut Triplets, i: usize, j: usize, v: f64| pm.push(i.min(j), i.max(j), v);
+        for t in 0..len {
+            for i in 0..m {
+                let rs = self.r[i] + self.s[i];
+                let g = rs * self.d_u[t * m + i] + self.r[i] * u_k[t * m + i];
+                add(&mut pm, ui(t, i), ui(t, i), rs);
+                lin[ui(t, i)] -= g;
+                if t > 0 {
+                    for j in 0..n {
+                        let kij = self.k[i * n + j];
+                        add(&mut pm, xi(t - 1, j), ui(t, i), -rs * kij);
+                        lin[xi(t - 1, j)] += g * kij;
+                        for l in j..n {
+                            let v = rs * kij * self.k[i * n + l];
+                            add(&mut pm, xi(t - 1, j), xi(t - 1, l), v);
+                        }
+                    }
+                }
+            }
+            for o in 0..p {
+                let q = self.q[o];
+                for j in 0..n {
+                    let coj = self.c[o * n + j];
+                    lin[xi(t, j)] -= q * c_k[t * p + o] * coj;
+                    for l in j..n {
+                        add(&mut pm, xi(t, j), xi(t, l), q * coj * self.c[o * n + l]);
+                    }
+                }
+            }
+        }
+        // P from the upper-triangle sums; off-diagonal pairs were added once
+        // for (j, l), l > j, as the upper triangle Clarabel reads.
+        let p_mat = CscMatrix::new_from_triplets(len * w, len * w, pm.rows, pm.cols, pm.vals);
+        let mut a = Triplets::default();
+        let mut b = Vec::new();
+        let mut row = 0;
+        for t in 0..len {
+            for i in 0..n {
+                a.push(row, xi(t, i), 1.0);
+                if t > 0 {
+                    for j in 0..n {
+                        let bk: f64 = (0..m).map(|l| self.b[i * m + l] * self.k[l * n + j]).sum();
+                        a.push(row, xi(t - 1, j), -(self.a[i * n + j] - bk));
+                    }
+                }
+                let mut rhs = 0.0;
+                for l in 0..m {
+                    a.push(row, ui(t, l), -self.b[i * m + l]);
+                    rhs -= self.b[i * m + l] * self.d_u[t * m + l];
+                }
+                b.push(rhs);
+                row += 1;
+            }
+        }
+        let n_eq = row;
+        for t in 0..len {
+            for i in 0..m {
+                a.push(row, ui(t, i), 1.0);
+                b.push(self.limits.u_max[i]);
+                a.push(row + 1, ui(t, i), -1.0);
+                b.push(-self.limits.u_min[i]);
+                row += 2;
+            }
+        }
+        let a_mat = CscMatrix::new_from_triplets(row, len * w, a.rows, a.cols, a.vals);
+        let cones = [ZeroConeT(n_eq), NonnegativeConeT(row - n_eq)];
+        let tol = crate::ilc::constrained::QP_TOL;
+        let settings = DefaultSettings {
+            verbose: false,
+            max_threads: 1,
+            tol_gap_abs: tol,
+            tol_gap_rel: tol,
+            tol_feas: tol,
+            presolve_enable: false,
+            max_iter: crate::ilc::constrained::MAX_QP_ITERATIONS,
+            ..DefaultSettings::default()
+        };
+        let solver_error = |status: String, it: u32, rp: f64, rd: f64| Error::Solver {
+            solver: "Clarabel",
+            status,
+            iterations: it,
+            primal_residual: rp,
+            dual_residual: rd,
+        };
+        let mut solver = DefaultSolver::new(&p_mat, &lin, &a_mat, &b, &cones, settings)
+            .map_err(|e| solver_error(format!("not set up ({e:?})"), 0, f64::NAN, f64::NAN))?;
+        solver.solve();
+        let sol = solver.solution;
+        if sol.status != SolverStatus::Solved {
+            return Err(solver_error(
+                format!("{:?}", sol.status),
+                sol.iterations,
+                sol.r_prim,
+                sol.r_dual,
+            ));
+        }
+        let x = &sol.x;
+        let mut next = Vec::with_capacity(len * m);
+        for t in 0..len {
+            for i in 0..m {
+                let kx: f64 = if t > 0 {
+                    (0..n).map(|j| self.k[i * n + j] * x[xi(t - 1, j)]).sum()
+                } else {
+                    0.0
+                };
+                next.push(x[ui(t, i)] - kx - self.d_u[t * m + i]);
+            }
+        }
+        check_finite("constrained NOILC update", &next)?;
+        Ok(next)
+    }
+}
+
+impl MimoLearner for MimoConstrained {
+    fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let free = self.inner.update(u, e)?;
+        if self.within(&self.predict(&free).0) {
+            return Ok(free);
+        }
+        self.solve(u, e)
+    }
+}
+
+impl DecentralisedLoop {
+    /// One trial behind a drive with per-input limits: the PIDs (2.5) run on
+    /// the error sample by sample and the total input `u_ff + C_i e_i` is
+    /// clipped to the limits before it reaches the plant (no anti-windup);
+    /// the trial's `u` is the input the drive applied.
+    pub fn simulate_limited(
+        &self,
+        y_d: &[Vec<f64>],
+        u_ff: &[Vec<f64>],
+        limits: &InputLimits,
+    ) -> Result<super::MimoTrial> {
+        limits.check(self.m)?;
+        if y_d.len() != u_ff.len() + 1 {
+            return Err(Error::DimensionMismatch {
+                what: "feedforward u_ff(0..N-1) for the reference y_d(0..N)",
+                expected: y_d.len().saturating_sub(1),
+                found: u_ff.len(),
+            });
+        }
+        let plant = &self.plant;
+        let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
+        let mut pids = self
+            .pids
+            .iter()
+            .map(|g| crate::plant::Pid::new(*g, self.ts))
+            .collect::<Result<Vec<_>>>()?;
+        let mut x = vec![0.0; n];
+        let (mut ys, mut es, mut us): (Signals, Signals, Signals) = (vec![], vec![], vec![]);
+        for (t, r) in y_d.iter().enumerate() {
+            let y: Vec<f64> = (0..p)
+                .map(|o| (0..n).map(|j| plant.c()[(o, j)] * x[j]).sum())
+                .collect();
+            let e: Vec<f64> = r.iter().zip(&y).map(|(a, b)| a - b).collect();
+            let ff = &u_ff[t.min(u_ff.len() - 1)];
+            let mut u: Vec<f64> = (0..m).map(|i| ff[i] + pids[i].step(e[i])).collect();
+            limits.clip(&mut u);
+            x = (0..n)
+                .map(|i| {
+                    (0..n).map(|j| plant.a()[(i, j)] * x[j]).sum::<f64>()
+                        + (0..m).map(|j| plant.b()[(i, j)] * u[j]).sum::<f64>()
+                })
+                .collect();
+            check_finite("output y(t)", &y)?;
+            ys.push(y);
+            es.push(e);
+            us.push(u);
+        }
+        Ok(super::MimoTrial {
+            y: ys,
+            e: es,
+            u: us,
+        })
+    }
+}
