@@ -33,7 +33,8 @@ pub const LAWS: [&str; 5] = [
     "model_free",
 ];
 
-fn best_of_3(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+/// The best of three timed runs of `f`, seconds.
+pub(crate) fn best_of_3(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     let mut best = f64::INFINITY;
     for _ in 0..3 {
         let t = Instant::now();

@@ -6,6 +6,7 @@
 //! difference where both run, and the process's peak resident memory.
 //! Each update time is the best of three.
 
+use crate::bench_law::best_of_3;
 use anyhow::{bail, Result};
 use fbilc::ilc::mimo::riccati::MimoRiccati;
 use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc};
@@ -52,16 +53,6 @@ fn two_carts() -> Result<DecentralisedLoop> {
         &plant,
         &[PidGains::new(20.0, 5.0, 4.0), PidGains::new(10.0, 2.0, 2.0)],
     )?)
-}
-
-fn best_of_3(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
-    let mut best = f64::INFINITY;
-    for _ in 0..3 {
-        let t = Instant::now();
-        f()?;
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    Ok(best)
 }
 
 fn one(lp: &DecentralisedLoop, n: usize) -> Result<MimoCost> {

@@ -7,8 +7,8 @@
 
 use fbilc::plant::mimo::MimoSs;
 
-fn reference(name: &str) -> Vec<f64> {
-    let text = include_str!("data/mimo_reference.txt");
+/// The vector `name` of a reference file (`name v0 v1 ...` per line).
+fn vector(text: &str, name: &str) -> Vec<f64> {
     let line = text
         .lines()
         .find(|l| l.split_whitespace().next() == Some(name))
@@ -17,6 +17,10 @@ fn reference(name: &str) -> Vec<f64> {
         .skip(1)
         .map(|v| v.parse().unwrap())
         .collect()
+}
+
+fn reference(name: &str) -> Vec<f64> {
+    vector(include_str!("data/mimo_reference.txt"), name)
 }
 
 fn rows(v: &[f64], cols: usize) -> Vec<Vec<f64>> {
@@ -269,15 +273,7 @@ fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
 }
 
 fn analysis_reference(name: &str) -> Vec<f64> {
-    let text = include_str!("data/mimo_analysis_reference.txt");
-    let line = text
-        .lines()
-        .find(|l| l.split_whitespace().next() == Some(name))
-        .unwrap_or_else(|| panic!("no reference {name}"));
-    line.split_whitespace()
-        .skip(1)
-        .map(|v| v.parse().unwrap())
-        .collect()
+    vector(include_str!("data/mimo_analysis_reference.txt"), name)
 }
 
 /// Poles, loop-at-a-time gains, margins and disk margins and singular

@@ -41,7 +41,7 @@ use crate::ilc::{Learner, NoilcLearner, NoilcWeights, QpReport, UpdateReport};
 use crate::plant::Actuator;
 use crate::plant::{ClosedLoop, Disturbances};
 
-mod qp;
+pub(crate) mod qp;
 
 /// Whether the learner keeps the actuator's limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

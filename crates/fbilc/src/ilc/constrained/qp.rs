@@ -10,26 +10,27 @@ use clarabel::solver::{
     ZeroConeT,
 };
 
-/// The sparse QP `min x'Px/2 + q'x` s.t. `A x + s = b`, `s` in the cones.
-struct Qp {
-    p: CscMatrix<f64>,
-    lin: Vec<f64>,
-    a: CscMatrix<f64>,
-    b: Vec<f64>,
+/// The sparse QP `min x'Px/2 + q'x` s.t. `A x + s = b`, `s` in the cones
+/// (also the MIMO backend's, [`crate::ilc::mimo::constrained`]).
+pub(crate) struct Qp {
+    pub(crate) p: CscMatrix<f64>,
+    pub(crate) lin: Vec<f64>,
+    pub(crate) a: CscMatrix<f64>,
+    pub(crate) b: Vec<f64>,
     /// Rows of `A` that are equalities (the first `n_eq`).
-    n_eq: usize,
+    pub(crate) n_eq: usize,
 }
 
 /// Triplets of a sparse matrix.
 #[derive(Default)]
-struct Triplets {
+pub(crate) struct Triplets {
     rows: Vec<usize>,
     cols: Vec<usize>,
     vals: Vec<f64>,
 }
 
 impl Triplets {
-    fn push(&mut self, r: usize, c: usize, v: f64) {
+    pub(crate) fn push(&mut self, r: usize, c: usize, v: f64) {
         if v != 0.0 {
             self.rows.push(r);
             self.cols.push(c);
@@ -37,7 +38,7 @@ impl Triplets {
         }
     }
 
-    fn matrix(self, rows: usize, cols: usize) -> CscMatrix<f64> {
+    pub(crate) fn matrix(self, rows: usize, cols: usize) -> CscMatrix<f64> {
         CscMatrix::new_from_triplets(rows, cols, self.rows, self.cols, self.vals)
     }
 }
@@ -201,7 +202,7 @@ impl ConstrainedNoilc {
 }
 
 /// Solves `qp` by Clarabel; an error with the solver's status unless solved.
-fn clarabel(qp: &Qp, max_iter: u32) -> Result<DefaultSolution<f64>> {
+pub(crate) fn clarabel(qp: &Qp, max_iter: u32) -> Result<DefaultSolution<f64>> {
     let cones = [ZeroConeT(qp.n_eq), NonnegativeConeT(qp.b.len() - qp.n_eq)];
     let settings = DefaultSettings {
         verbose: false,

@@ -18,10 +18,7 @@
 use super::riccati::MimoRiccati;
 use super::{DecentralisedLoop, MimoLearner, Signals};
 use crate::error::{check_finite, Error, Result};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
-};
+use crate::ilc::constrained::qp::{clarabel, Qp, Triplets};
 
 /// Per-input limits of the total input.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,23 +89,6 @@ fn row_major(x: &faer::Mat<f64>) -> Vec<f64> {
     (0..x.nrows())
         .flat_map(|i| (0..x.ncols()).map(move |j| x[(i, j)]))
         .collect()
-}
-
-#[derive(Default)]
-struct Triplets {
-    rows: Vec<usize>,
-    cols: Vec<usize>,
-    vals: Vec<f64>,
-}
-
-impl Triplets {
-    fn push(&mut self, r: usize, c: usize, v: f64) {
-        if v != 0.0 {
-            self.rows.push(r);
-            self.cols.push(c);
-            self.vals.push(v);
-        }
-    }
 }
 
 impl MimoConstrained {
@@ -229,7 +209,7 @@ impl MimoConstrained {
         }
         // P from the upper-triangle sums; off-diagonal pairs were added once
         // for (j, l), l > j, as the upper triangle Clarabel reads.
-        let p_mat = CscMatrix::new_from_triplets(len * w, len * w, pm.rows, pm.cols, pm.vals);
+        let p_mat = pm.matrix(len * w, len * w);
         let mut a = Triplets::default();
         let mut b = Vec::new();
         let mut row = 0;
@@ -261,38 +241,14 @@ impl MimoConstrained {
                 row += 2;
             }
         }
-        let a_mat = CscMatrix::new_from_triplets(row, len * w, a.rows, a.cols, a.vals);
-        let cones = [ZeroConeT(n_eq), NonnegativeConeT(row - n_eq)];
-        let tol = crate::ilc::constrained::QP_TOL;
-        let settings = DefaultSettings {
-            verbose: false,
-            max_threads: 1,
-            tol_gap_abs: tol,
-            tol_gap_rel: tol,
-            tol_feas: tol,
-            presolve_enable: false,
-            max_iter: crate::ilc::constrained::MAX_QP_ITERATIONS,
-            ..DefaultSettings::default()
+        let qp = Qp {
+            p: p_mat,
+            lin,
+            a: a.matrix(row, len * w),
+            b,
+            n_eq,
         };
-        let solver_error = |status: String, it: u32, rp: f64, rd: f64| Error::Solver {
-            solver: "Clarabel",
-            status,
-            iterations: it,
-            primal_residual: rp,
-            dual_residual: rd,
-        };
-        let mut solver = DefaultSolver::new(&p_mat, &lin, &a_mat, &b, &cones, settings)
-            .map_err(|e| solver_error(format!("not set up ({e:?})"), 0, f64::NAN, f64::NAN))?;
-        solver.solve();
-        let sol = solver.solution;
-        if sol.status != SolverStatus::Solved {
-            return Err(solver_error(
-                format!("{:?}", sol.status),
-                sol.iterations,
-                sol.r_prim,
-                sol.r_dual,
-            ));
-        }
+        let sol = clarabel(&qp, crate::ilc::constrained::MAX_QP_ITERATIONS)?;
         let x = &sol.x;
         let mut next = Vec::with_capacity(len * m);
         for t in 0..len {
