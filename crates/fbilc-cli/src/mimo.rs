@@ -18,6 +18,7 @@ use std::path::Path;
 /// Every file a MIMO run writes.
 pub const MIMO_OUTPUTS: &[&str] = &[
     "summary.json",
+    "report.html",
     "signals.csv",
     "feedforward.csv",
     "tracking.svg",
@@ -193,8 +194,34 @@ fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
     write_signals(l, res, out)?;
     write_feedforward(l, res, out)?;
     write_figures(l, res, out)?;
+    // The report embeds the figures just written.
+    let mut figs = Vec::new();
+    for (file, caption) in [
+        ("tracking.svg", "Each output before and after learning."),
+        (
+            "rmse.svg",
+            "RMSE per trial, over all outputs and per output.",
+        ),
+        (
+            "inputs.svg",
+            "Each input in trial 0 and the last trial, and the learned feedforward.",
+        ),
+        (
+            "singular_values.svg",
+            "Singular values of G, S_o and T_o of the initial loop.",
+        ),
+    ] {
+        let svg = std::fs::read_to_string(out.join(file))
+            .with_context(|| format!("cannot read back {}", out.join(file).display()))?;
+        figs.push((caption, svg));
+    }
+    fsio::atomic_write(
+        &out.join("report.html"),
+        crate::mimo_report::render(l, res, &figs).as_bytes(),
+        "output file",
+    )?;
     say!(
-        "  wrote {}/summary.json, signals.csv, feedforward.csv, tracking, rmse, inputs, singular_values (.csv, .svg)",
+        "  wrote {}/summary.json, report.html, signals.csv, feedforward.csv, tracking, rmse, inputs, singular_values (.csv, .svg)",
         out.display()
     );
     Ok(())
@@ -382,21 +409,34 @@ fn inputs_figure(l: &MimoLoaded, res: &MimoResult, out: &Path, t: &[f64]) -> Res
                 format!("input {}", ins[i]),
                 l.units.t(),
                 l.units.input_label(&ins[i]),
-                vec![
-                    Series::line("u trial 0", series_of(t, &col(&res.first.u, i)), plot::GREY)
-                        .dashed(),
-                    Series::line(
-                        format!("u trial {kappa}"),
-                        series_of(t, &col(&res.last.u, i)),
-                        plot::BLUE,
-                    ),
-                    Series::line(
-                        format!("u_ff trial {kappa}"),
-                        series_of(&tu, &col(&res.u_ff, i)),
-                        plot::ORANGE,
-                    )
-                    .styled(plot::Dash::Dotted),
-                ],
+                {
+                    let mut series = vec![
+                        Series::line("u trial 0", series_of(t, &col(&res.first.u, i)), plot::GREY)
+                            .dashed(),
+                        Series::line(
+                            format!("u trial {kappa}"),
+                            series_of(t, &col(&res.last.u, i)),
+                            plot::BLUE,
+                        ),
+                        Series::line(
+                            format!("u_ff trial {kappa}"),
+                            series_of(&tu, &col(&res.u_ff, i)),
+                            plot::ORANGE,
+                        )
+                        .styled(plot::Dash::Dotted),
+                    ];
+                    // The drive's limits, drawn across the trial.
+                    if let Some(lim) = &l.experiment.limits {
+                        let ends = |v: f64| vec![(0.0, v), (t[t.len() - 1], v)];
+                        series.push(Series::line("limits", ends(lim.u_max[i]), plot::RED).dashed());
+                        series.push(
+                            Series::line("u_min", ends(lim.u_min[i]), plot::RED)
+                                .dashed()
+                                .unlisted(),
+                        );
+                    }
+                    series
+                },
             )
         })
         .collect();

@@ -123,6 +123,13 @@ fn a_mimo_run_writes_every_channel_and_both_backends_agree() {
             let svg = std::fs::read_to_string(out.join(f)).unwrap();
             assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
         }
+        let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+        assert_eq!(
+            report.matches("<svg").count(),
+            4,
+            "the report embeds the four figures"
+        );
+        assert!(report.contains("<th>x1</th><th>x2</th>"));
         by_backend.push(rmse);
     }
     for (a, b) in by_backend[0].iter().zip(&by_backend[1]) {

@@ -83,7 +83,7 @@ fn row(out: &mut String, cells: &[String]) {
 
 /// The page's style: readable on screen, A4 landscape in print (the wide
 /// figures keep their text legible), no script anywhere.
-const STYLE: &str = "body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\
+pub(crate) const STYLE: &str = "body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}\
 table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:left;vertical-align:top}\
 th{background:#eee}figure{margin:1.5em 0}figcaption{font-size:0.95em;color:#444;max-width:1000px}\
 .svg svg{max-width:100%;height:auto}code{background:#f4f4f4;padding:0 3px}\
