@@ -194,7 +194,8 @@ pub(crate) fn _ss(
     );
     if bs[1] != 1 || cs[0] != 1 || ds != [1, 1] {
         return Err(PyValueError::new_err(format!(
-            "fbilc is SISO: B must be n x 1, C 1 x n and D 1 x 1, got B {}x{}, C {}x{}, D {}x{}",
+            "a StateSpace has one input and one output: B must be n x 1, C 1 x n and D 1 x 1, got \
+             B {}x{}, C {}x{}, D {}x{} (fbilc.ss gives a MimoStateSpace for several)",
             bs[0], bs[1], cs[0], cs[1], ds[0], ds[1]
         )));
     }

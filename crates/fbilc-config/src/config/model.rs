@@ -69,7 +69,7 @@ fn number_in(key: &str, v: &toml::Value) -> Result<f64> {
     number(v).ok_or_else(|| anyhow!("{key}: expected a number, found {v}"))
 }
 
-/// A SISO matrix argument: `a` (square, rows), `b` (column), `c` (row), `d` (scalar).
+/// A single-axis matrix argument: `a` (square, rows), `b` (column), `c` (row), `d` (scalar).
 fn matrix_rows(key: &str, v: &toml::Value) -> Result<Vec<Vec<f64>>> {
     let toml::Value::Array(rows) = v else {
         bail!("{key}: expected an array of rows, found {v}");
@@ -95,7 +95,8 @@ fn column(key: &str, v: &toml::Value) -> Result<Vec<f64>> {
         let rows = matrix_rows(key, v)?;
         if let Some(r) = rows.iter().find(|r| r.len() != 1) {
             bail!(
-                "fbilc is SISO: `{key}` must have one column (found {})",
+                "`{key}` must have one column (found {}): the plant of a single-axis \
+                 experiment has one input (several axes: docs/mimo.md)",
                 r.len()
             );
         }
@@ -112,7 +113,8 @@ fn row(key: &str, v: &toml::Value) -> Result<Vec<f64>> {
         let rows = matrix_rows(key, v)?;
         if rows.len() != 1 {
             bail!(
-                "fbilc is SISO: `{key}` must have one row (found {})",
+                "`{key}` must have one row (found {}): the plant of a single-axis experiment \
+                 has one output (several axes: docs/mimo.md)",
                 rows.len()
             );
         }
@@ -130,7 +132,8 @@ fn scalar_d(key: &str, v: Option<&toml::Value>) -> Result<f64> {
     match rows.as_slice() {
         [r] if r.len() == 1 => Ok(r[0]),
         _ => bail!(
-            "fbilc is SISO: `{key}` must be a number or 1 x 1 (found {} x {})",
+            "`{key}` must be a number or 1 x 1 (found {} x {}): the plant of a single-axis \
+             experiment has one input and one output (several axes: docs/mimo.md)",
             rows.len(),
             rows.first().map_or(0, Vec::len)
         ),
