@@ -111,6 +111,12 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
             .collect();
         say!("  trial {k:>3}: RMSE {:.4e} ({})", t.rmse, by.join(", "));
     }
+    for note in &res.safeguard_notes {
+        say!("  safeguard: {note}");
+    }
+    if let Some(b) = res.best_trial {
+        say!("  best trial {b} (the learned controllers are fitted on it)");
+    }
     print_learned(ins, &res);
     for t in &res.tasks {
         say!(

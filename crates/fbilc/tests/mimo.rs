@@ -518,3 +518,82 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
         "invalid limits: input 0: u_min = 1 must be below u_max = 0.5"
     );
 }
+
+/// On a plant with three times the model's input gain, plain MIMO NOILC
+/// (r small: almost the model's inverse) overshoots by a factor two every
+/// trial and diverges; the safeguard returns to the best trial with the step
+/// halved, where the learner contracts, and the error falls.
+#[test]
+fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
+    use fbilc::experiment::mimo::{MimoBackend, MimoExperiment};
+    use fbilc::fit::decentralised::AxisLimits;
+    use fbilc::plant::PidGains;
+    let model = plant("two_carts", 2);
+    let scaled: Vec<Vec<f64>> = (0..4)
+        .map(|i| (0..2).map(|j| 3.0 * model.b()[(i, j)]).collect())
+        .collect();
+    let rows = |m: &faer::Mat<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+            .collect()
+    };
+    let actual = MimoSs::new(
+        &rows(model.a()),
+        &scaled,
+        &rows(model.c()),
+        &[vec![0.0; 2], vec![0.0; 2]],
+        None,
+    )
+    .unwrap();
+    let n = 60;
+    let reference: Vec<Vec<f64>> = (0..=n)
+        .map(|t| {
+            let x = t as f64 / n as f64;
+            let s = x * x * (3.0 - 2.0 * x);
+            vec![0.5 * s, -0.3 * s]
+        })
+        .collect();
+    let run = |safeguard: bool| {
+        MimoExperiment {
+            model: model.c2d_zoh(0.05).unwrap(),
+            actual: Some(actual.c2d_zoh(0.05).unwrap()),
+            pids: vec![PidGains::new(2.0, 0.5, 0.2), PidGains::new(1.0, 0.2, 0.1)],
+            reference: reference.clone(),
+            trials: 10,
+            backend: MimoBackend::Riccati,
+            q: vec![1.0, 1.0],
+            r: vec![1e-8, 1e-8],
+            s: vec![0.0, 0.0],
+            fit_limits: AxisLimits::default(),
+            tasks: Vec::new(),
+            max_dense_entries: usize::MAX,
+            limits: None,
+            constrained: false,
+            safeguard,
+        }
+        .run()
+        .unwrap()
+    };
+    let plain = run(false);
+    let r: Vec<f64> = plain.trials.iter().map(|t| t.rmse).collect();
+    assert!(r[10] > 10.0 * r[0], "plain NOILC diverges here: {r:?}");
+    let guarded = run(true);
+    let g: Vec<f64> = guarded.trials.iter().map(|t| t.rmse).collect();
+    let best = g.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(best < 0.1 * g[0], "{g:?}");
+    assert!(!guarded.safeguard_notes.is_empty());
+    assert!(
+        guarded.safeguard_notes[0].contains("the step halved to 0.5"),
+        "{:?}",
+        guarded.safeguard_notes
+    );
+    // After the first return no trial is ever far above the best so far.
+    assert_eq!(
+        guarded.best_trial,
+        Some(
+            g.iter()
+                .enumerate()
+                .fold(0, |b, (k, v)| if *v < g[b] { k } else { b })
+        )
+    );
+}

@@ -265,6 +265,8 @@ struct MimoLearningSpec {
     trials: usize,
     /// `exact` (default with `[actuator]`) or `none`.
     constraints: Option<String>,
+    /// `on` (default) or `off`: never build on a trial worse than the best.
+    safeguard: Option<String>,
     #[serde(default)]
     backend: Option<String>,
     memory_budget_mib: Option<u64>,
@@ -559,9 +561,15 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         None => Units::default(),
     };
     let (limits, constrained) = limits(get("actuator"), learning.constraints.as_deref(), m)?;
+    let safeguard = match learning.safeguard.as_deref() {
+        None | Some("on") => true,
+        Some("off") => false,
+        Some(other) => bail!("learning.safeguard: `{other}`; expected on or off"),
+    };
     let experiment = MimoExperiment {
         limits,
         constrained,
+        safeguard,
         model: plant,
         actual: actual.as_ref().map(|a| a.0.clone()),
         pids,

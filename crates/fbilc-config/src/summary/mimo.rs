@@ -71,6 +71,13 @@ pub struct MimoNominal {
     pub notes: Vec<String>,
     /// How the relative degree is handled.
     pub shift: &'static str,
+    /// `on` or `off`: never build on a trial worse than the best.
+    pub safeguard: &'static str,
+    /// The trial with the smallest RMSE (safeguard on; the fits learn
+    /// from it).
+    pub best_trial: Option<usize>,
+    /// What the safeguard did.
+    pub safeguard_notes: Vec<String>,
 }
 
 #[derive(Serialize)]
@@ -305,6 +312,9 @@ impl MimoSummary {
                 cond_gd: a.cond_gd,
                 notes: a.notes.clone(),
                 shift: "common one-sample shift: u_ff(0..N-1) to y(1..N), H_1 = C B nonsingular",
+                safeguard: if e.safeguard { "on" } else { "off" },
+                best_trial: res.best_trial,
+                safeguard_notes: res.safeguard_notes.clone(),
             },
             initial_loop: MimoLoop {
                 max_pole_radius: a.max_pole_radius,

@@ -78,6 +78,8 @@ pub struct MimoExperiment {
     /// [`crate::ilc::mimo::constrained`]); with `false` the drive clips
     /// what the learner asks for.
     pub constrained: bool,
+    /// Never build on a trial worse than the best ([`MimoResult::safeguard_notes`]).
+    pub safeguard: bool,
 }
 
 /// Errors per trial.
@@ -175,6 +177,81 @@ pub struct MimoResult {
     pub feedforward: std::result::Result<MimoFir, String>,
     /// Every controller on the reference and every task.
     pub tasks: Vec<MimoTaskResult>,
+    /// The trial with the smallest RMSE (with the safeguard on; the fits
+    /// learn from it).
+    pub best_trial: Option<usize>,
+    /// What the safeguard did, trial by trial.
+    pub safeguard_notes: Vec<String>,
+}
+
+/// The best trial so far.
+#[derive(Debug)]
+struct Best {
+    trial: usize,
+    rmse: f64,
+    u: Vec<f64>,
+    e: Vec<f64>,
+    record: MimoTrial,
+}
+
+/// Never build on a trial worse than the best (the SISO guard's rule 3,
+/// [`crate::ilc::guard`], without its noise term: these trials have no
+/// noise): a trial whose mean-square error exceeds the best trial's by more
+/// than 10 % is not built on; the next feedforward starts again from the
+/// best trial's feedforward and error with the step `gamma` halved,
+/// `u = u_best + gamma (L(u_best, e_best) - u_best)`, a relaxation that
+/// keeps the limits when `L` does (the predicted input is affine in `u`).
+#[derive(Debug)]
+struct Safeguard {
+    best: Option<Best>,
+    gamma: f64,
+    notes: Vec<String>,
+}
+
+impl Default for Safeguard {
+    fn default() -> Self {
+        Self {
+            best: None,
+            gamma: 1.0,
+            notes: Vec::new(),
+        }
+    }
+}
+
+impl Safeguard {
+    /// The base `(u, e)` the next update starts from, after trial `k`.
+    fn judge(
+        &mut self,
+        k: usize,
+        rmse: f64,
+        u: &[f64],
+        e: &[f64],
+        rec: &MimoTrial,
+    ) -> (Vec<f64>, Vec<f64>) {
+        match &self.best {
+            Some(b) if rmse * rmse > 1.1 * b.rmse * b.rmse => {
+                self.gamma *= 0.5;
+                self.notes.push(format!(
+                    "trial {k}: RMSE {rmse:.4e} is more than 5 % over the best trial {}'s \
+                     {:.4e}: the next feedforward starts again from trial {} with the step \
+                     halved to {}",
+                    b.trial, b.rmse, b.trial, self.gamma
+                ));
+                (b.u.clone(), b.e.clone())
+            }
+            Some(b) if rmse >= b.rmse => (u.to_vec(), e.to_vec()),
+            _ => {
+                self.best = Some(Best {
+                    trial: k,
+                    rmse,
+                    u: u.to_vec(),
+                    e: e.to_vec(),
+                    record: rec.clone(),
+                });
+                (u.to_vec(), e.to_vec())
+            }
+        }
+    }
 }
 
 impl MimoExperiment {
@@ -276,20 +353,39 @@ impl MimoExperiment {
         let mut trials = Vec::with_capacity(self.trials + 1);
         let mut first = None;
         let mut last = None;
+        let mut guard = Safeguard::default();
         for k in 0..=self.trials {
             let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
             let rec = self.trial(&actual_loop, &self.reference, &rows)?;
-            trials.push(TrialErrors::of_trial(&rec));
+            let errors = TrialErrors::of_trial(&rec);
+            let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
+            let (base_u, base_e) = if self.safeguard {
+                guard.judge(k, errors.rmse, &u, &window, &rec)
+            } else {
+                (u.clone(), window)
+            };
+            trials.push(errors);
             if k < self.trials {
-                let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
-                u = learner.update(&u, &window)?;
+                let step = learner.update(&base_u, &base_e)?;
+                u = base_u
+                    .iter()
+                    .zip(&step)
+                    .map(|(a, b)| a + guard.gamma * (b - a))
+                    .collect();
             }
             if k == 0 {
                 first = Some(rec.clone());
             }
             last = Some(rec);
         }
-        let (first, last) = (first.expect("trial 0 ran"), last.expect("a trial ran"));
+        // The fits and the feedforward learn from the best trial when the
+        // safeguard is on (the experience worth keeping), else the last.
+        let (best_trial, notes) = (guard.best.as_ref().map(|b| b.trial), guard.notes);
+        let last = match guard.best {
+            Some(b) => b.record,
+            None => last.expect("a trial ran"),
+        };
+        let first = first.expect("trial 0 ran");
         let literal = fit_decentralised(&self.model, &last).map_err(|e| e.to_string());
         let constrained = match &literal {
             Ok(fit) => {
@@ -312,6 +408,8 @@ impl MimoExperiment {
             constrained,
             feedforward,
             tasks,
+            best_trial,
+            safeguard_notes: notes,
         })
     }
 
