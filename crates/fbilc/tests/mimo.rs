@@ -19,6 +19,17 @@ fn vector(text: &str, name: &str) -> Vec<f64> {
         .collect()
 }
 
+/// `y_d(0..N)` of two axes: S-curves to 0.5 and -0.3.
+fn opposite_moves(n: usize) -> Vec<Vec<f64>> {
+    (0..=n)
+        .map(|t| {
+            let x = t as f64 / n as f64;
+            let s = x * x * (3.0 - 2.0 * x);
+            vec![0.5 * s, -0.3 * s]
+        })
+        .collect()
+}
+
 fn reference(name: &str) -> Vec<f64> {
     vector(include_str!("data/mimo_reference.txt"), name)
 }
@@ -384,13 +395,7 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
     )
     .unwrap();
     let (n, m) = (40, 2);
-    let y_d: Vec<Vec<f64>> = (0..=n)
-        .map(|t| {
-            let x = t as f64 / n as f64;
-            let s = x * x * (3.0 - 2.0 * x);
-            vec![0.5 * s, -0.3 * s]
-        })
-        .collect();
+    let y_d = opposite_moves(n);
     let (q, r, s) = ([1.0, 2.0], [1e-3, 2e-3], [0.0, 1e-4]);
     let zero = vec![vec![0.0; m]; n];
     let rec = lp.simulate(&y_d, &zero).unwrap();
@@ -546,13 +551,7 @@ fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
     )
     .unwrap();
     let n = 60;
-    let reference: Vec<Vec<f64>> = (0..=n)
-        .map(|t| {
-            let x = t as f64 / n as f64;
-            let s = x * x * (3.0 - 2.0 * x);
-            vec![0.5 * s, -0.3 * s]
-        })
-        .collect();
+    let reference = opposite_moves(n);
     let run = |safeguard: bool| {
         MimoExperiment {
             model: model.c2d_zoh(0.05).unwrap(),
