@@ -343,11 +343,18 @@ impl MimoExperiment {
                 )
             };
         if analysis.beta.is_none() {
-            analysis.notes.push(format!(
-                "beta and cond(G_d) are computed densely up to m N = {SPECTRAL_MAX} (this run: {}, \
-                 {backend} backend)",
-                m * n
-            ));
+            analysis.notes.push(if backend == "dense" {
+                format!(
+                    "beta and cond(G_d) come from dense SVDs, computed up to m N = {SPECTRAL_MAX} \
+                     (this run: {})",
+                    m * n
+                )
+            } else {
+                format!(
+                    "beta and cond(G_d) come from the dense backend's matrices; this run learns \
+                     on the {backend} backend"
+                )
+            });
         }
         let mut u = vec![0.0; m * n];
         let mut trials = Vec::with_capacity(self.trials + 1);
