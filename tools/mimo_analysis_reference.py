@@ -14,7 +14,11 @@ python-control 0.10 on the plants of tools/mimo_reference.py:
   crossings the loop does not have (gain margin 1.04 where |L| never comes
   near 1 at a phase crossover; negative phase margins for a stable loop);
 - singular values of G, S_o = (I + G C)^-1 and T_o at three frequencies
-  (numpy `svd` of python-control's frequency responses).
+  (numpy `svd` of python-control's frequency responses);
+- two carts under a full (coupled) controller K = diag(PIDs) + [[0, -5],
+  [2, 0]]: the poles' radius and, per input i, L_i = [L_u (I + E_~i
+  L_u)^-1]_ii with L_u = K G (python-control `feedback(K G, E_~i)`, the
+  other inputs closed), its margins as above.
 
 Written to crates/fbilc/tests/data/mimo_analysis_reference.txt (`name v0
 v1 ...`), read by crates/fbilc/tests/mimo.rs. Run once by hand:
@@ -72,6 +76,26 @@ def grid_margins(li):
     return gm, pm
 
 
+CROSS = [[0.0, -5.0], [2.0, 0.0]]
+
+
+def full_controller():
+    a, b, c, d = PLANTS["two_carts"]
+    g = control.c2d(control.ss(a, b, c, d), TS, "zoh")
+    k = diag([pid(*p) for p in PIDS["two_carts"]]) + np.array(CROSS)
+    out = [line("two_carts_full_rho", [max(abs(control.poles(control.feedback(g * k, np.eye(2)))))])]
+    for i in range(2):
+        e = np.eye(2)
+        e[i, i] = 0.0
+        li = control.feedback(k * g, e)[i, i]
+        gm, pm = grid_margins(li)
+        dm, dgm, dpm = control.disk_margins(li, grid(), skew=0.0)
+        out.append(line(f"two_carts_full_axis{i}_margins", [gm, pm, dm, dpm]))
+        out.append(line(f"two_carts_full_axis{i}_l", [v for w in OMEGA for v in
+                        (complex(li(np.exp(1j * w * TS))).real, complex(li(np.exp(1j * w * TS))).imag)]))
+    return out
+
+
 def main():
     lines = []
     for name, (a, b, c, d) in PLANTS.items():
@@ -98,6 +122,7 @@ def main():
             for m in (gw, s, np.eye(k) - s):
                 sv.extend(np.linalg.svd(m, compute_uv=False))
         lines.append(line(f"{name}_sv", sv))
+    lines.extend(full_controller())
     out = Path(__file__).resolve().parents[1] / "crates/fbilc/tests/data/mimo_analysis_reference.txt"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out} ({len(lines)} vectors)")

@@ -48,6 +48,7 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
     let (outs, ins) = (&loaded.outputs, &loaded.inputs);
     say!("fbilc: {}", loaded.name);
     say!("  model: {}", loaded.model_description);
+    say!("  controller: {}", loaded.controller_description);
     if let Some(a) = &loaded.actual_description {
         say!("  actual plant: {a}");
     }
@@ -271,7 +272,7 @@ fn write_signals(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
     fsio::atomic_write(&out.join("signals.csv"), text.as_bytes(), "output file")
 }
 
-/// `t,u_ff_I...`: the learned feedforward for the next trial, `t = 0..N-1`.
+/// `t,u_ff_I...`: the feedforward the last trial ran, `t = 0..N-1`.
 fn write_feedforward(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
     let tf = TimeFormat::new(l.ts);
     let cols: Vec<String> = l.inputs.iter().map(|i| format!("u_ff_{i}")).collect();
@@ -457,7 +458,7 @@ fn inputs_figure(l: &MimoLoaded, res: &MimoResult, out: &Path, t: &[f64]) -> Res
 /// smallest), on 400 points up to the Nyquist frequency.
 fn singular_value_figure(l: &MimoLoaded, out: &Path) -> Result<()> {
     let e = &l.experiment;
-    let lp = fbilc::ilc::mimo::DecentralisedLoop::new(&e.model, &e.pids)?;
+    let lp = fbilc::ilc::mimo::DecentralisedLoop::with_controller(&e.model, e.controller.clone())?;
     let omega = fbilc::plant::freq::grid(l.ts, 400);
     let sv = lp.singular_values(&omega)?;
     let db = |v: f64| 20.0 * v.max(1e-300).log10();

@@ -46,19 +46,22 @@ pub fn render(l: &MimoLoaded, res: &MimoResult, figures: &[(&str, String)]) -> S
     let an = &res.analysis;
     let _ = write!(
         h,
-        "<h2>Initial loop</h2>\n<p>Largest pole modulus {}; beta {}; cond(G_d) {}.</p>\n<table><tr><th>input</th><th>PID (kp, ki, kd)</th><th>GM</th><th>PM [deg]</th><th>Ms</th><th>disk margin</th><th>disk phase [deg]</th></tr>\n",
+        "<h2>Initial loop</h2>\n<p>Controller: {}. Largest pole modulus {}; beta {}; cond(G_d) {}.</p>\n<table><tr><th>input</th><th>PID (kp, ki, kd)</th><th>GM</th><th>PM [deg]</th><th>Ms</th><th>disk margin</th><th>disk phase [deg]</th></tr>\n",
+        esc(&l.controller_description),
         near_one(Some(an.max_pole_radius)),
         near_one(an.beta),
         opt(an.cond_gd)
     );
-    for ((name, g), m) in ins.iter().zip(&l.experiment.pids).zip(&an.margins) {
+    let pids = l.experiment.controller.pid_gains();
+    for (i, (name, m)) in ins.iter().zip(&an.margins).enumerate() {
+        let gains = match &pids {
+            Some(g) => format!("{}, {}, {}", num(g[i].kp), num(g[i].ki), num(g[i].kd)),
+            None => "-".into(),
+        };
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{}, {}, {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td>{}</td><td>{gains}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             esc(name),
-            num(g.kp),
-            num(g.ki),
-            num(g.kd),
             opt(m.margins.gain_margin),
             opt(m.margins.phase_margin_deg),
             num(m.margins.sensitivity_peak),

@@ -75,6 +75,9 @@ pub struct TrialEntry {
     /// safeguard returned to the best trial (absent: nothing).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub guard_notes: Vec<String>,
+    /// Per output, for an experiment with several axes (absent: one axis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rmse_by_output: Option<Vec<f64>>,
     /// The model-free law's extra runs learned from after this trial
     /// (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -130,7 +133,83 @@ pub struct State {
     /// (absent: none; `learn --extra` takes their logs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pending_extra: Option<PendingExtra>,
+    /// The channels of an experiment with several axes (absent: one axis).
+    /// Its signals are then time-major: `y_d` and `last_e` hold `p` values
+    /// per sample, `u_ff`, `u_prev` and `last_u` `m` (docs/mimo.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<Channels>,
+    /// The never-worse safeguard of several axes (absent: one axis, or the
+    /// safeguard off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mimo_guard: Option<MimoGuardJson>,
     pub checksums: Checksums,
+}
+
+/// The output and input names of an experiment with several axes.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Channels {
+    pub outputs: Vec<String>,
+    pub inputs: Vec<String>,
+}
+
+/// [`fbilc::ilc::mimo::safeguard::MimoSafeguard`] as the state keeps it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MimoGuardJson {
+    pub best_trial: Option<usize>,
+    pub best_rmse: Option<f64>,
+    /// The best trial's feedforward `u_ff(0..N-1)`, time-major.
+    pub best_u_ff: Option<Vec<f64>>,
+    /// Its lifted error `e(1..N)`, time-major.
+    pub best_e: Option<Vec<f64>>,
+    pub gamma: f64,
+    pub reverts: usize,
+}
+
+impl MimoGuardJson {
+    pub fn from_guard(g: &fbilc::ilc::mimo::safeguard::MimoSafeguard) -> Self {
+        Self {
+            best_trial: g.best.as_ref().map(|b| b.trial),
+            best_rmse: g.best.as_ref().map(|b| b.rmse),
+            best_u_ff: g.best.as_ref().map(|b| b.u.clone()),
+            best_e: g.best.as_ref().map(|b| b.e.clone()),
+            gamma: g.gamma,
+            reverts: g.reverts,
+        }
+    }
+
+    /// The safeguard, or `None` when its best trial is incomplete.
+    pub fn to_guard(&self) -> Option<fbilc::ilc::mimo::safeguard::MimoSafeguard> {
+        use fbilc::ilc::mimo::safeguard::{MimoBest, MimoSafeguard};
+        let best = match (
+            &self.best_trial,
+            &self.best_rmse,
+            &self.best_u_ff,
+            &self.best_e,
+        ) {
+            (Some(trial), Some(rmse), Some(u), Some(e)) => Some(MimoBest {
+                trial: *trial,
+                rmse: *rmse,
+                u: u.clone(),
+                e: e.clone(),
+            }),
+            (None, None, None, None) => None,
+            _ => return None,
+        };
+        Some(MimoSafeguard {
+            best,
+            gamma: self.gamma,
+            reverts: self.reverts,
+        })
+    }
+
+    fn all_finite(&self) -> bool {
+        let vectors = self.best_u_ff.iter().chain(&self.best_e).flatten();
+        self.gamma.is_finite()
+            && self.best_rmse.is_none_or(f64::is_finite)
+            && vectors.clone().all(|v| v.is_finite())
+    }
 }
 
 /// The model-free law's extra runs after trial `trial` (which ran `a` with
@@ -156,11 +235,18 @@ impl State {
     /// The checksums of the current content.
     pub fn compute_checksums(&self) -> Checksums {
         let experiment = hash_of(&(&self.config, &self.fingerprint));
-        let reference = hash_of(&(self.ts, self.n, &self.y_d));
+        let reference = match &self.channels {
+            Some(c) => hash_of(&(self.ts, self.n, &self.y_d, c)),
+            None => hash_of(&(self.ts, self.n, &self.y_d)),
+        };
         let feedforward = hash_of(&(&self.u_ff, &self.u_prev, &self.feedforward_file));
         let last_trial = hash_of(&(&self.last_u, &self.last_e));
         let history = hash_of(&self.history);
-        let guard = self.guard.as_ref().map(hash_of).unwrap_or_default();
+        let guard = match (&self.guard, &self.mimo_guard) {
+            (Some(g), _) => hash_of(g),
+            (None, Some(g)) => hash_of(g),
+            (None, None) => String::new(),
+        };
         let pending_extra = self.pending_extra.as_ref().map(hash_of).unwrap_or_default();
         let all = sha256_hex(
             format!(
@@ -217,7 +303,11 @@ impl State {
         let parts = [
             ("experiment", &s.checksums.experiment, &want.experiment),
             (
-                "reference (ts, n, y_d)",
+                if s.channels.is_some() {
+                    "reference (ts, n, y_d, channels)"
+                } else {
+                    "reference (ts, n, y_d)"
+                },
                 &s.checksums.reference,
                 &want.reference,
             ),
@@ -256,31 +346,70 @@ impl State {
                 s.fingerprint
             );
         }
+        s.check_lengths(origin)?;
+        if !(s.ts.is_finite() && s.ts > 0.0) {
+            bail!("{origin}: ts = {} is not a positive sample time", s.ts);
+        }
+        Ok(s)
+    }
+
+    /// Every vector's length for `N` and the channels.
+    fn check_lengths(&self, origin: &str) -> Result<()> {
+        // Values per sample: outputs `p` and inputs `m` (1 and 1 on one axis).
+        let (p, m) = self
+            .channels
+            .as_ref()
+            .map_or((1, 1), |c| (c.outputs.len(), c.inputs.len()));
+        if self.channels.is_some() {
+            if p == 0 || m == 0 {
+                bail!("{origin}: channels: no outputs or no inputs");
+            }
+            if self.guard.is_some() || self.pending_extra.is_some() {
+                bail!("{origin}: a state with several axes has no SISO guard or extra runs");
+            }
+        }
         let lengths = [
-            ("y_d", s.y_d.len(), s.n + 1),
-            ("u_ff", s.u_ff.len(), s.n),
-            ("u_prev", s.u_prev.as_ref().map_or(s.n, Vec::len), s.n),
+            ("y_d", self.y_d.len(), (self.n + 1) * p),
+            ("u_ff", self.u_ff.len(), self.n * m),
+            (
+                "u_prev",
+                self.u_prev.as_ref().map_or(self.n * m, Vec::len),
+                self.n * m,
+            ),
             (
                 "last_u",
-                s.last_u.as_ref().map_or(s.n + 1, Vec::len),
-                s.n + 1,
+                self.last_u.as_ref().map_or((self.n + 1) * m, Vec::len),
+                (self.n + 1) * m,
             ),
             (
                 "last_e",
-                s.last_e.as_ref().map_or(s.n + 1, Vec::len),
-                s.n + 1,
+                self.last_e.as_ref().map_or((self.n + 1) * p, Vec::len),
+                (self.n + 1) * p,
             ),
         ];
-        if let Some(p) = &s.pending_extra {
+        if let Some(g) = &self.mimo_guard {
+            for (name, v, expected) in [
+                ("mimo_guard.best_u_ff", &g.best_u_ff, self.n * m),
+                ("mimo_guard.best_e", &g.best_e, self.n * p),
+            ] {
+                if let Some(found) = v.as_ref().map(Vec::len).filter(|&f| f != expected) {
+                    bail!(
+                        "{origin}: {name} has {found} values, expected {expected} for N = {}",
+                        self.n
+                    );
+                }
+            }
+        }
+        if let Some(p) = &self.pending_extra {
             for (name, found, expected) in [
-                ("pending_extra.a", p.a.len(), s.n),
-                ("pending_extra.inputs[0]", p.inputs[0].len(), s.n),
-                ("pending_extra.inputs[1]", p.inputs[1].len(), s.n),
+                ("pending_extra.a", p.a.len(), self.n),
+                ("pending_extra.inputs[0]", p.inputs[0].len(), self.n),
+                ("pending_extra.inputs[1]", p.inputs[1].len(), self.n),
             ] {
                 if found != expected {
                     bail!(
                         "{origin}: {name} has {found} values, expected {expected} for N = {}",
-                        s.n
+                        self.n
                     );
                 }
             }
@@ -289,14 +418,11 @@ impl State {
             if found != expected {
                 bail!(
                     "{origin}: {name} has {found} values, expected {expected} for N = {}",
-                    s.n
+                    self.n
                 );
             }
         }
-        if !(s.ts.is_finite() && s.ts > 0.0) {
-            bail!("{origin}: ts = {} is not a positive sample time", s.ts);
-        }
-        Ok(s)
+        Ok(())
     }
 
     pub fn load(dir: &Path) -> Result<State> {
@@ -336,6 +462,9 @@ impl State {
             if all.clone().any(|v| !v.is_finite()) {
                 bail!("the new state's pending extra runs have a non-finite value; nothing was written");
             }
+        }
+        if self.mimo_guard.as_ref().is_some_and(|g| !g.all_finite()) {
+            bail!("the new state's safeguard has a non-finite value; nothing was written");
         }
         if self.guard.as_ref().is_some_and(|g| !g.all_finite()) {
             bail!("the new state's learning guard has a non-finite value; nothing was written");
@@ -422,6 +551,8 @@ mod tests {
             history: vec![],
             guard: None,
             pending_extra: None,
+            channels: None,
+            mimo_guard: None,
             checksums: Checksums::default(),
         };
         s.seal();

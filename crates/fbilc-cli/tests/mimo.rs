@@ -258,14 +258,14 @@ fn mimo_files_are_refused_by_key() {
         let e = stderr(&o);
         assert!(e.contains(want), "{name}: {e}");
     }
-    // The rig takes one axis for now, and says so.
+    // analyze takes one axis for now, and says so (the rig takes several:
+    // tests/mimo_rig.rs).
     let cfg = work.path().join("rig.toml");
     std::fs::write(&cfg, carts(REFERENCE, "trials = 1")).unwrap();
-    let st = work.path().join("state");
-    let o = fbilc(&["init", "--config", s(&cfg), "--state", s(&st)]);
+    let o = fbilc(&["analyze", s(&cfg)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("this experiment has several axes"),
+        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn` and `status` learn it on a rig"),
         "{}",
         stderr(&o)
     );
@@ -320,4 +320,110 @@ fn limits_per_input_are_kept_by_constrained_learning() {
     let sm = summary(&out);
     assert_eq!(sm["settings"]["constraints"], "none");
     assert_ne!(sm["nominal"]["backend"], "constrained");
+}
+
+const PIDS: &str = "[pid]\nkp = [20.0, 10.0]\nki = [5.0, 2.0]\nkd = [4.0, 2.0]\n";
+
+/// The PID (2.5) `u = kp e + ki Ts sum(e) + kd (e - e_prev) / Ts` as a
+/// discrete transfer function: `((kp + ki Ts + kd / Ts) z^2 - (kp + 2 kd / Ts) z
+/// + kd / Ts) / (z^2 - z)` (worked by hand from `fbilc::plant::Pid::step`).
+fn pid_tf(kp: f64, ki: f64, kd: f64, ts: f64) -> String {
+    format!(
+        "[{}, {}, {}]",
+        kp + ki * ts + kd / ts,
+        -(kp + 2.0 * kd / ts),
+        kd / ts
+    )
+}
+
+/// A controller per axis (`[controller.f1]`, any one-axis kind) and a full
+/// MIMO LTI controller: the PIDs given either way run `[pid]`'s trials (the
+/// full one through its own state space, join and loop-at-a-time formula);
+/// a coupled full controller and mixed kinds per axis run and learn.
+#[test]
+fn controllers_per_axis_and_a_full_mimo_controller() {
+    let work = tempfile::tempdir().unwrap();
+    let base = carts(REFERENCE, "trials = 3");
+    let (o, out) = run_text(work.path(), "pid", &base);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let want = summary(&out);
+    let per_axis = "[controller.f1]\nkind = \"pid\"\nkp = 20.0\nki = 5.0\nkd = 4.0\n\
+                    [controller.f2]\nkind = \"pid\"\nkp = 10.0\nki = 2.0\nkd = 2.0\n";
+    let (f1, f2) = (pid_tf(20.0, 5.0, 4.0, 0.02), pid_tf(10.0, 2.0, 2.0, 0.02));
+    let full = format!(
+        "[controller]\nkind = \"transfer_function\"\ndomain = \"discrete\"\n\
+         num = [[{f1}, [0.0]], [[0.0], {f2}]]\nden = [[[1.0, -1.0, 0.0], [1.0]], [[1.0], [1.0, -1.0, 0.0]]]\n"
+    );
+    for (name, section, tol) in [
+        ("per-axis", per_axis.to_string(), 0.0),
+        ("full", full, 1e-9),
+    ] {
+        let (o, out) = run_text(work.path(), name, &base.replace(PIDS, &section));
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let got = summary(&out);
+        for key in ["rmse", "error_norm"] {
+            let (a, b) = (floats(&got["nominal"][key]), floats(&want["nominal"][key]));
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= tol * y, "{name} {key}: {x} vs {y}");
+            }
+        }
+        for axis in ["f1", "f2"] {
+            for key in ["gain_margin", "phase_margin_deg", "disk_margin"] {
+                let a = got["initial_loop"]["margins"][axis][key].as_f64().unwrap();
+                let b = want["initial_loop"]["margins"][axis][key].as_f64().unwrap();
+                assert!((a - b).abs() <= 1e-6 * b, "{name} {axis} {key}: {a} vs {b}");
+            }
+        }
+        if name == "full" {
+            assert!(got["settings"].get("pid").is_none());
+            let c = got["settings"]["controller"].as_str().unwrap();
+            assert!(
+                c.starts_with("a full MIMO transfer-function controller (discrete"),
+                "{c}"
+            );
+        }
+    }
+    // A decoupling cross term: the loop-at-a-time margins change, learning
+    // still converges; mixed kinds per axis (filtered PID in series form,
+    // a continuous transfer function) too, their PIDs fitted from trial 0.
+    let coupled = format!(
+        "[controller]\nkind = \"transfer_function\"\ndomain = \"discrete\"\n\
+         num = [[{f1}, [-5.0]], [[2.0], {f2}]]\nden = [[[1.0, -1.0, 0.0], [1.0]], [[1.0], [1.0, -1.0, 0.0]]]\n"
+    );
+    let mixed = "[controller.f1]\nkind = \"pid_filtered\"\nkp = 20.0\nki = 5.0\nkd = 4.0\ntf = 0.05\n\
+                 [controller.f2]\nkind = \"transfer_function\"\nnum = [2.0, 10.0, 2.0]\nden = [0.02, 1.0, 0.0]\n";
+    for (name, section) in [("coupled", coupled.as_str()), ("mixed", mixed)] {
+        let (o, out) = run_text(work.path(), name, &base.replace(PIDS, section));
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let got = summary(&out);
+        let rmse = floats(&got["nominal"]["rmse"]);
+        assert!(rmse[3] < 0.5 * rmse[0], "{name}: {rmse:?}");
+        let a = got["initial_loop"]["margins"]["f1"]["phase_margin_deg"]
+            .as_f64()
+            .unwrap();
+        let b = want["initial_loop"]["margins"]["f1"]["phase_margin_deg"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            (a - b).abs() > 1e-3,
+            "{name}: the margins did not change ({a})"
+        );
+        let known = &got["tasks"]["reference"]["initial"]["rmse"];
+        assert!(
+            (known.as_f64().unwrap() - rmse[0]).abs() <= 1e-12 * rmse[0],
+            "{name}"
+        );
+    }
+    let cases = [
+        ("both", format!("{base}\n[controller.f1]\nkind = \"pid\"\nkp = 1.0\nki = 0.0\nkd = 0.0\n"), "[pid] and [controller]: give one of them"),
+        ("unknown", base.replace(PIDS, &per_axis.replace("[controller.f2]", "[controller.f3]")), "[controller.f3]: `f3` is not an input"),
+        ("missing", base.replace(PIDS, &per_axis[..per_axis.find("[controller.f2]").unwrap()]), "[controller.f2]: required: one controller per input"),
+        ("shape", base.replace(PIDS, "[controller]\nkind = \"state_space\"\ndomain = \"discrete\"\na = [[0.5]]\nb = [[1.0, 0.0]]\nc = [[1.0]]\n"), "[controller]: a full controller maps the 2 errors to the 2 inputs"),
+        ("method", base.replace(PIDS, "[controller]\nkind = \"state_space\"\ndiscretisation = \"backward_euler\"\na = [[-1.0]]\nb = [[1.0, 0.0]]\nc = [[1.0], [0.0]]\n"), "a full MIMO controller is discretised by tustin (default) or zoh"),
+    ];
+    for (name, text, want) in cases {
+        let (o, _) = run_text(work.path(), name, &text);
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
+    }
 }

@@ -5,6 +5,7 @@
 
 use crate::ok;
 use fbilc::faer;
+use fbilc::ilc::mimo::controller::MimoController;
 use fbilc::ilc::mimo::riccati::MimoRiccati;
 use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc as Dense};
 use fbilc::plant::mimo::MimoSs;
@@ -134,7 +135,8 @@ pub(crate) fn _mimo_tf(
     })
 }
 
-/// A square discrete plant under one PID (2.5) per axis.
+/// A discrete plant under one PID (2.5) per axis, or under a full discrete
+/// MIMO LTI controller from the errors to the inputs.
 #[pyclass(module = "fbilc", name = "DecentralisedLoop", frozen, subclass)]
 pub struct PyDecentralisedLoop {
     inner: DecentralisedLoop,
@@ -143,15 +145,30 @@ pub struct PyDecentralisedLoop {
 
 #[pymethods]
 impl PyDecentralisedLoop {
-    /// `pids`: one `(kp, ki, kd)` per axis.
+    /// `controller`: one `(kp, ki, kd)` per axis, or a discrete
+    /// `MimoStateSpace` from the `p` errors to the `m` inputs (sampled as the
+    /// plant, feedthrough allowed).
     #[new]
-    fn new(plant: &MimoStateSpace, pids: Vec<(f64, f64, f64)>) -> PyResult<Self> {
-        let gains: Vec<PidGains> = pids
-            .iter()
-            .map(|&(a, b, c)| PidGains::new(a, b, c))
-            .collect();
+    fn new(plant: &MimoStateSpace, controller: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let inner = if let Ok(k) = controller.extract::<PyRef<'_, MimoStateSpace>>() {
+            ok(DecentralisedLoop::with_controller(
+                &plant.inner,
+                MimoController::Full(Box::new(k.inner.clone())),
+            ))?
+        } else {
+            let pids: Vec<(f64, f64, f64)> = controller.extract().map_err(|_| {
+                PyValueError::new_err(
+                    "controller: expected one (kp, ki, kd) per axis or a discrete MimoStateSpace",
+                )
+            })?;
+            let gains: Vec<PidGains> = pids
+                .iter()
+                .map(|&(a, b, c)| PidGains::new(a, b, c))
+                .collect();
+            ok(DecentralisedLoop::new(&plant.inner, &gains))?
+        };
         Ok(Self {
-            inner: ok(DecentralisedLoop::new(&plant.inner, &gains))?,
+            inner,
             plant: plant.inner.clone(),
         })
     }

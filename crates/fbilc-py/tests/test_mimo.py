@@ -102,3 +102,23 @@ def test_algorithm_2_per_axis_is_numpys_least_squares():
         fbilc.DecentralisedLoop(p, PIDS[:1])
     with pytest.raises(ValueError, match="backend"):
         fbilc.MimoNoilc(lp, N, [1, 1], [1, 1], [0, 0], backend="fast")
+
+
+def test_a_full_controller_from_python_control_runs_the_pid_loop():
+    """The PIDs as one python-control MIMO system (the PID (2.5) as
+    kp + ki Ts z / (z - 1) + kd / Ts (z - 1) / z per axis, appended) give the
+    PID loop's trial to 1e-9; a coupled controller changes it."""
+    z = control.tf([1.0, 0.0], [1.0], TS)
+    pids = [kp + ki * TS * z / (z - 1) + kd / TS * (z - 1) / z for kp, ki, kd in PIDS]
+    k = control.append(*[control.ss(c) for c in pids])
+    y_d = reference()
+    u_ff = np.zeros((N, 2))
+    want = fbilc.DecentralisedLoop(plant(), PIDS).simulate(y_d, u_ff)
+    got = fbilc.DecentralisedLoop(plant(), fbilc.from_control(k)).simulate(y_d, u_ff)
+    for key in ("y", "e", "u"):
+        assert np.max(np.abs(got[key] - want[key])) < 1e-9 * max(1.0, np.max(np.abs(want[key])))
+    coupled = k + np.array([[0.0, -5.0], [2.0, 0.0]])
+    other = fbilc.DecentralisedLoop(plant(), fbilc.from_control(coupled)).simulate(y_d, u_ff)
+    assert np.max(np.abs(other["y"] - want["y"])) > 1e-3
+    with pytest.raises(ValueError, match="expected one \\(kp, ki, kd\\) per axis"):
+        fbilc.DecentralisedLoop(plant(), "pid")

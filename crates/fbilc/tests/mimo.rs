@@ -374,6 +374,112 @@ fn mimo_analysis_matches_python_control() {
     }
 }
 
+/// A full (coupled) MIMO controller, `K = diag(PIDs) + [[0, -5], [2, 0]]`
+/// on the two carts, against python-control (`tools/mimo_analysis_reference.py`):
+/// the poles' radius, each input's loop-at-a-time `L_i` with the other
+/// inputs closed at three frequencies (1e-9), its gain and phase margins
+/// against a 400001-point grid and its disk margin.
+#[test]
+fn a_full_mimo_controller_matches_python_control() {
+    use fbilc::ilc::mimo::controller::MimoController;
+    use fbilc::ilc::mimo::DecentralisedLoop;
+    let ts = 0.05;
+    // The PID (2.5) as `((kp + ki Ts + kd / Ts) z^2 - (kp + 2 kd / Ts) z + kd / Ts) / (z^2 - z)`.
+    let pid =
+        |kp: f64, ki: f64, kd: f64| vec![kp + ki * ts + kd / ts, -(kp + 2.0 * kd / ts), kd / ts];
+    let zden = vec![1.0, -1.0, 0.0];
+    let num = vec![
+        vec![pid(20.0, 5.0, 2.0), vec![-5.0]],
+        vec![vec![2.0], pid(10.0, 2.0, 1.0)],
+    ];
+    let den = vec![vec![zden.clone(), vec![1.0]], vec![vec![1.0], zden]];
+    let k = MimoSs::from_proper_tf_matrix(&num, &den, Some(ts)).unwrap();
+    let d = plant("two_carts", 2).c2d_zoh(ts).unwrap();
+    let lp = DecentralisedLoop::with_controller(&d, MimoController::Full(Box::new(k))).unwrap();
+    close(
+        [lp.poles().unwrap()[0].norm()].into_iter(),
+        &analysis_reference("two_carts_full_rho"),
+        1e-9,
+        "full rho",
+    );
+    for (i, m) in lp.axis_margins().unwrap().iter().enumerate() {
+        let l: Vec<f64> = [0.5, 3.0, 20.0]
+            .iter()
+            .flat_map(|&w| {
+                let v = lp.loop_at_a_time(i, w).unwrap();
+                [v.re, v.im]
+            })
+            .collect();
+        close(
+            l.into_iter(),
+            &analysis_reference(&format!("two_carts_full_axis{i}_l")),
+            1e-9,
+            &format!("full L_{i}"),
+        );
+        let want = analysis_reference(&format!("two_carts_full_axis{i}_margins"));
+        let (gm, pm) = (
+            m.margins.gain_margin.unwrap(),
+            m.margins.phase_margin_deg.unwrap(),
+        );
+        assert!(
+            (gm - want[0]).abs() < 1e-8 * want[0],
+            "{i}: gm {gm} vs {}",
+            want[0]
+        );
+        assert!((pm - want[1]).abs() < 1e-6, "{i}: pm {pm} vs {}", want[1]);
+        assert!(
+            (m.disk_alpha - want[2]).abs() < 1e-9,
+            "{i}: {m:?} vs {want:?}"
+        );
+    }
+}
+
+/// Tustin of a MIMO state space: a diagonal continuous controller
+/// discretised as one MIMO system has each axis's response of the one-axis
+/// Tustin controller ([`fbilc::plant::Controller`], checked against
+/// python-control in `tests/controllers.rs`), and a step's feedthrough
+/// `D + C B_d / 2`.
+#[test]
+fn mimo_tustin_is_the_one_axis_tustin_per_entry() {
+    use fbilc::plant::{Controller, Discretisation, Domain};
+    let ts = 0.02;
+    let entries = [
+        (vec![2.0, 10.0, 2.0], vec![0.02, 1.0, 0.0]),
+        (vec![1.0, 3.0], vec![1.0, 4.0]),
+    ];
+    let num: Vec<Vec<Vec<f64>>> = vec![
+        vec![entries[0].0.clone(), vec![0.0]],
+        vec![vec![0.0], entries[1].0.clone()],
+    ];
+    let den: Vec<Vec<Vec<f64>>> = vec![
+        vec![entries[0].1.clone(), vec![1.0]],
+        vec![vec![1.0], entries[1].1.clone()],
+    ];
+    let k = MimoSs::from_proper_tf_matrix(&num, &den, None)
+        .unwrap()
+        .c2d_tustin(ts)
+        .unwrap();
+    for (i, (nu, de)) in entries.iter().enumerate() {
+        let one =
+            Controller::transfer_function(nu, de, Domain::Continuous(Discretisation::Tustin), ts)
+                .unwrap();
+        for w in [0.3, 5.0, 60.0] {
+            let a = k.frequency_response(w).unwrap()[(i, i)];
+            let b = one.response(w, ts);
+            assert!(
+                (a - b).norm() < 1e-9 * b.norm().max(1.0),
+                "{i} at {w}: {a} vs {b}"
+            );
+        }
+    }
+    assert!(MimoSs::from_proper_tf_matrix(&num, &den, Some(ts))
+        .unwrap()
+        .c2d_tustin(ts)
+        .unwrap_err()
+        .to_string()
+        .contains("already discrete"));
+}
+
 /// Constrained MIMO NOILC equals a dense reference QP in the feedforward
 /// (Clarabel on the lifted `G` and the lifted map `G_u` from feedforward to
 /// total input, both built from impulses: a different formulation from the
@@ -532,6 +638,7 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
 fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
     use fbilc::experiment::mimo::{MimoBackend, MimoExperiment};
     use fbilc::fit::decentralised::AxisLimits;
+    use fbilc::ilc::mimo::controller::MimoController;
     use fbilc::plant::PidGains;
     let model = plant("two_carts", 2);
     let scaled: Vec<Vec<f64>> = (0..4)
@@ -556,7 +663,10 @@ fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
         MimoExperiment {
             model: model.c2d_zoh(0.05).unwrap(),
             actual: Some(actual.c2d_zoh(0.05).unwrap()),
-            pids: vec![PidGains::new(2.0, 0.5, 0.2), PidGains::new(1.0, 0.2, 0.1)],
+            controller: MimoController::pids(&[
+                PidGains::new(2.0, 0.5, 0.2),
+                PidGains::new(1.0, 0.2, 0.1),
+            ]),
             reference: reference.clone(),
             trials: 10,
             backend: MimoBackend::Riccati,

@@ -98,6 +98,7 @@ pub fn learn_extra(
     fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
     let mut state = State::load(dir)?;
     check_config(&state, config)?;
+    super::mimo::refuse_several_axes(&state, dir)?;
     let loaded = loaded_from(&state, dir)?;
     let Some(pending) = state.pending_extra.clone() else {
         bail!(

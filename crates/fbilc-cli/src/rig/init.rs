@@ -3,6 +3,9 @@
 use super::*;
 
 pub fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf]) -> Result<()> {
+    if crate::config::is_mimo_file(config)? {
+        return super::mimo::init(config, dir, force, excitation);
+    }
     let origin = config.display().to_string();
     let Some(loaded) = load_or_excite(config, dir, excitation)? else {
         return Ok(());
@@ -11,21 +14,8 @@ pub fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf]) -> R
     let ts = exp.nominal.ts();
     let y_d = exp.reference.sample(ts)?;
     learner_for(&loaded).with_context(|| format!("{origin}: cannot build the learner"))?;
-    if std::fs::symlink_metadata(dir).is_err() {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create state folder {}", dir.display()))?;
-    }
-    check_state_dir(dir)?;
-    let _lock = Lock::acquire(dir)?;
-    fsio::remove_stale_temps(dir, STATE_FILE);
-    fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
+    let _lock = new_state_dir(dir, force)?;
     let state_path = dir.join(STATE_FILE);
-    if std::fs::symlink_metadata(&state_path).is_ok() && !force {
-        bail!(
-            "{} already holds a learner state; use --force to overwrite it",
-            dir.display()
-        );
-    }
     let n = y_d.len() - 1;
     let ff_path = absolute(&dir.join(FEEDFORWARD_FILE))?;
     let mut state = State {
@@ -43,6 +33,8 @@ pub fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf]) -> R
         history: Vec::new(),
         guard: None,
         pending_extra: None,
+        channels: None,
+        mimo_guard: None,
         checksums: Checksums::default(),
     };
     state.check_finite()?;

@@ -25,6 +25,9 @@ pub fn learn(
     fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
     let mut state = State::load(dir)?;
     check_config(&state, config)?;
+    if state.channels.is_some() {
+        return super::mimo::learn(dir, state, trial, out, again, accept_implausible);
+    }
     refuse_if_pending(&state, dir, trial)?;
     let loaded = loaded_from(&state, dir)?;
     let n = state.n;
@@ -38,19 +41,7 @@ pub fn learn(
     let y = table.column("y")?;
     let hash = trial_hash(y, &u_applied);
     let out_hash = output_hash(y);
-    // The same content, or the same measured output (a log without u_ff
-    // hashes the state's next feedforward, which learning has changed).
-    let seen =
-        |h: &&TrialEntry| h.trial_hash == hash || h.output_hash.as_deref() == Some(&out_hash);
-    if let Some(h) = state.history.iter().find(seen) {
-        if !again {
-            bail!(
-                "{origin}: this trial's content was already learned from as trial {} (hash {}); pass --again to learn from the same data once more",
-                h.trial,
-                &hash[..16]
-            );
-        }
-    }
+    refuse_seen(&state, &hash, &out_hash, again, &origin)?;
     if !accept_implausible {
         if let Some(why) = implausible(&loaded, &state, &u_applied, y)? {
             bail!(
@@ -105,6 +96,7 @@ pub fn learn(
         guard_notes: check
             .as_ref()
             .map_or_else(Vec::new, |c| guard_notes(c, state.ts)),
+        rmse_by_output: None,
         extra_runs: None,
     });
     state.u_prev = Some(u_applied.clone());
@@ -128,6 +120,29 @@ pub fn learn(
     }
     if let Some(c) = &check {
         print_check(c, state.guard.as_ref(), state.ts);
+    }
+    Ok(())
+}
+
+/// Refuses a trial already learned from (by its content `hash`, or its
+/// measured output's `out_hash`: a log without `u_ff` hashes the state's
+/// next feedforward, which learning has changed) unless `again`.
+pub(super) fn refuse_seen(
+    state: &State,
+    hash: &str,
+    out_hash: &str,
+    again: bool,
+    origin: &str,
+) -> Result<()> {
+    let seen = |h: &&TrialEntry| h.trial_hash == hash || h.output_hash.as_deref() == Some(out_hash);
+    if let Some(h) = state.history.iter().find(seen) {
+        if !again {
+            bail!(
+                "{origin}: this trial's content was already learned from as trial {} (hash {}); pass --again to learn from the same data once more",
+                h.trial,
+                &hash[..16]
+            );
+        }
     }
     Ok(())
 }
@@ -163,7 +178,7 @@ pub(super) fn write_next(
     state.feedforward_file = Some(out_path.display().to_string());
     let state_text = state.to_text()?;
     let tag = feedforward_tag(k + 1, &state.checksums.all);
-    let feedforward = feedforward_csv(&state.u_ff, state.ts, &tag);
+    let feedforward = state_feedforward_csv(state, &tag);
     fsio::write_all(&[
         (out_path, feedforward.as_bytes(), "--out"),
         (&dir.join(STATE_FILE), state_text.as_bytes(), "state"),
@@ -183,32 +198,37 @@ fn implausible(loaded: &Loaded, state: &State, u_ff: &[f64], y: &[f64]) -> Resul
         .nominal_loop()
         .simulate(&state.y_d, u_ff, &fbilc::plant::Disturbances::none())?
         .y;
-    let rms_of = |x: &[f64]| rms(x);
-    let scale = rms_of(&pred).max(rms_of(&state.y_d));
-    if scale > 0.0 && rms_of(y) > 1000.0 * scale {
-        return Ok(Some(format!(
+    Ok(implausible_output(y, &pred, &state.y_d))
+}
+
+/// Why a measured output `y` is implausible beside the model's prediction
+/// `pred` for the reference `y_d` (see [`implausible`]), or `None`.
+pub(super) fn implausible_output(y: &[f64], pred: &[f64], y_d: &[f64]) -> Option<String> {
+    let scale = rms(pred).max(rms(y_d));
+    if scale > 0.0 && rms(y) > 1000.0 * scale {
+        return Some(format!(
             "the measured output's RMS {:.3e} is {:.0} times the model's prediction ({:.3e})",
-            rms_of(y),
-            rms_of(y) / scale,
+            rms(y),
+            rms(y) / scale,
             scale
-        )));
+        ));
     }
     let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-    let (my, mp) = (mean(y), mean(&pred));
+    let (my, mp) = (mean(y), mean(pred));
     let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
-    for (a, b) in y.iter().zip(&pred) {
+    for (a, b) in y.iter().zip(pred) {
         xy += (a - my) * (b - mp);
         xx += (a - my) * (a - my);
         yy += (b - mp) * (b - mp);
     }
     if xx > 0.0 && yy > 0.0 && xy / (xx * yy).sqrt() < -0.5 {
-        return Ok(Some(format!(
+        return Some(format!(
             "the measured output moves against the model's prediction (correlation {:.2}): a sign \
              flip in the sensor or the drive?",
             xy / (xx * yy).sqrt()
-        )));
+        ));
     }
-    Ok(None)
+    None
 }
 
 /// The next feedforward from this trial: a classic law's
@@ -326,14 +346,7 @@ pub(super) fn read_trial(trial: &Path, origin: &str, state: &State) -> Result<tr
         &["u_ff", "y_d", "u"],
         Some(n + 1),
     )?;
-    if table.rows != n + 1 {
-        bail!(
-            "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
-            table.rows,
-            n + 1
-        );
-    }
-    table.check_time(state.ts, origin)?;
+    check_rows_and_time(&table, origin, state)?;
     if let Some(yd) = table.get("y_d") {
         for (k, (a, b)) in yd.iter().zip(&state.y_d).enumerate() {
             if (a - b).abs() > 1e-9 * (1.0 + b.abs()) {

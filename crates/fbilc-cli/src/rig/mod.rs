@@ -33,6 +33,7 @@ mod feedforward;
 mod fit_pid;
 mod init;
 mod learn;
+mod mimo;
 mod status;
 
 pub use extra::learn_extra;
@@ -130,8 +131,10 @@ fn logged_saturation(
 
 fn check_config(state: &State, config: Option<&Path>) -> Result<()> {
     if let Some(p) = config {
-        let loaded = ExperimentFile::load(p)?;
-        let fp = fingerprint(&loaded.resolved);
+        let fp = match ExperimentFile::load_any(p)? {
+            crate::config::AnyLoaded::Siso(l) => fingerprint(&l.resolved),
+            crate::config::AnyLoaded::Mimo(m) => fingerprint(&m.resolved),
+        };
         if fp != state.fingerprint {
             bail!(
                 "the state was written by a different config: its fingerprint is {}, {} has {fp}",
@@ -146,6 +149,18 @@ fn check_config(state: &State, config: Option<&Path>) -> Result<()> {
 /// `t,u_ff` rows for `t = 0..N-1` after the tag line.
 fn feedforward_csv(u: &[f64], ts: f64, tag: &str) -> String {
     crate::signals::uff_text(&format!("{tag}\n"), u, ts)
+}
+
+/// The state's next feedforward as its file holds it: `t,u_ff` on one
+/// axis, `t,u_ff_<input>,..` on several.
+fn state_feedforward_csv(state: &State, tag: &str) -> String {
+    match &state.channels {
+        Some(c) => {
+            let names: Vec<String> = c.inputs.iter().map(|i| format!("u_ff_{i}")).collect();
+            mimo::columns_csv(&format!("{tag}\n"), &names, &state.u_ff, state.ts)
+        }
+        None => feedforward_csv(&state.u_ff, state.ts, tag),
+    }
 }
 
 fn reference_csv(y_d: &[f64], ts: f64) -> String {
@@ -174,6 +189,41 @@ fn check_state_dir(dir: &Path) -> Result<()> {
             dir.join(STATE_FILE).display()
         ),
     }
+}
+
+/// A trial log has N + 1 rows at the state's sample time.
+fn check_rows_and_time(table: &trialcsv::Table, origin: &str, state: &State) -> Result<()> {
+    let n = state.n;
+    if table.rows != n + 1 {
+        bail!(
+            "{origin}: {} data rows, expected N + 1 = {} (one per sample t = 0..N)",
+            table.rows,
+            n + 1
+        );
+    }
+    table.check_time(state.ts, origin)?;
+    Ok(())
+}
+
+/// The folder a new state goes into, created if missing and locked, its
+/// stale temporaries removed; refused when it holds a state and not `force`.
+fn new_state_dir(dir: &Path, force: bool) -> Result<Lock> {
+    if std::fs::symlink_metadata(dir).is_err() {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create state folder {}", dir.display()))?;
+    }
+    check_state_dir(dir)?;
+    let lock = Lock::acquire(dir)?;
+    fsio::remove_stale_temps(dir, STATE_FILE);
+    fsio::remove_stale_temps(dir, FEEDFORWARD_FILE);
+    let state_path = dir.join(STATE_FILE);
+    if std::fs::symlink_metadata(&state_path).is_ok() && !force {
+        bail!(
+            "{} already holds a learner state; use --force to overwrite it",
+            dir.display()
+        );
+    }
+    Ok(lock)
 }
 
 /// An absolute form of `p` (its folder canonicalised, the name kept).
@@ -244,6 +294,7 @@ fn last_trial(dir: &Path, config: Option<&Path>) -> Result<LastTrial> {
     check_state_dir(dir)?;
     let state = State::load(dir)?;
     check_config(&state, config)?;
+    mimo::refuse_several_axes(&state, dir)?;
     let loaded = loaded_from(&state, dir)?;
     let (Some(u), Some(e)) = (state.last_u.clone(), state.last_e.clone()) else {
         bail!(

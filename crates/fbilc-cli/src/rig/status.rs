@@ -2,7 +2,7 @@
 
 use super::*;
 
-fn sparkline(values: &[f64]) -> String {
+pub(super) fn sparkline(values: &[f64]) -> String {
     const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
     let logs: Vec<f64> = values.iter().map(|v| v.max(1e-300).log10()).collect();
     let (lo, hi) = logs
@@ -21,7 +21,7 @@ fn sparkline(values: &[f64]) -> String {
 /// How the feedforward file on disk relates to the state.
 #[derive(Serialize, Debug, PartialEq)]
 #[serde(rename_all = "snake_case")]
-enum FeedforwardAgreement {
+pub(super) enum FeedforwardAgreement {
     /// The file is the state's next feedforward.
     Agrees,
     /// The file is one learn ahead: the last `learn` stopped between its
@@ -36,7 +36,7 @@ enum FeedforwardAgreement {
     AwaitingExtraRuns,
 }
 
-fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>) {
+pub(super) fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>) {
     if state.pending_extra.is_some() {
         return (
             FeedforwardAgreement::AwaitingExtraRuns,
@@ -47,6 +47,10 @@ fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>
         return (FeedforwardAgreement::Missing, None);
     };
     let cap = trialcsv::byte_cap(state.n);
+    let columns: Vec<String> = match &state.channels {
+        Some(c) => c.inputs.iter().map(|i| format!("u_ff_{i}")).collect(),
+        None => vec!["u_ff".into()],
+    };
     let Ok(text) = fsio::read_text(Path::new(path), "feedforward file", cap) else {
         return (FeedforwardAgreement::Missing, Some(path.clone()));
     };
@@ -54,9 +58,21 @@ fn feedforward_agreement(state: &State) -> (FeedforwardAgreement, Option<String>
         Some((trial, sum))
             if trial == state.next_trial() && state.checksums.all.starts_with(&sum) =>
         {
-            let values = trialcsv::parse(&text, path, &["t", "u_ff"], &[], Some(state.n));
-            match values {
-                Ok(t) if t.get("u_ff") == Some(&state.u_ff[..]) => FeedforwardAgreement::Agrees,
+            let mut required = vec!["t"];
+            required.extend(columns.iter().map(String::as_str));
+            let values = trialcsv::parse(&text, path, &required, &[], Some(state.n));
+            // Time-major, as the state keeps it.
+            let read = values.ok().and_then(|t| {
+                let cols: Option<Vec<&[f64]>> = columns.iter().map(|c| t.get(c)).collect();
+                let cols = cols?;
+                Some(
+                    (0..t.rows)
+                        .flat_map(|k| cols.iter().map(move |c| c[k]))
+                        .collect::<Vec<f64>>(),
+                )
+            });
+            match read {
+                Some(v) if v == state.u_ff => FeedforwardAgreement::Agrees,
                 _ => FeedforwardAgreement::Stale,
             }
         }
@@ -149,6 +165,9 @@ pub fn status(dir: &Path, json: bool, config: Option<&Path>) -> Result<()> {
     check_state_dir(dir)?;
     let state = State::load(dir)?;
     check_config(&state, config)?;
+    if state.channels.is_some() {
+        return super::mimo::status(dir, &state, json);
+    }
     let loaded = loaded_from(&state, dir)?;
     let learner = learner_for(&loaded)?;
     let backend = learner.backend_name();
@@ -266,21 +285,7 @@ fn print_status(
         out.uff_norm,
         loaded.units.inp()
     );
-    let file = ff_file.unwrap_or_else(|| "(none recorded)".into());
-    match out.feedforward {
-        FeedforwardAgreement::Agrees => say!(
-            "  feedforward file {file}: for trial {}, agrees with the state",
-            out.next_trial
-        ),
-        FeedforwardAgreement::AheadOfState => say!(
-            "  feedforward file {file}: one trial ahead of the state (the last `learn` stopped between its two writes); rerun `fbilc learn` with the same trial"
-        ),
-        FeedforwardAgreement::Stale => say!(
-            "  feedforward file {file}: does NOT hold the state's next feedforward (an older trial or another state); do not apply it"
-        ),
-        FeedforwardAgreement::Missing => say!("  feedforward file {file}: missing"),
-        FeedforwardAgreement::AwaitingExtraRuns => {}
-    }
+    print_feedforward(&out.feedforward, ff_file, out.next_trial);
     match &out.pending_extra {
         Some(p) => say!(
             "  next: the {} law's two extra runs after trial {}: run {} and then {} (each from \
@@ -297,5 +302,28 @@ fn print_status(
             out.law,
             dir.display()
         ),
+    }
+}
+
+/// Where the next feedforward file stands, in words.
+pub(super) fn print_feedforward(
+    agreement: &FeedforwardAgreement,
+    ff_file: Option<String>,
+    next_trial: usize,
+) {
+    let file = ff_file.unwrap_or_else(|| "(none recorded)".into());
+    match agreement {
+        FeedforwardAgreement::Agrees => say!(
+            "  feedforward file {file}: for trial {}, agrees with the state",
+            next_trial
+        ),
+        FeedforwardAgreement::AheadOfState => say!(
+            "  feedforward file {file}: one trial ahead of the state (the last `learn` stopped between its two writes); rerun `fbilc learn` with the same trial"
+        ),
+        FeedforwardAgreement::Stale => say!(
+            "  feedforward file {file}: does NOT hold the state's next feedforward (an older trial or another state); do not apply it"
+        ),
+        FeedforwardAgreement::Missing => say!("  feedforward file {file}: missing"),
+        FeedforwardAgreement::AwaitingExtraRuns => {}
     }
 }

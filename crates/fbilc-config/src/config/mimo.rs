@@ -14,14 +14,16 @@ use super::values::{number, numbers};
 use anyhow::{anyhow, bail, Context, Result};
 use fbilc::experiment::mimo::{MimoBackend, MimoExperiment};
 use fbilc::fit::decentralised::AxisLimits;
+use fbilc::ilc::mimo::controller::MimoController;
 use fbilc::ilc::mimo::Signals;
 use fbilc::plant::mimo::MimoSs;
 use fbilc::plant::PidGains;
 use serde::Deserialize;
 
 /// The sections a MIMO file may have.
-const SECTIONS: [&str; 12] = [
+const SECTIONS: [&str; 13] = [
     "actuator",
+    "controller",
     "name",
     "description",
     "model",
@@ -466,6 +468,8 @@ pub struct MimoLoaded {
     pub name: String,
     pub description: String,
     pub model_description: String,
+    /// What `[pid]` or `[controller]` gave, inputs by name.
+    pub controller_description: String,
     pub actual_description: Option<String>,
     pub outputs: Vec<String>,
     pub inputs: Vec<String>,
@@ -475,6 +479,59 @@ pub struct MimoLoaded {
     pub experiment: MimoExperiment,
     /// `[learning] backend` as written (`auto` by default).
     pub backend: String,
+    /// The resolved experiment (`extends` applied, reference files
+    /// inlined), as TOML: what the rig's state keeps.
+    pub resolved: String,
+}
+
+/// `[fit]`: what the constrained learned PIDs keep (defaults: [`AxisLimits`]'s).
+fn fit_limits(v: Option<toml::Value>) -> Result<AxisLimits> {
+    let fit: MimoFitSpec = match v {
+        Some(v) => v.try_into().context("[fit]")?,
+        None => MimoFitSpec::default(),
+    };
+    let d = AxisLimits::default();
+    Ok(AxisLimits {
+        max_pole_radius: fit.max_pole_radius.unwrap_or(d.max_pole_radius),
+        min_gain_margin: fit.min_gain_margin.unwrap_or(d.min_gain_margin),
+        min_phase_margin_deg: fit.min_phase_margin_deg.unwrap_or(d.min_phase_margin_deg),
+    })
+}
+
+/// `[pid]` (one PID per axis) or `[controller]` (docs/mimo.md), and a line
+/// describing it with the inputs by name.
+fn feedback(
+    pid: Option<toml::Value>,
+    controller: Option<toml::Value>,
+    outputs: &[String],
+    inputs: &[String],
+    ts: f64,
+) -> Result<(MimoController, String)> {
+    let m = inputs.len();
+    Ok(match (pid, controller) {
+        (Some(_), Some(_)) => bail!("[pid] and [controller]: give one of them"),
+        (None, Some(c)) => super::mimo_controller::build(&c, outputs, inputs, ts)?,
+        (pid, None) => {
+            let pid: MimoPidSpec = pid
+                .ok_or_else(|| {
+                    anyhow!("[pid]: required (one kp, ki, kd per axis), or [controller]")
+                })?
+                .try_into()
+                .context("[pid]")?;
+            let (kp, ki, kd) = (
+                per_axis("pid.kp", &pid.kp, m)?,
+                per_axis("pid.ki", &pid.ki, m)?,
+                per_axis("pid.kd", &pid.kd, m)?,
+            );
+            let pids: Vec<PidGains> = (0..m).map(|i| PidGains::new(kp[i], ki[i], kd[i])).collect();
+            let described: Vec<String> = inputs
+                .iter()
+                .zip(&pids)
+                .map(|(n, g)| format!("{n}: {}", fbilc::plant::Controller::Pid(*g).describe()))
+                .collect();
+            (MimoController::pids(&pids), described.join("; "))
+        }
+    })
 }
 
 /// Builds a MIMO experiment from its resolved table.
@@ -500,20 +557,13 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
     let (m, p) = (plant.inputs(), plant.outputs());
     if m != p {
         bail!(
-            "[model]: a decentralised PID needs as many inputs as outputs (one PID per pair i -> i); \
-             the model has {m} inputs and {p} outputs"
+            "[model]: a loop with several axes needs as many inputs as outputs (one controller per \
+             pair i -> i, and a lifted model NOILC can invert); the model has {m} inputs and {p} \
+             outputs"
         );
     }
-    let pid: MimoPidSpec = get("pid")
-        .ok_or_else(|| anyhow!("[pid]: required (one kp, ki, kd per axis)"))?
-        .try_into()
-        .context("[pid]")?;
-    let (kp, ki, kd) = (
-        per_axis("pid.kp", &pid.kp, m)?,
-        per_axis("pid.ki", &pid.ki, m)?,
-        per_axis("pid.kd", &pid.kd, m)?,
-    );
-    let pids: Vec<PidGains> = (0..m).map(|i| PidGains::new(kp[i], ki[i], kd[i])).collect();
+    let (controller, controller_description) =
+        feedback(get("pid"), get("controller"), &outputs, &inputs, ts)?;
     let reference = match get("reference") {
         Some(toml::Value::Table(t)) => trajectories("reference", &t, &outputs, ts)?,
         _ => bail!("[reference]: required"),
@@ -545,16 +595,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         Some(mib) => mib << 20,
         None => super::learning::physical_memory() / 2,
     };
-    let fit: MimoFitSpec = match get("fit") {
-        Some(v) => v.try_into().context("[fit]")?,
-        None => MimoFitSpec::default(),
-    };
-    let d = AxisLimits::default();
-    let fit_limits = AxisLimits {
-        max_pole_radius: fit.max_pole_radius.unwrap_or(d.max_pole_radius),
-        min_gain_margin: fit.min_gain_margin.unwrap_or(d.min_gain_margin),
-        min_phase_margin_deg: fit.min_phase_margin_deg.unwrap_or(d.min_phase_margin_deg),
-    };
+    let fit_limits = fit_limits(get("fit"))?;
     let tasks = tasks(table.get("tasks"), &outputs, ts)?;
     let units: Units = match get("units") {
         Some(v) => v.try_into().context("[units]")?,
@@ -572,7 +613,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         safeguard,
         model: plant,
         actual: actual.as_ref().map(|a| a.0.clone()),
-        pids,
+        controller,
         reference,
         trials: learning.trials,
         backend,
@@ -588,6 +629,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         name: text("name").unwrap_or_else(|| default_name.to_string()),
         description: text("description").unwrap_or_default(),
         model_description,
+        controller_description,
         actual_description: actual.map(|a| a.1),
         outputs,
         inputs,
@@ -596,5 +638,6 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         task_names: experiment.tasks.iter().map(|t| t.0.clone()).collect(),
         experiment,
         backend: backend_name,
+        resolved: String::new(),
     })
 }

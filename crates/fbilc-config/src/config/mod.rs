@@ -16,6 +16,7 @@ pub mod fit;
 pub mod identified;
 pub mod learning;
 pub mod mimo;
+mod mimo_controller;
 pub mod model;
 pub mod reference;
 pub mod studies;
@@ -159,6 +160,38 @@ pub fn load_text(
         .with_context(|| format!("{origin}: invalid experiment"))
 }
 
+/// Whether the experiment file at `path` has several axes (docs/mimo.md).
+pub fn is_mimo_file(path: &Path) -> Result<bool> {
+    let text = crate::read::read_text(path, "experiment file", crate::read::CONFIG_CAP)?;
+    let origin = path.display().to_string();
+    let (table, _) = resolve(&text, &origin, Some(crate::read::parent_of(path)))?;
+    Ok(mimo::is_mimo(&table))
+}
+
+/// A MIMO experiment from its text (the rig's stored experiment), with
+/// `extends` resolved in `dir` (`None`: built-in bases only); a SISO text
+/// is refused.
+pub fn load_mimo_text(
+    text: &str,
+    origin: &str,
+    dir: Option<&Path>,
+    default_name: &str,
+) -> Result<mimo::MimoLoaded> {
+    let (table, _) = resolve(text, origin, dir)?;
+    if !mimo::is_mimo(&table) {
+        bail!("{origin}: the experiment has one axis, not several");
+    }
+    mimo_from_table(&table, origin, default_name)
+}
+
+fn mimo_from_table(table: &toml::Table, origin: &str, name: &str) -> Result<mimo::MimoLoaded> {
+    let mut loaded = mimo::build(table, origin, name)
+        .with_context(|| format!("{origin}: invalid experiment"))?;
+    loaded.resolved = toml::to_string(table)
+        .with_context(|| format!("{origin}: cannot write the resolved experiment"))?;
+    Ok(loaded)
+}
+
 impl ExperimentFile {
     /// Parses an experiment's text, applying `extends` (relative paths in
     /// `dir`; `None` finds only the built-in configs). Returns the file and
@@ -168,9 +201,9 @@ impl ExperimentFile {
         let (table, files) = resolve(text, origin, dir)?;
         if mimo::is_mimo(&table) {
             bail!(
-                "{origin}: this experiment has several axes: `fbilc run` runs it; the rig \
-                 (init, learn, status), analyze, fit-pid and feedforward take one axis for now \
-                 (docs/mimo.md)"
+                "{origin}: this experiment has several axes: `fbilc run` runs it and `fbilc \
+                 init`, `learn` and `status` learn it on a rig; analyze, fit-pid and feedforward \
+                 take one axis for now (docs/mimo.md)"
             );
         }
         let resolved = toml::to_string(&table)
@@ -213,9 +246,7 @@ impl ExperimentFile {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "experiment".into());
-            return mimo::build(&table, &origin, &stem)
-                .map(|m| AnyLoaded::Mimo(Box::new(m)))
-                .with_context(|| format!("{origin}: invalid experiment"));
+            return mimo_from_table(&table, &origin, &stem).map(|m| AnyLoaded::Mimo(Box::new(m)));
         }
         Self::load(path).map(|l| AnyLoaded::Siso(Box::new(l)))
     }

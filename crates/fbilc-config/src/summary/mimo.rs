@@ -38,8 +38,11 @@ pub struct MimoSettings {
     pub trials: usize,
     /// As configured (`auto`, `dense`, `riccati`).
     pub backend_setting: String,
-    /// Per input name: `[kp, ki, kd]`.
-    pub pid: BTreeMap<String, [f64; 3]>,
+    /// `[kp, ki, kd]` by input name when every axis has the PID (2.5).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid: Option<BTreeMap<String, [f64; 3]>>,
+    /// The feedback controller in words (inputs by name).
+    pub controller: String,
     /// Per output.
     pub q: BTreeMap<String, f64>,
     /// Per input.
@@ -280,7 +283,8 @@ impl MimoSummary {
                 n: e.reference.len() - 1,
                 trials: e.trials,
                 backend_setting: l.backend.clone(),
-                pid: gains_by(ins, &e.pids),
+                pid: e.controller.pid_gains().map(|g| gains_by(ins, &g)),
+                controller: l.controller_description.clone(),
                 q: by_name(outs, &e.q),
                 r: by_name(ins, &e.r),
                 s: by_name(ins, &e.s),

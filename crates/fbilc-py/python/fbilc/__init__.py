@@ -135,8 +135,10 @@ def c2d(sys: Any, Ts: float) -> Any:
 
 
 class DecentralisedLoop(_DecentralisedLoop):
-    """A square discrete MIMO plant under one PID (2.5) per axis:
-    ``DecentralisedLoop(plant, [(kp, ki, kd), ...])``. ``simulate(y_d, u_ff)``
+    """A square discrete MIMO plant under one PID (2.5) per axis,
+    ``DecentralisedLoop(plant, [(kp, ki, kd), ...])``, or under a full
+    discrete MIMO controller from the errors to the inputs,
+    ``DecentralisedLoop(plant, fbilc.from_control(K))``. ``simulate(y_d, u_ff)``
     takes ``y_d`` of shape ``(N + 1, p)`` and ``u_ff`` of shape ``(N, m)``
     and returns ``{"y", "e", "u"}``; ``lifted(N)`` is the time-major lifted
     model; ``poles()``; ``axis_margins()`` (loop at a time, with the disk

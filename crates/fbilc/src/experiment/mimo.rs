@@ -19,7 +19,9 @@ use crate::fit::decentralised::{
 use crate::fit::mimo_feedforward::{fit_mimo_fir, MimoFir, AHEAD, BACK};
 use crate::ilc::mimo::analysis::AxisMargins;
 use crate::ilc::mimo::constrained::{InputLimits, MimoConstrained};
+use crate::ilc::mimo::controller::MimoController;
 use crate::ilc::mimo::riccati::MimoRiccati;
+use crate::ilc::mimo::safeguard::{MimoSafeguard, Verdict};
 use crate::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, Signals};
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
@@ -52,8 +54,9 @@ pub struct MimoExperiment {
     /// The plant the trials run on, when it is not the model (discrete,
     /// the model's shape).
     pub actual: Option<MimoSs>,
-    /// One PID per axis.
-    pub pids: Vec<PidGains>,
+    /// The feedback: one PID (2.5) or LTI controller per axis, or a full
+    /// MIMO LTI controller ([`MimoController`]).
+    pub controller: MimoController,
     /// `y_d(0..N)`, each sample one value per output.
     pub reference: Signals,
     /// Learning trials `kappa`.
@@ -166,9 +169,12 @@ pub struct MimoResult {
     pub first: MimoTrial,
     /// The last trial.
     pub last: MimoTrial,
-    /// The learned feedforward of the last trial, `u_ff(0..N-1)`.
+    /// The trial the learned controllers are fitted on: the best with the
+    /// safeguard on ([`Self::best_trial`]), else the last.
+    pub fitted_on: MimoTrial,
+    /// The feedforward the last trial ran, `u_ff(0..N-1)`.
     pub u_ff: Signals,
-    /// The literal per-axis fit of the last trial, or why it failed.
+    /// The literal per-axis fit of [`Self::fitted_on`], or why it failed.
     pub literal: std::result::Result<DecentralisedFit, String>,
     /// The constrained per-axis fit, or why there is none.
     pub constrained: std::result::Result<ConstrainedDecentralised, String>,
@@ -184,74 +190,17 @@ pub struct MimoResult {
     pub safeguard_notes: Vec<String>,
 }
 
-/// The best trial so far.
-#[derive(Debug)]
-struct Best {
-    trial: usize,
-    rmse: f64,
-    u: Vec<f64>,
-    e: Vec<f64>,
-    record: MimoTrial,
-}
-
-/// Never build on a trial worse than the best (the SISO guard's rule 3,
-/// [`crate::ilc::guard`], without its noise term: these trials have no
-/// noise): a trial whose mean-square error exceeds the best trial's by more
-/// than 10 % is not built on; the next feedforward starts again from the
-/// best trial's feedforward and error with the step `gamma` halved,
-/// `u = u_best + gamma (L(u_best, e_best) - u_best)`, a relaxation that
-/// keeps the limits when `L` does (the predicted input is affine in `u`).
-#[derive(Debug)]
-struct Safeguard {
-    best: Option<Best>,
-    gamma: f64,
-    notes: Vec<String>,
-}
-
-impl Default for Safeguard {
-    fn default() -> Self {
-        Self {
-            best: None,
-            gamma: 1.0,
-            notes: Vec::new(),
-        }
-    }
-}
-
-impl Safeguard {
-    /// The base `(u, e)` the next update starts from, after trial `k`.
-    fn judge(
-        &mut self,
-        k: usize,
-        rmse: f64,
-        u: &[f64],
-        e: &[f64],
-        rec: &MimoTrial,
-    ) -> (Vec<f64>, Vec<f64>) {
-        match &self.best {
-            Some(b) if rmse * rmse > 1.1 * b.rmse * b.rmse => {
-                self.gamma *= 0.5;
-                self.notes.push(format!(
-                    "trial {k}: RMSE {rmse:.4e} is more than 5 % over the best trial {}'s \
-                     {:.4e}: the next feedforward starts again from trial {} with the step \
-                     halved to {}",
-                    b.trial, b.rmse, b.trial, self.gamma
-                ));
-                (b.u.clone(), b.e.clone())
-            }
-            Some(b) if rmse >= b.rmse => (u.to_vec(), e.to_vec()),
-            _ => {
-                self.best = Some(Best {
-                    trial: k,
-                    rmse,
-                    u: u.to_vec(),
-                    e: e.to_vec(),
-                    record: rec.clone(),
-                });
-                (u.to_vec(), e.to_vec())
-            }
-        }
-    }
+/// A MIMO experiment's learner, built from the model
+/// ([`MimoExperiment::learner`]).
+pub struct BuiltLearner {
+    /// The model under the initial PIDs.
+    pub model_loop: DecentralisedLoop,
+    /// The update.
+    pub learner: Box<dyn MimoLearner + Send + Sync>,
+    /// `dense`, `riccati` or `constrained`.
+    pub backend: &'static str,
+    /// `beta` and `cond(G_d)` (dense, when computed).
+    pub spectral: Option<(f64, f64)>,
 }
 
 impl MimoExperiment {
@@ -298,14 +247,13 @@ impl MimoExperiment {
         Ok(())
     }
 
-    /// Runs the experiment (module docs).
-    pub fn run(&self) -> Result<MimoResult> {
+    /// The learner the experiment's model builds: constrained NOILC behind
+    /// `limits` with `constrained`, else dense or Riccati NOILC by
+    /// `backend`; with `spectral`, `beta` and `cond(G_d)` where the dense
+    /// backend can compute them (`m N <= SPECTRAL_MAX`).
+    pub fn learner(&self, spectral: bool) -> Result<BuiltLearner> {
         self.check()?;
-        let model_loop = DecentralisedLoop::new(&self.model, &self.pids)?;
-        let actual_loop = match &self.actual {
-            Some(a) => DecentralisedLoop::new(a, &self.pids)?,
-            None => model_loop.clone(),
-        };
+        let model_loop = DecentralisedLoop::with_controller(&self.model, self.controller.clone())?;
         let m = model_loop.axes();
         let n = self.reference.len() - 1;
         let dense = match self.backend {
@@ -313,8 +261,8 @@ impl MimoExperiment {
             MimoBackend::Riccati => false,
             MimoBackend::Auto => m * n <= DENSE_AUTO_MAX,
         };
-        let mut analysis = self.analyse(&model_loop)?;
-        let (learner, backend): (Box<dyn MimoLearner>, _) =
+        let mut spectral_values = None;
+        let (learner, backend): (Box<dyn MimoLearner + Send + Sync>, _) =
             if let (Some(l), true) = (&self.limits, self.constrained) {
                 (
                     Box::new(MimoConstrained::new(
@@ -330,10 +278,8 @@ impl MimoExperiment {
             } else if dense {
                 let g = model_loop.lifted(n, self.max_dense_entries)?;
                 let learner = MimoNoilc::new(g, m, &self.q, &self.r, &self.s)?;
-                if m * n <= SPECTRAL_MAX {
-                    let (beta, cond) = learner.spectral()?;
-                    analysis.beta = Some(beta);
-                    analysis.cond_gd = Some(cond);
+                if spectral && m * n <= SPECTRAL_MAX {
+                    spectral_values = Some(learner.spectral()?);
                 }
                 (Box::new(learner), "dense")
             } else {
@@ -342,6 +288,31 @@ impl MimoExperiment {
                     "riccati",
                 )
             };
+        Ok(BuiltLearner {
+            model_loop,
+            learner,
+            backend,
+            spectral: spectral_values,
+        })
+    }
+
+    /// Runs the experiment (module docs).
+    pub fn run(&self) -> Result<MimoResult> {
+        self.check()?;
+        let model_loop = DecentralisedLoop::with_controller(&self.model, self.controller.clone())?;
+        let actual_loop = match &self.actual {
+            Some(a) => DecentralisedLoop::with_controller(a, self.controller.clone())?,
+            None => model_loop.clone(),
+        };
+        let m = model_loop.axes();
+        let n = self.reference.len() - 1;
+        let mut analysis = self.analyse(&model_loop)?;
+        let built = self.learner(true)?;
+        let (learner, backend) = (built.learner, built.backend);
+        if let Some((beta, cond)) = built.spectral {
+            analysis.beta = Some(beta);
+            analysis.cond_gd = Some(cond);
+        }
         if analysis.beta.is_none() {
             analysis.notes.push(if backend == "dense" {
                 format!(
@@ -360,25 +331,28 @@ impl MimoExperiment {
         let mut trials = Vec::with_capacity(self.trials + 1);
         let mut first = None;
         let mut last = None;
-        let mut guard = Safeguard::default();
+        let mut guard = MimoSafeguard::default();
+        let (mut best, mut notes) = (None, Vec::new());
         for k in 0..=self.trials {
             let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
             let rec = self.trial(&actual_loop, &self.reference, &rows)?;
             let errors = TrialErrors::of_trial(&rec);
             let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
-            let (base_u, base_e) = if self.safeguard {
-                guard.judge(k, errors.rmse, &u, &window, &rec)
-            } else {
-                (u.clone(), window)
-            };
+            let rmse = errors.rmse;
             trials.push(errors);
+            let verdict = if self.safeguard {
+                let verdict = guard.judge(k, rmse, &u, &window);
+                match &verdict {
+                    Verdict::NewBest => best = Some(rec.clone()),
+                    Verdict::Reverted { note, .. } => notes.push(note.clone()),
+                    Verdict::Kept => {}
+                }
+                verdict
+            } else {
+                Verdict::Kept
+            };
             if k < self.trials {
-                let step = learner.update(&base_u, &base_e)?;
-                u = base_u
-                    .iter()
-                    .zip(&step)
-                    .map(|(a, b)| a + guard.gamma * (b - a))
-                    .collect();
+                u = guard.next(learner.as_ref(), &verdict, &u, &window)?;
             }
             if k == 0 {
                 first = Some(rec.clone());
@@ -387,22 +361,31 @@ impl MimoExperiment {
         }
         // The fits and the feedforward learn from the best trial when the
         // safeguard is on (the experience worth keeping), else the last.
-        let (best_trial, notes) = (guard.best.as_ref().map(|b| b.trial), guard.notes);
-        let last = match guard.best {
-            Some(b) => b.record,
-            None => last.expect("a trial ran"),
-        };
+        let best_trial = guard.best.as_ref().map(|b| b.trial);
+        let last = last.expect("a trial ran");
+        let fitted_on = best.unwrap_or_else(|| last.clone());
         let first = first.expect("trial 0 ran");
-        let literal = fit_decentralised(&self.model, &last).map_err(|e| e.to_string());
-        let constrained = match &literal {
-            Ok(fit) => {
-                constrain_decentralised(&self.model, &self.pids, fit, &last, self.fit_limits)
+        let literal = fit_decentralised(&self.model, &fitted_on).map_err(|e| e.to_string());
+        // The search starts from the initial PIDs, or with another
+        // controller from the PIDs closest to it (fitted on trial 0, where
+        // the input is the controller's alone).
+        let center = match self.controller.pid_gains() {
+            Some(g) => Ok(g),
+            None => fit_decentralised(&self.model, &first)
+                .map(|f| f.axes.iter().map(|a| a.gains).collect::<Vec<_>>())
+                .map_err(|e| format!("no PIDs near the initial controller: {e}")),
+        };
+        let constrained = match (&literal, &center) {
+            (Ok(fit), Ok(center)) => {
+                constrain_decentralised(&model_loop, center, fit, &fitted_on, self.fit_limits)
                     .map_err(|e| e.to_string())
             }
-            Err(e) => Err(format!("no literal fit: {e}")),
+            (Err(e), _) => Err(format!("no literal fit: {e}")),
+            (_, Err(e)) => Err(e.clone()),
         };
-        let u_applied: Signals = last.u[..n].to_vec();
-        let feedforward = fit_mimo_fir(&last.y, &u_applied, BACK, AHEAD).map_err(|e| e.to_string());
+        let u_applied: Signals = fitted_on.u[..n].to_vec();
+        let feedforward =
+            fit_mimo_fir(&fitted_on.y, &u_applied, BACK, AHEAD).map_err(|e| e.to_string());
         let tasks = self.evaluate_tasks(&literal, &constrained, &feedforward)?;
         Ok(MimoResult {
             backend,
@@ -410,6 +393,7 @@ impl MimoExperiment {
             trials,
             first,
             last,
+            fitted_on,
             u_ff: u.chunks(m).map(<[f64]>::to_vec).collect(),
             literal,
             constrained,
@@ -462,29 +446,30 @@ impl MimoExperiment {
     ) -> Result<Vec<MimoTaskResult>> {
         let plant = self.actual.as_ref().unwrap_or(&self.model);
         let f = feedforward.as_ref().ok();
-        let mut controllers: Vec<(&'static str, Vec<PidGains>, Option<&MimoFir>)> =
-            vec![("initial", self.pids.clone(), None)];
+        let pids = |g: Vec<PidGains>| MimoController::pids(&g);
+        let mut controllers: Vec<(&'static str, MimoController, Option<&MimoFir>)> =
+            vec![("initial", self.controller.clone(), None)];
         if let Ok(fit) = literal {
             controllers.push((
                 "learned_literal",
-                fit.axes.iter().map(|a| a.gains).collect(),
+                pids(fit.axes.iter().map(|a| a.gains).collect()),
                 None,
             ));
         }
         if let Ok(c) = constrained {
-            controllers.push(("learned_constrained", c.gains.clone(), None));
+            controllers.push(("learned_constrained", pids(c.gains.clone()), None));
         }
         if f.is_some() {
-            controllers.push(("two_dof_initial", self.pids.clone(), f));
+            controllers.push(("two_dof_initial", self.controller.clone(), f));
             if let Ok(c) = constrained {
-                controllers.push(("two_dof_constrained", c.gains.clone(), f));
+                controllers.push(("two_dof_constrained", pids(c.gains.clone()), f));
             }
         }
         let mut out = Vec::new();
         let known = ("reference".to_string(), self.reference.clone());
         for (name, r) in std::iter::once(&known).chain(&self.tasks) {
-            for (controller, gains, ff) in &controllers {
-                let lp = DecentralisedLoop::new(plant, gains)?;
+            for (controller, feedback, ff) in &controllers {
+                let lp = DecentralisedLoop::with_controller(plant, feedback.clone())?;
                 // An unstable learned loop has no meaningful tracking error.
                 if lp.max_pole_radius()? >= 1.0 {
                     continue;

@@ -219,26 +219,29 @@ impl CostFunction for MimoBarrier<'_> {
 }
 
 /// The constrained decentralised fit (see [`ConstrainedDecentralised`]).
-/// A limit the initial PIDs miss is loosened to the initial loop's own
-/// value (reported in [`ConstrainedDecentralised::limits`]); errors when
-/// the initial loop is unstable.
+/// `initial` is the loop the learning ran on (the plant under its initial
+/// controller, any kind); `center` the PIDs the search starts from (the
+/// initial PIDs, or the PIDs nearest another initial controller). A limit
+/// the initial loop misses is loosened to its own value (reported in
+/// [`ConstrainedDecentralised::limits`]); errors when the initial loop is
+/// unstable.
 pub fn constrain_decentralised(
-    plant: &MimoSs,
-    initial: &[PidGains],
+    initial: &DecentralisedLoop,
+    center: &[PidGains],
     literal: &DecentralisedFit,
     trial: &MimoTrial,
     limits: AxisLimits,
 ) -> Result<ConstrainedDecentralised> {
-    let lp = DecentralisedLoop::new(plant, initial)?;
-    let rho0 = lp.max_pole_radius()?;
+    let plant = initial.plant();
+    let rho0 = initial.max_pole_radius()?;
     if rho0 >= 1.0 {
         return Err(Error::InvalidParameter {
             name: "decentralised fit",
             reason: format!("the initial decentralised loop is unstable (|z| {rho0:.4})"),
         });
     }
-    let grid = PlantGrid::new(&lp)?;
-    let m0 = lp.axis_crossovers(&grid)?;
+    let grid = PlantGrid::new(initial)?;
+    let m0 = initial.axis_crossovers(&grid)?;
     let worst =
         |f: &dyn Fn(&Margins) -> Option<f64>| m0.iter().filter_map(f).fold(f64::INFINITY, f64::min);
     // Limits the initial loop itself misses are loosened to what it has:
@@ -251,7 +254,7 @@ pub fn constrain_decentralised(
             .min(worst(&|m| m.phase_margin_deg)),
     };
     let ts = plant.ts().unwrap_or(1.0);
-    let costs = AxisCosts::new(ts, trial, initial.len());
+    let costs = AxisCosts::new(ts, trial, center.len());
     let target = to_theta(&literal.axes.iter().map(|a| a.gains).collect::<Vec<_>>());
     let lit = costs.cost(&target);
     let finish = |theta: Vec<f64>, evaluations: usize| -> Result<ConstrainedDecentralised> {
@@ -273,7 +276,7 @@ pub fn constrain_decentralised(
     if violation(plant, &grid, &target, &limits) == 0.0 {
         return finish(target, 0);
     }
-    let center = to_theta(initial);
+    let center = to_theta(center);
     let lerp = |s: f64| -> Vec<f64> {
         center
             .iter()

@@ -134,6 +134,28 @@ impl MimoSs {
         den: &[Vec<Vec<f64>>],
         ts: Option<f64>,
     ) -> Result<Self> {
+        Self::stack_tf(num, den, ts, false)
+    }
+
+    /// [`Self::from_tf_matrix`] for a proper matrix (a controller's: each
+    /// entry may have `deg num = deg den`, its feedthrough in `D`).
+    pub fn from_proper_tf_matrix(
+        num: &[Vec<Vec<f64>>],
+        den: &[Vec<Vec<f64>>],
+        ts: Option<f64>,
+    ) -> Result<Self> {
+        if let Some(t) = ts {
+            check_ts(t)?;
+        }
+        Self::stack_tf(num, den, ts, true)
+    }
+
+    fn stack_tf(
+        num: &[Vec<Vec<f64>>],
+        den: &[Vec<Vec<f64>>],
+        ts: Option<f64>,
+        proper: bool,
+    ) -> Result<Self> {
         let p = num.len();
         let m = num.first().map_or(0, Vec::len);
         let shape_ok = |x: &[Vec<Vec<f64>>]| x.len() == p && x.iter().all(|r| r.len() == m);
@@ -166,6 +188,7 @@ impl MimoSs {
                     )
                 };
                 let (a, b, c, dd) = match ts {
+                    _ if proper => super::controller::proper_realisation(nu, de).map_err(entry)?,
                     None => {
                         let s = super::ContinuousSs::from_tf(nu, de).map_err(entry)?;
                         (s.a().clone(), s.b().to_vec(), s.c().to_vec(), s.d())
@@ -295,6 +318,57 @@ impl MimoSs {
             b: Mat::from_fn(n, m, |i, j| e[(i, n + j)]),
             c: self.c.clone(),
             d: self.d.clone(),
+            ts: Some(ts),
+        })
+    }
+
+    /// The bilinear (Tustin) map at `ts` of a continuous system, scipy's
+    /// `cont2discrete(method = "bilinear")`: with `W = (I - A ts / 2)^{-1}`,
+    /// `A_d = W (I + A ts / 2)`, `B_d = W B ts`, `C_d = C W`,
+    /// `D_d = D + C B_d / 2`. Errors when `I - A ts / 2` is singular (a pole
+    /// at `s = 2 / ts`).
+    pub fn c2d_tustin(&self, ts: f64) -> Result<Self> {
+        use faer::linalg::solvers::Solve;
+        check_ts(ts)?;
+        if self.ts.is_some() {
+            return Err(shape_error(
+                "ts",
+                "the system is already discrete: a discrete system is not discretised".into(),
+            ));
+        }
+        let n = self.order();
+        let h = 0.5 * ts;
+        let eye = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+        let minus = Mat::from_fn(n, n, |i, j| eye(i, j) - h * self.a[(i, j)]);
+        let plus = Mat::from_fn(n, n, |i, j| eye(i, j) + h * self.a[(i, j)]);
+        let lu = minus.partial_piv_lu();
+        let a = lu.solve(&plus);
+        let b = lu.solve(&self.b) * faer::Scale(ts);
+        // C W = (W^T C^T)^T.
+        let ct = minus
+            .transpose()
+            .to_owned()
+            .partial_piv_lu()
+            .solve(self.c.transpose().to_owned());
+        let c = ct.transpose().to_owned();
+        let d = &self.d + (&self.c * &b) * faer::Scale(0.5);
+        let all = a.col_iter().chain(b.col_iter()).chain(c.col_iter());
+        if all
+            .flat_map(|col| col.iter().copied().collect::<Vec<_>>())
+            .any(|v| !v.is_finite())
+        {
+            return Err(shape_error(
+                "A",
+                format!(
+                    "I - A Ts / 2 is singular at Ts = {ts} (a pole at s = 2 / Ts): no Tustin map"
+                ),
+            ));
+        }
+        Ok(Self {
+            a,
+            b,
+            c,
+            d,
             ts: Some(ts),
         })
     }

@@ -16,10 +16,17 @@
 //! the loop tolerates any simultaneous gain in
 //! `[(2 - alpha) / (2 + alpha), (2 + alpha) / (2 - alpha)]` and phase
 //! within `+/- 2 atan(alpha / 2)` at that input.
+//!
+//! With a full controller `C` (`m x p`) the loop is broken at input `i` of
+//! `L_u = C G` (`m x m`): injecting `w` at `u_i` with the other inputs
+//! closed, the plant's input is `(I + E_~i L_u)^{-1} e_i w` (`E_~i` the
+//! identity with entry `i` zeroed) and the return is
+//! `L_i = [L_u (I + E_~i L_u)^{-1}]_ii`; with a diagonal `C` it is the
+//! loop above (the same cycle through `C_i`).
 
 use super::DecentralisedLoop;
 use crate::error::{Error, Result};
-use crate::plant::freq::{grid, margins_of, pid_response, Margins};
+use crate::plant::freq::{grid, margins_of, Margins};
 use faer::linalg::solvers::Solve;
 use faer::{c64, Mat};
 
@@ -84,14 +91,6 @@ impl DecentralisedLoop {
         crate::plant::eigenvalues(self.joined.a())
     }
 
-    /// Each axis's PID response `C_i(e^{j omega Ts})`.
-    fn controller_response(&self, omega: f64) -> Vec<c64> {
-        self.pids
-            .iter()
-            .map(|g| pid_response(*g, self.ts, omega))
-            .collect()
-    }
-
     /// `L_i(e^{j omega Ts})` of axis `i`, the loop broken at its input with
     /// the others closed (module docs).
     pub fn loop_at_a_time(&self, axis: usize, omega: f64) -> Result<c64> {
@@ -109,7 +108,9 @@ impl DecentralisedLoop {
     /// of the solution of `(I + G C_~i) x = G e_i`.
     fn loop_at_a_time_with(&self, axis: usize, g: &Mat<c64>, omega: f64) -> c64 {
         let m = self.m;
-        let c: Vec<c64> = self.controller_response(omega);
+        let Some(c) = self.controller.axis_responses(omega, self.ts) else {
+            return self.full_loop_at_a_time(axis, g, omega);
+        };
         let one = c64::new(1.0, 0.0);
         let entry = |r: usize, k: usize| {
             let eye = if r == k { one } else { c64::new(0.0, 0.0) };
@@ -128,6 +129,39 @@ impl DecentralisedLoop {
         let a = Mat::from_fn(m, m, entry);
         let x = a.partial_piv_lu().solve(g.col(axis).as_mat());
         c[axis] * x[(axis, 0)]
+    }
+
+    /// `L_i` of a full controller (module docs).
+    fn full_loop_at_a_time(&self, axis: usize, g: &Mat<c64>, omega: f64) -> c64 {
+        let nan = c64::new(f64::NAN, f64::NAN);
+        let Ok(k) = self.controller.response(omega, self.ts) else {
+            return nan;
+        };
+        let m = self.m;
+        let l_u = &k * g;
+        let one = c64::new(1.0, 0.0);
+        let zero = c64::new(0.0, 0.0);
+        let entry = |r: usize, q: usize| {
+            let eye = if r == q { one } else { zero };
+            if r == axis {
+                eye
+            } else {
+                eye + l_u[(r, q)]
+            }
+        };
+        let rhs = |r: usize| if r == axis { one } else { zero };
+        let w: Vec<c64> = if m <= crate::linalg::response::SMALL {
+            match crate::linalg::response::small_solve(m, entry, rhs) {
+                Some(x) => x[..m].to_vec(),
+                None => return nan,
+            }
+        } else {
+            let a = Mat::from_fn(m, m, entry);
+            let b = Mat::from_fn(m, 1, |r, _| rhs(r));
+            let x = a.partial_piv_lu().solve(b.as_ref());
+            (0..m).map(|r| x[(r, 0)]).collect()
+        };
+        (0..m).map(|q| l_u[(axis, q)] * w[q]).sum()
     }
 
     /// Each axis's loop-at-a-time gain and phase margins, with the plant's
@@ -184,7 +218,7 @@ impl DecentralisedLoop {
 
     /// Singular values of `G`, `S_o` and `T_o` on `omega` (rad/s).
     pub fn singular_values(&self, omega: &[f64]) -> Result<SingularValues> {
-        let m = self.m;
+        let p = self.plant.outputs();
         let mut out = SingularValues {
             omega: omega.to_vec(),
             plant: Vec::with_capacity(omega.len()),
@@ -193,10 +227,12 @@ impl DecentralisedLoop {
         };
         for &w in omega {
             let g = self.plant.frequency_response(w)?;
-            let c = self.controller_response(w);
-            let gc = Mat::from_fn(m, m, |r, k| g[(r, k)] * c[k]);
-            let s = (identity(m) + &gc).partial_piv_lu().solve(identity(m));
-            let t = identity(m) - &s;
+            let gc = match self.controller.axis_responses(w, self.ts) {
+                Some(c) => Mat::from_fn(p, p, |r, k| g[(r, k)] * c[k]),
+                None => &g * &self.controller.response(w, self.ts)?,
+            };
+            let s = (identity(p) + &gc).partial_piv_lu().solve(identity(p));
+            let t = identity(p) - &s;
             out.plant.push(singular(&g)?);
             out.sensitivity.push(singular(&s)?);
             out.complementary.push(singular(&t)?);

@@ -297,11 +297,7 @@ impl DecentralisedLoop {
         }
         let plant = &self.plant;
         let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
-        let mut pids = self
-            .pids
-            .iter()
-            .map(|g| crate::plant::Pid::new(*g, self.ts))
-            .collect::<Result<Vec<_>>>()?;
+        let mut run = self.controller.runner(p, self.ts)?;
         let mut x = vec![0.0; n];
         let (mut ys, mut es, mut us): (Signals, Signals, Signals) = (vec![], vec![], vec![]);
         for (t, r) in y_d.iter().enumerate() {
@@ -310,7 +306,8 @@ impl DecentralisedLoop {
                 .collect();
             let e: Vec<f64> = r.iter().zip(&y).map(|(a, b)| a - b).collect();
             let ff = &u_ff[t.min(u_ff.len() - 1)];
-            let mut u: Vec<f64> = (0..m).map(|i| ff[i] + pids[i].step(e[i])).collect();
+            let fb = run.step(&e);
+            let mut u: Vec<f64> = (0..m).map(|i| ff[i] + fb[i]).collect();
             limits.clip(&mut u);
             x = (0..n)
                 .map(|i| {

@@ -24,12 +24,15 @@
 use crate::error::{check_finite, Error, Result};
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
+use controller::MimoController;
 use faer::linalg::solvers::{Llt, Solve};
 use faer::{Mat, Side};
 
 pub mod analysis;
 pub mod constrained;
+pub mod controller;
 pub mod riccati;
+pub mod safeguard;
 
 /// One NOILC update on time-major signals, whichever backend computes it.
 pub trait MimoLearner {
@@ -52,7 +55,7 @@ pub struct DecentralisedLoop {
     /// `u = u_ff + K xi + D_c y_d` (`m x (n + 2m)`).
     k_fb: Mat<f64>,
     m: usize,
-    pids: Vec<PidGains>,
+    controller: MimoController,
     ts: f64,
 }
 
@@ -72,11 +75,7 @@ impl DecentralisedLoop {
     /// Joins `plant` (discrete, square, no feedthrough) with `pids[i]` on
     /// axis `i`. Errors name what is wrong.
     pub fn new(plant: &MimoSs, pids: &[PidGains]) -> Result<Self> {
-        let ts = plant.ts().ok_or_else(|| Error::InvalidParameter {
-            name: "plant",
-            reason: "must be discrete: discretise it first (c2d_zoh)".into(),
-        })?;
-        let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
+        let (m, p) = (plant.inputs(), plant.outputs());
         if m != p || pids.len() != m {
             return Err(Error::InvalidParameter {
                 name: "pid",
@@ -87,6 +86,18 @@ impl DecentralisedLoop {
                 ),
             });
         }
+        Self::with_controller(plant, MimoController::pids(pids))
+    }
+
+    /// Joins `plant` (discrete, no feedthrough) with `controller`: one per
+    /// axis (a square plant) or a full one from the `p` errors to the `m`
+    /// inputs. Errors name what is wrong.
+    pub fn with_controller(plant: &MimoSs, controller: MimoController) -> Result<Self> {
+        let ts = plant.ts().ok_or_else(|| Error::InvalidParameter {
+            name: "plant",
+            reason: "must be discrete: discretise it first (c2d_zoh)".into(),
+        })?;
+        let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
         let d = plant.d();
         if (0..p).any(|i| (0..m).any(|j| d[(i, j)] != 0.0)) {
             return Err(Error::InvalidParameter {
@@ -94,45 +105,39 @@ impl DecentralisedLoop {
                 reason: "the plant has feedthrough: the loop would be algebraic".into(),
             });
         }
-        let pid: Vec<_> = pids
-            .iter()
-            .enumerate()
-            .map(|(i, g)| {
-                g.to_state_space(ts).map_err(|e| Error::InvalidParameter {
-                    name: "pid",
-                    reason: format!("axis {i}: {e}"),
-                })
-            })
-            .collect::<Result<_>>()?;
-        // Block-diagonal controller: 2 states per axis.
-        let nc = 2 * m;
-        let ac = |i: usize, j: usize| {
-            if i / 2 == j / 2 {
-                pid[i / 2].a()[(i % 2, j % 2)]
-            } else {
-                0.0
-            }
-        };
-        let bc = |i: usize, k: usize| if i / 2 == k { pid[k].b()[i % 2] } else { 0.0 };
-        let cc = |k: usize, j: usize| if j / 2 == k { pid[k].c()[j % 2] } else { 0.0 };
-        let dc: Vec<f64> = pid.iter().map(|s| s.d()).collect();
+        controller.check(m, p, ts)?;
+        let k = controller.matrices(p, ts)?;
+        let nc = k.a.nrows();
+        let (ac, bc, cc, dc) = (&k.a, &k.b, &k.c, &k.d);
         let (a, b, c) = (plant.a(), plant.b(), plant.c());
+        // D_c C (m x n) and B D_c (n x p), summed so that a diagonal D_c
+        // gives each entry's one product exactly.
+        let b_dc = |i: usize, l: usize| (0..m).map(|k| b[(i, k)] * dc[(k, l)]).sum::<f64>();
         let size = n + nc;
         let a_cl = Mat::from_fn(size, size, |i, j| match (i < n, j < n) {
             // A - B D_c C
-            (true, true) => a[(i, j)] - (0..m).map(|k| b[(i, k)] * dc[k] * c[(k, j)]).sum::<f64>(),
+            (true, true) => {
+                a[(i, j)]
+                    - (0..m)
+                        .map(|k| {
+                            (0..p)
+                                .map(|l| b[(i, k)] * dc[(k, l)] * c[(l, j)])
+                                .sum::<f64>()
+                        })
+                        .sum::<f64>()
+            }
             // B C_c
-            (true, false) => (0..m).map(|k| b[(i, k)] * cc(k, j - n)).sum(),
+            (true, false) => (0..m).map(|k| b[(i, k)] * cc[(k, j - n)]).sum(),
             // -B_c C
-            (false, true) => -(0..p).map(|k| bc(i - n, k) * c[(k, j)]).sum::<f64>(),
-            (false, false) => ac(i - n, j - n),
+            (false, true) => -(0..p).map(|k| bc[(i - n, k)] * c[(k, j)]).sum::<f64>(),
+            (false, false) => ac[(i - n, j - n)],
         });
         // Inputs [u_ff (m); y_d (p)].
         let b_cl = Mat::from_fn(size, m + p, |i, j| match (i < n, j < m) {
             (true, true) => b[(i, j)],
-            (true, false) => b[(i, j - m)] * dc[j - m],
+            (true, false) => b_dc(i, j - m),
             (false, true) => 0.0,
-            (false, false) => bc(i - n, j - m),
+            (false, false) => bc[(i - n, j - m)],
         });
         let rows = |x: &Mat<f64>| -> Vec<Vec<f64>> {
             (0..x.nrows())
@@ -150,9 +155,9 @@ impl DecentralisedLoop {
         // u_fb = C_c x_c + D_c (y_d - C x): K = [-D_c C, C_c].
         let k_fb = Mat::from_fn(m, size, |i, j| {
             if j < n {
-                -dc[i] * c[(i, j)]
+                -(0..p).map(|l| dc[(i, l)] * c[(l, j)]).sum::<f64>()
             } else {
-                cc(i, j - n)
+                cc[(i, j - n)]
             }
         });
         Ok(Self {
@@ -160,7 +165,7 @@ impl DecentralisedLoop {
             plant: plant.clone(),
             k_fb,
             m,
-            pids: pids.to_vec(),
+            controller,
             ts,
         })
     }
@@ -178,9 +183,14 @@ impl DecentralisedLoop {
             .fold(0.0, f64::max))
     }
 
-    /// The PIDs, axis by axis.
-    pub fn pids(&self) -> &[PidGains] {
-        &self.pids
+    /// The plant.
+    pub fn plant(&self) -> &MimoSs {
+        &self.plant
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &MimoController {
+        &self.controller
     }
 
     /// One trial from rest for the reference `y_d(0..N)` and the
@@ -206,23 +216,65 @@ impl DecentralisedLoop {
             })
             .collect();
         let y = self.joined.simulate(&inputs)?;
+        self.record_from_measured(y_d, y, u_ff)
+    }
+
+    /// The trial a logged output `y(0..N)` makes with `y_d(0..N)` and the
+    /// feedforward `u_ff(0..N-1)` that ran: the errors `y_d - y` and the
+    /// inputs `u_ff + C_i e_i` the PIDs computed (`u_ff(N)` taken as
+    /// `u_ff(N-1)`, as in [`Self::simulate`]). Shapes are checked.
+    pub fn record_from_measured(
+        &self,
+        y_d: &[Vec<f64>],
+        y: Signals,
+        u_ff: &[Vec<f64>],
+    ) -> Result<MimoTrial> {
+        let (m, p) = (self.m, self.plant.outputs());
+        let n = u_ff.len();
+        let rows_ok = |x: &[Vec<f64>], len: usize, width: usize| {
+            x.len() == len && x.iter().all(|v| v.len() == width)
+        };
+        for (what, ok, expected, found) in [
+            (
+                "reference y_d(0..N), p values per sample",
+                rows_ok(y_d, n + 1, p),
+                (n + 1) * p,
+                y_d.iter().map(Vec::len).sum(),
+            ),
+            (
+                "output y(0..N), p values per sample",
+                rows_ok(&y, n + 1, p),
+                (n + 1) * p,
+                y.iter().map(Vec::len).sum(),
+            ),
+            (
+                "feedforward u_ff(0..N-1), m values per sample",
+                rows_ok(u_ff, n, m),
+                n * m,
+                u_ff.iter().map(Vec::len).sum(),
+            ),
+        ] {
+            if !ok {
+                return Err(Error::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
         let e: Signals = y_d
             .iter()
             .zip(&y)
             .map(|(r, yt)| r.iter().zip(yt).map(|(a, b)| a - b).collect())
             .collect();
-        let mut pids = self
-            .pids
-            .iter()
-            .map(|g| crate::plant::Pid::new(*g, self.ts))
-            .collect::<Result<Vec<_>>>()?;
+        let mut run = self.controller.runner(p, self.ts)?;
         let u = e
             .iter()
-            .zip(&inputs)
-            .map(|(et, it)| {
-                (0..m)
-                    .map(|i| it[i] + pids[i].step(et[i]))
-                    .collect::<Vec<f64>>()
+            .enumerate()
+            .map(|(t, et)| {
+                let ff = &u_ff[t.min(n.saturating_sub(1))];
+                let fb = run.step(et);
+                (0..m).map(|i| ff[i] + fb[i]).collect::<Vec<f64>>()
             })
             .collect();
         Ok(MimoTrial { y, e, u })
