@@ -34,6 +34,56 @@ fn gains(g: &fbilc::plant::PidGains) -> String {
     format!("Kp {:.6}, Ki {:.6}, Kd {:.6}", g.kp, g.ki, g.kd)
 }
 
+/// The literal and the constrained learned PIDs per axis, in words.
+pub(crate) fn print_learned_pids(
+    ins: &[String],
+    literal: &std::result::Result<fbilc::fit::decentralised::DecentralisedFit, String>,
+    constrained: &std::result::Result<fbilc::fit::decentralised::ConstrainedDecentralised, String>,
+) {
+    match literal {
+        Ok(f) => {
+            say!(
+                "  learned PIDs, literal (3.17) per axis: MIMO loop |z| max {:.4}{}",
+                f.max_pole_radius,
+                if f.max_pole_radius >= 1.0 {
+                    " UNSTABLE"
+                } else {
+                    ""
+                }
+            );
+            for (name, ax) in ins.iter().zip(&f.axes) {
+                say!(
+                    "    {name}: {} (relative residual {:.3})",
+                    gains(&ax.gains),
+                    ax.relative_residual
+                );
+            }
+        }
+        Err(e) => say!("  learned PIDs, literal: none ({e})"),
+    }
+    match constrained {
+        Ok(c) => {
+            say!(
+                "  learned PIDs, constrained (|z| <= {:.4}, GM >= {:.2}, PM >= {:.1} deg; cost {:.3}x the literal fit's, {} evaluations): |z| max {:.4}",
+                c.limits.max_pole_radius,
+                c.limits.min_gain_margin,
+                c.limits.min_phase_margin_deg,
+                c.cost_ratio,
+                c.evaluations,
+                c.max_pole_radius
+            );
+            for ((name, g), m) in ins.iter().zip(&c.gains).zip(&c.margins) {
+                say!(
+                    "    {name}: {}; {}",
+                    gains(g),
+                    crate::print::margins_text(&m.margins)
+                );
+            }
+        }
+        Err(e) => say!("  learned PIDs, constrained: none ({e})"),
+    }
+}
+
 /// Runs a MIMO experiment and writes its outputs into `args.out`.
 pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
     if let Some(k) = args.trials {
@@ -132,44 +182,7 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
 
 /// The learned PIDs and feedforward, as the terminal shows them.
 fn print_learned(ins: &[String], res: &MimoResult) {
-    match &res.literal {
-        Ok(f) => {
-            say!(
-                "  learned PIDs, literal (3.17) per axis: MIMO loop |z| max {:.4}{}",
-                f.max_pole_radius,
-                if f.max_pole_radius >= 1.0 {
-                    " UNSTABLE"
-                } else {
-                    ""
-                }
-            );
-            for (name, ax) in ins.iter().zip(&f.axes) {
-                say!(
-                    "    {name}: {} (relative residual {:.3})",
-                    gains(&ax.gains),
-                    ax.relative_residual
-                );
-            }
-        }
-        Err(e) => say!("  learned PIDs, literal: none ({e})"),
-    }
-    match &res.constrained {
-        Ok(c) => {
-            say!(
-                "  learned PIDs, constrained (|z| <= {:.4}, GM >= {:.2}, PM >= {:.1} deg; cost {:.3}x the literal fit's, {} evaluations): |z| max {:.4}",
-                c.limits.max_pole_radius,
-                c.limits.min_gain_margin,
-                c.limits.min_phase_margin_deg,
-                c.cost_ratio,
-                c.evaluations,
-                c.max_pole_radius
-            );
-            for (name, g) in ins.iter().zip(&c.gains) {
-                say!("    {name}: {}", gains(g));
-            }
-        }
-        Err(e) => say!("  learned PIDs, constrained: none ({e})"),
-    }
+    print_learned_pids(ins, &res.literal, &res.constrained);
     match &res.feedforward {
         Ok(f) => {
             let r: Vec<String> = ins

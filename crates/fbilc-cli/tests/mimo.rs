@@ -265,7 +265,7 @@ fn mimo_files_are_refused_by_key() {
     let o = fbilc(&["analyze", s(&cfg)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn` and `status` learn it on a rig"),
+        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a rig; `analyze` and `fit-pid --trial` take one axis for now"),
         "{}",
         stderr(&o)
     );
@@ -426,4 +426,19 @@ fn controllers_per_axis_and_a_full_mimo_controller() {
         assert_eq!(o.status.code(), Some(1), "{name}");
         assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
     }
+    // A coupling strong enough to destabilise the loop: run and the rig's
+    // init refuse it by name.
+    let wild = base.replace(PIDS, &coupled.replace("[-5.0]", "[-4000.0]"));
+    let (o, _) = run_text(work.path(), "wild", &wild);
+    let want = "invalid controller: the initial loop (the model under its controller) is unstable";
+    assert!(stderr(&o).contains(want), "{}", stderr(&o));
+    let cfg = work.path().join("wild.toml");
+    let o = fbilc(&[
+        "init",
+        "--config",
+        s(&cfg),
+        "--state",
+        s(&work.path().join("st")),
+    ]);
+    assert!(stderr(&o).contains(want), "{}", stderr(&o));
 }

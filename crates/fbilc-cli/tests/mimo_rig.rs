@@ -204,7 +204,77 @@ fn the_rig_learns_runs_trials_bit_for_bit_on_both_backends() {
         assert!(rmse[3] < 0.2 * rmse[0], "{rmse:?}");
         // The logs had the applied inputs and no limits: no saturation.
         assert!(floats(&st["saturated_fraction"]).iter().all(|&f| f == 0.0));
+        if backend == "dense" {
+            learned_controllers_are_runs(&sub, &cfg, &state);
+        }
     }
+}
+
+/// The rig's `fit-pid` and `feedforward` on its last trial (trial 3) are
+/// what `fbilc run --trials 3` learns from the same trial (its best).
+fn learned_controllers_are_runs(dir: &Path, cfg: &Path, state: &Path) {
+    let out = dir.join("run3");
+    let o = fbilc(&["run", s(cfg), "--trials", "3", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["nominal"]["best_trial"], 3);
+    let o = fbilc(&["fit-pid", "--state", s(state), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(fit["trial"], 3);
+    for part in ["literal", "constrained"] {
+        for axis in ["f1", "f2"] {
+            let (a, b) = (
+                floats(&fit["learned_pid"][part]["gains"][axis]),
+                floats(&summary["learned_pid"][part]["gains"][axis]),
+            );
+            for (x, y) in a.iter().zip(&b) {
+                assert!(
+                    (x - y).abs() <= 1e-9 * y.abs().max(1.0),
+                    "{part} {axis}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+    let reference = dir.join("new.csv");
+    let mut text = String::from("t,x1,x2\n");
+    for k in 0..=100 {
+        let t = k as f64 * 0.02;
+        text.push_str(&format!("{t},{},{}\n", 0.1 * t * t, -0.05 * t));
+    }
+    std::fs::write(&reference, text).unwrap();
+    let ff = dir.join("new_u_ff.csv");
+    let o = fbilc(&[
+        "feedforward",
+        "--state",
+        s(state),
+        "--reference",
+        s(&reference),
+        "--out",
+        s(&ff),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let got: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(got["rows"], 100);
+    for axis in ["f1", "f2"] {
+        let (a, b) = (
+            floats(&got["feedforward"]["taps"][axis]),
+            floats(&summary["learned_feedforward"]["taps"][axis]),
+        );
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-9 * scale, "F {axis}: {x} vs {y}");
+        }
+    }
+    let (tag, header, rows) = read_mimo_feedforward(&ff);
+    assert!(
+        tag.starts_with("# fbilc learned feedforward F for "),
+        "{tag}"
+    );
+    assert_eq!(header, ["t", "u_ff_f1", "u_ff_f2"]);
+    assert_eq!(rows.len(), 100);
 }
 
 #[test]
@@ -321,9 +391,10 @@ fn mimo_logs_and_states_are_checked_by_name() {
         stderr(&o)
     );
     std::fs::write(state.join("state.json"), &text).unwrap();
-    let o = fbilc(&["fit-pid", "--state", s(&state)]);
+    let o = fbilc(&["learn", "--state", s(&state), "--extra", "a.csv", "b.csv"]);
     assert!(
-        stderr(&o).contains("this state has several axes"),
+        stderr(&o)
+            .contains("this state has several axes: the model-free law's extra runs take one axis"),
         "{}",
         stderr(&o)
     );

@@ -56,6 +56,9 @@ pub fn feedforward_cmd(
     config: Option<&Path>,
     json: bool,
 ) -> Result<()> {
+    if let Some(state) = super::mimo::several_axes(dir, config)? {
+        return super::mimo_learned::feedforward(dir, &state, reference, out, json);
+    }
     let (state, loaded, learned) = learned_from_state(dir, config)?;
     let fit = match learned.feedforward {
         None => {

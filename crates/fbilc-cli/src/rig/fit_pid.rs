@@ -150,6 +150,22 @@ pub fn fit_pid_cmd(
     method: Option<&str>,
     json: bool,
 ) -> Result<()> {
+    if let (Some(d), None) = (dir, trial) {
+        if let Some(state) = super::mimo::several_axes(d, config)? {
+            return super::mimo_learned::fit_pid(d, &state, json);
+        }
+    }
+    fit_pid_one_axis(dir, trial, ts, config, method, json)
+}
+
+fn fit_pid_one_axis(
+    dir: Option<&Path>,
+    trial: Option<&Path>,
+    ts: Option<f64>,
+    config: Option<&Path>,
+    method: Option<&str>,
+    json: bool,
+) -> Result<()> {
     let ilc_final;
     let (u, e, u_ff, ts, loaded) = match (dir, trial) {
         (Some(d), None) => {

@@ -31,13 +31,24 @@ use fbilc::ilc::mimo::Signals;
 /// limits' span) before the log and the config are said to disagree.
 const LIMIT_TOLERANCE: f64 = 1e-6;
 
+/// The state in `dir` when it has several axes (checked against
+/// `--config`), for the commands that run them apart.
+pub(super) fn several_axes(dir: &Path, config: Option<&Path>) -> Result<Option<State>> {
+    check_state_dir(dir)?;
+    let state = State::load(dir)?;
+    if state.channels.is_none() {
+        return Ok(None);
+    }
+    check_config(&state, config)?;
+    Ok(Some(state))
+}
+
 /// Refuses a state with several axes for the commands that take one.
 pub(super) fn refuse_several_axes(state: &State, dir: &Path) -> Result<()> {
     if state.channels.is_some() {
         bail!(
-            "{}: this state has several axes: `fbilc learn` and `fbilc status` take it; fit-pid, \
-             feedforward and the extra runs take one axis for now (`fbilc run` fits the learned \
-             PIDs and feedforward per axis, docs/mimo.md)",
+            "{}: this state has several axes: the model-free law's extra runs take one axis \
+             (docs/mimo.md)",
             dir.display()
         );
     }
@@ -71,11 +82,11 @@ fn as_strs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
 }
 
-fn flatten(x: &[Vec<f64>]) -> Vec<f64> {
+pub(super) fn flatten(x: &[Vec<f64>]) -> Vec<f64> {
     x.iter().flatten().copied().collect()
 }
 
-fn rows(x: &[f64], width: usize) -> Signals {
+pub(super) fn rows(x: &[f64], width: usize) -> Signals {
     x.chunks(width).map(<[f64]>::to_vec).collect()
 }
 
@@ -91,7 +102,7 @@ fn interleave(table: &trialcsv::Table, prefix: &str, names: &[String], rows: usi
 }
 
 /// The stored MIMO experiment, checked against the state's reference part.
-fn loaded_from(state: &State, dir: &Path) -> Result<MimoLoaded> {
+pub(super) fn loaded_from(state: &State, dir: &Path) -> Result<MimoLoaded> {
     let file = dir.join(STATE_FILE);
     let origin = format!("{} (stored experiment)", file.display());
     let loaded = crate::config::load_mimo_text(&state.config, &origin, None, "state")?;

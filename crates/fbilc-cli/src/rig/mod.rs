@@ -34,6 +34,7 @@ mod fit_pid;
 mod init;
 mod learn;
 mod mimo;
+mod mimo_learned;
 mod status;
 
 pub use extra::learn_extra;

@@ -202,8 +202,8 @@ impl ExperimentFile {
         if mimo::is_mimo(&table) {
             bail!(
                 "{origin}: this experiment has several axes: `fbilc run` runs it and `fbilc \
-                 init`, `learn` and `status` learn it on a rig; analyze, fit-pid and feedforward \
-                 take one axis for now (docs/mimo.md)"
+                 init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a \
+                 rig; `analyze` and `fit-pid --trial` take one axis for now (docs/mimo.md)"
             );
         }
         let resolved = toml::to_string(&table)

@@ -6,6 +6,8 @@
 use super::pid::MarginsSummary;
 use crate::config::mimo::MimoLoaded;
 use fbilc::experiment::mimo::MimoResult;
+use fbilc::fit::decentralised::{ConstrainedDecentralised, DecentralisedFit};
+use fbilc::fit::mimo_feedforward::MimoFir;
 use fbilc::plant::PidGains;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -179,10 +181,14 @@ fn gains_by(names: &[String], g: &[PidGains]) -> BTreeMap<String, [f64; 3]> {
         .collect()
 }
 
-/// The literal and the constrained per-axis fits.
-fn learned(l: &MimoLoaded, res: &MimoResult) -> (LiteralAxes, ConstrainedAxes) {
+/// The literal and the constrained per-axis fits, inputs by name.
+pub fn learned_pid(
+    l: &MimoLoaded,
+    literal: &Result<DecentralisedFit, String>,
+    constrained: &Result<ConstrainedDecentralised, String>,
+) -> MimoLearned {
     let (e, ins) = (&l.experiment, &l.inputs);
-    let literal = match &res.literal {
+    let literal = match literal {
         Ok(f) => LiteralAxes {
             gains: Some(gains_by(
                 ins,
@@ -213,7 +219,7 @@ fn learned(l: &MimoLoaded, res: &MimoResult) -> (LiteralAxes, ConstrainedAxes) {
         lim.min_gain_margin,
         lim.min_phase_margin_deg,
     ];
-    let constrained = match &res.constrained {
+    let constrained = match constrained {
         Ok(c) => ConstrainedAxes {
             gains: Some(gains_by(ins, &c.gains)),
             cost_ratio: Some(c.cost_ratio),
@@ -242,7 +248,33 @@ fn learned(l: &MimoLoaded, res: &MimoResult) -> (LiteralAxes, ConstrainedAxes) {
             error: Some(msg.clone()),
         },
     };
-    (literal, constrained)
+    MimoLearned {
+        literal,
+        constrained,
+    }
+}
+
+/// The learned feedforward `F`, inputs by name.
+pub fn learned_feedforward(l: &MimoLoaded, f: &Result<MimoFir, String>) -> MimoFeedforward {
+    let ins = &l.inputs;
+    match f {
+        Ok(f) => MimoFeedforward {
+            structure: "fir_preview",
+            back: Some(f.back),
+            ahead: Some(f.ahead),
+            taps: Some(by_name(ins, &f.taps)),
+            relative_residual: Some(by_name(ins, &f.relative_residual)),
+            error: None,
+        },
+        Err(e) => MimoFeedforward {
+            structure: "fir_preview",
+            back: None,
+            ahead: None,
+            taps: None,
+            relative_residual: None,
+            error: Some(e.clone()),
+        },
+    }
 }
 
 impl MimoSummary {
@@ -258,7 +290,6 @@ impl MimoSummary {
             })
             .collect();
         let a = &res.analysis;
-        let (literal, constrained) = learned(l, res);
         let mut tasks: BTreeMap<String, BTreeMap<String, MimoTaskSummary>> = BTreeMap::new();
         for t in &res.tasks {
             tasks.entry(t.task.clone()).or_default().insert(
@@ -329,28 +360,8 @@ impl MimoSummary {
                     .zip(a.margins.iter().map(Into::into))
                     .collect(),
             },
-            learned_pid: MimoLearned {
-                literal,
-                constrained,
-            },
-            learned_feedforward: match &res.feedforward {
-                Ok(f) => MimoFeedforward {
-                    structure: "fir_preview",
-                    back: Some(f.back),
-                    ahead: Some(f.ahead),
-                    taps: Some(by_name(ins, &f.taps)),
-                    relative_residual: Some(by_name(ins, &f.relative_residual)),
-                    error: None,
-                },
-                Err(e) => MimoFeedforward {
-                    structure: "fir_preview",
-                    back: None,
-                    ahead: None,
-                    taps: None,
-                    relative_residual: None,
-                    error: Some(e.clone()),
-                },
-            },
+            learned_pid: learned_pid(l, &res.literal, &res.constrained),
+            learned_feedforward: learned_feedforward(l, &res.feedforward),
             tasks,
         }
     }

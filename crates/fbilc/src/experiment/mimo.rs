@@ -190,6 +190,28 @@ pub struct MimoResult {
     pub safeguard_notes: Vec<String>,
 }
 
+/// The initial loop is unstable (largest pole modulus `rho`).
+fn unstable(rho: f64) -> Error {
+    Error::InvalidParameter {
+        name: "controller",
+        reason: format!(
+            "the initial loop (the model under its controller) is unstable (largest pole \
+             modulus {rho:.4}): learning needs a stable loop"
+        ),
+    }
+}
+
+/// The controllers learned from one trial ([`MimoExperiment::learn_controllers`]).
+#[derive(Debug, Clone)]
+pub struct LearnedControllers {
+    /// The literal per-axis fit (3.17), or why it failed.
+    pub literal: std::result::Result<DecentralisedFit, String>,
+    /// The constrained per-axis fit, or why there is none.
+    pub constrained: std::result::Result<ConstrainedDecentralised, String>,
+    /// The learned reference feedforward `F`, or why there is none.
+    pub feedforward: std::result::Result<MimoFir, String>,
+}
+
 /// A MIMO experiment's learner, built from the model
 /// ([`MimoExperiment::learner`]).
 pub struct BuiltLearner {
@@ -250,10 +272,15 @@ impl MimoExperiment {
     /// The learner the experiment's model builds: constrained NOILC behind
     /// `limits` with `constrained`, else dense or Riccati NOILC by
     /// `backend`; with `spectral`, `beta` and `cond(G_d)` where the dense
-    /// backend can compute them (`m N <= SPECTRAL_MAX`).
+    /// backend can compute them (`m N <= SPECTRAL_MAX`). Errors when the
+    /// model's loop under the initial controller is unstable.
     pub fn learner(&self, spectral: bool) -> Result<BuiltLearner> {
         self.check()?;
         let model_loop = DecentralisedLoop::with_controller(&self.model, self.controller.clone())?;
+        let rho = model_loop.max_pole_radius()?;
+        if rho >= 1.0 {
+            return Err(unstable(rho));
+        }
         let m = model_loop.axes();
         let n = self.reference.len() - 1;
         let dense = match self.backend {
@@ -365,27 +392,9 @@ impl MimoExperiment {
         let last = last.expect("a trial ran");
         let fitted_on = best.unwrap_or_else(|| last.clone());
         let first = first.expect("trial 0 ran");
-        let literal = fit_decentralised(&self.model, &fitted_on).map_err(|e| e.to_string());
-        // The search starts from the initial PIDs, or with another
-        // controller from the PIDs closest to it (fitted on trial 0, where
-        // the input is the controller's alone).
-        let center = match self.controller.pid_gains() {
-            Some(g) => Ok(g),
-            None => fit_decentralised(&self.model, &first)
-                .map(|f| f.axes.iter().map(|a| a.gains).collect::<Vec<_>>())
-                .map_err(|e| format!("no PIDs near the initial controller: {e}")),
-        };
-        let constrained = match (&literal, &center) {
-            (Ok(fit), Ok(center)) => {
-                constrain_decentralised(&model_loop, center, fit, &fitted_on, self.fit_limits)
-                    .map_err(|e| e.to_string())
-            }
-            (Err(e), _) => Err(format!("no literal fit: {e}")),
-            (_, Err(e)) => Err(e.clone()),
-        };
-        let u_applied: Signals = fitted_on.u[..n].to_vec();
-        let feedforward =
-            fit_mimo_fir(&fitted_on.y, &u_applied, BACK, AHEAD).map_err(|e| e.to_string());
+        let learned = self.learn_controllers(&model_loop, &fitted_on, &first);
+        let (literal, constrained, feedforward) =
+            (learned.literal, learned.constrained, learned.feedforward);
         let tasks = self.evaluate_tasks(&literal, &constrained, &feedforward)?;
         Ok(MimoResult {
             backend,
@@ -404,6 +413,44 @@ impl MimoExperiment {
         })
     }
 
+    /// The learned controllers from the trial `on` (the model's loop
+    /// `model_loop`; `first`, a trial whose input is the initial
+    /// controller's alone, for the PIDs nearest a non-PID controller): the
+    /// literal per-axis fit (3.17), the constrained one, and the learned
+    /// feedforward `F` from every output (module docs). What `run` and the
+    /// rig's `fit-pid` and `feedforward` report.
+    pub fn learn_controllers(
+        &self,
+        model_loop: &DecentralisedLoop,
+        on: &MimoTrial,
+        first: &MimoTrial,
+    ) -> LearnedControllers {
+        let literal = fit_decentralised(&self.model, on).map_err(|e| e.to_string());
+        // The search starts from the initial PIDs, or with another
+        // controller from the PIDs closest to it (fitted on `first`).
+        let center = match self.controller.pid_gains() {
+            Some(g) => Ok(g),
+            None => fit_decentralised(&self.model, first)
+                .map(|f| f.axes.iter().map(|a| a.gains).collect::<Vec<_>>())
+                .map_err(|e| format!("no PIDs near the initial controller: {e}")),
+        };
+        let constrained = match (&literal, &center) {
+            (Ok(fit), Ok(center)) => {
+                constrain_decentralised(model_loop, center, fit, on, self.fit_limits)
+                    .map_err(|e| e.to_string())
+            }
+            (Err(e), _) => Err(format!("no literal fit: {e}")),
+            (_, Err(e)) => Err(e.clone()),
+        };
+        let n = on.u.len().saturating_sub(1);
+        let feedforward = fit_mimo_fir(&on.y, &on.u[..n], BACK, AHEAD).map_err(|e| e.to_string());
+        LearnedControllers {
+            literal,
+            constrained,
+            feedforward,
+        }
+    }
+
     /// One trial of `lp`, behind the drive's limits when there are any.
     fn trial(&self, lp: &DecentralisedLoop, y_d: &Signals, u_ff: &Signals) -> Result<MimoTrial> {
         match &self.limits {
@@ -416,13 +463,7 @@ impl MimoExperiment {
         let poles = lp.poles()?;
         let max_pole_radius = poles.iter().map(|z| z.norm()).fold(0.0, f64::max);
         if max_pole_radius >= 1.0 {
-            return Err(Error::InvalidParameter {
-                name: "pid",
-                reason: format!(
-                    "the initial decentralised loop is unstable (largest pole modulus \
-                     {max_pole_radius:.4}): learning needs a stable loop"
-                ),
-            });
+            return Err(unstable(max_pole_radius));
         }
         Ok(MimoLoopAnalysis {
             poles,
