@@ -100,3 +100,102 @@ pub fn analyze(loaded: &Loaded, json: bool) -> Result<()> {
     );
     Ok(())
 }
+
+#[derive(Serialize)]
+struct MimoAnalyzeJson {
+    kind: &'static str,
+    outputs: Vec<String>,
+    inputs: Vec<String>,
+    controller: String,
+    ts: f64,
+    n: usize,
+    /// Poles, largest modulus first, and loop-at-a-time margins by input
+    /// (`summary.json`'s `initial_loop`; margins empty when unstable).
+    initial_loop: crate::summary::mimo::MimoLoop,
+    stable: bool,
+    /// `dense`, `riccati` or `constrained` (null when unstable).
+    backend: Option<&'static str>,
+    beta: Option<f64>,
+    cond_gd: Option<f64>,
+}
+
+/// `fbilc analyze` on an experiment with several axes: the model's loop
+/// under its controller (poles, loop-at-a-time and disk margins per input)
+/// and the learner `run` would build, with `beta` and `cond(G_d)` where the
+/// dense backend computes them.
+pub fn analyze_mimo(loaded: &crate::config::mimo::MimoLoaded, json: bool) -> Result<()> {
+    use fbilc::ilc::mimo::DecentralisedLoop;
+    let exp = &loaded.experiment;
+    let origin = &loaded.origin;
+    let lp = DecentralisedLoop::with_controller(&exp.model, exp.controller.clone())
+        .with_context(|| format!("{origin}: the loop"))?;
+    let poles = lp.poles()?;
+    let rho = poles.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let stable = rho < 1.0;
+    let (margins, built) = if stable {
+        let built = exp
+            .learner(true)
+            .with_context(|| format!("{origin}: cannot build the learner"))?;
+        (lp.axis_margins()?, Some(built))
+    } else {
+        (Vec::new(), None)
+    };
+    let out = MimoAnalyzeJson {
+        kind: "mimo",
+        outputs: loaded.outputs.clone(),
+        inputs: loaded.inputs.clone(),
+        controller: loaded.controller_description.clone(),
+        ts: loaded.ts,
+        n: exp.reference.len() - 1,
+        initial_loop: crate::summary::mimo::MimoLoop::new(&loaded.inputs, &poles, &margins),
+        stable,
+        backend: built.as_ref().map(|b| b.backend),
+        beta: built.as_ref().and_then(|b| b.spectral).map(|s| s.0),
+        cond_gd: built.as_ref().and_then(|b| b.spectral).map(|s| s.1),
+    };
+    if json {
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    say!("{}: {}", loaded.name, loaded.model_description);
+    say!("  controller: {}", loaded.controller_description);
+    say!(
+        "  Ts = {} s, N = {}; outputs {}, inputs {}",
+        out.ts,
+        out.n,
+        out.outputs.join(", "),
+        out.inputs.join(", ")
+    );
+    say!("  closed-loop poles (largest modulus first):");
+    for p in &poles {
+        say!("    {:+.9} {:+.9}i   |z| = {:.9}", p.re, p.im, p.norm());
+    }
+    say!(
+        "  largest |z| = {rho:.9} ({})",
+        if stable {
+            "stable"
+        } else {
+            "UNSTABLE: learning is refused"
+        }
+    );
+    for (name, m) in loaded.inputs.iter().zip(&margins) {
+        say!(
+            "  {name}: loop at a time {}; disk margin {:.4} (gain {:.3}..{:.3}, phase {:.1} deg)",
+            crate::print::margins_text(&m.margins),
+            m.disk_alpha,
+            m.disk_gain[0],
+            m.disk_gain[1],
+            m.disk_phase_deg
+        );
+    }
+    if let Some(b) = &built {
+        let fmt = |v: Option<f64>, f: &dyn Fn(f64) -> String| v.map_or("not computed".into(), f);
+        say!(
+            "  beta = {}, cond(G_d) = {} (backend {})",
+            fmt(out.beta, &|v| format!("{v:.9}")),
+            fmt(out.cond_gd, &|v| format!("{v:.6e}")),
+            b.backend
+        );
+    }
+    Ok(())
+}

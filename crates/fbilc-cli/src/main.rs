@@ -299,7 +299,10 @@ fn main() -> ExitCode {
             json,
         } => rig::feedforward_cmd(&state, &reference, &out, config.as_deref(), json),
         Command::Analyze { config, json } => {
-            ExperimentFile::load(&config).and_then(|l| analyze::analyze(&l, json))
+            ExperimentFile::load_any(&config).and_then(|loaded| match loaded {
+                config::AnyLoaded::Siso(l) => analyze::analyze(&l, json),
+                config::AnyLoaded::Mimo(l) => analyze::analyze_mimo(&l, json),
+            })
         }
     };
     match result {

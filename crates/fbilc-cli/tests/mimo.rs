@@ -258,17 +258,46 @@ fn mimo_files_are_refused_by_key() {
         let e = stderr(&o);
         assert!(e.contains(want), "{name}: {e}");
     }
-    // analyze takes one axis for now, and says so (the rig takes several:
-    // tests/mimo_rig.rs).
+    // fit-pid on a logged trial takes one axis, and says so (the rig
+    // takes several: tests/mimo_rig.rs).
     let cfg = work.path().join("rig.toml");
     std::fs::write(&cfg, carts(REFERENCE, "trials = 1")).unwrap();
-    let o = fbilc(&["analyze", s(&cfg)]);
+    let log = work.path().join("log.csv");
+    std::fs::write(&log, "e,u\n0,0\n1,1\n").unwrap();
+    let o = fbilc(&[
+        "fit-pid",
+        "--trial",
+        s(&log),
+        "--ts",
+        "0.02",
+        "--config",
+        s(&cfg),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a rig; `analyze` and `fit-pid --trial` take one axis for now"),
+        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a rig, `analyze` analyses it; `fit-pid --trial` takes one axis"),
         "{}",
         stderr(&o)
     );
+}
+
+/// `fbilc analyze` on several axes is `run`'s analysis of the initial loop:
+/// the same poles and margins by input, and `beta`, `cond(G_d)`.
+#[test]
+fn analyze_gives_runs_initial_loop() {
+    let work = tempfile::tempdir().unwrap();
+    let (o, out) = run_text(work.path(), "carts", &carts(REFERENCE, "trials = 1"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sm = summary(&out);
+    let o = fbilc(&["analyze", s(&work.path().join("carts.toml")), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let an: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(an["kind"], "mimo");
+    assert_eq!(an["initial_loop"], sm["initial_loop"]);
+    assert_eq!(an["beta"], sm["nominal"]["beta"]);
+    assert_eq!(an["cond_gd"], sm["nominal"]["cond_gd"]);
+    assert_eq!(an["stable"], true);
+    assert_eq!(an["n"], 200);
 }
 
 /// Behind per-input limits on the model itself, constrained MIMO NOILC

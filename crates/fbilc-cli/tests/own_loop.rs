@@ -241,8 +241,8 @@ fn bad_models_and_references_name_their_key() {
     )
     .unwrap();
     let cases: Vec<(&str, String, &str)> = vec![
-        ("MIMO b", base.replace("b = [[0.0], [1.0]]", "b = [[0.0, 1.0], [1.0, 0.0]]"), "this experiment has several axes: `fbilc run` runs it"),
-        ("MIMO c", base.replace("c = [[1.0, 0.0]]", "c = [[1.0, 0.0], [0.0, 1.0]]"), "this experiment has several axes: `fbilc run` runs it"),
+        ("MIMO b", base.replace("b = [[0.0], [1.0]]", "b = [[0.0, 1.0], [1.0, 0.0]]"), "model: invalid D: must be 1 x 2"),
+        ("MIMO c", base.replace("c = [[1.0, 0.0]]", "c = [[1.0, 0.0], [0.0, 1.0]]"), "model: invalid D: must be 2 x 1"),
         ("MIMO d", base.replace("d = [[0.0]]", "d = [[0.0, 0.0]]"), "`[model].d` must be a number or 1 x 1 (found 1 x 2): the plant of a single-axis experiment"),
         ("b too long", base.replace("b = [[0.0], [1.0]]", "b = [0.0, 1.0, 2.0]"), "[model].b: expected 2 entries, found 3"),
         ("c too short", base.replace("c = [[1.0, 0.0]]", "c = [1.0]"), "[model].c: expected 2 entries, found 1"),

@@ -203,7 +203,7 @@ impl ExperimentFile {
             bail!(
                 "{origin}: this experiment has several axes: `fbilc run` runs it and `fbilc \
                  init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a \
-                 rig; `analyze` and `fit-pid --trial` take one axis for now (docs/mimo.md)"
+                 rig, `analyze` analyses it; `fit-pid --trial` takes one axis (docs/mimo.md)"
             );
         }
         let resolved = toml::to_string(&table)

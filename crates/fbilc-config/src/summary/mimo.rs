@@ -116,6 +116,25 @@ pub struct MimoLoop {
     pub margins: BTreeMap<String, AxisMarginsSummary>,
 }
 
+impl MimoLoop {
+    /// The loop's poles (largest modulus first) and its margins by input name.
+    pub fn new(
+        inputs: &[String],
+        poles: &[fbilc::faer::c64],
+        margins: &[fbilc::ilc::mimo::analysis::AxisMargins],
+    ) -> Self {
+        Self {
+            max_pole_radius: poles.iter().map(|z| z.norm()).fold(0.0, f64::max),
+            poles: poles.iter().map(|z| [z.re, z.im]).collect(),
+            margins: inputs
+                .iter()
+                .cloned()
+                .zip(margins.iter().map(Into::into))
+                .collect(),
+        }
+    }
+}
+
 #[derive(Serialize)]
 pub struct LiteralAxes {
     /// Input name -> `[kp, ki, kd]`, Algorithm 2 (3.17) on that axis alone.
@@ -351,15 +370,7 @@ impl MimoSummary {
                 best_trial: res.best_trial,
                 safeguard_notes: res.safeguard_notes.clone(),
             },
-            initial_loop: MimoLoop {
-                max_pole_radius: a.max_pole_radius,
-                poles: a.poles.iter().map(|z| [z.re, z.im]).collect(),
-                margins: ins
-                    .iter()
-                    .cloned()
-                    .zip(a.margins.iter().map(Into::into))
-                    .collect(),
-            },
+            initial_loop: MimoLoop::new(ins, &a.poles, &a.margins),
             learned_pid: learned_pid(l, &res.literal, &res.constrained),
             learned_feedforward: learned_feedforward(l, &res.feedforward),
             tasks,
