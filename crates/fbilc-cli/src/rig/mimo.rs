@@ -106,15 +106,6 @@ pub(super) fn loaded_from(state: &State, dir: &Path) -> Result<MimoLoaded> {
     let file = dir.join(STATE_FILE);
     let origin = format!("{} (stored experiment)", file.display());
     let loaded = crate::config::load_mimo_text(&state.config, &origin, None, "state")?;
-    let ts = loaded.ts;
-    if (ts - state.ts).abs() > 1e-12 * ts {
-        bail!(
-            "{}: ts = {} but its stored experiment has Ts = {ts} s",
-            file.display(),
-            state.ts
-        );
-    }
-    let y_d = flatten(&loaded.experiment.reference);
     let channels = Channels {
         outputs: loaded.outputs.clone(),
         inputs: loaded.inputs.clone(),
@@ -127,22 +118,9 @@ pub(super) fn loaded_from(state: &State, dir: &Path) -> Result<MimoLoaded> {
             channels.inputs
         );
     }
-    if loaded.experiment.reference.len() != state.n + 1 {
-        bail!(
-            "{}: n = {} but its stored experiment has N = {}",
-            file.display(),
-            state.n,
-            loaded.experiment.reference.len() - 1
-        );
-    }
-    if let Some(k) = (0..y_d.len()).find(|&k| y_d[k] != state.y_d[k]) {
-        bail!(
-            "{}: y_d[{k}] = {} but its stored experiment gives {}",
-            file.display(),
-            state.y_d[k],
-            y_d[k]
-        );
-    }
+    let reference = &loaded.experiment.reference;
+    let n = reference.len() - 1;
+    check_stored_reference(&file, state, loaded.ts, n, &flatten(reference))?;
     Ok(loaded)
 }
 

@@ -50,7 +50,21 @@ fn loaded_from(state: &State, dir: &Path) -> Result<Loaded> {
     let origin = format!("{} (stored experiment)", dir.join(STATE_FILE).display());
     let loaded = load_text(&state.config, &origin, None, "state")?;
     let ts = loaded.experiment.nominal.ts();
-    let file = dir.join(STATE_FILE);
+    let y_d = loaded.experiment.reference.sample(ts)?;
+    check_stored_reference(&dir.join(STATE_FILE), state, ts, y_d.len() - 1, &y_d)?;
+    Ok(loaded)
+}
+
+/// The state's `ts`, `n` and `y_d` (time-major on several axes) against
+/// what its stored experiment gives (`ts`, `N` and `y_d`); errors name the
+/// state `file`.
+fn check_stored_reference(
+    file: &Path,
+    state: &State,
+    ts: f64,
+    n: usize,
+    y_d: &[f64],
+) -> Result<()> {
     if (ts - state.ts).abs() > 1e-12 * ts {
         bail!(
             "{}: ts = {} but its stored experiment has Ts = {ts} s",
@@ -58,13 +72,11 @@ fn loaded_from(state: &State, dir: &Path) -> Result<Loaded> {
             state.ts
         );
     }
-    let y_d = loaded.experiment.reference.sample(ts)?;
-    if y_d.len() != state.n + 1 {
+    if n != state.n {
         bail!(
-            "{}: n = {} but its stored experiment has N = {}",
+            "{}: n = {} but its stored experiment has N = {n}",
             file.display(),
-            state.n,
-            y_d.len() - 1
+            state.n
         );
     }
     if let Some(k) = (0..y_d.len()).find(|&k| y_d[k] != state.y_d[k]) {
@@ -75,7 +87,7 @@ fn loaded_from(state: &State, dir: &Path) -> Result<Loaded> {
             y_d[k]
         );
     }
-    Ok(loaded)
+    Ok(())
 }
 
 /// The state's learner: the one the stored experiment builds
