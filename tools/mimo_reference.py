@@ -109,6 +109,36 @@ def trial(ad, bd, cd, pids, y_d, u_ff):
     return np.array(ys)
 
 
+def tv_weights(k):
+    """Per-sample coupled weights (issue 28, item 4): Q_t, R_t, S_t for the
+    lifted samples t = 0..N-1 (y(t + 1) and u(t)). Q_t is zero for t < 10 (a
+    settling window) and couples the outputs; R_t and S_t couple the inputs.
+    Each is symmetric positive semidefinite (diagonally dominant)."""
+    q, r, s = (np.array(w) for w in WEIGHTS_TV_BASE[k])
+    off = 1.0 - np.eye(k)
+    qs, rs, ss = [], [], []
+    for t in range(N):
+        wq = 0.0 if t < 10 else 1.0 + 0.5 * np.sin(0.2 * t)
+        qs.append(wq * (np.diag(q) + 0.3 * q.min() / (k - 1) * off))
+        rs.append((1.0 + 0.3 * np.cos(0.1 * t)) * (np.diag(r) + 0.4 * r.min() / (k - 1) * off))
+        ss.append((t / N) * (np.diag(s) + 0.5 * s.min() / (k - 1) * off))
+    return np.array(qs), np.array(rs), np.array(ss)
+
+
+WEIGHTS_TV_BASE = {
+    2: ([1.0, 2.0], [1e-3, 2e-3], [1e-4, 2e-4]),
+    3: ([1.0, 2.0, 0.5], [1e-3, 2e-3, 1e-3], [1e-4, 1e-4, 2e-4]),
+}
+
+
+def block_diag(blocks):
+    n, k, _ = blocks.shape
+    out = np.zeros((n * k, n * k))
+    for t in range(n):
+        out[t * k:(t + 1) * k, t * k:(t + 1) * k] = blocks[t]
+    return out
+
+
 def noilc_lines():
     lines = []
     for name, (a, b, c, d) in PLANTS.items():
@@ -144,6 +174,20 @@ def noilc_lines():
             theta = np.linalg.lstsq(phi, u_last[1:, i], rcond=None)[0]
             lines.append(line(f"{name}_fit_axis{i}", theta))
         lines.append(line(f"{name}_g_col7", g[:, 7]))
+        # Per-sample coupled weights: Q, R, S block-diagonal in time.
+        qt, rt, st = tv_weights(k)
+        for tag, w in (("q", qt), ("r", rt), ("s", st)):
+            lines.append(line(f"{name}_tv_{tag}", w))
+        qb, rb, sb = block_diag(qt), block_diag(rt), block_diag(st)
+        m_tv = g.T @ qb @ g + rb + sb
+        u = np.zeros(k * N)
+        rmse = []
+        for trial_k in range(TRIALS + 1):
+            y = trial(ad, bd, cd, pids, y_d, u.reshape(N, k))
+            e = y_d - y
+            rmse.append(np.sqrt(np.sum(e * e) / (k * (N + 1))))
+            u = u + np.linalg.solve(m_tv, g.T @ qb @ e[1:].ravel() - sb @ u)
+        lines.append(line(f"{name}_noilc_rmse_tv", rmse))
     return lines
 
 

@@ -4,12 +4,14 @@
 //! Cholesky factor of `M`) and update where it can be formed, the Riccati
 //! backend's set-up and update at every `N`, their largest relative
 //! difference where both run, and the process's peak resident memory.
-//! Each update time is the best of three.
+//! Each update time is the best of three. `--per-sample-weights` times
+//! coupled weights that vary with the sample (`Q_t`, `R_t` one matrix per
+//! lifted sample, [`per_sample_weights`]) instead of one value per axis.
 
 use crate::bench_law::best_of_3;
 use anyhow::{bail, Result};
 use fbilc::ilc::mimo::riccati::MimoRiccati;
-use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc};
+use fbilc::ilc::mimo::{BlockWeight, DecentralisedLoop, MimoLearner, MimoNoilc, MimoWeights};
 use fbilc::plant::mimo::MimoSs;
 use fbilc::plant::PidGains;
 use serde::Serialize;
@@ -55,8 +57,38 @@ fn two_carts() -> Result<DecentralisedLoop> {
     )?)
 }
 
-fn one(lp: &DecentralisedLoop, n: usize) -> Result<MimoCost> {
-    let (q, r, s) = ([1.0, 1.0], [1e-4, 1e-4], [0.0, 0.0]);
+/// Coupled weights that vary with the sample: `Q_t = w_t [[1, 0.3], [0.3,
+/// 1]]` (zero over the first tenth of the trial, a settling window) and
+/// `R_t = 1e-4 (1 + 0.3 cos(t / 100)) [[1, 0.4], [0.4, 1]]`, `S = 0`.
+pub fn per_sample_weights(n: usize) -> Result<MimoWeights> {
+    let q: Vec<Vec<Vec<f64>>> = (0..n)
+        .map(|t| {
+            let w = if t < n / 10 {
+                0.0
+            } else {
+                1.0 + 0.5 * (t as f64 * 1e-3).sin()
+            };
+            vec![vec![w, 0.3 * w], vec![0.3 * w, w]]
+        })
+        .collect();
+    let r: Vec<Vec<Vec<f64>>> = (0..n)
+        .map(|t| {
+            let w = 1e-4 * (1.0 + 0.3 * (t as f64 * 1e-2).cos());
+            vec![vec![w, 0.4 * w], vec![0.4 * w, w]]
+        })
+        .collect();
+    Ok(MimoWeights {
+        q: BlockWeight::per_sample("Q", &q)?,
+        r: BlockWeight::per_sample("R", &r)?,
+        s: BlockWeight::per_channel(&[0.0, 0.0]),
+    })
+}
+
+fn one(lp: &DecentralisedLoop, n: usize, per_sample: bool) -> Result<MimoCost> {
+    let weights = match per_sample {
+        true => per_sample_weights(n)?,
+        false => MimoWeights::per_axis(&[1.0, 1.0], &[1e-4, 1e-4], &[0.0, 0.0]),
+    };
     // The first trial's error for a move of both carts.
     let y_d: Vec<Vec<f64>> = (0..=n)
         .map(|t| {
@@ -69,7 +101,7 @@ fn one(lp: &DecentralisedLoop, n: usize) -> Result<MimoCost> {
     let e: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
     let u = vec![0.0; 2 * n];
     let t = Instant::now();
-    let ric = MimoRiccati::new(lp, n, &q, &r, &s)?;
+    let ric = MimoRiccati::new(lp, n, &weights)?;
     let riccati_setup_s = t.elapsed().as_secs_f64();
     let mut ric_u = Vec::new();
     let riccati_update_s = best_of_3(|| {
@@ -79,7 +111,7 @@ fn one(lp: &DecentralisedLoop, n: usize) -> Result<MimoCost> {
     let (mut dense_setup_s, mut dense_update_s, mut max_rel_diff) = (None, None, None);
     if n <= DENSE_MAX_N {
         let t = Instant::now();
-        let dense = MimoNoilc::new(lp.lifted(n, usize::MAX)?, 2, &q, &r, &s)?;
+        let dense = MimoNoilc::new(lp.lifted(n, usize::MAX)?, 2, &weights)?;
         dense_setup_s = Some(t.elapsed().as_secs_f64());
         let mut du = Vec::new();
         dense_update_s = Some(best_of_3(|| {
@@ -106,21 +138,28 @@ fn one(lp: &DecentralisedLoop, n: usize) -> Result<MimoCost> {
 }
 
 /// Times every `N` of `ns` and prints a table (or one JSON object).
-pub fn mimo(ns: &[usize], json: bool) -> Result<()> {
+pub fn mimo(ns: &[usize], json: bool, per_sample: bool) -> Result<()> {
     if ns.is_empty() || ns.iter().any(|&n| n < 2) {
         bail!("--n: give the trial lengths (each at least 2), e.g. --n 1000,100000,1000000");
     }
     let lp = two_carts()?;
     let costs = ns
         .iter()
-        .map(|&n| one(&lp, n))
+        .map(|&n| one(&lp, n, per_sample))
         .collect::<Result<Vec<_>>>()?;
     if json {
         println!("{}", serde_json::to_string_pretty(&costs)?);
         return Ok(());
     }
     let s = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3e}"));
-    say!("MIMO NOILC, two carts (2 inputs, 2 outputs, 8 loop states), one update (best of 3):");
+    let weights = match per_sample {
+        true => "coupled Q_t, R_t per sample",
+        false => "Q, R per axis",
+    };
+    say!(
+        "MIMO NOILC, two carts (2 inputs, 2 outputs, 8 loop states, {weights}), one update (best \
+         of 3):"
+    );
     say!(
         "{:>9} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10} {:>9}",
         "N",

@@ -103,6 +103,10 @@ enum Command {
         /// backends' set-up and update at each --n (a comma-separated list).
         #[arg(long, conflicts_with_all = ["suite", "compare", "constrained", "law"])]
         mimo: bool,
+        /// With --mimo: coupled weight matrices that vary with the sample
+        /// (`Q_t`, `R_t`, one per lifted sample) instead of one per axis.
+        #[arg(long, requires = "mimo")]
+        per_sample_weights: bool,
     },
     /// Create a learner state for a rig from an experiment file.
     Init {
@@ -231,8 +235,9 @@ fn main() -> ExitCode {
             constrained,
             law,
             mimo,
+            per_sample_weights,
         } => match (suite, constrained, n.as_slice()) {
-            _ if mimo => fbilc_cli::bench_mimo::mimo(&n, json),
+            _ if mimo => fbilc_cli::bench_mimo::mimo(&n, json, per_sample_weights),
             _ if !law.is_empty() => bench::bench_laws(&law, &n, json),
             (true, _, _) => bench::suite(json, peer.as_deref()),
             (_, true, []) => bench::constrained(&[1000], json),

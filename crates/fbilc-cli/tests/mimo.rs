@@ -471,3 +471,96 @@ fn controllers_per_axis_and_a_full_mimo_controller() {
     ]);
     assert!(stderr(&o).contains(want), "{}", stderr(&o));
 }
+
+/// `[weights]` as matrices (issue 28, item 4): a diagonal matrix is the
+/// per-axis list bit for bit; coupled and per-sample matrices run the same
+/// trials on both backends (1e-9) and are named in `summary.json`; a
+/// matrix that is not symmetric, or the wrong count of per-sample matrices,
+/// is refused by key.
+#[test]
+fn weights_as_matrices_and_per_sample() {
+    let work = tempfile::tempdir().unwrap();
+    let with = |weights: &str, backend: &str| {
+        carts(REFERENCE, &format!("trials = 3\nbackend = \"{backend}\""))
+            .replace("q = [1.0, 2.0]\nr = 1e-3", weights)
+    };
+    let rmse = |name: &str, text: &str| {
+        let (o, out) = run_text(work.path(), name, text);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let sm = summary(&out);
+        (floats(&sm["nominal"]["rmse"]), sm)
+    };
+    let (list, _) = rmse("list", &with("q = [1.0, 2.0]\nr = 1e-3", "dense"));
+    let (diag, sm) = rmse(
+        "diag",
+        &with("q = [[1.0, 0.0], [0.0, 2.0]]\nr = 1e-3", "dense"),
+    );
+    assert_eq!(list, diag);
+    assert_eq!(sm["settings"]["q"]["x2"], 2.0);
+    // Coupled Q and R, every sample.
+    let coupled = "q = [[1.0, 0.4], [0.4, 2.0]]\nr = [[1e-3, 4e-4], [4e-4, 1e-3]]\ns = 1e-5";
+    let (dense, sm) = rmse("coupled-dense", &with(coupled, "dense"));
+    let (ric, _) = rmse("coupled-riccati", &with(coupled, "riccati"));
+    assert_eq!(sm["settings"]["q"]["matrix"][0][1], 0.4);
+    assert!(dense[3] < 0.5 * dense[0], "{dense:?}");
+    assert_ne!(dense, list);
+    for (a, b) in dense.iter().zip(&ric) {
+        assert!(
+            (a - b).abs() <= 1e-9 * a.abs().max(1e-12),
+            "{dense:?} vs {ric:?}"
+        );
+    }
+    // One matrix per lifted sample (N = 200): no error weight over the
+    // first second, then a coupled one.
+    let blocks: Vec<String> = (0..200)
+        .map(|t| match t < 50 {
+            true => "[[0.0, 0.0], [0.0, 0.0]]".to_string(),
+            false => format!("[[1.0, {0}], [{0}, 1.0]]", 0.002 * t as f64),
+        })
+        .collect();
+    let per_sample = format!("q = [{}]\nr = 1e-3", blocks.join(", "));
+    let (dense, sm) = rmse("tv-dense", &with(&per_sample, "dense"));
+    let (ric, _) = rmse("tv-riccati", &with(&per_sample, "riccati"));
+    assert_eq!(sm["settings"]["q"]["per_sample_matrices"], 200);
+    for (a, b) in dense.iter().zip(&ric) {
+        assert!(
+            (a - b).abs() <= 1e-9 * a.abs().max(1e-12),
+            "{dense:?} vs {ric:?}"
+        );
+    }
+    assert_ne!(dense, list);
+    // N rows of one value per output: a diagonal per sample, here the
+    // list's on every sample.
+    let rows = vec!["[1.0, 2.0]"; 200].join(", ");
+    let (diag_rows, sm) = rmse("rows", &with(&format!("q = [{rows}]\nr = 1e-3"), "dense"));
+    assert_eq!(diag_rows, list);
+    assert_eq!(sm["settings"]["q"]["per_sample_matrices"], 200);
+    // Refusals.
+    let cases = [
+        (
+            "skew",
+            "q = [[1.0, 0.4], [0.3, 2.0]]",
+            "weight weights.q is not symmetric: entry (1, 0) = 0.3 but (0, 1) = 0.4",
+        ),
+        (
+            "count",
+            "q = [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]]",
+            "weight weights.q is not one matrix per lifted sample (N): N = 200, 2 were given",
+        ),
+        (
+            "shape",
+            "q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]",
+            "weight weights.q is not one row and column per channel: 2 channels, the weight has 3",
+        ),
+        (
+            "indefinite",
+            "q = 1.0\nr = [[1e-3, 2e-3], [2e-3, 1e-3]]",
+            "weight weights.r is not positive semidefinite: its smallest eigenvalue is -1e-3",
+        ),
+    ];
+    for (name, w, want) in cases {
+        let (o, _) = run_text(work.path(), name, &with(w, "dense"));
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
+    }
+}

@@ -7,10 +7,12 @@ use crate::ok;
 use fbilc::faer;
 use fbilc::ilc::mimo::controller::MimoController;
 use fbilc::ilc::mimo::riccati::MimoRiccati;
-use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc as Dense};
+use fbilc::ilc::mimo::{
+    BlockWeight, DecentralisedLoop, MimoLearner, MimoNoilc as Dense, MimoWeights,
+};
 use fbilc::plant::mimo::MimoSs;
 use fbilc::plant::PidGains;
-use numpy::{PyArray2, PyReadonlyArray2, ToPyArray};
+use numpy::{PyArray2, PyReadonlyArray2, PyReadonlyArrayDyn, ToPyArray};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -222,7 +224,47 @@ enum Backend {
     Riccati(MimoRiccati),
 }
 
-/// MIMO NOILC (3.5): `q` per output, `r` and `s` per input.
+/// A weight of (3.1) on `channels` channels from a number, one number per
+/// channel `(c,)`, one matrix `(c, c)` or one matrix per lifted sample
+/// `(N, c, c)`.
+fn block_weight(
+    py: Python<'_>,
+    name: &'static str,
+    w: &Bound<'_, PyAny>,
+    channels: usize,
+) -> PyResult<BlockWeight> {
+    if let Ok(x) = w.extract::<f64>() {
+        return Ok(BlockWeight::per_channel(&vec![x; channels]));
+    }
+    let arr = py
+        .import("numpy")?
+        .call_method1("ascontiguousarray", (w, "float64"))
+        .map_err(|e| PyValueError::new_err(format!("{name}: not an array of numbers: {e}")))?;
+    let arr: PyReadonlyArrayDyn<'_, f64> = arr.extract()?;
+    let view = arr.as_array();
+    let shape = view.shape().to_vec();
+    let flat: Vec<f64> = view.iter().copied().collect();
+    let matrix = |rows: usize, at: usize| -> Vec<Vec<f64>> {
+        (0..rows)
+            .map(|i| flat[at + i * rows..at + (i + 1) * rows].to_vec())
+            .collect()
+    };
+    match shape.as_slice() {
+        [_] => Ok(BlockWeight::per_channel(&flat)),
+        [a, b] if a == b => ok(BlockWeight::matrix(name, &matrix(*a, 0))),
+        [n, a, b] if a == b => ok(BlockWeight::per_sample(
+            name,
+            &(0..*n).map(|t| matrix(*a, t * a * a)).collect::<Vec<_>>(),
+        )),
+        _ => Err(PyValueError::new_err(format!(
+            "{name}: expected a number, shape ({channels},), ({channels}, {channels}) or (N, \
+             {channels}, {channels}); got shape {shape:?}"
+        ))),
+    }
+}
+
+/// MIMO NOILC (3.5): `q` per output, `r` and `s` per input, each a number,
+/// one per axis, one matrix or one matrix per lifted sample.
 #[pyclass(module = "fbilc", name = "MimoNoilc", frozen)]
 pub struct PyMimoNoilc {
     inner: Backend,
@@ -236,13 +278,20 @@ impl PyMimoNoilc {
     fn new(
         r#loop: &PyDecentralisedLoop,
         n: usize,
-        q: Vec<f64>,
-        r: Vec<f64>,
-        s: Vec<f64>,
+        q: &Bound<'_, PyAny>,
+        r: &Bound<'_, PyAny>,
+        s: &Bound<'_, PyAny>,
         backend: &str,
     ) -> PyResult<Self> {
         let lp = &r#loop.inner;
         let m = lp.axes();
+        let py = q.py();
+        let p = lp.plant().outputs();
+        let weights = MimoWeights {
+            q: block_weight(py, "q", q, p)?,
+            r: block_weight(py, "r", r, m)?,
+            s: block_weight(py, "s", s, m)?,
+        };
         let dense = match backend {
             "dense" => true,
             "riccati" => false,
@@ -254,15 +303,9 @@ impl PyMimoNoilc {
             }
         };
         let inner = if dense {
-            Backend::Dense(ok(Dense::new(
-                ok(lp.lifted(n, 50_000_000))?,
-                m,
-                &q,
-                &r,
-                &s,
-            ))?)
+            Backend::Dense(ok(Dense::new(ok(lp.lifted(n, 50_000_000))?, m, &weights))?)
         } else {
-            Backend::Riccati(ok(MimoRiccati::new(lp, n, &q, &r, &s))?)
+            Backend::Riccati(ok(MimoRiccati::new(lp, n, &weights))?)
         };
         Ok(Self { inner, m })
     }

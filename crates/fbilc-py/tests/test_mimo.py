@@ -87,6 +87,47 @@ def test_mimo_noilc_on_both_backends_equals_numpy():
         np.testing.assert_allclose(fbilc.run_mimo_ilc(lp, learner, y_d, 5), want, rtol=1e-9)
 
 
+def block_diag(blocks):
+    n, c, _ = blocks.shape
+    out = np.zeros((n * c, n * c))
+    for t in range(n):
+        out[t * c:(t + 1) * c, t * c:(t + 1) * c] = blocks[t]
+    return out
+
+
+def test_matrix_and_per_sample_weights_equal_numpys_block_lifted_noilc():
+    """q a (N, 2, 2) array (zero over a settling window, then coupled), r one
+    coupled matrix, s a number: both backends equal numpy's NOILC with the
+    block-diagonal lifted weights."""
+    p = plant()
+    lp = fbilc.DecentralisedLoop(p, PIDS)
+    g = lp.lifted(N)
+    y_d = reference()
+    t = np.arange(N)
+    wq = np.where(t < 10, 0.0, 1.0 + 0.5 * np.sin(0.2 * t))
+    q = wq[:, None, None] * np.array([[1.0, 0.3], [0.3, 2.0]])
+    r = np.array([[1e-3, 4e-4], [4e-4, 2e-3]])
+    s = 1e-5
+    qb = block_diag(q)
+    rb = block_diag(np.repeat(r[None], N, axis=0))
+    sb = s * np.eye(2 * N)
+    m = g.T @ qb @ g + rb + sb
+    want, uu = [], np.zeros(2 * N)
+    for k in range(6):
+        e = numpy_loop(p.A, p.B, p.C, y_d, uu.reshape(N, 2))
+        want.append(np.sqrt(np.sum(e * e) / e.size))
+        uu = uu + np.linalg.solve(m, g.T @ qb @ e[1:].ravel() - sb @ uu)
+    for backend in ("dense", "riccati"):
+        learner = fbilc.MimoNoilc(lp, N, q, r, s, backend=backend)
+        np.testing.assert_allclose(fbilc.run_mimo_ilc(lp, learner, y_d, 5), want, rtol=1e-9)
+    with pytest.raises(ValueError, match="not symmetric"):
+        fbilc.MimoNoilc(lp, N, [[1, 0.2], [0.1, 1]], r, s)
+    with pytest.raises(ValueError, match="N = 80, 3 were given"):
+        fbilc.MimoNoilc(lp, N, q[:3], r, s)
+    with pytest.raises(ValueError, match="shape"):
+        fbilc.MimoNoilc(lp, N, np.ones((2, 3)), r, s)
+
+
 def test_algorithm_2_per_axis_is_numpys_least_squares():
     p = plant()
     lp = fbilc.DecentralisedLoop(p, PIDS)

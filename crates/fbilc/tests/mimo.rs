@@ -5,6 +5,7 @@
 //! MIMO NOILC under a decentralised PID and Algorithm 2 per axis equal a
 //! plain numpy implementation; bad shapes are named.
 
+use fbilc::ilc::mimo::{BlockWeight, MimoWeights};
 use fbilc::plant::mimo::MimoSs;
 
 /// The vector `name` of a reference file (`name v0 v1 ...` per line).
@@ -208,7 +209,8 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
                 (0..k).map(|i| (0.5 + 0.3 * i as f64) * s).collect()
             })
             .collect();
-        let learner = MimoNoilc::new(g, k, &q, &r, &s).unwrap();
+        let per_axis = MimoWeights::per_axis(&q, &r, &s);
+        let learner = MimoNoilc::new(g.clone(), k, &per_axis).unwrap();
         let rmse = run_mimo_noilc(&lp, &learner, &y_d, 5).unwrap();
         close(
             rmse.into_iter(),
@@ -217,7 +219,7 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
             name,
         );
         // The Riccati backend: the same trials, and the same update.
-        let ric = MimoRiccati::new(&lp, n, &q, &r, &s).unwrap();
+        let ric = MimoRiccati::new(&lp, n, &per_axis).unwrap();
         let rmse = run_mimo_noilc(&lp, &ric, &y_d, 5).unwrap();
         close(
             rmse.into_iter(),
@@ -256,6 +258,44 @@ fn mimo_noilc_matches_numpy_on_two_coupled_plants() {
             );
         }
         assert!(fit.max_pole_radius.is_finite());
+        // Per-sample coupled weights (Q_t zero over a settling window): both
+        // backends equal numpy's block-diagonal lifted NOILC, and each other.
+        let tv = tv_weights(name, k, n);
+        let dense = MimoNoilc::new(g, k, &tv).unwrap();
+        let ric = MimoRiccati::new(&lp, n, &tv).unwrap();
+        for (what, l) in [
+            ("dense", &dense as &dyn MimoLearner),
+            ("riccati", &ric as &dyn MimoLearner),
+        ] {
+            close(
+                run_mimo_noilc(&lp, l, &y_d, 5).unwrap().into_iter(),
+                &reference(&format!("{name}_noilc_rmse_tv")),
+                1e-9,
+                &format!("{name} per-sample weights, {what}"),
+            );
+        }
+        let step = dense.update(&u0, &e0).unwrap();
+        close(
+            ric.update(&u0, &e0).unwrap().into_iter(),
+            &step,
+            1e-9,
+            &format!("{name} per-sample riccati update"),
+        );
+    }
+}
+
+/// The per-sample weights of `tools/mimo_reference.py` (`tv_weights`).
+fn tv_weights(name: &str, k: usize, n: usize) -> MimoWeights {
+    let blocks = |tag: &str| {
+        let flat = reference(&format!("{name}_tv_{tag}"));
+        assert_eq!(flat.len(), n * k * k);
+        let per: Vec<Vec<Vec<f64>>> = flat.chunks(k * k).map(|b| rows(b, k)).collect();
+        BlockWeight::per_sample("tv", &per).unwrap()
+    };
+    MimoWeights {
+        q: blocks("q"),
+        r: blocks("r"),
+        s: blocks("s"),
     }
 }
 
@@ -272,14 +312,68 @@ fn mimo_loops_and_weights_refuse_what_they_cannot_be() {
     assert!(e.to_string().contains("must be discrete"), "{e}");
     let lp = DecentralisedLoop::new(&d, &[PidGains::new(20.0, 5.0, 2.0); 2]).unwrap();
     let g = lp.lifted(10, usize::MAX).unwrap();
-    let e = MimoNoilc::new(g.clone(), 2, &[1.0], &[1.0, 1.0], &[0.0, 0.0]).unwrap_err();
+    let axes = MimoWeights::per_axis;
+    let e = MimoNoilc::new(g.clone(), 2, &axes(&[1.0], &[1.0, 1.0], &[0.0, 0.0])).unwrap_err();
     assert!(e.to_string().contains("one weight per output"), "{e}");
-    let e = MimoNoilc::new(g, 2, &[1.0, 1.0], &[1.0, -1.0], &[0.0, 0.0]).unwrap_err();
+    let e =
+        MimoNoilc::new(g.clone(), 2, &axes(&[1.0, 1.0], &[1.0, -1.0], &[0.0, 0.0])).unwrap_err();
     assert!(e.to_string().contains("r[1] = -1 is negative"), "{e}");
-    let e = MimoRiccati::new(&lp, 10, &[1.0, 1.0], &[1.0, 0.0], &[0.0, 0.0]).unwrap_err();
+    let e = MimoRiccati::new(&lp, 10, &axes(&[1.0, 1.0], &[1.0, 0.0], &[0.0, 0.0])).unwrap_err();
     assert_eq!(
         e.to_string(),
         "weight R + S is not positive on every input for the Riccati backend: r[1] + s[1] = 0"
+    );
+    // Matrices: symmetric, positive semidefinite, one per lifted sample.
+    let with_q = |q: BlockWeight| MimoWeights {
+        q,
+        ..axes(&[1.0, 1.0], &[1.0, 1.0], &[0.0, 0.0])
+    };
+    let skew = BlockWeight::matrix("Q", &[vec![1.0, 0.2], vec![0.3, 1.0]]).unwrap();
+    let e = MimoNoilc::new(g.clone(), 2, &with_q(skew)).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight Q is not symmetric: entry (1, 0) = 0.3 but (0, 1) = 0.2"
+    );
+    let indefinite = vec![vec![1.0, 2.0], vec![2.0, 1.0]];
+    let mut blocks = vec![vec![vec![1.0, 0.0], vec![0.0, 1.0]]; 10];
+    blocks[4] = indefinite.clone();
+    let e = MimoRiccati::new(
+        &lp,
+        10,
+        &with_q(BlockWeight::per_sample("Q", &blocks).unwrap()),
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight Q is not positive semidefinite: sample 4: its smallest eigenvalue is -1e0"
+    );
+    let e = MimoNoilc::new(
+        g,
+        2,
+        &with_q(BlockWeight::per_sample("Q", &blocks[..9]).unwrap()),
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight Q is not one matrix per lifted sample (N): N = 10, 9 were given"
+    );
+    let e = BlockWeight::per_sample("Q", &[vec![vec![1.0]], vec![vec![1.0, 0.0]]]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight Q is not a square matrix: the matrix of sample 1: row 0 has 2 entries, expected 1"
+    );
+    // A coupled R + S that is singular on one sample.
+    let mut r = vec![vec![vec![1.0, 0.5], vec![0.5, 1.0]]; 10];
+    r[7] = vec![vec![1.0, 1.0], vec![1.0, 1.0]];
+    let w = MimoWeights {
+        r: BlockWeight::per_sample("R", &r).unwrap(),
+        ..axes(&[1.0, 1.0], &[1.0, 1.0], &[0.0, 0.0])
+    };
+    let e = MimoRiccati::new(&lp, 10, &w).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "weight R + S is not positive definite for the Riccati backend: sample 7: R_t + S_t is \
+         singular or indefinite"
     );
 }
 
@@ -488,10 +582,7 @@ fn mimo_tustin_is_the_one_axis_tustin_per_entry() {
 /// limits is the linear loop.
 #[test]
 fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
-    use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
     use fbilc::ilc::mimo::constrained::{InputLimits, MimoConstrained};
-    use fbilc::ilc::mimo::riccati::MimoRiccati;
     use fbilc::ilc::mimo::{DecentralisedLoop, MimoLearner};
     use fbilc::plant::PidGains;
     let d = plant("two_carts", 2).c2d_zoh(0.05).unwrap();
@@ -500,20 +591,77 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
         &[PidGains::new(20.0, 5.0, 2.0), PidGains::new(10.0, 2.0, 1.0)],
     )
     .unwrap();
-    let (n, m) = (40, 2);
+    let n = 40;
     let y_d = opposite_moves(n);
-    let (q, r, s) = ([1.0, 2.0], [1e-3, 2e-3], [0.0, 1e-4]);
+    let per_axis = MimoWeights::per_axis(&[1.0, 2.0], &[1e-3, 2e-3], &[0.0, 1e-4]);
+    let (free, free_rows, u_k, e) = constrained_against_a_dense_qp(&lp, &y_d, &per_axis);
+    // Per-sample coupled weights (Q_t zero over the first 10 samples).
+    let tv = {
+        let full = tv_weights("two_carts", 2, 100);
+        let cut = |w: &BlockWeight| {
+            let blocks: Vec<Vec<Vec<f64>>> = (0..n).map(|t| rows(w.block(t), 2)).collect();
+            BlockWeight::per_sample("tv", &blocks).unwrap()
+        };
+        MimoWeights {
+            q: cut(&full.q),
+            r: cut(&full.r),
+            s: cut(&full.s),
+        }
+    };
+    constrained_against_a_dense_qp(&lp, &y_d, &tv);
+    // Loose limits: the unconstrained update itself.
+    let loose = InputLimits {
+        u_min: vec![-1e6; 2],
+        u_max: vec![1e6; 2],
+    };
+    let l2 = MimoConstrained::new(&lp, &y_d, &per_axis, loose.clone()).unwrap();
+    assert_eq!(l2.update(&u_k, &e).unwrap(), free);
+    // A drive with wide limits is the linear loop.
+    let lim = lp.simulate_limited(&y_d, &free_rows, &loose).unwrap();
+    let lin_rec = lp.simulate(&y_d, &free_rows).unwrap();
+    close(
+        lim.y.iter().flatten().copied(),
+        &lin_rec.y.iter().flatten().copied().collect::<Vec<_>>(),
+        1e-12,
+        "limited",
+    );
+    let e = InputLimits {
+        u_min: vec![1.0, 0.0],
+        u_max: vec![0.5, 1.0],
+    }
+    .check(2)
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid limits: input 0: u_min = 1 must be below u_max = 0.5"
+    );
+}
+
+/// One constrained update against the dense reference QP (the test above):
+/// the unconstrained update, the limits at 70 % of its predicted peaks, and
+/// the update that keeps them, with the predicted trial checked.
+fn constrained_against_a_dense_qp(
+    lp: &fbilc::ilc::mimo::DecentralisedLoop,
+    y_d: &[Vec<f64>],
+    weights: &MimoWeights,
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
+    use fbilc::ilc::mimo::constrained::{InputLimits, MimoConstrained};
+    use fbilc::ilc::mimo::riccati::MimoRiccati;
+    use fbilc::ilc::mimo::MimoLearner;
+    let (n, m) = (y_d.len() - 1, lp.axes());
     let zero = vec![vec![0.0; m]; n];
-    let rec = lp.simulate(&y_d, &zero).unwrap();
+    let rec = lp.simulate(y_d, &zero).unwrap();
     let e: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
     let u_k = vec![0.0; m * n];
     // The unconstrained update's predicted peak input per axis.
-    let free = MimoRiccati::new(&lp, n, &q, &r, &s)
+    let free = MimoRiccati::new(lp, n, weights)
         .unwrap()
         .update(&u_k, &e)
         .unwrap();
     let rows: Vec<Vec<f64>> = free.chunks(m).map(<[f64]>::to_vec).collect();
-    let u_free = lp.simulate(&y_d, &rows).unwrap().u;
+    let u_free = lp.simulate(y_d, &rows).unwrap().u;
     let peak: Vec<f64> = (0..m)
         .map(|i| u_free[..n].iter().map(|v| v[i].abs()).fold(0.0, f64::max))
         .collect();
@@ -521,10 +669,11 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
         u_min: peak.iter().map(|p| -0.7 * p).collect(),
         u_max: peak.iter().map(|p| 0.7 * p).collect(),
     };
-    let learner = MimoConstrained::new(&lp, &y_d, &q, &r, &s, limits.clone()).unwrap();
+    let learner = MimoConstrained::new(lp, y_d, weights, limits.clone()).unwrap();
     let ours = learner.update(&u_k, &e).unwrap();
     // The dense reference: G, G_u and d_u from impulses.
     let g = lp.lifted(n, usize::MAX).unwrap();
+    let dim = m * n;
     let flat = |t: &fbilc::ilc::mimo::MimoTrial| -> Vec<f64> {
         t.u[..n].iter().flatten().copied().collect()
     };
@@ -537,15 +686,27 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
             flat(&lp.simulate(&zero_ref, &u).unwrap())
         })
         .collect(); // gu[c][row]
-    let dim = m * n;
-    let qg = |row: usize| q[row % 2];
+                    // The lifted block-diagonal weights, entry by entry.
+    let lifted = |w: &BlockWeight, i: usize, j: usize| {
+        let c = w.channels();
+        if i / c == j / c {
+            w.block(i / c)[(i % c) * c + j % c]
+        } else {
+            0.0
+        }
+    };
+    let qg: Vec<f64> = (0..dim * dim)
+        .map(|k| lifted(&weights.q, k / dim, k % dim))
+        .collect();
+    // Q G, column by column.
+    let qgm = faer::Mat::from_fn(dim, dim, |i, j| {
+        (0..dim).map(|k| qg[i * dim + k] * g[(k, j)]).sum::<f64>()
+    });
     let mut pt = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..dim {
         for j in i..dim {
-            let mut v: f64 = (0..dim).map(|k| g[(k, i)] * qg(k) * g[(k, j)]).sum();
-            if i == j {
-                v += r[i % m] + s[i % m];
-            }
+            let mut v: f64 = (0..dim).map(|k| g[(k, i)] * qgm[(k, j)]).sum();
+            v += lifted(&weights.r, i, j) + lifted(&weights.s, i, j);
             if v != 0.0 {
                 pt.0.push(i);
                 pt.1.push(j);
@@ -554,7 +715,11 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
         }
     }
     let lin: Vec<f64> = (0..dim)
-        .map(|i| -(0..dim).map(|k| g[(k, i)] * qg(k) * e[k]).sum::<f64>() - r[i % m] * u_k[i])
+        .map(|i| {
+            -(0..dim)
+                .map(|k| qgm[(k, i)] * e[k] + lifted(&weights.r, i, k) * u_k[k])
+                .sum::<f64>()
+        })
         .collect();
     let mut at = (Vec::new(), Vec::new(), Vec::new());
     let mut b = Vec::new();
@@ -602,32 +767,12 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
             *v <= limits.u_max[k % m] * (1.0 + 1e-8) && *v >= limits.u_min[k % m] * (1.0 + 1e-8)
         );
     }
-    // Loose limits: the unconstrained update itself.
-    let loose = InputLimits {
-        u_min: vec![-1e6; 2],
-        u_max: vec![1e6; 2],
-    };
-    let l2 = MimoConstrained::new(&lp, &y_d, &q, &r, &s, loose.clone()).unwrap();
-    assert_eq!(l2.update(&u_k, &e).unwrap(), free);
-    // A drive with wide limits is the linear loop.
-    let lim = lp.simulate_limited(&y_d, &rows, &loose).unwrap();
-    let lin_rec = lp.simulate(&y_d, &rows).unwrap();
-    close(
-        lim.y.iter().flatten().copied(),
-        &lin_rec.y.iter().flatten().copied().collect::<Vec<_>>(),
-        1e-12,
-        "limited",
-    );
-    let e = InputLimits {
-        u_min: vec![1.0, 0.0],
-        u_max: vec![0.5, 1.0],
+    for (k, v) in pred.iter().enumerate() {
+        assert!(
+            *v <= limits.u_max[k % m] * (1.0 + 1e-8) && *v >= limits.u_min[k % m] * (1.0 + 1e-8)
+        );
     }
-    .check(2)
-    .unwrap_err();
-    assert_eq!(
-        e.to_string(),
-        "invalid limits: input 0: u_min = 1 must be below u_max = 0.5"
-    );
+    (free, rows, u_k, e)
 }
 
 /// On a plant with three times the model's input gain, plain MIMO NOILC
@@ -670,9 +815,7 @@ fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
             reference: reference.clone(),
             trials: 10,
             backend: MimoBackend::Riccati,
-            q: vec![1.0, 1.0],
-            r: vec![1e-8, 1e-8],
-            s: vec![0.0, 0.0],
+            weights: MimoWeights::per_axis(&[1.0, 1.0], &[1e-8, 1e-8], &[0.0, 0.0]),
             fit_limits: AxisLimits::default(),
             tasks: Vec::new(),
             max_dense_entries: usize::MAX,

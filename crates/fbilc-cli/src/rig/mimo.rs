@@ -333,28 +333,12 @@ fn saturation(
     Ok(saturated as f64 / n as f64)
 }
 
-/// NOILC's cost (3.1) of a trial with per-axis weights: `e' Q e + u' R u +
-/// (u - u_prev)' S (u - u_prev)` over the lifted window.
+/// NOILC's cost (3.1) of a trial, `e' Q e + (u - u_prev)' R (u - u_prev) +
+/// u' S u` over the lifted window (R on the change, S on the feedforward, as
+/// the one-axis rig's).
 fn cost(loaded: &MimoLoaded, e: &[f64], u: &[f64], u_prev: &[f64]) -> f64 {
-    let exp = &loaded.experiment;
-    let (p, m) = (exp.q.len(), exp.r.len());
-    let eq: f64 = e
-        .iter()
-        .enumerate()
-        .map(|(k, v)| exp.q[k % p] * v * v)
-        .sum();
-    let ur: f64 = u
-        .iter()
-        .enumerate()
-        .map(|(k, v)| exp.r[k % m] * v * v)
-        .sum();
-    let us: f64 = u
-        .iter()
-        .zip(u_prev)
-        .enumerate()
-        .map(|(k, (a, b))| exp.s[k % m] * (a - b) * (a - b))
-        .sum();
-    eq + ur + us
+    let du: Vec<f64> = u.iter().zip(u_prev).map(|(a, b)| a - b).collect();
+    loaded.experiment.weights.cost(e, &du, u)
 }
 
 /// `fbilc learn` on a state with several axes: the lock is held and the

@@ -15,7 +15,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use fbilc::experiment::mimo::{MimoBackend, MimoExperiment};
 use fbilc::fit::decentralised::AxisLimits;
 use fbilc::ilc::mimo::controller::MimoController;
-use fbilc::ilc::mimo::Signals;
+use fbilc::ilc::mimo::{BlockWeight, MimoWeights, Signals};
 use fbilc::plant::mimo::MimoSs;
 use fbilc::plant::PidGains;
 use serde::Deserialize;
@@ -251,6 +251,64 @@ fn per_axis(key: &str, v: &toml::Value, count: usize) -> Result<Vec<f64>> {
         bail!("{key}: {} values for {count} axes", values.len());
     }
     Ok(values)
+}
+
+/// A weight of (3.1) on `count` channels over `horizon` lifted samples: a
+/// number (every channel), one number per channel, one `count x count`
+/// matrix (every sample), `horizon` rows of one value per channel (a
+/// diagonal per sample), or `horizon` matrices (one per lifted sample:
+/// `y(t + 1)` for `q`, `u(t)` for `r` and `s`, `t = 0..N-1`).
+fn block_weight(
+    key: &'static str,
+    v: &toml::Value,
+    count: usize,
+    horizon: usize,
+) -> Result<BlockWeight> {
+    let depth = |x: &toml::Value| match x {
+        toml::Value::Array(a) => match a.first() {
+            Some(toml::Value::Array(b)) => match b.first() {
+                Some(toml::Value::Array(_)) => 3,
+                _ => 2,
+            },
+            _ => 1,
+        },
+        _ => 0,
+    };
+    let rows = |field: &str, x: &toml::Value| -> Result<Vec<Vec<f64>>> {
+        let toml::Value::Array(rows) = x else {
+            bail!("{field}: expected a matrix (an array of rows), found {x}");
+        };
+        rows.iter()
+            .enumerate()
+            .map(|(i, r)| match r {
+                toml::Value::Array(r) => numbers(&format!("{field}[{i}]"), r),
+                other => bail!("{field}[{i}]: expected a row (an array of numbers), found {other}"),
+            })
+            .collect()
+    };
+    let w = match (depth(v), v) {
+        (0 | 1, _) => BlockWeight::per_channel(&per_axis(key, v, count)?),
+        (2, _) => {
+            let rows = rows(key, v)?;
+            // N rows of one value per channel: a diagonal per sample.
+            if rows.len() == horizon && horizon != count {
+                BlockWeight::per_sample_diagonal(key, &rows)?
+            } else {
+                BlockWeight::matrix(key, &rows)?
+            }
+        }
+        (_, toml::Value::Array(items)) => {
+            let blocks = items
+                .iter()
+                .enumerate()
+                .map(|(t, b)| rows(&format!("{key}[{t}]"), b))
+                .collect::<Result<Vec<_>>>()?;
+            BlockWeight::per_sample(key, &blocks)?
+        }
+        _ => unreachable!("depth 3 is an array"),
+    };
+    w.validate(key, count, horizon)?;
+    Ok(w)
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -572,14 +630,17 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         Some(v) => v.try_into().context("[weights]")?,
         None => MimoWeightsSpec::default(),
     };
-    let w = |key: &str, v: &Option<toml::Value>, count: usize, default: f64| match v {
-        Some(v) => per_axis(key, v, count),
-        None => Ok(vec![default; count]),
+    let horizon = reference.len() - 1;
+    let w = |key: &'static str, v: &Option<toml::Value>, count: usize, default: f64| match v {
+        Some(v) => block_weight(key, v, count, horizon),
+        None => Ok(BlockWeight::per_channel(&vec![default; count])),
     };
     // The paper's defaults (Q = I, R = 0.1 I, S = 0): docs/mimo.md.
-    let q = w("weights.q", &weights.q, p, 1.0)?;
-    let r = w("weights.r", &weights.r, m, 0.1)?;
-    let s = w("weights.s", &weights.s, m, 0.0)?;
+    let weights = MimoWeights {
+        q: w("weights.q", &weights.q, p, 1.0)?,
+        r: w("weights.r", &weights.r, m, 0.1)?,
+        s: w("weights.s", &weights.s, m, 0.0)?,
+    };
     let learning: MimoLearningSpec = get("learning")
         .ok_or_else(|| anyhow!("[learning]: required (trials)"))?
         .try_into()
@@ -617,9 +678,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         reference,
         trials: learning.trials,
         backend,
-        q,
-        r,
-        s,
+        weights,
         fit_limits,
         tasks,
         max_dense_entries: (budget / 8) as usize,

@@ -8,6 +8,7 @@ use crate::config::mimo::MimoLoaded;
 use fbilc::experiment::mimo::MimoResult;
 use fbilc::fit::decentralised::{ConstrainedDecentralised, DecentralisedFit};
 use fbilc::fit::mimo_feedforward::MimoFir;
+use fbilc::ilc::mimo::BlockWeight;
 use fbilc::plant::PidGains;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -46,14 +47,50 @@ pub struct MimoSettings {
     /// The feedback controller in words (inputs by name).
     pub controller: String,
     /// Per output.
-    pub q: BTreeMap<String, f64>,
+    pub q: WeightSummary,
     /// Per input.
-    pub r: BTreeMap<String, f64>,
-    pub s: BTreeMap<String, f64>,
+    pub r: WeightSummary,
+    pub s: WeightSummary,
     /// `[actuator]` per input: `[u_min, u_max]` (null: no limits).
     pub actuator: Option<BTreeMap<String, [f64; 2]>>,
     /// Whether each update keeps the limits on the predicted trial.
     pub constraints: &'static str,
+}
+
+/// A weight as configured: one value per channel by name, one matrix (rows
+/// and columns in the order of `outputs` or `inputs`), or one matrix per
+/// lifted sample (their count and the largest entry).
+#[derive(Serialize)]
+#[serde(untagged)]
+pub enum WeightSummary {
+    PerAxis(BTreeMap<String, f64>),
+    Matrix {
+        matrix: Vec<Vec<f64>>,
+    },
+    PerSample {
+        per_sample_matrices: usize,
+        max_abs_entry: f64,
+    },
+}
+
+impl WeightSummary {
+    fn of(names: &[String], w: &BlockWeight) -> Self {
+        let c = w.channels();
+        if let Some(v) = w.per_channel_values() {
+            return Self::PerAxis(by_name(names, &v));
+        }
+        match w.samples() {
+            None => Self::Matrix {
+                matrix: w.block(0).chunks_exact(c).map(<[f64]>::to_vec).collect(),
+            },
+            Some(n) => Self::PerSample {
+                per_sample_matrices: n,
+                max_abs_entry: (0..n)
+                    .flat_map(|t| w.block(t).iter())
+                    .fold(0.0, |a: f64, v| a.max(v.abs())),
+            },
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -335,9 +372,9 @@ impl MimoSummary {
                 backend_setting: l.backend.clone(),
                 pid: e.controller.pid_gains().map(|g| gains_by(ins, &g)),
                 controller: l.controller_description.clone(),
-                q: by_name(outs, &e.q),
-                r: by_name(ins, &e.r),
-                s: by_name(ins, &e.s),
+                q: WeightSummary::of(outs, &e.weights.q),
+                r: WeightSummary::of(ins, &e.weights.r),
+                s: WeightSummary::of(ins, &e.weights.s),
                 actuator: e.limits.as_ref().map(|l| {
                     ins.iter()
                         .enumerate()

@@ -22,7 +22,9 @@ use crate::ilc::mimo::constrained::{InputLimits, MimoConstrained};
 use crate::ilc::mimo::controller::MimoController;
 use crate::ilc::mimo::riccati::MimoRiccati;
 use crate::ilc::mimo::safeguard::{MimoSafeguard, Verdict};
-use crate::ilc::mimo::{DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, Signals};
+use crate::ilc::mimo::{
+    DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, MimoWeights, Signals,
+};
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
 use faer::c64;
@@ -63,12 +65,9 @@ pub struct MimoExperiment {
     pub trials: usize,
     /// The NOILC backend.
     pub backend: MimoBackend,
-    /// Per output.
-    pub q: Vec<f64>,
-    /// Per input.
-    pub r: Vec<f64>,
-    /// Per input.
-    pub s: Vec<f64>,
+    /// `Q` per output, `R` and `S` per input: per axis, one matrix or one
+    /// matrix per sample ([`MimoWeights`]).
+    pub weights: MimoWeights,
     /// What the constrained learned PIDs keep.
     pub fit_limits: AxisLimits,
     /// Named references the learned controllers are tried on.
@@ -295,23 +294,21 @@ impl MimoExperiment {
                     Box::new(MimoConstrained::new(
                         &model_loop,
                         &self.reference,
-                        &self.q,
-                        &self.r,
-                        &self.s,
+                        &self.weights,
                         l.clone(),
                     )?),
                     "constrained",
                 )
             } else if dense {
                 let g = model_loop.lifted(n, self.max_dense_entries)?;
-                let learner = MimoNoilc::new(g, m, &self.q, &self.r, &self.s)?;
+                let learner = MimoNoilc::new(g, m, &self.weights)?;
                 if spectral && m * n <= SPECTRAL_MAX {
                     spectral_values = Some(learner.spectral()?);
                 }
                 (Box::new(learner), "dense")
             } else {
                 (
-                    Box::new(MimoRiccati::new(&model_loop, n, &self.q, &self.r, &self.s)?),
+                    Box::new(MimoRiccati::new(&model_loop, n, &self.weights)?),
                     "riccati",
                 )
             };

@@ -16,7 +16,7 @@
 //! Rate limits are not built for several axes.
 
 use super::riccati::MimoRiccati;
-use super::{DecentralisedLoop, MimoLearner, Signals};
+use super::{DecentralisedLoop, MimoLearner, MimoWeights, Signals};
 use crate::error::{check_finite, Error, Result};
 use crate::ilc::constrained::qp::{clarabel, Qp, Triplets};
 
@@ -80,9 +80,14 @@ pub struct MimoConstrained {
     horizon: usize,
     /// `d_u(t)`, `t = 0..N-1`, time-major.
     d_u: Vec<f64>,
-    q: Vec<f64>,
-    r: Vec<f64>,
-    s: Vec<f64>,
+    weights: MimoWeights,
+}
+
+/// The sum of the terms, the first taken as it is (a single term is
+/// itself, bit for bit, as a per-axis weight's one product).
+fn sum_nonzero(mut terms: impl Iterator<Item = f64>) -> f64 {
+    let first = terms.next().unwrap_or(0.0);
+    terms.fold(first, |a, b| a + b)
 }
 
 fn row_major(x: &faer::Mat<f64>) -> Vec<f64> {
@@ -97,15 +102,13 @@ impl MimoConstrained {
     pub fn new(
         lp: &DecentralisedLoop,
         y_d: &[Vec<f64>],
-        q: &[f64],
-        r: &[f64],
-        s: &[f64],
+        weights: &MimoWeights,
         limits: InputLimits,
     ) -> Result<Self> {
         let m = lp.axes();
         limits.check(m)?;
         let horizon = y_d.len().saturating_sub(1);
-        let inner = MimoRiccati::new(lp, horizon, q, r, s)?;
+        let inner = MimoRiccati::new(lp, horizon, weights)?;
         let sys = lp.feedforward_system()?;
         let zero = vec![vec![0.0; m]; horizon];
         let d_u: Vec<f64> = lp.simulate(y_d, &zero)?.u[..horizon]
@@ -125,9 +128,7 @@ impl MimoConstrained {
             p: sys.outputs(),
             horizon,
             d_u,
-            q: q.to_vec(),
-            r: r.to_vec(),
-            s: s.to_vec(),
+            weights: weights.clone(),
         })
     }
 
@@ -167,48 +168,86 @@ impl MimoConstrained {
         })
     }
 
-    /// The QP's solution: the next feedforward (module docs).
-    fn solve(&self, u_k: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+    /// The QP's cost on the stage variables `[u(t), xi(t + 1)]`: the upper
+    /// triangle of `P` (off-diagonal pairs added once, for `(j, l)`, `l > j`,
+    /// as Clarabel reads it) and the linear term, for the feedforward `u_k`
+    /// and the predicted error's offset `c_k` (module docs).
+    fn cost(&self, u_k: &[f64], c_k: &[f64]) -> (Triplets, Vec<f64>) {
         let (n, m, p, len) = (self.n, self.m, self.p, self.horizon);
         let w = m + n;
         let ui = |t: usize, i: usize| t * w + i;
         let xi = |t: usize, j: usize| t * w + m + j;
-        let (_, gu) = self.predict(u_k);
-        let c_k: Vec<f64> = e.iter().zip(&gu).map(|(a, b)| a + b).collect();
         let mut pm = Triplets::default();
         let mut lin = vec![0.0; len * w];
         let add = |pm: &mut Triplets, i: usize, j: usize, v: f64| pm.push(i.min(j), i.max(j), v);
+        // Zero entries of the blocks are skipped: a diagonal weight pushes
+        // exactly the per-axis terms.
+        let nonzero = |b: &[f64], i: usize, cols: usize| {
+            (0..cols)
+                .filter(move |l| b[i * cols + l] != 0.0)
+                .collect::<Vec<_>>()
+        };
         for t in 0..len {
+            let rho = self.weights.rho(t);
+            let rt = self.weights.r.block(t);
+            let qt = self.weights.q.block(t);
             for i in 0..m {
-                let rs = self.r[i] + self.s[i];
-                let g = rs * self.d_u[t * m + i] + self.r[i] * u_k[t * m + i];
-                add(&mut pm, ui(t, i), ui(t, i), rs);
+                let row = nonzero(&rho, i, m);
+                // g = rho_t d_u(t) + R_t u_k(t): the linear term of z = u - K xi.
+                let g = sum_nonzero(row.iter().map(|&l| rho[i * m + l] * self.d_u[t * m + l]))
+                    + sum_nonzero(
+                        nonzero(rt, i, m)
+                            .into_iter()
+                            .map(|l| rt[i * m + l] * u_k[t * m + l]),
+                    );
+                for &l in row.iter().filter(|&&l| l >= i) {
+                    add(&mut pm, ui(t, i), ui(t, l), rho[i * m + l]);
+                }
                 lin[ui(t, i)] -= g;
                 if t > 0 {
                     for j in 0..n {
                         let kij = self.k[i * n + j];
-                        add(&mut pm, xi(t - 1, j), ui(t, i), -rs * kij);
+                        for &i2 in &row {
+                            // -(rho_t K)[i, j], one term per nonzero rho_t[i, i2].
+                            let v = -rho[i * m + i2] * self.k[i2 * n + j];
+                            add(&mut pm, xi(t - 1, j), ui(t, i), v);
+                        }
                         lin[xi(t - 1, j)] += g * kij;
-                        for l in j..n {
-                            let v = rs * kij * self.k[i * n + l];
-                            add(&mut pm, xi(t - 1, j), xi(t - 1, l), v);
+                        for &i2 in &row {
+                            let w = rho[i * m + i2];
+                            for l in j..n {
+                                let v = w * kij * self.k[i2 * n + l];
+                                add(&mut pm, xi(t - 1, j), xi(t - 1, l), v);
+                            }
                         }
                     }
                 }
             }
             for o in 0..p {
-                let q = self.q[o];
-                for j in 0..n {
-                    let coj = self.c[o * n + j];
-                    lin[xi(t, j)] -= q * c_k[t * p + o] * coj;
-                    for l in j..n {
-                        add(&mut pm, xi(t, j), xi(t, l), q * coj * self.c[o * n + l]);
+                for o2 in nonzero(qt, o, p) {
+                    let q = qt[o * p + o2];
+                    for j in 0..n {
+                        let coj = self.c[o * n + j];
+                        lin[xi(t, j)] -= q * c_k[t * p + o2] * coj;
+                        for l in j..n {
+                            add(&mut pm, xi(t, j), xi(t, l), q * coj * self.c[o2 * n + l]);
+                        }
                     }
                 }
             }
         }
-        // P from the upper-triangle sums; off-diagonal pairs were added once
-        // for (j, l), l > j, as the upper triangle Clarabel reads.
+        (pm, lin)
+    }
+
+    /// The QP's solution: the next feedforward (module docs).
+    fn solve(&self, u_k: &[f64], e: &[f64]) -> Result<Vec<f64>> {
+        let (n, m, len) = (self.n, self.m, self.horizon);
+        let w = m + n;
+        let ui = |t: usize, i: usize| t * w + i;
+        let xi = |t: usize, j: usize| t * w + m + j;
+        let (_, gu) = self.predict(u_k);
+        let c_k: Vec<f64> = e.iter().zip(&gu).map(|(a, b)| a + b).collect();
+        let (pm, lin) = self.cost(u_k, &c_k);
         let p_mat = pm.matrix(len * w, len * w);
         let mut a = Triplets::default();
         let mut b = Vec::new();

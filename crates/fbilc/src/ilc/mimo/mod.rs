@@ -14,14 +14,15 @@
 //! `H_1 = C B` must be nonsingular, the MIMO form of `g_1 != 0`).
 //!
 //! NOILC's update is the SISO one with block weights: `u_{k+1} = u_k +
-//! M^{-1} (G^T Q e_k - S u_k)`, `M = G^T Q G + R + S`, `Q = I_N (x) diag(q)`,
-//! `R = I_N (x) diag(r)`, `S = I_N (x) diag(s)` (time-major), `M` factored
+//! M^{-1} (G^T Q e_k - S u_k)`, `M = G^T Q G + R + S`, with `Q`, `R` and `S`
+//! block-diagonal in time on the time-major signals ([`weights`]: a number,
+//! one value per axis, one matrix or one matrix per sample), `M` factored
 //! once by Cholesky.
 //!
 //! [`riccati::MimoRiccati`] computes the same update in `O(N n^2)` per
 //! trial without forming `G` (issue 28, item 4).
 
-use crate::error::{check_finite, Error, Result};
+use crate::error::{Error, Result};
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
 use controller::MimoController;
@@ -33,6 +34,9 @@ pub mod constrained;
 pub mod controller;
 pub mod riccati;
 pub mod safeguard;
+pub mod weights;
+
+pub use weights::{BlockWeight, MimoWeights};
 
 /// One NOILC update on time-major signals, whichever backend computes it.
 pub trait MimoLearner {
@@ -323,50 +327,21 @@ pub(crate) fn singular_h1(det: f64) -> Error {
     }
 }
 
-/// One weight per output in `q`, per input in `r` and `s`, finite and
-/// nonnegative.
-pub(crate) fn check_weights(p: usize, m: usize, q: &[f64], r: &[f64], s: &[f64]) -> Result<()> {
-    if q.len() != p || r.len() != m || s.len() != m {
-        return Err(Error::InvalidParameter {
-            name: "weights",
-            reason: format!(
-                "q needs one weight per output and r, s one per input: the loop has {p} outputs \
-                 and {m} inputs; got {}, {}, {}",
-                q.len(),
-                r.len(),
-                s.len()
-            ),
-        });
-    }
-    for (name, w) in [("q", q), ("r", r), ("s", s)] {
-        check_finite(name, w)?;
-        if let Some(i) = w.iter().position(|v| *v < 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "weights",
-                reason: format!("{name}[{i}] = {} is negative", w[i]),
-            });
-        }
-    }
-    Ok(())
-}
-
 /// Dense NOILC (3.5) on a lifted MIMO model (module docs).
 #[derive(Debug)]
 pub struct MimoNoilc {
     g: Mat<f64>,
     llt: Llt<f64>,
-    q: Vec<f64>,
-    r: Vec<f64>,
-    s: Vec<f64>,
+    weights: MimoWeights,
     m: usize,
     p: usize,
 }
 
 impl MimoNoilc {
-    /// `g` time-major (`pN x mN`), `q` per output (`p`), `r` and `s` per
-    /// input (`m`), all `>= 0` and finite, `q` and `r + s` making `M`
-    /// positive definite.
-    pub fn new(g: Mat<f64>, m: usize, q: &[f64], r: &[f64], s: &[f64]) -> Result<Self> {
+    /// `g` time-major (`pN x mN`) and the weights ([`MimoWeights`]: per
+    /// output `Q_t`, per input `R_t`, `S_t`, symmetric positive
+    /// semidefinite, making `M` positive definite).
+    pub fn new(g: Mat<f64>, m: usize, weights: &MimoWeights) -> Result<Self> {
         // N samples from the columns, p outputs from the rows.
         let n = if m > 0 && g.ncols().is_multiple_of(m) {
             g.ncols() / m
@@ -388,12 +363,30 @@ impl MimoNoilc {
                 ),
             });
         }
-        check_weights(p, m, q, r, s)?;
+        weights.validate(p, m, n)?;
         let cols = g.ncols();
-        let qg = Mat::from_fn(g.nrows(), cols, |i, j| q[i % p] * g[(i, j)]);
+        // Q G, block by block: row t p + o is sum_l Q_t[o, l] G[t p + l, :].
+        let mut qg = Mat::<f64>::zeros(g.nrows(), cols);
+        let (mut col, mut out) = (vec![0.0; p], vec![0.0; p]);
+        for j in 0..cols {
+            for t in 0..n {
+                for (o, v) in col.iter_mut().enumerate() {
+                    *v = g[(t * p + o, j)];
+                }
+                weights.q.apply(t, &col, &mut out);
+                for (o, v) in out.iter().enumerate() {
+                    qg[(t * p + o, j)] = *v;
+                }
+            }
+        }
         let mut mm = g.transpose() * qg;
-        for i in 0..cols {
-            mm[(i, i)] += r[i % m] + s[i % m];
+        for t in 0..n {
+            let rho = weights.rho(t);
+            for (k, v) in rho.iter().enumerate() {
+                if *v != 0.0 {
+                    mm[(t * m + k / m, t * m + k % m)] += v;
+                }
+            }
         }
         let llt = mm
             .llt(Side::Lower)
@@ -401,9 +394,7 @@ impl MimoNoilc {
         Ok(Self {
             g,
             llt,
-            q: q.to_vec(),
-            r: r.to_vec(),
-            s: s.to_vec(),
+            weights: weights.clone(),
             m,
             p,
         })
@@ -412,12 +403,15 @@ impl MimoNoilc {
     /// `beta = ||M^{-1} R||_2` of (4.6) (below 1: the geometric decay of
     /// Theorem 4.1) and `cond(G_d)`, both by dense SVDs (`O((m N)^3)`).
     pub fn spectral(&self) -> Result<(f64, f64)> {
-        let cols = self.g.ncols();
-        let mut x = Mat::from_fn(
-            cols,
-            cols,
-            |i, j| if i == j { self.r[i % self.m] } else { 0.0 },
-        );
+        let (cols, m) = (self.g.ncols(), self.m);
+        let r = &self.weights.r;
+        let mut x = Mat::from_fn(cols, cols, |i, j| {
+            if i / m == j / m {
+                r.block(i / m)[(i % m) * m + j % m]
+            } else {
+                0.0
+            }
+        });
         self.llt.solve_in_place(x.as_mut());
         let beta = crate::linalg::dense_norm2(x.as_ref())?;
         let sv = self
@@ -433,7 +427,7 @@ impl MimoLearner for MimoNoilc {
     /// `u_{k+1} = u_k + M^{-1} (G^T Q e_k - S u_k)`: `u` time-major over
     /// `0..N-1` (`mN`), `e` time-major over `y(1..N)` (`pN`).
     fn update(&self, u: &[f64], e: &[f64]) -> Result<Vec<f64>> {
-        let (rows, cols) = (self.g.nrows(), self.g.ncols());
+        let (rows, cols, m, p) = (self.g.nrows(), self.g.ncols(), self.m, self.p);
         if u.len() != cols || e.len() != rows {
             return Err(Error::DimensionMismatch {
                 what: "time-major u (m N) and e (p N)",
@@ -441,10 +435,21 @@ impl MimoLearner for MimoNoilc {
                 found: u.len() + e.len(),
             });
         }
-        let qe = Mat::from_fn(rows, 1, |i, _| self.q[i % self.p] * e[i]);
+        let mut qe = Mat::<f64>::zeros(rows, 1);
+        let mut out = vec![0.0; p];
+        for (t, et) in e.chunks_exact(p).enumerate() {
+            self.weights.q.apply(t, et, &mut out);
+            for (o, v) in out.iter().enumerate() {
+                qe[(t * p + o, 0)] = *v;
+            }
+        }
         let mut rhs = self.g.transpose() * qe;
-        for (i, ui) in u.iter().enumerate() {
-            rhs[(i, 0)] -= self.s[i % self.m] * ui;
+        let mut su = vec![0.0; m];
+        for (t, ut) in u.chunks_exact(m).enumerate() {
+            self.weights.s.apply(t, ut, &mut su);
+            for (i, v) in su.iter().enumerate() {
+                rhs[(t * m + i, 0)] -= v;
+            }
         }
         let du = self.llt.solve(&rhs);
         Ok(u.iter().enumerate().map(|(i, v)| v + du[(i, 0)]).collect())

@@ -2,23 +2,25 @@
 //! Riccati recursion on the loop's state space, never forming `G`
 //! (issue 28, item 4). The SISO derivation of [`crate::ilc::RiccatiNoilc`]
 //! with matrix gains: for the loop `xi(t+1) = A xi(t) + B du(t)`,
-//! `y(t) = C xi(t)` (`n` states, `m` inputs, `p` outputs), per-output `Q`,
-//! per-input `R`, `S` (diagonal), `v = -S u_k / (R + S)` and
-//! `rho = R + S`, backwards from `P_N = C^T Q C`:
+//! `y(t) = C xi(t)` (`n` states, `m` inputs, `p` outputs), the blocks
+//! `Q_t` on `y(t)` and `R_t`, `S_t` on `u(t)` ([`super::weights`]: per axis,
+//! one matrix or one per sample), `rho_t = R_t + S_t` and
+//! `v(t) = -rho_t^{-1} S_t u_k(t)`, backwards from `P_N = C^T Q_N C`:
 //!
-//! - `Gamma_t = (rho + B^T P_{t+1} B)^{-1}` (`m x m`),
+//! - `Gamma_t = (rho_t + B^T P_{t+1} B)^{-1}` (`m x m`),
 //!   `K_t = Gamma_t B^T P_{t+1} A` (`m x n`),
-//! - `P_t = [t > 0] C^T Q C + A^T P_{t+1} A - (B^T P_{t+1} A)^T K_t`,
-//! - `s_t = [t > 0] C^T Q e_k(t) + (A - B K_t)^T (s_{t+1} - P_{t+1} B v(t))`,
+//! - `P_t = [t > 0] C^T Q_t C + A^T P_{t+1} A - (B^T P_{t+1} A)^T K_t`,
+//! - `s_t = [t > 0] C^T Q_t e_k(t) + (A - B K_t)^T (s_{t+1} - P_{t+1} B v(t))`,
 //! - `k_t = Gamma_t (B^T P_{t+1} B v(t) - B^T s_{t+1})`,
 //!
 //! and forwards from `xi(0) = 0`: `du(t) = -K_t xi(t) - k_t + v(t)`,
 //! `xi(t+1) = A xi(t) + B du(t)`. `K_t`, `P_{t+1} B` and `Gamma_t` depend on
 //! the model and the weights only: computed once in `O(N n^3)` time and
-//! kept in `N (2 n m + m^2)` numbers; each update is two passes of
-//! `O(N n^2)`. Equal to the dense update to 1e-9 (tested).
+//! kept in `N (2 n m + m^2)` numbers (and the weights, when they vary per
+//! sample); each update is two passes of `O(N n^2)`. Equal to the dense
+//! update to 1e-9 (tested).
 
-use super::{DecentralisedLoop, MimoLearner};
+use super::{DecentralisedLoop, MimoLearner, MimoWeights};
 use crate::error::{check_finite, Error, Result};
 use faer::linalg::solvers::{DenseSolveCore, Llt};
 use faer::{Mat, Side};
@@ -34,9 +36,10 @@ pub struct MimoRiccati {
     m: usize,
     p: usize,
     horizon: usize,
-    q: Vec<f64>,
-    r: Vec<f64>,
-    s: Vec<f64>,
+    weights: MimoWeights,
+    /// `rho_t^{-1}` (`m x m`, row-major, one or `N`) when some `rho_t` is
+    /// not diagonal; `None`: `v(t)_i = -(S_t u_k(t))_i / rho_t[i, i]`.
+    rho_inv: Option<Vec<f64>>,
     /// `K_t` (`m x n`), `P_{t+1} B` (`n x m`), `Gamma_t` (`m x m`) per `t`,
     /// row-major.
     k_gain: Vec<f64>,
@@ -68,17 +71,11 @@ fn row_major(x: &Mat<f64>) -> Vec<f64> {
 }
 
 impl MimoRiccati {
-    /// The recursion for `lp`'s feedforward model over `n` lifted samples
-    /// (`u_ff(0..N-1)` to `y(1..N)`, the common one-sample shift of
-    /// [`DecentralisedLoop::lifted`]), `q` per output, `r` and `s` per
-    /// input; `r + s > 0` on every input.
-    pub fn new(
-        lp: &DecentralisedLoop,
-        horizon: usize,
-        q: &[f64],
-        r: &[f64],
-        s: &[f64],
-    ) -> Result<Self> {
+    /// The recursion for `lp`'s feedforward model over `horizon` lifted
+    /// samples (`u_ff(0..N-1)` to `y(1..N)`, the common one-sample shift of
+    /// [`DecentralisedLoop::lifted`]) and the weights; every `R_t + S_t`
+    /// positive definite.
+    pub fn new(lp: &DecentralisedLoop, horizon: usize, weights: &MimoWeights) -> Result<Self> {
         let sys = lp.feedforward_system()?;
         let (n, m, p) = (sys.order(), sys.inputs(), sys.outputs());
         if horizon == 0 {
@@ -87,33 +84,46 @@ impl MimoRiccati {
                 reason: "N must be at least 1".into(),
             });
         }
-        super::check_weights(p, m, q, r, s)?;
-        if let Some(i) = (0..m).find(|&i| r[i] + s[i] <= 0.0) {
-            return Err(Error::InvalidWeight {
-                name: "R + S",
-                requirement: "positive on every input for the Riccati backend",
-                detail: format!("r[{i}] + s[{i}] = 0"),
-            });
-        }
+        weights.validate(p, m, horizon)?;
+        let rho_inv = rho_inverses(weights, m, horizon)?;
         let h1 = &sys.markov(2)?[1];
         let det = h1.determinant();
         if !(det.is_finite() && det.abs() > 1e-300) {
             return Err(super::singular_h1(det));
         }
         let (a, b, c) = (sys.a(), sys.b(), sys.c());
-        let ctqc = Mat::from_fn(n, n, |i, j| {
-            (0..p).map(|k| c[(k, i)] * q[k] * c[(k, j)]).sum()
-        });
+        // C^T Q_k C for the lifted sample k (y(k + 1)), skipping zero
+        // entries of Q_k: a diagonal Q_k gives sum_o c_oi q_o c_oj.
+        let ctqc = |k: usize| {
+            let qk = weights.q.block(k);
+            Mat::from_fn(n, n, |i, j| {
+                (0..p)
+                    .map(|o| {
+                        (0..p)
+                            .filter(|l| qk[o * p + l] != 0.0)
+                            .map(|l| c[(o, i)] * qk[o * p + l] * c[(l, j)])
+                            .sum::<f64>()
+                    })
+                    .sum()
+            })
+        };
+        let constant_q = weights.q.samples().is_none().then(|| ctqc(0));
+        let ctqc_at = |k: usize| match &constant_q {
+            Some(x) => x.clone(),
+            None => ctqc(k),
+        };
         let mut k_gain = Vec::with_capacity(horizon * m * n);
         let mut pb_all = Vec::with_capacity(horizon * n * m);
         let mut gamma_all = Vec::with_capacity(horizon * m * m);
-        let mut pm = ctqc.clone();
+        let mut pm = ctqc_at(horizon - 1);
         // Filled backwards, reversed at the end.
         for t in (0..horizon).rev() {
             let pb = &pm * b;
             let mut btpb = b.transpose() * &pb;
-            for i in 0..m {
-                btpb[(i, i)] += r[i] + s[i];
+            for (k, v) in weights.rho(t).iter().enumerate() {
+                if *v != 0.0 {
+                    btpb[(k / m, k % m)] += v;
+                }
             }
             let gamma = Llt::new(btpb.as_ref(), Side::Lower)
                 .map_err(|_| Error::Numerical("the Riccati recursion lost positive definiteness"))?
@@ -122,7 +132,7 @@ impl MimoRiccati {
             let k = &gamma * &btpa;
             let mut next = a.transpose() * (&pm * a) - btpa.transpose() * &k;
             if t > 0 {
-                next += &ctqc;
+                next += ctqc_at(t - 1);
             }
             // Symmetrise against round-off drift.
             pm = Mat::from_fn(n, n, |i, j| 0.5 * (next[(i, j)] + next[(j, i)]));
@@ -145,9 +155,8 @@ impl MimoRiccati {
             m,
             p,
             horizon,
-            q: q.to_vec(),
-            r: r.to_vec(),
-            s: s.to_vec(),
+            weights: weights.clone(),
+            rho_inv,
             k_gain,
             pb: pb_all,
             gamma: gamma_all,
@@ -156,7 +165,42 @@ impl MimoRiccati {
 
     /// Bytes held by the precomputed recursion.
     pub fn memory_bytes(&self) -> usize {
-        8 * (self.k_gain.len() + self.pb.len() + self.gamma.len())
+        let w = &self.weights;
+        let per_sample = [&w.q, &w.r, &w.s]
+            .iter()
+            .filter_map(|x| x.samples().map(|k| k * x.channels() * x.channels()))
+            .sum::<usize>();
+        8 * (self.k_gain.len()
+            + self.pb.len()
+            + self.gamma.len()
+            + per_sample
+            + self.rho_inv.as_ref().map_or(0, Vec::len))
+    }
+
+    /// `v(t) = -rho_t^{-1} S_t u_k(t)` over the time-major `u` (module docs).
+    fn shift(&self, u: &[f64]) -> Vec<f64> {
+        let m = self.m;
+        let mut su = vec![0.0; m];
+        let mut v = Vec::with_capacity(u.len());
+        for (t, ut) in u.chunks_exact(m).enumerate() {
+            self.weights.s.apply(t, ut, &mut su);
+            match &self.rho_inv {
+                None => {
+                    let rho = self.weights.rho(t);
+                    v.extend((0..m).map(|i| -su[i] / rho[i * m + i]));
+                }
+                Some(inv) => {
+                    let k = if inv.len() == m * m { 0 } else { t };
+                    let block = &inv[k * m * m..(k + 1) * m * m];
+                    v.extend(
+                        block
+                            .chunks_exact(m)
+                            .map(|row| -row.iter().zip(&su).map(|(a, b)| a * b).sum::<f64>()),
+                    );
+                }
+            }
+        }
+        v
     }
 
     /// Lifted samples `N`.
@@ -177,20 +221,14 @@ impl MimoLearner for MimoRiccati {
         }
         check_finite("feedforward u_ff", u)?;
         check_finite("lifted error e", e)?;
-        let v: Vec<f64> = u
-            .iter()
-            .enumerate()
-            .map(|(i, ui)| {
-                let j = i % m;
-                -self.s[j] * ui / (self.r[j] + self.s[j])
-            })
-            .collect();
-        // s_N = C^T Q e(N).
+        let v = self.shift(u);
+        // s_N = C^T Q_N e(N); Q_t weighs y(t), the lifted sample t - 1.
         let qe = |t: usize, out: &mut Vec<f64>| {
-            out.clear();
-            out.extend((0..p).map(|k| self.q[k] * e[(t - 1) * p + k]));
+            self.weights
+                .q
+                .apply(t - 1, &e[(t - 1) * p..t * p], out.as_mut_slice());
         };
-        let mut qet = Vec::with_capacity(p);
+        let mut qet = vec![0.0; p];
         qe(len, &mut qet);
         let mut s = vec![0.0; n];
         mul_t(&self.c, n, &qet, &mut s);
@@ -248,4 +286,43 @@ impl MimoLearner for MimoRiccati {
         check_finite("NOILC update", &out)?;
         Ok(out)
     }
+}
+
+/// `rho_t^{-1}` when some `rho_t = R_t + S_t` is not diagonal (one block
+/// when the weights are the same on every sample), after checking every
+/// `rho_t` positive definite; errors name the input or the sample.
+fn rho_inverses(w: &MimoWeights, m: usize, horizon: usize) -> Result<Option<Vec<f64>>> {
+    let count = if w.r.samples().is_none() && w.s.samples().is_none() {
+        1
+    } else {
+        horizon
+    };
+    let diagonal = w.r.is_diagonal() && w.s.is_diagonal();
+    let mut inv = Vec::new();
+    for t in 0..count {
+        let rho = w.rho(t);
+        let at = if count > 1 {
+            format!("sample {t}: ")
+        } else {
+            String::new()
+        };
+        if diagonal {
+            if let Some(i) = (0..m).find(|&i| rho[i * m + i] <= 0.0) {
+                return Err(Error::InvalidWeight {
+                    name: "R + S",
+                    requirement: "positive on every input for the Riccati backend",
+                    detail: format!("{at}r[{i}] + s[{i}] = {}", rho[i * m + i]),
+                });
+            }
+            continue;
+        }
+        let mat = Mat::from_fn(m, m, |i, j| rho[i * m + j]);
+        let llt = Llt::new(mat.as_ref(), Side::Lower).map_err(|_| Error::InvalidWeight {
+            name: "R + S",
+            requirement: "positive definite for the Riccati backend",
+            detail: format!("{at}R_t + S_t is singular or indefinite"),
+        })?;
+        inv.extend(row_major(&llt.inverse()));
+    }
+    Ok((!diagonal).then_some(inv))
 }
