@@ -114,7 +114,10 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
         let r: Vec<String> = ins
             .iter()
             .enumerate()
-            .map(|(i, n)| format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]))
+            .map(|(i, n)| match &l.rate_max {
+                None => format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]),
+                Some(r) => format!("{n} [{}, {}] at {}/s", l.u_min[i], l.u_max[i], r[i]),
+            })
             .collect();
         say!(
             "  actuator limits: {}; learning {}",

@@ -349,6 +349,56 @@ fn limits_per_input_are_kept_by_constrained_learning() {
     let sm = summary(&out);
     assert_eq!(sm["settings"]["constraints"], "none");
     assert_ne!(sm["nominal"]["backend"], "constrained");
+    // Rate limits per input: every trial's applied input (signals.csv)
+    // keeps them, the learned ones too, and they are active.
+    let rated = format!("{actuator}\nrate_max = [3.0, 2.0]");
+    let (o, out) = run_text(work.path(), "rated", &carts(&rated, "trials = 4"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sm = summary(&out);
+    assert_eq!(sm["settings"]["actuator_rate_max"]["f2"], 2.0);
+    let x1 = floats(&sm["nominal"]["rmse_by_output"]["x1"]);
+    assert!(x1[4] < x1[0], "{x1:?}");
+    let text = std::fs::read_to_string(out.join("signals.csv")).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    for (name, step) in [("u_f1", 3.0 * 0.02), ("u_f2", 2.0 * 0.02)] {
+        let (c, trial) = (col(name), col("trial"));
+        let mut steepest = 0.0f64;
+        for w in rows.windows(2) {
+            let prev = if w[1][trial] == w[0][trial] {
+                w[0][c]
+            } else {
+                0.0
+            };
+            steepest = steepest.max((w[1][c] - prev).abs());
+        }
+        assert!(
+            steepest <= step * (1.0 + 1e-9),
+            "{name}: {steepest} > {step}"
+        );
+        assert!(
+            steepest >= step * (1.0 - 1e-6),
+            "{name}: {steepest} never at {step}"
+        );
+    }
+    let (o, _) = run_text(
+        work.path(),
+        "rate0",
+        &carts(&format!("{actuator}\nrate_max = [3.0, 0.0]"), "trials = 1"),
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains(
+            "[actuator]: invalid limits: input 1: invalid rate_max: 0 must be a positive finite \
+             number (per second)"
+        ),
+        "{}",
+        stderr(&o)
+    );
 }
 
 const PIDS: &str = "[pid]\nkp = [20.0, 10.0]\nki = [5.0, 2.0]\nkd = [4.0, 2.0]\n";

@@ -299,7 +299,7 @@ fn the_rig_keeps_the_limits_and_the_safeguard_through_a_revert() {
 fn mimo_logs_and_states_are_checked_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("carts.toml");
-    let limits = "[actuator]\nu_min = [-50.0, -50.0]\nu_max = [50.0, 50.0]";
+    let limits = "[actuator]\nu_min = [-50.0, -50.0]\nu_max = [50.0, 50.0]\nrate_max = 500.0";
     std::fs::write(&cfg, carts("trials = 3", limits)).unwrap();
     let state = dir.path().join("state");
     let o = fbilc(&["init", "--config", s(&cfg), "--state", s(&state)]);
@@ -337,6 +337,21 @@ fn mimo_logs_and_states_are_checked_by_name() {
         cells[0], cells[1], cells[2], cells[3], cells[4], cells[6]
     );
     let past = past.join("\n") + "\n";
+    // Within the box, but 20 above the sample before: past 500/s * 0.02 s.
+    let mut jump = good.lines().map(str::to_string).collect::<Vec<_>>();
+    let cells: Vec<&str> = jump[11].split(',').collect();
+    let before_u: f64 = jump[10].split(',').nth(5).unwrap().parse().unwrap();
+    jump[11] = format!(
+        "{},{},{},{},{},{},{}",
+        cells[0],
+        cells[1],
+        cells[2],
+        cells[3],
+        cells[4],
+        before_u + 20.0,
+        cells[6]
+    );
+    let jump = jump.join("\n") + "\n";
     let short: String = good.lines().take(50).map(|l| format!("{l}\n")).collect();
     for (name, text, want) in [
         (
@@ -349,6 +364,11 @@ fn mimo_logs_and_states_are_checked_by_name() {
             "past",
             past.as_str(),
             "line 12: the logged input u_f1 = 60 is outside [actuator] [-50, 50]",
+        ),
+        (
+            "jump",
+            jump.as_str(),
+            "line 12: the logged input u_f1 moves by 20",
         ),
         (
             "short",

@@ -594,7 +594,9 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
     let n = 40;
     let y_d = opposite_moves(n);
     let per_axis = MimoWeights::per_axis(&[1.0, 2.0], &[1e-3, 2e-3], &[0.0, 1e-4]);
-    let (free, free_rows, u_k, e) = constrained_against_a_dense_qp(&lp, &y_d, &per_axis);
+    let (free, free_rows, u_k, e) = constrained_against_a_dense_qp(&lp, &y_d, &per_axis, None);
+    // Rate limits at half the free update's largest step, per input.
+    constrained_against_a_dense_qp(&lp, &y_d, &per_axis, Some(0.5));
     // Per-sample coupled weights (Q_t zero over the first 10 samples).
     let tv = {
         let full = tv_weights("two_carts", 2, 100);
@@ -608,12 +610,9 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
             s: cut(&full.s),
         }
     };
-    constrained_against_a_dense_qp(&lp, &y_d, &tv);
+    constrained_against_a_dense_qp(&lp, &y_d, &tv, None);
     // Loose limits: the unconstrained update itself.
-    let loose = InputLimits {
-        u_min: vec![-1e6; 2],
-        u_max: vec![1e6; 2],
-    };
+    let loose = InputLimits::boxed(vec![-1e6; 2], vec![1e6; 2]);
     let l2 = MimoConstrained::new(&lp, &y_d, &per_axis, loose.clone()).unwrap();
     assert_eq!(l2.update(&u_k, &e).unwrap(), free);
     // A drive with wide limits is the linear loop.
@@ -625,12 +624,83 @@ fn constrained_mimo_noilc_equals_a_dense_qp_and_keeps_the_limits() {
         1e-12,
         "limited",
     );
+    // A drive with a box and rate limits equals the loop written out here:
+    // the PIDs (2.5) on the error, then u_a(t) = clamp(u(t), max(u_min,
+    // u_a(t-1) - rate Ts), min(u_max, u_a(t-1) + rate Ts)), u_a(-1) = 0.
+    let ts = 0.05;
+    // The box at 80 % of the linear trial's peak input, the rate at half
+    // its largest step.
+    let lin_u = &lin_rec.u;
+    let peak = |i: usize| lin_u.iter().map(|v| v[i].abs()).fold(0.0, f64::max);
+    let jump = |i: usize| {
+        (1..lin_u.len())
+            .map(|t| (lin_u[t][i] - lin_u[t - 1][i]).abs())
+            .fold(lin_u[0][i].abs(), f64::max)
+    };
+    let limited = InputLimits {
+        u_min: vec![-0.8 * peak(0), -0.8 * peak(1)],
+        u_max: vec![0.8 * peak(0), 0.8 * peak(1)],
+        rate_max: Some(vec![0.5 * jump(0) / ts, 0.5 * jump(1) / ts]),
+    };
+    let ours = lp.simulate_limited(&y_d, &free_rows, &limited).unwrap();
+    let (a, b, c) = (d.a(), d.b(), d.c());
+    let pids = [(20.0, 5.0, 2.0), (10.0, 2.0, 1.0)];
+    let (mut x, mut sum, mut prev_e, mut prev_u) = ([0.0; 4], [0.0; 2], [0.0; 2], [0.0; 2]);
+    let mut limited_samples = 0;
+    for (t, r) in y_d.iter().enumerate() {
+        let y: Vec<f64> = (0..2)
+            .map(|o| (0..4).map(|j| c[(o, j)] * x[j]).sum())
+            .collect();
+        let mut u = [0.0; 2];
+        for i in 0..2 {
+            let e = r[i] - y[i];
+            sum[i] += e;
+            let (kp, ki, kd) = pids[i];
+            let cmd =
+                free_rows[t.min(n - 1)][i] + kp * e + ki * ts * sum[i] + kd * (e - prev_e[i]) / ts;
+            let step = limited.rate_max.as_ref().unwrap()[i] * ts;
+            let lo = limited.u_min[i].max(prev_u[i] - step);
+            let hi = limited.u_max[i].min(prev_u[i] + step);
+            u[i] = cmd.clamp(lo, hi);
+            limited_samples += usize::from(u[i] != cmd);
+            prev_e[i] = e;
+        }
+        assert!(
+            (ours.u[t][0] - u[0]).abs() < 1e-9 && (ours.u[t][1] - u[1]).abs() < 1e-9,
+            "t = {t}"
+        );
+        prev_u = u;
+        x = std::array::from_fn(|i| {
+            (0..4).map(|j| a[(i, j)] * x[j]).sum::<f64>()
+                + (0..2).map(|j| b[(i, j)] * u[j]).sum::<f64>()
+        });
+    }
+    assert!(limited_samples > 5, "{limited_samples}");
+    // A rate that cannot leave rest for the box, and a negative one.
+    let from_rest = InputLimits {
+        u_min: vec![1.0, -1.0],
+        u_max: vec![2.0, 1.0],
+        rate_max: Some(vec![10.0, 10.0]),
+    };
+    let e = from_rest.check_start(2, ts).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid limits: input 0: invalid rate_max: from rest (u = 0) one sample moves the input \
+         by at most rate_max * Ts = 0.5, which does not reach the box [1, 2]"
+    );
     let e = InputLimits {
-        u_min: vec![1.0, 0.0],
-        u_max: vec![0.5, 1.0],
+        rate_max: Some(vec![1.0, -1.0]),
+        ..limited.clone()
     }
     .check(2)
     .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid limits: input 1: invalid rate_max: -1 must be a positive finite number (per second)"
+    );
+    let e = InputLimits::boxed(vec![1.0, 0.0], vec![0.5, 1.0])
+        .check(2)
+        .unwrap_err();
     assert_eq!(
         e.to_string(),
         "invalid limits: input 0: u_min = 1 must be below u_max = 0.5"
@@ -644,6 +714,7 @@ fn constrained_against_a_dense_qp(
     lp: &fbilc::ilc::mimo::DecentralisedLoop,
     y_d: &[Vec<f64>],
     weights: &MimoWeights,
+    rate_fraction: Option<f64>,
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
     use clarabel::algebra::CscMatrix;
     use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT};
@@ -665,10 +736,21 @@ fn constrained_against_a_dense_qp(
     let peak: Vec<f64> = (0..m)
         .map(|i| u_free[..n].iter().map(|v| v[i].abs()).fold(0.0, f64::max))
         .collect();
+    // With a rate limit: a fraction of the free update's largest step.
+    let ts = lp.plant().ts().unwrap();
+    let steps: Vec<f64> = (0..m)
+        .map(|i| {
+            (0..n)
+                .map(|t| (u_free[t][i] - if t > 0 { u_free[t - 1][i] } else { 0.0 }).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
     let limits = InputLimits {
         u_min: peak.iter().map(|p| -0.7 * p).collect(),
         u_max: peak.iter().map(|p| 0.7 * p).collect(),
+        rate_max: rate_fraction.map(|f| steps.iter().map(|s| f * s / ts).collect()),
     };
+    let step = |i: usize| limits.axis(i).max_step(ts);
     let learner = MimoConstrained::new(lp, y_d, weights, limits.clone()).unwrap();
     let ours = learner.update(&u_k, &e).unwrap();
     // The dense reference: G, G_u and d_u from impulses.
@@ -737,8 +819,30 @@ fn constrained_against_a_dense_qp(
         b.push(limits.u_max[row % m] - d_u[row]);
         b.push(-(limits.u_min[row % m] - d_u[row]));
     }
+    // |u(t) - u(t-1)| <= rate_max Ts on the total input, u(-1) = 0.
+    let mut rows_a = 2 * dim;
+    if rate_fraction.is_some() {
+        for row in 0..dim {
+            let back = |col: &Vec<f64>| if row >= m { col[row - m] } else { 0.0 };
+            for (c, col) in gu.iter().enumerate() {
+                let v = col[row] - back(col);
+                if v != 0.0 {
+                    at.0.push(rows_a);
+                    at.1.push(c);
+                    at.2.push(v);
+                    at.0.push(rows_a + 1);
+                    at.1.push(c);
+                    at.2.push(-v);
+                }
+            }
+            let dd = d_u[row] - back(&d_u);
+            b.push(step(row % m) - dd);
+            b.push(step(row % m) + dd);
+            rows_a += 2;
+        }
+    }
     let p = CscMatrix::new_from_triplets(dim, dim, pt.0, pt.1, pt.2);
-    let a = CscMatrix::new_from_triplets(2 * dim, dim, at.0, at.1, at.2);
+    let a = CscMatrix::new_from_triplets(rows_a, dim, at.0, at.1, at.2);
     let settings = DefaultSettings {
         verbose: false,
         tol_gap_abs: 1e-12,
@@ -747,29 +851,32 @@ fn constrained_against_a_dense_qp(
         ..DefaultSettings::default()
     };
     let mut solver =
-        DefaultSolver::new(&p, &lin, &a, &b, &[NonnegativeConeT(2 * dim)], settings).unwrap();
+        DefaultSolver::new(&p, &lin, &a, &b, &[NonnegativeConeT(rows_a)], settings).unwrap();
     solver.solve();
     let want = solver.solution.x.clone();
     let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
     for (k, (a, b)) in ours.iter().zip(&want).enumerate() {
         assert!((a - b).abs() <= 1e-6 * scale, "u_ff[{k}]: {a} vs {b}");
     }
-    // The predicted trial keeps the limits; some are active.
+    // The predicted trial keeps the limits; some are active (the rate
+    // limit's, when there is one).
     let (pred, _) = learner.predict(&ours);
-    let active = pred
-        .iter()
-        .enumerate()
-        .filter(|(k, v)| (v.abs() - limits.u_max[k % m]).abs() < 1e-6 * limits.u_max[k % m])
+    let moved = |k: usize| (pred[k] - if k >= m { pred[k - m] } else { 0.0 }).abs();
+    let active = (0..pred.len())
+        .filter(|&k| match rate_fraction {
+            None => (pred[k].abs() - limits.u_max[k % m]).abs() < 1e-6 * limits.u_max[k % m],
+            Some(_) => (moved(k) - step(k % m)).abs() < 1e-6 * step(k % m),
+        })
         .count();
     assert!(active > 0);
     for (k, v) in pred.iter().enumerate() {
         assert!(
             *v <= limits.u_max[k % m] * (1.0 + 1e-8) && *v >= limits.u_min[k % m] * (1.0 + 1e-8)
         );
-    }
-    for (k, v) in pred.iter().enumerate() {
         assert!(
-            *v <= limits.u_max[k % m] * (1.0 + 1e-8) && *v >= limits.u_min[k % m] * (1.0 + 1e-8)
+            moved(k) <= step(k % m) * (1.0 + 1e-8),
+            "sample {k}: moves by {}",
+            moved(k)
         );
     }
     (free, rows, u_k, e)

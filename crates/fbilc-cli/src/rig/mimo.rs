@@ -294,8 +294,9 @@ fn read_trial(trial: &Path, origin: &str, state: &State, c: &Channels) -> Result
 }
 
 /// The fraction of samples `t = 0..N-1` at which some input was saturated:
-/// at an `[actuator]` limit (after refusing a log past one), or without
-/// limits, where the drive applied something else than it was commanded.
+/// at an `[actuator]` limit, box or rate (after refusing a log past one),
+/// or without limits, where the drive applied something else than it was
+/// commanded.
 fn saturation(
     loaded: &MimoLoaded,
     origin: &str,
@@ -305,28 +306,37 @@ fn saturation(
 ) -> Result<f64> {
     let m = loaded.inputs.len();
     let n = u.len() / m - 1;
+    let ts = loaded.ts;
     let mut saturated = 0;
     for t in 0..n {
         let mut at_limit = false;
         for (i, name) in loaded.inputs.iter().enumerate() {
             let v = u[t * m + i];
-            match &loaded.experiment.limits {
-                Some(l) => {
-                    let tol = LIMIT_TOLERANCE * (l.u_max[i] - l.u_min[i]);
-                    if v > l.u_max[i] + tol || v < l.u_min[i] - tol {
-                        bail!(
-                            "{origin}: line {}: the logged input u_{name} = {v} is outside \
-                             [actuator] [{}, {}]: the drive and the config disagree about the \
-                             limits",
-                            table.lines[t],
-                            l.u_min[i],
-                            l.u_max[i]
-                        );
-                    }
-                    at_limit |= v >= l.u_max[i] - tol || v <= l.u_min[i] + tol;
-                }
-                None => at_limit |= fbilc::plant::clipped(commanded[t * m + i], v),
+            let Some(l) = &loaded.experiment.limits else {
+                at_limit |= fbilc::plant::clipped(commanded[t * m + i], v);
+                continue;
+            };
+            let tol = LIMIT_TOLERANCE * (l.u_max[i] - l.u_min[i]);
+            if v > l.u_max[i] + tol || v < l.u_min[i] - tol {
+                bail!(
+                    "{origin}: line {}: the logged input u_{name} = {v} is outside [actuator] \
+                     [{}, {}]: the drive and the config disagree about the limits",
+                    table.lines[t],
+                    l.u_min[i],
+                    l.u_max[i]
+                );
             }
+            let step = l.axis(i).max_step(ts);
+            let moved = (v - if t > 0 { u[(t - 1) * m + i] } else { 0.0 }).abs();
+            if moved > step + tol {
+                bail!(
+                    "{origin}: line {}: the logged input u_{name} moves by {moved} from the \
+                     sample before, more than [actuator] rate_max * Ts = {step}: the drive and \
+                     the config disagree about the limits",
+                    table.lines[t],
+                );
+            }
+            at_limit |= v >= l.u_max[i] - tol || v <= l.u_min[i] + tol || moved >= step - tol;
         }
         saturated += usize::from(at_limit);
     }

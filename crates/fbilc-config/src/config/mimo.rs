@@ -337,6 +337,8 @@ struct MimoLearningSpec {
 struct MimoActuatorSpec {
     u_min: toml::Value,
     u_max: toml::Value,
+    /// Per second, a number (every input) or one per input.
+    rate_max: Option<toml::Value>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -446,6 +448,7 @@ fn limits(
     v: Option<toml::Value>,
     constraints: Option<&str>,
     m: usize,
+    ts: f64,
 ) -> Result<(Option<fbilc::ilc::mimo::constrained::InputLimits>, bool)> {
     let limits = match v {
         Some(v) => {
@@ -453,8 +456,15 @@ fn limits(
             let limits = fbilc::ilc::mimo::constrained::InputLimits {
                 u_min: per_axis("actuator.u_min", &a.u_min, m)?,
                 u_max: per_axis("actuator.u_max", &a.u_max, m)?,
+                rate_max: a
+                    .rate_max
+                    .as_ref()
+                    .map(|r| per_axis("actuator.rate_max", r, m))
+                    .transpose()?,
             };
-            limits.check(m).map_err(|e| anyhow!("[actuator]: {e}"))?;
+            limits
+                .check_start(m, ts)
+                .map_err(|e| anyhow!("[actuator]: {e}"))?;
             Some(limits)
         }
         None => None,
@@ -662,7 +672,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         Some(v) => v.try_into().context("[units]")?,
         None => Units::default(),
     };
-    let (limits, constrained) = limits(get("actuator"), learning.constraints.as_deref(), m)?;
+    let (limits, constrained) = limits(get("actuator"), learning.constraints.as_deref(), m, ts)?;
     let safeguard = match learning.safeguard.as_deref() {
         None | Some("on") => true,
         Some("off") => false,

@@ -53,6 +53,9 @@ pub struct MimoSettings {
     pub s: WeightSummary,
     /// `[actuator]` per input: `[u_min, u_max]` (null: no limits).
     pub actuator: Option<BTreeMap<String, [f64; 2]>>,
+    /// `[actuator] rate_max` per input, per second (absent: no rate limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actuator_rate_max: Option<BTreeMap<String, f64>>,
     /// Whether each update keeps the limits on the predicted trial.
     pub constraints: &'static str,
 }
@@ -381,6 +384,11 @@ impl MimoSummary {
                         .map(|(i, n)| (n.clone(), [l.u_min[i], l.u_max[i]]))
                         .collect()
                 }),
+                actuator_rate_max: e
+                    .limits
+                    .as_ref()
+                    .and_then(|l| l.rate_max.as_ref())
+                    .map(|r| by_name(ins, r)),
                 constraints: if e.constrained { "exact" } else { "none" },
             },
             nominal: MimoNominal {

@@ -13,32 +13,49 @@
 //! iteration. When the unconstrained update already keeps the limits on the
 //! predicted trial it is the QP's solution and is returned without a solve.
 //!
-//! Rate limits are not built for several axes.
+//! Rate limits `|u_i(t) - u_i(t-1)| <= rate_max,i Ts` (`u(-1) = 0`) are two
+//! rows per input and sample on consecutive stages' `u`: the band stays.
 
 use super::riccati::MimoRiccati;
 use super::{DecentralisedLoop, MimoLearner, MimoWeights, Signals};
 use crate::error::{check_finite, Error, Result};
 use crate::ilc::constrained::qp::{clarabel, Qp, Triplets};
+use crate::plant::Actuator;
 
-/// Per-input limits of the total input.
+/// Per-input limits of the total input: the box `u_min,i <= u_i <= u_max,i`
+/// and, optionally, the rate limit `|u_i(t) - u_i(t-1)| <= rate_max,i Ts`
+/// (from rest, `u(-1) = 0`), each input's drive the one-axis [`Actuator`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct InputLimits {
     /// Per input.
     pub u_min: Vec<f64>,
     /// Per input.
     pub u_max: Vec<f64>,
+    /// Per input, per second (`None`: no rate limits).
+    pub rate_max: Option<Vec<f64>>,
 }
 
 impl InputLimits {
-    /// One pair per input, finite, `u_min < u_max`.
+    /// Box limits only.
+    pub fn boxed(u_min: Vec<f64>, u_max: Vec<f64>) -> Self {
+        Self {
+            u_min,
+            u_max,
+            rate_max: None,
+        }
+    }
+
+    /// One value per input, finite, `u_min < u_max`, rates positive.
     pub fn check(&self, m: usize) -> Result<()> {
-        if self.u_min.len() != m || self.u_max.len() != m {
+        let rates = self.rate_max.as_ref().map_or(m, Vec::len);
+        if self.u_min.len() != m || self.u_max.len() != m || rates != m {
             return Err(Error::InvalidParameter {
                 name: "limits",
                 reason: format!(
-                    "u_min and u_max need one value per input ({m}); got {} and {}",
+                    "u_min, u_max and rate_max need one value per input ({m}); got {}, {} and {}",
                     self.u_min.len(),
-                    self.u_max.len()
+                    self.u_max.len(),
+                    rates
                 ),
             });
         }
@@ -53,13 +70,46 @@ impl InputLimits {
                 ),
             });
         }
+        for i in 0..m {
+            self.axis(i).check().map_err(|e| Error::InvalidParameter {
+                name: "limits",
+                reason: format!("input {i}: {e}"),
+            })?;
+        }
         Ok(())
     }
 
-    /// `u` clipped to the limits.
-    pub fn clip(&self, u: &mut [f64]) {
+    /// [`Self::check`], and each input's first sample reachable from rest
+    /// and its box crossed in a bounded number of samples at `ts`
+    /// ([`Actuator::check_start`]).
+    pub fn check_start(&self, m: usize, ts: f64) -> Result<()> {
+        self.check(m)?;
+        for i in 0..m {
+            self.axis(i)
+                .check_start(ts)
+                .map_err(|e| Error::InvalidParameter {
+                    name: "limits",
+                    reason: format!("input {i}: {e}"),
+                })?;
+        }
+        Ok(())
+    }
+
+    /// Input `i`'s drive.
+    pub fn axis(&self, i: usize) -> Actuator {
+        Actuator {
+            u_min: self.u_min[i],
+            u_max: self.u_max[i],
+            rate_max: self.rate_max.as_ref().map(|r| r[i]),
+            anti_windup: crate::plant::AntiWindup::None,
+        }
+    }
+
+    /// The inputs the drives apply for the command `u` after applying
+    /// `prev` ([`Actuator::apply`]; without a rate limit, `u` clipped).
+    pub fn apply(&self, u: &mut [f64], prev: &[f64], ts: f64) {
         for (i, v) in u.iter_mut().enumerate() {
-            *v = v.clamp(self.u_min[i], self.u_max[i]);
+            *v = self.axis(i).apply(*v, prev[i], ts);
         }
     }
 }
@@ -81,6 +131,8 @@ pub struct MimoConstrained {
     /// `d_u(t)`, `t = 0..N-1`, time-major.
     d_u: Vec<f64>,
     weights: MimoWeights,
+    /// `rate_max,i Ts` per input (infinite without a rate limit).
+    step: Vec<f64>,
 }
 
 /// The sum of the terms, the first taken as it is (a single term is
@@ -106,7 +158,8 @@ impl MimoConstrained {
         limits: InputLimits,
     ) -> Result<Self> {
         let m = lp.axes();
-        limits.check(m)?;
+        limits.check_start(m, lp.ts)?;
+        let step = (0..m).map(|i| limits.axis(i).max_step(lp.ts)).collect();
         let horizon = y_d.len().saturating_sub(1);
         let inner = MimoRiccati::new(lp, horizon, weights)?;
         let sys = lp.feedforward_system()?;
@@ -129,6 +182,7 @@ impl MimoConstrained {
             horizon,
             d_u,
             weights: weights.clone(),
+            step,
         })
     }
 
@@ -162,9 +216,13 @@ impl MimoConstrained {
     }
 
     fn within(&self, u: &[f64]) -> bool {
+        let m = self.m;
         u.iter().enumerate().all(|(k, v)| {
-            let i = k % self.m;
-            *v >= self.limits.u_min[i] - 1e-12 && *v <= self.limits.u_max[i] + 1e-12
+            let i = k % m;
+            let prev = if k >= m { u[k - m] } else { 0.0 };
+            *v >= self.limits.u_min[i] - 1e-12
+                && *v <= self.limits.u_max[i] + 1e-12
+                && (v - prev).abs() <= self.step[i] + 1e-12
         })
     }
 
@@ -278,6 +336,18 @@ impl MimoConstrained {
                 a.push(row + 1, ui(t, i), -1.0);
                 b.push(-self.limits.u_min[i]);
                 row += 2;
+                // |u_i(t) - u_i(t-1)| <= rate_max,i Ts, u(-1) = 0.
+                if self.step[i].is_finite() {
+                    a.push(row, ui(t, i), 1.0);
+                    a.push(row + 1, ui(t, i), -1.0);
+                    if t > 0 {
+                        a.push(row, ui(t - 1, i), -1.0);
+                        a.push(row + 1, ui(t - 1, i), 1.0);
+                    }
+                    b.push(self.step[i]);
+                    b.push(self.step[i]);
+                    row += 2;
+                }
             }
         }
         let qp = Qp {
@@ -318,15 +388,17 @@ impl MimoLearner for MimoConstrained {
 impl DecentralisedLoop {
     /// One trial behind a drive with per-input limits: the PIDs (2.5) run on
     /// the error sample by sample and the total input `u_ff + C_i e_i` is
-    /// clipped to the limits before it reaches the plant (no anti-windup);
-    /// the trial's `u` is the input the drive applied.
+    /// clipped to the box and, with rate limits, to `rate_max,i Ts` of the
+    /// input applied the sample before ([`Actuator::apply`]) before it
+    /// reaches the plant (no anti-windup); the trial's `u` is the input the
+    /// drive applied.
     pub fn simulate_limited(
         &self,
         y_d: &[Vec<f64>],
         u_ff: &[Vec<f64>],
         limits: &InputLimits,
     ) -> Result<super::MimoTrial> {
-        limits.check(self.m)?;
+        limits.check_start(self.m, self.ts)?;
         if y_d.len() != u_ff.len() + 1 {
             return Err(Error::DimensionMismatch {
                 what: "feedforward u_ff(0..N-1) for the reference y_d(0..N)",
@@ -338,6 +410,7 @@ impl DecentralisedLoop {
         let (n, m, p) = (plant.order(), plant.inputs(), plant.outputs());
         let mut run = self.controller.runner(p, self.ts)?;
         let mut x = vec![0.0; n];
+        let mut applied = vec![0.0; m];
         let (mut ys, mut es, mut us): (Signals, Signals, Signals) = (vec![], vec![], vec![]);
         for (t, r) in y_d.iter().enumerate() {
             let y: Vec<f64> = (0..p)
@@ -347,7 +420,8 @@ impl DecentralisedLoop {
             let ff = &u_ff[t.min(u_ff.len() - 1)];
             let fb = run.step(&e);
             let mut u: Vec<f64> = (0..m).map(|i| ff[i] + fb[i]).collect();
-            limits.clip(&mut u);
+            limits.apply(&mut u, &applied, self.ts);
+            applied.clone_from(&u);
             x = (0..n)
                 .map(|i| {
                     (0..n).map(|j| plant.a()[(i, j)] * x[j]).sum::<f64>()
