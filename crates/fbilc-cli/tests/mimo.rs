@@ -258,8 +258,8 @@ fn mimo_files_are_refused_by_key() {
         let e = stderr(&o);
         assert!(e.contains(want), "{name}: {e}");
     }
-    // fit-pid on a logged trial takes one axis, and says so (the rig
-    // takes several: tests/mimo_rig.rs).
+    // fit-pid on a logged trial of several axes reads the rig's columns
+    // (tests/mimo_rig.rs fits on one), and names a log that has others.
     let cfg = work.path().join("rig.toml");
     std::fs::write(&cfg, carts(REFERENCE, "trials = 1")).unwrap();
     let log = work.path().join("log.csv");
@@ -275,7 +275,10 @@ fn mimo_files_are_refused_by_key() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
-        stderr(&o).contains("this experiment has several axes: `fbilc run` runs it and `fbilc init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a rig, `analyze` analyses it; `fit-pid --trial` takes one axis"),
+        stderr(&o).contains(
+            "log.csv: line 1: unknown column `e`; expected t, y_x1, y_x2 and optionally \
+             u_ff_f1, u_ff_f2, u_f1, u_f2, y_d_x1, y_d_x2"
+        ),
         "{}",
         stderr(&o)
     );

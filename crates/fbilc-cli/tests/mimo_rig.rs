@@ -237,6 +237,69 @@ fn learned_controllers_are_runs(dir: &Path, cfg: &Path, state: &Path) {
             }
         }
     }
+    // The same trial's log through `fit-pid --trial --config`: the same
+    // PIDs, from the applied inputs or from the feedforward that ran (the
+    // PIDs' inputs recomputed from the error).
+    let log = dir.join("trial3.csv");
+    let full = std::fs::read_to_string(&log).unwrap();
+    let keep = |drop: &[&str]| -> String {
+        let head: Vec<&str> = full.lines().next().unwrap().split(',').collect();
+        let kept: Vec<usize> = (0..head.len())
+            .filter(|&i| !drop.contains(&head[i]))
+            .collect();
+        full.lines()
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                kept.iter().map(|&i| c[i]).collect::<Vec<_>>().join(",") + "\n"
+            })
+            .collect()
+    };
+    let only_ff = dir.join("trial3-ff.csv");
+    std::fs::write(&only_ff, keep(&["u_f1", "u_f2"])).unwrap();
+    let only_y = dir.join("trial3-y.csv");
+    std::fs::write(&only_y, keep(&["u_f1", "u_f2", "u_ff_f1", "u_ff_f2"])).unwrap();
+    for (log, exact) in [(&log, true), (&only_ff, false)] {
+        let o = fbilc(&["fit-pid", "--trial", s(log), "--config", s(cfg), "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let by_log: Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(by_log["trial_file"], s(log));
+        if exact {
+            assert_eq!(by_log["learned_pid"], fit["learned_pid"]);
+        }
+        for part in ["literal", "constrained"] {
+            for axis in ["f1", "f2"] {
+                let (a, b) = (
+                    floats(&by_log["learned_pid"][part]["gains"][axis]),
+                    floats(&fit["learned_pid"][part]["gains"][axis]),
+                );
+                for (x, y) in a.iter().zip(&b) {
+                    assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{a:?} vs {b:?}");
+                }
+            }
+        }
+    }
+    let o = fbilc(&["fit-pid", "--trial", s(&only_y), "--config", s(cfg)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("fitting PIDs needs the input: log the applied u_f1"),
+        "{}",
+        stderr(&o)
+    );
+    let o = fbilc(&[
+        "fit-pid",
+        "--trial",
+        s(&log),
+        "--config",
+        s(cfg),
+        "--ts",
+        "0.01",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("--ts 0.01 differs from the experiment's Ts = 0.02 s"),
+        "{}",
+        stderr(&o)
+    );
     let reference = dir.join("new.csv");
     let mut text = String::from("t,x1,x2\n");
     for k in 0..=100 {

@@ -155,6 +155,27 @@ pub fn fit_pid_cmd(
             return super::mimo_learned::fit_pid(d, &state, json);
         }
     }
+    if let (None, Some(t), Some(c)) = (dir, trial, config) {
+        if crate::config::is_mimo_file(c)? {
+            let crate::config::AnyLoaded::Mimo(loaded) = ExperimentFile::load_any(c)? else {
+                unreachable!("a file with several axes loads as one")
+            };
+            if let Some(ts) = ts.filter(|ts| (ts - loaded.ts).abs() > 1e-12 * loaded.ts) {
+                bail!(
+                    "--ts {ts} differs from the experiment's Ts = {} s (--ts may be left out \
+                     with a MIMO --config)",
+                    loaded.ts
+                );
+            }
+            if method.is_some() {
+                bail!(
+                    "--method: with several axes both the literal and the constrained PIDs are \
+                     fitted and shown"
+                );
+            }
+            return super::mimo_learned::fit_pid_trial(t, *loaded, json);
+        }
+    }
     fit_pid_one_axis(dir, trial, ts, config, method, json)
 }
 

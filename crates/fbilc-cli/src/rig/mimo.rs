@@ -91,7 +91,12 @@ pub(super) fn rows(x: &[f64], width: usize) -> Signals {
 }
 
 /// The columns `prefix<name>` of `table`, time-major over `rows` rows.
-fn interleave(table: &trialcsv::Table, prefix: &str, names: &[String], rows: usize) -> Vec<f64> {
+pub(super) fn interleave(
+    table: &trialcsv::Table,
+    prefix: &str,
+    names: &[String],
+    rows: usize,
+) -> Vec<f64> {
     let cols: Vec<&[f64]> = names
         .iter()
         .map(|n| table.get(&format!("{prefix}{n}")).unwrap_or(&[]))
@@ -155,30 +160,10 @@ pub(super) fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf
     }
     let _lock = new_state_dir(dir, force)?;
     let state_path = dir.join(STATE_FILE);
-    let (n, m) = (exp.reference.len() - 1, inputs.len());
+    let m = inputs.len();
+    let n = exp.reference.len() - 1;
     let ff_path = absolute(&dir.join(FEEDFORWARD_FILE))?;
-    let mut state = State {
-        format_version: FORMAT_VERSION,
-        fingerprint: fingerprint(&loaded.resolved),
-        config: loaded.resolved.clone(),
-        ts: loaded.ts,
-        n,
-        y_d: flatten(&exp.reference),
-        u_ff: vec![0.0; n * m],
-        u_prev: None,
-        feedforward_file: Some(ff_path.display().to_string()),
-        last_u: None,
-        last_e: None,
-        history: Vec::new(),
-        guard: None,
-        pending_extra: None,
-        channels: Some(Channels {
-            outputs: outputs.clone(),
-            inputs: inputs.clone(),
-        }),
-        mimo_guard: None,
-        checksums: Checksums::default(),
-    };
+    let mut state = fresh_state(&loaded, Some(ff_path.display().to_string()));
     state.check_finite()?;
     state.seal();
     let tag = feedforward_tag(0, &state.checksums.all);
@@ -222,10 +207,43 @@ pub(super) fn init(config: &Path, dir: &Path, force: bool, excitation: &[PathBuf
     Ok(())
 }
 
+/// The state before any trial: zero feedforward, no history.
+pub(super) fn fresh_state(loaded: &MimoLoaded, feedforward_file: Option<String>) -> State {
+    let exp = &loaded.experiment;
+    let (n, m) = (exp.reference.len() - 1, loaded.inputs.len());
+    State {
+        format_version: FORMAT_VERSION,
+        fingerprint: fingerprint(&loaded.resolved),
+        config: loaded.resolved.clone(),
+        ts: loaded.ts,
+        n,
+        y_d: flatten(&exp.reference),
+        u_ff: vec![0.0; n * m],
+        u_prev: None,
+        feedforward_file,
+        last_u: None,
+        last_e: None,
+        history: Vec::new(),
+        guard: None,
+        pending_extra: None,
+        channels: Some(Channels {
+            outputs: loaded.outputs.clone(),
+            inputs: loaded.inputs.clone(),
+        }),
+        mimo_guard: None,
+        checksums: Checksums::default(),
+    }
+}
+
 /// A logged trial checked against the state: N + 1 rows at its sample
 /// time, every output within the divergence bound, its reference (if
 /// logged) the state's, and its feedforward columns all or none.
-fn read_trial(trial: &Path, origin: &str, state: &State, c: &Channels) -> Result<trialcsv::Table> {
+pub(super) fn read_trial(
+    trial: &Path,
+    origin: &str,
+    state: &State,
+    c: &Channels,
+) -> Result<trialcsv::Table> {
     let n = state.n;
     let named = |prefix: &str, names: &[String]| -> Vec<String> {
         names.iter().map(|x| format!("{prefix}{x}")).collect()

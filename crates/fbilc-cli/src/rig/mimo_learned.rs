@@ -28,12 +28,7 @@ fn learned(dir: &Path, state: &State) -> Result<(MimoLoaded, LearnedControllers,
         e: rows(e, p),
         u: rows(u, m),
     };
-    let exp = &loaded.experiment;
-    let model_loop = DecentralisedLoop::with_controller(&exp.model, exp.controller.clone())?;
-    // The model under the initial controller alone: where the PIDs nearest a
-    // non-PID controller are fitted (run fits them on its trial 0).
-    let first = model_loop.simulate(&exp.reference, &vec![vec![0.0; m]; state.n])?;
-    let learned = exp.learn_controllers(&model_loop, &on, &first);
+    let learned = learned_on(&loaded, &on)?;
     let mut warnings = Vec::new();
     let rmse: Vec<f64> = state.history.iter().map(|h| h.rmse).collect();
     let last = rmse.len() - 1;
@@ -49,11 +44,116 @@ fn learned(dir: &Path, state: &State) -> Result<(MimoLoaded, LearnedControllers,
     Ok((loaded, learned, warnings))
 }
 
+/// What `run` learns from the trial `on` of `loaded`'s experiment.
+fn learned_on(loaded: &MimoLoaded, on: &MimoTrial) -> Result<LearnedControllers> {
+    let exp = &loaded.experiment;
+    let (n, m) = (exp.reference.len() - 1, loaded.inputs.len());
+    let model_loop = DecentralisedLoop::with_controller(&exp.model, exp.controller.clone())?;
+    // The model under the initial controller alone: where the PIDs nearest a
+    // non-PID controller are fitted (run fits them on its trial 0).
+    let first = model_loop.simulate(&exp.reference, &vec![vec![0.0; m]; n])?;
+    Ok(exp.learn_controllers(&model_loop, on, &first))
+}
+
+/// `fbilc fit-pid --trial LOG --config MIMO.toml`: the PIDs per axis `run`
+/// learns, fitted on one logged trial of the experiment (its reference,
+/// N and Ts). The log has the rig's columns: `t`, `y_<output>` and the
+/// applied `u_<input>` or the feedforward `u_ff_<input>` that ran (the
+/// controller's input is then recomputed from the error, as `learn` does).
+pub(super) fn fit_pid_trial(trial: &Path, loaded: MimoLoaded, json: bool) -> Result<()> {
+    let origin = trial.display().to_string();
+    let state = super::mimo::fresh_state(&loaded, None);
+    let c = state.channels.clone().expect("a state with several axes");
+    let (n, p, m) = (state.n, c.outputs.len(), c.inputs.len());
+    let table = super::mimo::read_trial(trial, &origin, &state, &c)?;
+    let has = |prefix: &str| table.get(&format!("{prefix}{}", c.inputs[0])).is_some();
+    if !has("u_") && !has("u_ff_") {
+        bail!(
+            "{origin}: fitting PIDs needs the input: log the applied u_{} (or the feedforward \
+             u_ff_{} that ran) for every input",
+            c.inputs[0],
+            c.inputs[0]
+        );
+    }
+    let y = super::mimo::interleave(&table, "y_", &c.outputs, n + 1);
+    let y_d = rows(&state.y_d, p);
+    let e: Vec<f64> = state.y_d.iter().zip(&y).map(|(r, v)| r - v).collect();
+    let u = if has("u_") {
+        super::mimo::interleave(&table, "u_", &c.inputs, n + 1)
+    } else {
+        let u_ff = super::mimo::interleave(&table, "u_ff_", &c.inputs, n);
+        let exp = &loaded.experiment;
+        let lp = DecentralisedLoop::with_controller(&exp.model, exp.controller.clone())?;
+        let rec = lp
+            .record_from_measured(&y_d, rows(&y, p), &rows(&u_ff, m))
+            .with_context(|| format!("{origin}: the error is out of range"))?;
+        flatten(&rec.u)
+    };
+    let on = MimoTrial {
+        y: rows(&y, p),
+        e: rows(&e, p),
+        u: rows(&u, m),
+    };
+    let learned = learned_on(&loaded, &on)?;
+    show_fit(&loaded, &learned, FitSource::File(origin), Vec::new(), json)
+}
+
+/// Where the fitted trial came from.
+enum FitSource {
+    /// The state's trial.
+    Trial(usize),
+    /// A logged trial's file.
+    File(String),
+}
+
+/// The learned PIDs, as JSON or in words, with the warnings.
+fn show_fit(
+    loaded: &MimoLoaded,
+    learned: &LearnedControllers,
+    source: FitSource,
+    warnings: Vec<String>,
+    json: bool,
+) -> Result<()> {
+    let (trial, trial_file, from) = match source {
+        FitSource::Trial(k) => (Some(k), None, format!("trial {k}")),
+        FitSource::File(f) => (None, Some(f.clone()), f),
+    };
+    if json {
+        let out = FitJson {
+            kind: "mimo",
+            trial,
+            trial_file,
+            initial: loaded.controller_description.clone(),
+            learned_pid: crate::summary::mimo::learned_pid(
+                loaded,
+                &learned.literal,
+                &learned.constrained,
+            ),
+            warnings,
+        };
+        say!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    say!(
+        "learned PIDs per axis from {from} (initial: {})",
+        loaded.controller_description
+    );
+    crate::mimo::print_learned_pids(&loaded.inputs, &learned.literal, &learned.constrained);
+    for w in &warnings {
+        warn!("warning: {w}");
+    }
+    Ok(())
+}
+
 #[derive(Serialize)]
 struct FitJson {
     kind: &'static str,
-    /// The trial the PIDs are fitted on.
-    trial: usize,
+    /// The state's trial the PIDs are fitted on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    trial: Option<usize>,
+    /// The logged trial they are fitted on (`--trial`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    trial_file: Option<String>,
     /// The initial controller, in words.
     initial: String,
     learned_pid: crate::summary::mimo::MimoLearned,
@@ -63,29 +163,8 @@ struct FitJson {
 /// `fbilc fit-pid --state` with several axes.
 pub(super) fn fit_pid(dir: &Path, state: &State, json: bool) -> Result<()> {
     let (loaded, learned, warnings) = learned(dir, state)?;
-    let summary =
-        crate::summary::mimo::learned_pid(&loaded, &learned.literal, &learned.constrained);
     let trial = state.history.len() - 1;
-    if json {
-        let out = FitJson {
-            kind: "mimo",
-            trial,
-            initial: loaded.controller_description.clone(),
-            learned_pid: summary,
-            warnings,
-        };
-        say!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    say!(
-        "learned PIDs per axis from trial {trial} (initial: {})",
-        loaded.controller_description
-    );
-    crate::mimo::print_learned_pids(&loaded.inputs, &learned.literal, &learned.constrained);
-    for w in &warnings {
-        warn!("warning: {w}");
-    }
-    Ok(())
+    show_fit(&loaded, &learned, FitSource::Trial(trial), warnings, json)
 }
 
 #[derive(Serialize)]

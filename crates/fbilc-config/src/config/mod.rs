@@ -202,8 +202,9 @@ impl ExperimentFile {
         if mimo::is_mimo(&table) {
             bail!(
                 "{origin}: this experiment has several axes: `fbilc run` runs it and `fbilc \
-                 init`, `learn`, `status`, `fit-pid --state` and `feedforward` learn it on a \
-                 rig, `analyze` analyses it; `fit-pid --trial` takes one axis (docs/mimo.md)"
+                 init`, `learn`, `status`, `fit-pid` and `feedforward` learn it on a rig, \
+                 `fit-pid --trial LOG --config` fits its PIDs on a log, `analyze` analyses it; \
+                 this command takes one axis (docs/mimo.md)"
             );
         }
         let resolved = toml::to_string(&table)
