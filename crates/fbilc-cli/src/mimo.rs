@@ -84,6 +84,58 @@ pub(crate) fn print_learned_pids(
     }
 }
 
+/// The drive's limits per input and what learning does with them, in
+/// words (none without `[actuator]`).
+pub fn limits_text(loaded: &MimoLoaded) -> Option<String> {
+    let l = loaded.experiment.limits.as_ref()?;
+    let r: Vec<String> = loaded
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(i, n)| match &l.rate_max {
+            None => format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]),
+            Some(r) => format!("{n} [{}, {}] at {}/s", l.u_min[i], l.u_max[i], r[i]),
+        })
+        .collect();
+    Some(format!(
+        "actuator limits: {}; learning {}",
+        r.join(", "),
+        if loaded.experiment.constrained {
+            "keeps them on the predicted trial (constrained NOILC)"
+        } else {
+            "ignores them (the drive clips)"
+        }
+    ))
+}
+
+/// The weights in words: per axis by name, one matrix, or per sample.
+pub fn weights_text(loaded: &MimoLoaded) -> String {
+    let w = &loaded.experiment.weights;
+    let one = |name: &str, x: &fbilc::ilc::mimo::BlockWeight, names: &[String]| {
+        let c = x.channels();
+        let body = match (x.per_channel_values(), x.samples()) {
+            (Some(v), _) => names
+                .iter()
+                .zip(&v)
+                .map(|(n, v)| format!("{n} {v}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            (None, None) => format!(
+                "the matrix {:?}",
+                x.block(0).chunks_exact(c).collect::<Vec<_>>()
+            ),
+            (None, Some(n)) => format!("{n} matrices, one per lifted sample"),
+        };
+        format!("{name}: {body}")
+    };
+    format!(
+        "weights {}; {}; {}",
+        one("Q", &w.q, &loaded.outputs),
+        one("R", &w.r, &loaded.inputs),
+        one("S", &w.s, &loaded.inputs)
+    )
+}
+
 /// Runs a MIMO experiment and writes its outputs into `args.out`.
 pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
     if let Some(k) = args.trials {
@@ -110,24 +162,9 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
         loaded.experiment.reference.len() - 1,
         loaded.experiment.trials
     );
-    if let Some(l) = &loaded.experiment.limits {
-        let r: Vec<String> = ins
-            .iter()
-            .enumerate()
-            .map(|(i, n)| match &l.rate_max {
-                None => format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]),
-                Some(r) => format!("{n} [{}, {}] at {}/s", l.u_min[i], l.u_max[i], r[i]),
-            })
-            .collect();
-        say!(
-            "  actuator limits: {}; learning {}",
-            r.join(", "),
-            if loaded.experiment.constrained {
-                "keeps them on the predicted trial (constrained NOILC)"
-            } else {
-                "ignores them (the drive clips)"
-            }
-        );
+    say!("  {}", weights_text(&loaded));
+    if let Some(text) = limits_text(&loaded) {
+        say!("  {text}");
     }
     let res = loaded.experiment.run().context("the MIMO experiment")?;
     let a = &res.analysis;

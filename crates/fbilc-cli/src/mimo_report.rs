@@ -23,6 +23,13 @@ fn near_one(x: Option<f64>) -> String {
     }
 }
 
+/// `s` with its first letter upper-case.
+fn sentence(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map_or(String::new(), |f| f.to_uppercase().chain(c).collect())
+}
+
 fn opt(x: Option<f64>) -> String {
     x.map_or("—".into(), num)
 }
@@ -42,6 +49,12 @@ pub fn render(l: &MimoLoaded, res: &MimoResult, figures: &[(&str, String)]) -> S
         i = esc(&ins.join(", ")),
         n = l.experiment.reference.len() - 1,
         b = res.backend,
+    );
+    let _ = writeln!(
+        h,
+        "<p>{}.{}</p>",
+        esc(&sentence(&crate::mimo::weights_text(l))),
+        crate::mimo::limits_text(l).map_or(String::new(), |t| format!(" {}.", esc(&sentence(&t))))
     );
     let an = &res.analysis;
     let _ = write!(

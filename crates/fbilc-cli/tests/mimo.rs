@@ -359,6 +359,11 @@ fn limits_per_input_are_kept_by_constrained_learning() {
     assert!(o.status.success(), "{}", stderr(&o));
     let sm = summary(&out);
     assert_eq!(sm["settings"]["actuator_rate_max"]["f2"], 2.0);
+    let report = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        report.contains("Actuator limits: f1 [-0.6, 0.6] at 3/s, f2 [-0.5, 0.5] at 2/s;"),
+        "{report}"
+    );
     let x1 = floats(&sm["nominal"]["rmse_by_output"]["x1"]);
     assert!(x1[4] < x1[0], "{x1:?}");
     let text = std::fs::read_to_string(out.join("signals.csv")).unwrap();
@@ -554,6 +559,12 @@ fn weights_as_matrices_and_per_sample() {
     let coupled = "q = [[1.0, 0.4], [0.4, 2.0]]\nr = [[1e-3, 4e-4], [4e-4, 1e-3]]\ns = 1e-5";
     let (dense, sm) = rmse("coupled-dense", &with(coupled, "dense"));
     let (ric, _) = rmse("coupled-riccati", &with(coupled, "riccati"));
+    let report =
+        std::fs::read_to_string(work.path().join("coupled-dense-out/report.html")).unwrap();
+    assert!(
+        report.contains("<p>Weights Q: the matrix [[1.0, 0.4], [0.4, 2.0]]; R: the matrix"),
+        "{report}"
+    );
     assert_eq!(sm["settings"]["q"]["matrix"][0][1], 0.4);
     assert!(dense[3] < 0.5 * dense[0], "{dense:?}");
     assert_ne!(dense, list);
