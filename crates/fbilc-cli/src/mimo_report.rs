@@ -34,8 +34,8 @@ fn opt(x: Option<f64>) -> String {
     x.map_or("—".into(), num)
 }
 
-/// The page; `figures` are `(caption, svg)` pairs in order.
-pub fn render(l: &MimoLoaded, res: &MimoResult, figures: &[(&str, String)]) -> String {
+/// The page's head: the title, the experiment in words, its weights and limits.
+fn head(l: &MimoLoaded, res: &MimoResult) -> String {
     let (outs, ins) = (&l.outputs, &l.inputs);
     let mut h = String::new();
     let _ = write!(
@@ -56,6 +56,13 @@ pub fn render(l: &MimoLoaded, res: &MimoResult, figures: &[(&str, String)]) -> S
         esc(&sentence(&crate::mimo::weights_text(l))),
         crate::mimo::limits_text(l).map_or(String::new(), |t| format!(" {}.", esc(&sentence(&t))))
     );
+    h
+}
+
+/// The page; `figures` are `(caption, svg)` pairs in order.
+pub fn render(l: &MimoLoaded, res: &MimoResult, figures: &[(&str, String)]) -> String {
+    let (outs, ins) = (&l.outputs, &l.inputs);
+    let mut h = head(l, res);
     let an = &res.analysis;
     let _ = write!(
         h,
