@@ -165,6 +165,10 @@ pub struct MimoGuardJson {
     pub best_e: Option<Vec<f64>>,
     pub gamma: f64,
     pub reverts: usize,
+    /// The smallest noise estimate per output seen (absent in states from
+    /// before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_sigma: Option<Vec<f64>>,
 }
 
 impl MimoGuardJson {
@@ -176,6 +180,7 @@ impl MimoGuardJson {
             best_e: g.best.as_ref().map(|b| b.e.clone()),
             gamma: g.gamma,
             reverts: g.reverts,
+            noise_sigma: g.noise.clone(),
         }
     }
 
@@ -201,11 +206,17 @@ impl MimoGuardJson {
             best,
             gamma: self.gamma,
             reverts: self.reverts,
+            noise: self.noise_sigma.clone(),
         })
     }
 
     fn all_finite(&self) -> bool {
-        let vectors = self.best_u_ff.iter().chain(&self.best_e).flatten();
+        let vectors = self
+            .best_u_ff
+            .iter()
+            .chain(&self.best_e)
+            .chain(&self.noise_sigma)
+            .flatten();
         self.gamma.is_finite()
             && self.best_rmse.is_none_or(f64::is_finite)
             && vectors.clone().all(|v| v.is_finite())

@@ -352,6 +352,12 @@ fn the_rig_keeps_the_limits_and_the_safeguard_through_a_revert() {
     assert_eq!(st["safeguard"]["reverts"], 1);
     assert_eq!(st["safeguard"]["best_trial"], 4);
     assert_eq!(st["safeguard"]["step"], 0.5);
+    // The noise estimate per output, kept with the safeguard: tiny on these
+    // noise-free trials.
+    for o in ["x1", "x2"] {
+        let sigma = st["safeguard"]["noise_sigma"][o].as_f64().unwrap();
+        assert!(sigma > 0.0 && sigma < 1e-4, "{o}: {sigma}");
+    }
     let notes = st["safeguard"]["notes"][0].as_str().unwrap();
     assert!(notes.starts_with("trial 3: RMSE"), "{notes}");
     // The applied inputs sat at the 1.5 N limits on part of every trial.

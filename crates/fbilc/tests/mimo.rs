@@ -956,3 +956,107 @@ fn the_safeguard_keeps_mimo_learning_from_getting_worse_on_a_wrong_plant() {
         )
     );
 }
+
+/// The safeguard's noise term (`fbilc::ilc::mimo::safeguard`): the noise
+/// estimate per output is the sensor's sigma on a smooth error (15 %), and
+/// at the noise floor of an exact model the allowance `(6 / p) sqrt(sum
+/// sigma^4 / M)` halves the returns to a lucky best trial that the 10 % rule
+/// alone makes again and again (halving the step each time), and the last
+/// feedforward tracks better. (Seeded noise, 40 trials: 27 returns without
+/// the term, 11 with; the noise-free RMSE of the last feedforward 1.45e-3
+/// and 9.5e-4.) The returns left are not all noise: a learner that takes up
+/// each trial's noise doubles the noise in the next trial's error, which
+/// the SISO guard's noise averaging (not built for several axes) removes. Noise enters as a sensor's does: the PIDs act on the
+/// measured output (`y_d - n` as their reference), the learner sees the
+/// measured error.
+#[test]
+fn the_safeguard_allows_for_the_sensor_noise() {
+    use fbilc::ilc::mimo::safeguard::{output_noise, MimoSafeguard, Verdict};
+    use fbilc::ilc::mimo::{DecentralisedLoop, MimoNoilc};
+    use fbilc::plant::PidGains;
+    use rand_chacha::rand_core::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let d = plant("two_carts", 2).c2d_zoh(0.05).unwrap();
+    let lp = DecentralisedLoop::new(
+        &d,
+        &[PidGains::new(20.0, 5.0, 2.0), PidGains::new(10.0, 2.0, 1.0)],
+    )
+    .unwrap();
+    let (n, m, sigma) = (200, 2, [2e-3, 4e-3]);
+    let y_d = opposite_moves(n);
+    let g = lp.lifted(n, usize::MAX).unwrap();
+    let learner = MimoNoilc::new(
+        g,
+        m,
+        &MimoWeights::per_axis(&[1.0; 2], &[1e-4; 2], &[0.0; 2]),
+    )
+    .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let normal = [
+        Normal::new(0.0, sigma[0]).unwrap(),
+        Normal::new(0.0, sigma[1]).unwrap(),
+    ];
+    let draws: Vec<Vec<Vec<f64>>> = (0..40)
+        .map(|_| {
+            (0..=n)
+                .map(|_| vec![normal[0].sample(&mut rng), normal[1].sample(&mut rng)])
+                .collect()
+        })
+        .collect();
+    // The estimate on the first trial (a smooth error plus the noise).
+    let measured = |u: &[f64], noise: &[Vec<f64>]| {
+        let r: Vec<Vec<f64>> = y_d
+            .iter()
+            .zip(noise)
+            .map(|(a, b)| vec![a[0] - b[0], a[1] - b[1]])
+            .collect();
+        let rows: Vec<Vec<f64>> = u.chunks(m).map(<[f64]>::to_vec).collect();
+        let e = lp.simulate(&r, &rows).unwrap().e;
+        // The measured error y_d - (y + n) is the loop's error on y_d - n.
+        let ss: f64 = e.iter().flatten().map(|v| v * v).sum();
+        ((ss / (2.0 * (n + 1) as f64)).sqrt(), e)
+    };
+    let (_, e0) = measured(&vec![0.0; m * n], &draws[0]);
+    let est = output_noise(&e0);
+    for i in 0..2 {
+        assert!(
+            (est[i] / sigma[i] - 1.0).abs() < 0.15,
+            "{est:?} vs {sigma:?}"
+        );
+    }
+    // 40 trials with the noise term and without it (no trial error given:
+    // no noise estimate, the 10 % rule alone).
+    let run = |with_noise: bool| {
+        let mut guard = MimoSafeguard::default();
+        let mut u = vec![0.0; m * n];
+        for (k, noise) in draws.iter().enumerate() {
+            let (rmse, e) = measured(&u, noise);
+            let window: Vec<f64> = e[1..].iter().flatten().copied().collect();
+            let none: Vec<Vec<f64>> = Vec::new();
+            let trial_e = if with_noise { &e } else { &none };
+            let verdict = guard.judge(k, rmse, &u, &window, trial_e);
+            if let Verdict::Reverted { note, .. } = &verdict {
+                if with_noise {
+                    assert!(note.contains("what the sensor noise explains"), "{note}");
+                }
+            }
+            u = guard.next(&learner, &verdict, &u, &window).unwrap();
+        }
+        let rows: Vec<Vec<f64>> = u.chunks(m).map(<[f64]>::to_vec).collect();
+        let clean = lp.simulate(&y_d, &rows).unwrap().e;
+        let ss: f64 = clean.iter().flatten().map(|v| v * v).sum();
+        let clean_rmse = (ss / (2.0 * (n + 1) as f64)).sqrt();
+        (guard.reverts, guard.gamma, clean_rmse)
+    };
+    // What the last feedforward tracks without noise: the noise term lets
+    // the learner keep a larger step, and it ends nearer the reference.
+    let (plain, plain_gamma, plain_clean) = run(false);
+    let (noisy, noisy_gamma, noisy_clean) = run(true);
+    assert!(plain >= 10, "the 10 % rule alone returned {plain} times");
+    assert!(
+        noisy * 2 <= plain,
+        "{noisy} returns with the noise term, {plain} without"
+    );
+    assert!(noisy_clean < plain_clean, "{noisy_clean} vs {plain_clean}");
+    assert!(noisy_gamma > plain_gamma);
+}

@@ -435,7 +435,14 @@ pub(super) fn learn(
             None => MimoSafeguard::default(),
         };
         let (next, verdict) = guard
-            .step(built.learner.as_ref(), k, errors.rmse, &u_applied, &window)
+            .step(
+                built.learner.as_ref(),
+                k,
+                errors.rmse,
+                &u_applied,
+                &window,
+                &rec.e,
+            )
             .with_context(|| format!("{origin}: the learning update from this trial failed"))?;
         if let Verdict::Reverted { note, .. } = verdict {
             notes.push(note);
@@ -481,13 +488,19 @@ pub(super) fn learn(
         k + 1,
         out_path.display()
     );
+    print_after_trial(saturated_fraction, &notes);
+    Ok(())
+}
+
+/// What `learn` says after its first line: the saturation and the
+/// safeguard's notes.
+fn print_after_trial(saturated_fraction: Option<f64>, notes: &[String]) {
     if let Some(f) = saturated_fraction {
         say!("  the drive saturated on {:.2} % of the samples", 100.0 * f);
     }
     for note in notes {
         say!("  safeguard: {note}");
     }
-    Ok(())
 }
 
 #[derive(Serialize)]
@@ -525,7 +538,24 @@ struct MimoGuardStatus {
     reverts: usize,
     /// The step factor the safeguard has shrunk to.
     step: f64,
+    /// The smallest noise estimate per output seen, by name.
+    noise_sigma: Option<std::collections::BTreeMap<String, f64>>,
     notes: Vec<String>,
+}
+
+impl MimoGuardStatus {
+    fn print(&self) {
+        let noise = self.noise_sigma.as_ref().map_or(String::new(), |s| {
+            let by: Vec<String> = s.iter().map(|(o, v)| format!("{o} {v:.3e}")).collect();
+            format!("; noise estimate {}", by.join(", "))
+        });
+        say!(
+            "  safeguard: on; best trial {}, {} return(s) to it, step {}{noise}",
+            self.best_trial.map_or("none yet".into(), |b| b.to_string()),
+            self.reverts,
+            self.step
+        );
+    }
 }
 
 /// `fbilc status` on a state with several axes.
@@ -571,6 +601,9 @@ pub(super) fn status(dir: &Path, state: &State, json: bool) -> Result<()> {
                 best_trial: g.and_then(|g| g.best_trial),
                 reverts: g.map_or(0, |g| g.reverts),
                 step: g.map_or(1.0, |g| g.gamma),
+                noise_sigma: g
+                    .and_then(|g| g.noise_sigma.as_ref())
+                    .map(|s| c.outputs.iter().cloned().zip(s.iter().copied()).collect()),
                 notes: state
                     .history
                     .iter()
@@ -627,12 +660,7 @@ pub(super) fn status(dir: &Path, state: &State, json: bool) -> Result<()> {
         }
     }
     if let Some(g) = &out.safeguard {
-        say!(
-            "  safeguard: on; best trial {}, {} return(s) to it, step {}",
-            g.best_trial.map_or("none yet".into(), |b| b.to_string()),
-            g.reverts,
-            g.step
-        );
+        g.print();
     }
     say!(
         "  ||u_ff|| of the next trial = {:.6e}{}",

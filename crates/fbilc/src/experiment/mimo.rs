@@ -365,7 +365,7 @@ impl MimoExperiment {
             let rmse = errors.rmse;
             trials.push(errors);
             let verdict = if self.safeguard {
-                let verdict = guard.judge(k, rmse, &u, &window);
+                let verdict = guard.judge(k, rmse, &u, &window, &rec.e);
                 match &verdict {
                     Verdict::NewBest => best = Some(rec.clone()),
                     Verdict::Reverted { note, .. } => notes.push(note.clone()),

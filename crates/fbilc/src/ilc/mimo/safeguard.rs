@@ -1,8 +1,16 @@
 //! Never build on a trial worse than the best, on several axes (issue 28):
-//! the SISO guard's rule 3 ([`crate::ilc::guard`]) without its noise term.
+//! the SISO guard's rule 3 ([`crate::ilc::guard`]) with its noise term.
 //!
-//! A trial whose mean-square error (over all outputs and samples) exceeds
-//! the best trial's by more than 10 % is not built on: the next feedforward
+//! Each output's sensor noise is estimated from the trial's own error,
+//! `sigma_i = 1.4826 median|D^2 e_i| / sqrt 6` ([`noise_sigma`]), and the
+//! smallest estimate per output seen is kept (a sensor does not get
+//! quieter). The mean square over all outputs and `M` samples of two trials
+//! differs by noise alone with standard deviation
+//! `(2 / p) sqrt(sum_i sigma_i^4 / M)` (white noise, `var(n^2) = 2 sigma^4`),
+//! so a trial is worse than the best when its mean-square error exceeds the
+//! best trial's by more than 10 % plus three such deviations,
+//! `(6 / p) sqrt(sum_i sigma_i^4 / M)` (with one output, the SISO guard's
+//! `6 sigma^2 / sqrt M`). Such a trial is not built on: the next feedforward
 //! starts again from the best trial's feedforward and error with the step
 //! `gamma` halved, `u = u_best + gamma (L(u_best, e_best) - u_best)`, a
 //! relaxation that keeps the drive's limits when `L` does (the predicted
@@ -14,6 +22,7 @@
 
 use super::MimoLearner;
 use crate::error::Result;
+use crate::ilc::guard::noise_sigma;
 
 /// The ratio of mean-square errors beyond which a trial is not built on.
 pub const WORSE_THAN_BEST: f64 = 1.1;
@@ -41,6 +50,8 @@ pub struct MimoSafeguard {
     pub gamma: f64,
     /// Returns to the best trial so far.
     pub reverts: usize,
+    /// The smallest noise estimate per output seen (none before trial 0).
+    pub noise: Option<Vec<f64>>,
 }
 
 impl Default for MimoSafeguard {
@@ -49,8 +60,17 @@ impl Default for MimoSafeguard {
             best: None,
             gamma: 1.0,
             reverts: 0,
+            noise: None,
         }
     }
+}
+
+/// Each output's noise estimate from a trial's error `e(0..N)` ([`noise_sigma`]).
+pub fn output_noise(e: &[Vec<f64>]) -> Vec<f64> {
+    let p = e.first().map_or(0, Vec::len);
+    (0..p)
+        .map(|i| noise_sigma(&e.iter().map(|v| v[i]).collect::<Vec<_>>()))
+        .collect()
 }
 
 /// What the safeguard made of a trial.
@@ -81,24 +101,61 @@ impl MimoSafeguard {
         rmse: f64,
         u: &[f64],
         e: &[f64],
+        trial_e: &[Vec<f64>],
     ) -> Result<(Vec<f64>, Verdict)> {
-        let verdict = self.judge(k, rmse, u, e);
+        let verdict = self.judge(k, rmse, u, e, trial_e);
         Ok((self.next(learner, &verdict, u, e)?, verdict))
     }
 
-    /// Judges trial `k` (it ran `u`, measured `e`, RMSE `rmse`) against the
-    /// best so far, and keeps it when it is the new best.
-    pub fn judge(&mut self, k: usize, rmse: f64, u: &[f64], e: &[f64]) -> Verdict {
+    /// What noise alone may add to a trial's mean-square error over `samples`
+    /// samples per output, three standard deviations (module docs).
+    pub fn noise_allowance(&self, samples: usize) -> f64 {
+        let Some(s) = &self.noise else {
+            return 0.0;
+        };
+        let p = s.len().max(1) as f64;
+        let fourth: f64 = s.iter().map(|x| x.powi(4)).sum();
+        6.0 / p * (fourth / samples.max(1) as f64).sqrt()
+    }
+
+    /// Judges trial `k` (it ran `u`, measured the lifted error `e` and the
+    /// whole error `trial_e`, `e(0..N)`, RMSE `rmse`) against the best so
+    /// far, and keeps it when it is the new best.
+    pub fn judge(
+        &mut self,
+        k: usize,
+        rmse: f64,
+        u: &[f64],
+        e: &[f64],
+        trial_e: &[Vec<f64>],
+    ) -> Verdict {
+        let sigma = output_noise(trial_e);
+        self.noise = Some(match self.noise.take() {
+            Some(old) if old.len() == sigma.len() => {
+                old.iter().zip(&sigma).map(|(a, b)| a.min(*b)).collect()
+            }
+            _ => sigma,
+        });
+        let allowance = self.noise_allowance(trial_e.len());
         match &self.best {
-            Some(b) if rmse * rmse > WORSE_THAN_BEST * b.rmse * b.rmse => {
+            Some(b) if rmse * rmse > WORSE_THAN_BEST * b.rmse * b.rmse + allowance => {
                 self.gamma *= 0.5;
                 self.reverts += 1;
+                // The noise is named when it moved the threshold (by over 1 %).
+                let noise = if allowance > 0.01 * WORSE_THAN_BEST * b.rmse * b.rmse {
+                    format!(
+                        " and what the sensor noise explains ({:.2e} in RMS)",
+                        allowance.sqrt()
+                    )
+                } else {
+                    String::new()
+                };
                 Verdict::Reverted {
                     to: b.trial,
                     note: format!(
                         "trial {k}: RMSE {rmse:.4e} is more than 5 % over the best trial {}'s \
-                         {:.4e}: the next feedforward starts again from trial {} with the step \
-                         halved to {}",
+                         {:.4e}{noise}: the next feedforward starts again from trial {} with the \
+                         step halved to {}",
                         b.trial, b.rmse, b.trial, self.gamma
                     ),
                 }
