@@ -88,13 +88,14 @@ pub(crate) fn print_learned_pids(
 /// words (none without `[actuator]`).
 pub fn limits_text(loaded: &MimoLoaded) -> Option<String> {
     let l = loaded.experiment.limits.as_ref()?;
+    let u = loaded.units.inp();
     let r: Vec<String> = loaded
         .inputs
         .iter()
         .enumerate()
         .map(|(i, n)| match &l.rate_max {
-            None => format!("{n} [{}, {}]", l.u_min[i], l.u_max[i]),
-            Some(r) => format!("{n} [{}, {}] at {}/s", l.u_min[i], l.u_max[i], r[i]),
+            None => format!("{n} [{}, {}]{u}", l.u_min[i], l.u_max[i]),
+            Some(r) => format!("{n} [{}, {}]{u} at {}{u}/s", l.u_min[i], l.u_max[i], r[i]),
         })
         .collect();
     Some(format!(
