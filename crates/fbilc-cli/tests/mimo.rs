@@ -211,7 +211,46 @@ trials = 2
 #[test]
 fn mimo_files_are_refused_by_key() {
     let work = tempfile::tempdir().unwrap();
-    let cases: [(&str, String, &str); 7] = [
+    // A reference file read by column names: a name that cannot head a
+    // column is the model's error, before the file is read.
+    let ref_csv = work.path().join("ref.csv");
+    std::fs::write(&ref_csv, "t,x1,x2\n0,0,0\n0.02,0.1,0\n0.04,0.2,0\n").unwrap();
+    let file_ref = format!("[reference]\nfile = {:?}", s(&ref_csv));
+    // The two carts with the second cart's damping negative (+30 in A):
+    // unstable under the PIDs, so trial 0 leaves every bound.
+    let unstable_actual = "[actual_model]\nkind = \"continuous\"\n\
+        a = [[0, 1, 0, 0], [-2, -0.1, 2, 0], [0, 0, 0, 1], [4, 0, -4, 30]]\n\
+        b = [[0, 0], [1, 0], [0, 0], [0, 2]]\nc = [[1, 0, 0, 0], [0, 0, 1, 0]]\nts = 0.02\n";
+    let cases: [(&str, String, &str); 12] = [
+        (
+            "dupname",
+            carts(&file_ref, "trials = 1")
+                .replace("outputs = [\"x1\", \"x2\"]", "outputs = [\"x1\", \"x1\"]"),
+            "model.outputs[1]: `x1` must be a nonempty name without commas or quotes, used once",
+        ),
+        (
+            "actualnames",
+            carts(
+                &format!("{REFERENCE}\n{unstable_actual}outputs = [\"x2\", \"x1\"]"),
+                "trials = 1",
+            ),
+            "actual_model.outputs: x2, x1 must be the model's outputs x1, x2 in the same order",
+        ),
+        (
+            "diverges",
+            carts(&format!("{REFERENCE}\n{unstable_actual}"), "trials = 1"),
+            "learning diverged at trial 0: output 1 is",
+        ),
+        (
+            "trials",
+            carts(REFERENCE, "trials = 100000000000"),
+            "trials = 100000000000 is over the limit of 1000000",
+        ),
+        (
+            "refnan",
+            carts("[reference]\nvalues = [[0, 0.1, nan], [0, 0, 0]]", "trials = 1"),
+            "invalid reference: reference: sample 2, output 0 is NaN: values must be finite",
+        ),
         (
             "pidlen",
             carts(REFERENCE, "trials = 1").replace("kp = [20.0, 10.0]", "kp = [20.0]"),

@@ -93,10 +93,37 @@ pub fn is_mimo(table: &toml::Table) -> bool {
 
 /// The output names of a MIMO experiment (`outputs`, default `y0, y1, ..`),
 /// or `None` for a SISO one: a MIMO reference file has a column per name.
-pub fn output_names(table: &toml::Table) -> Option<Vec<String>> {
-    let model = table.get("model")?.as_table()?;
-    let p = model_outputs(model)?;
-    names_or_default(model.get("outputs"), p, "y").ok()
+/// Names that cannot head a column are refused here, before any file is
+/// read by them.
+pub fn output_names(table: &toml::Table) -> Result<Option<Vec<String>>> {
+    let Some(model) = table.get("model").and_then(|m| m.as_table()) else {
+        return Ok(None);
+    };
+    let Some(p) = model_outputs(model) else {
+        return Ok(None);
+    };
+    match names_or_default(model.get("outputs"), p, "y") {
+        Ok(n) => {
+            check_names("model", "outputs", &n)?;
+            Ok(Some(n))
+        }
+        // A malformed list is the model's to report, with its shape.
+        Err(_) => Ok(None),
+    }
+}
+
+/// Every name nonempty, without commas, quotes or line breaks (each heads a
+/// CSV column) and used once.
+fn check_names(section: &str, key: &str, names: &[String]) -> Result<()> {
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() || name.contains([',', '"', '\n', '\r']) || names[..i].contains(name) {
+            bail!(
+                "{section}.{key}[{i}]: `{name}` must be a nonempty name without commas or \
+                 quotes, used once"
+            );
+        }
+    }
+    Ok(())
 }
 
 fn names_or_default(v: Option<&toml::Value>, count: usize, stem: &str) -> Result<Vec<String>> {
@@ -198,27 +225,20 @@ impl MimoModelSpec {
             ),
         };
         let (m, p) = (plant.inputs(), plant.outputs());
-        let names = |v: &Option<Vec<String>>,
-                     count: usize,
-                     stem: &str,
-                     key: &str|
-         -> Result<Vec<String>> {
-            let n = v
-                .clone()
-                .unwrap_or_else(|| (0..count).map(|i| format!("{stem}{i}")).collect());
-            if n.len() != count {
-                bail!(
-                    "{section}.{key}: {} names for the plant's {count} {key}",
-                    n.len()
-                );
-            }
-            for (i, name) in n.iter().enumerate() {
-                if name.is_empty() || name.contains([',', '"', '\n']) || n[..i].contains(name) {
-                    bail!("{section}.{key}[{i}]: `{name}` must be a nonempty name without commas or quotes, used once");
+        let names =
+            |v: &Option<Vec<String>>, count: usize, stem: &str, key: &str| -> Result<Vec<String>> {
+                let n = v
+                    .clone()
+                    .unwrap_or_else(|| (0..count).map(|i| format!("{stem}{i}")).collect());
+                if n.len() != count {
+                    bail!(
+                        "{section}.{key}: {} names for the plant's {count} {key}",
+                        n.len()
+                    );
                 }
-            }
-            Ok(n)
-        };
+                check_names(section, key, &n)?;
+                Ok(n)
+            };
         let outputs = names(&self.outputs, p, "y", "outputs")?;
         let inputs = names(&self.inputs, m, "u", "inputs")?;
         Ok((
@@ -483,11 +503,27 @@ fn actual_model(
     v: Option<&toml::Value>,
     plant: &MimoSs,
     ts: f64,
+    names: (&[String], &[String]),
 ) -> Result<Option<(MimoSs, String)>> {
     Ok(match v.cloned() {
         Some(v) => {
             let spec: MimoModelSpec = v.try_into().context("[actual_model]")?;
-            let (a, d, ..) = spec.build("actual_model")?;
+            let (a, d, outputs, inputs) = spec.build("actual_model")?;
+            // The same channels in the same order: names given here that
+            // differ would read as a rewiring the run does not do.
+            for (key, given, mine, model) in [
+                ("outputs", &spec.outputs, outputs, names.0),
+                ("inputs", &spec.inputs, inputs, names.1),
+            ] {
+                if given.is_some() && mine != model {
+                    bail!(
+                        "actual_model.{key}: {} must be the model's {key} {} in the same order \
+                         (or be left out)",
+                        mine.join(", "),
+                        model.join(", ")
+                    );
+                }
+            }
             if (a.inputs(), a.outputs()) != (plant.inputs(), plant.outputs()) || spec.ts != ts {
                 bail!(
                     "[actual_model]: must have the model's {} inputs, {} outputs and Ts = {ts} s",
@@ -621,7 +657,7 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         .context("[model]")?;
     let (plant, model_description, outputs, inputs) = model.build("model")?;
     let ts = model.ts;
-    let actual = actual_model(table.get("actual_model"), &plant, ts)?;
+    let actual = actual_model(table.get("actual_model"), &plant, ts, (&outputs, &inputs))?;
     let (m, p) = (plant.inputs(), plant.outputs());
     if m != p {
         bail!(

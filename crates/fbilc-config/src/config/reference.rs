@@ -152,12 +152,18 @@ fn inline_reference_file(
             .collect(),
         None => vec!["t", "y_d"],
     };
-    let csv = crate::trialcsv::parse(&text, &origin, &columns, &[], Some(max_rows))
-        .with_context(|| {
-            format!(
-                "{key}.file: a run within the memory budget of {} MiB holds at most {max_rows} samples",
-                budget >> 20
-            )
+    let csv =
+        crate::trialcsv::parse(&text, &origin, &columns, &[], Some(max_rows)).map_err(|e| {
+            // Only the row cap comes from the budget: say so with it.
+            if e.to_string().contains("data rows expected") {
+                e.context(format!(
+                    "{key}.file: a run within the memory budget of {} MiB holds at most \
+                     {max_rows} samples",
+                    budget >> 20
+                ))
+            } else {
+                e.context(format!("{key}.file"))
+            }
         })?;
     let t = csv.column("t")?;
     if t.len() < 2 {
@@ -236,7 +242,7 @@ pub(super) fn inline_files(
     files: &mut super::extends::ReferenceFiles,
     budget: u64,
 ) -> Result<()> {
-    let outputs = super::mimo::output_names(table);
+    let outputs = super::mimo::output_names(table)?;
     let outputs = outputs.as_deref();
     if let Some(toml::Value::Table(r)) = table.get_mut("reference") {
         inline_reference_file(r, "reference", dir, files, budget, outputs)?;

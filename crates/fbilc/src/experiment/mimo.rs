@@ -11,7 +11,7 @@
 //! RMSE over all outputs and samples: `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`;
 //! per output: `sqrt(sum_t e_i(t)^2 / (N + 1))`.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, MAX_MAGNITUDE};
 use crate::fit::decentralised::{
     constrain_decentralised, fit_decentralised, AxisLimits, ConstrainedDecentralised,
     DecentralisedFit,
@@ -23,7 +23,7 @@ use crate::ilc::mimo::controller::MimoController;
 use crate::ilc::mimo::riccati::MimoRiccati;
 use crate::ilc::mimo::safeguard::{MimoSafeguard, Verdict};
 use crate::ilc::mimo::{
-    DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, MimoWeights, Signals,
+    check_not_diverged, DecentralisedLoop, MimoLearner, MimoNoilc, MimoTrial, MimoWeights, Signals,
 };
 use crate::plant::mimo::MimoSs;
 use crate::plant::PidGains;
@@ -256,8 +256,23 @@ impl MimoExperiment {
                     ),
                 });
             }
+            crate::error::check_samples(r.len() - 1)?;
+            for (t, row) in r.iter().enumerate() {
+                let bad = |v: &f64| !v.is_finite() || v.abs() > MAX_MAGNITUDE;
+                if let Some(i) = row.iter().position(bad) {
+                    return Err(Error::InvalidParameter {
+                        name: "reference",
+                        reason: format!(
+                            "{name}: sample {t}, output {i} is {:e}: values must be finite and \
+                             at most {MAX_MAGNITUDE:e} in magnitude",
+                            row[i]
+                        ),
+                    });
+                }
+            }
             Ok(())
         };
+        crate::error::check_trials(self.trials)?;
         if let Some(l) = &self.limits {
             l.check(m)?;
         }
@@ -360,6 +375,7 @@ impl MimoExperiment {
         for k in 0..=self.trials {
             let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
             let rec = self.trial(&actual_loop, &self.reference, &rows)?;
+            check_not_diverged(k, &self.reference, &rec)?;
             let errors = TrialErrors::of_trial(&rec);
             let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
             let rmse = errors.rmse;

@@ -184,11 +184,21 @@ impl Actuator {
     }
 
     /// The input the drive applies for the command `u` after applying `prev`.
+    ///
+    /// A `prev` more than one step outside the box (a predicted input, not
+    /// one the drive applied) cannot reach it in one sample: the drive then
+    /// moves it one full step towards the box.
     pub fn apply(&self, u: f64, prev: f64, ts: f64) -> f64 {
         let step = self.max_step(ts);
         let lo = self.u_min.max(prev - step);
         let hi = self.u_max.min(prev + step);
-        u.clamp(lo, hi)
+        if lo <= hi {
+            u.clamp(lo, hi)
+        } else if prev > self.u_max {
+            lo
+        } else {
+            hi
+        }
     }
 
     /// Samples of a record whose applied input sits at a limit, within `tol`
@@ -304,6 +314,24 @@ mod tests {
             rate_max: Some(30.0),
             anti_windup,
         }
+    }
+
+    /// From inside the box the drive clips to the box and the rate; from a
+    /// `prev` beyond one step outside it (a prediction), one full step
+    /// towards it, never a panic of `f64::clamp` on crossed bounds.
+    #[test]
+    fn apply_keeps_the_rate_from_outside_the_box() {
+        let a = limits(AntiWindup::None);
+        let ts = 0.01; // step 0.3
+        assert_eq!(a.apply(5.0, 1.9, ts), 2.0);
+        assert_eq!(a.apply(-5.0, 0.0, ts), -0.3);
+        assert_eq!(a.apply(0.1, 0.0, ts), 0.1);
+        let close = |got: f64, want: f64| assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        close(a.apply(0.0, 3.0, ts), 2.7);
+        close(a.apply(9.0, 3.0, ts), 2.7);
+        close(a.apply(0.0, -2.0, ts), -1.7);
+        // Within one step of the box the step is the rate's.
+        close(a.apply(0.0, 2.2, ts), 1.9);
     }
 
     /// Inside the limits every anti-windup form is (2.5) bit for bit.

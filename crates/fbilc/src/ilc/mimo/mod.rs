@@ -456,6 +456,28 @@ impl MimoLearner for MimoNoilc {
     }
 }
 
+/// Errors with [`Error::Diverged`] when an output of trial `trial` is not
+/// finite or beyond [`crate::plant::divergence_bound`] of all of `y_d` (the
+/// one-axis runner's rule): a loop that is unstable on the plant the trial
+/// ran on, or learning that drove it away.
+pub fn check_not_diverged(trial: usize, y_d: &[Vec<f64>], rec: &MimoTrial) -> Result<()> {
+    let all: Vec<f64> = y_d.iter().flatten().copied().collect();
+    let bound = crate::plant::divergence_bound(&all);
+    for (t, row) in rec.y.iter().enumerate() {
+        if let Some(i) = row.iter().position(|v| !v.is_finite() || v.abs() > bound) {
+            return Err(Error::Diverged {
+                trial,
+                detail: format!(
+                    "output {i} is {:e} at sample {t}, beyond the bound {bound:e} (10^6 times \
+                     the largest reference value)",
+                    row[i]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Trials `0..=trials` of dense MIMO NOILC on `lp` tracking `y_d(0..N)` from
 /// zero feedforward: the RMSE of each trial over all outputs and samples,
 /// `sqrt(sum_i sum_t e_i(t)^2 / (p (N + 1)))`.
@@ -471,7 +493,9 @@ pub fn run_mimo_noilc(
     let mut rmse = Vec::with_capacity(trials + 1);
     for k in 0..=trials {
         let u_rows: Vec<Vec<f64>> = u.chunks(m).map(<[f64]>::to_vec).collect();
-        let e = lp.simulate(y_d, &u_rows)?.e;
+        let rec = lp.simulate(y_d, &u_rows)?;
+        check_not_diverged(k, y_d, &rec)?;
+        let e = rec.e;
         let p = e.first().map_or(0, Vec::len);
         let ss: f64 = e.iter().flatten().map(|v| v * v).sum();
         rmse.push((ss / (p * (n + 1)) as f64).sqrt());
