@@ -13,6 +13,7 @@ pub mod figures;
 pub mod fsio;
 pub mod guard_state;
 pub mod mimo;
+pub mod mimo_noise;
 pub mod mimo_report;
 pub mod plot;
 pub mod print;

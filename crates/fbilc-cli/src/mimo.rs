@@ -12,6 +12,7 @@ use crate::{fsio, signals::TimeFormat};
 use anyhow::{Context, Result};
 use fbilc::experiment::mimo::MimoResult;
 use fbilc::ilc::mimo::MimoTrial;
+use fbilc::robust::mimo_noise::MimoNoiseResult;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -28,6 +29,8 @@ pub const MIMO_OUTPUTS: &[&str] = &[
     "inputs.svg",
     "singular_values.svg",
     "singular_values.csv",
+    "noise.svg",
+    "noise.csv",
 ];
 
 fn gains(g: &fbilc::plant::PidGains) -> String {
@@ -218,7 +221,16 @@ pub fn run_and_write(mut loaded: MimoLoaded, args: &RunOptions) -> Result<()> {
             t.errors.rmse
         );
     }
-    write_outputs(&loaded, &res, &args.out)
+    let noise = match &loaded.noise {
+        Some(study) => {
+            let r = fbilc::robust::mimo_noise::run_mimo_noise(&loaded.experiment, study)
+                .context("the [noise] study")?;
+            crate::mimo_noise::print(&loaded, &r);
+            Some(r)
+        }
+        None => None,
+    };
+    write_outputs(&loaded, &res, noise.as_ref(), &args.out)
 }
 
 /// The learned PIDs and feedforward, as the terminal shows them.
@@ -242,10 +254,15 @@ fn print_learned(ins: &[String], res: &MimoResult) {
     }
 }
 
-fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
+fn write_outputs(
+    l: &MimoLoaded,
+    res: &MimoResult,
+    noise: Option<&MimoNoiseResult>,
+    out: &Path,
+) -> Result<()> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let summary = MimoSummary::new(l, res);
+    let summary = MimoSummary::new(l, res, noise);
     let json = serde_json::to_string_pretty(&summary)?;
     fsio::atomic_write(
         &out.join("summary.json"),
@@ -255,8 +272,18 @@ fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
     write_signals(l, res, out)?;
     write_feedforward(l, res, out)?;
     write_figures(l, res, out)?;
+    if let Some(r) = noise {
+        crate::mimo_noise::figure(l, r, out)?;
+    }
     // The report embeds the figures just written.
     let mut figs = Vec::new();
+    let noise_caption = noise.map(|_| {
+        (
+            "noise.svg",
+            "RMSE per trial under sensor noise: the mean over the runs with the min-max band, of \
+             the measured error and of the true error y_d - y.",
+        )
+    });
     for (file, caption) in [
         ("tracking.svg", "Each output before and after learning."),
         (
@@ -271,7 +298,10 @@ fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
             "singular_values.svg",
             "Singular values of G, S_o and T_o of the initial loop.",
         ),
-    ] {
+    ]
+    .into_iter()
+    .chain(noise_caption)
+    {
         let svg = std::fs::read_to_string(out.join(file))
             .with_context(|| format!("cannot read back {}", out.join(file).display()))?;
         figs.push((caption, svg));
@@ -282,8 +312,9 @@ fn write_outputs(l: &MimoLoaded, res: &MimoResult, out: &Path) -> Result<()> {
         "output file",
     )?;
     say!(
-        "  wrote {}/summary.json, report.html, signals.csv, feedforward.csv, tracking, rmse, inputs, singular_values (.csv, .svg)",
-        out.display()
+        "  wrote {}/summary.json, report.html, signals.csv, feedforward.csv, tracking, rmse, inputs, singular_values{} (.csv, .svg)",
+        out.display(),
+        if noise.is_some() { ", noise" } else { "" }
     );
     Ok(())
 }

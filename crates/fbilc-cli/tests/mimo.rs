@@ -258,8 +258,8 @@ fn mimo_files_are_refused_by_key() {
         ),
         (
             "section",
-            carts(&format!("{REFERENCE}\n[noise]\nstd = 0.1"), "trials = 1"),
-            "[noise]: not available with several axes yet",
+            carts(&format!("{REFERENCE}\n[comparison]\nift = true"), "trials = 1"),
+            "[comparison]: not available with several axes yet",
         ),
         (
             "refcount",
@@ -663,6 +663,88 @@ fn weights_as_matrices_and_per_sample() {
     ];
     for (name, w, want) in cases {
         let (o, _) = run_text(work.path(), name, &with(w, "dense"));
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
+    }
+}
+
+/// `[noise]` on several axes: the learning run repeated under seeded sensor
+/// noise per output, in `summary.json` (`noise`), `noise.csv`/`noise.svg`,
+/// the report and the terminal; the library's tests
+/// (`crates/fbilc/tests/mimo_noise.rs`) check the numbers. Bad settings are
+/// named by key.
+#[test]
+fn a_noise_study_on_several_axes() {
+    let work = tempfile::tempdir().unwrap();
+    let noise = "[noise]\nstd = [1e-3, 2e-3]\nseed = 3\nruns = 3";
+    let (o, out) = run_text(
+        work.path(),
+        "noisy",
+        &carts(&format!("{REFERENCE}\n{noise}"), "trials = 3"),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("noise study: std x1 0.001, x2 0.002 (seed 3, 3 runs"));
+    let v = summary(&out);
+    let n = &v["noise"];
+    assert_eq!(n["std"]["x2"], 2e-3);
+    assert_eq!((n["seed"].as_u64(), n["runs"].as_u64()), (Some(3), Some(3)));
+    for key in [
+        "rmse",
+        "rmse_min",
+        "rmse_max",
+        "rmse_true",
+        "rmse_true_min",
+        "rmse_true_max",
+    ] {
+        assert_eq!(floats(&n[key]).len(), 4, "{key}");
+    }
+    let (lo, mean, hi) = (
+        floats(&n["rmse_true_min"]),
+        floats(&n["rmse_true"]),
+        floats(&n["rmse_true_max"]),
+    );
+    assert!((0..4).all(|k| lo[k] <= mean[k] && mean[k] <= hi[k]));
+    assert_eq!(n["safeguard_returns"].as_array().unwrap().len(), 3);
+    assert!(n["noise_estimate"]["x1"].as_f64().unwrap() > 0.0);
+    assert!(n["last_rmse_true_by_output"]["x2"].as_f64().unwrap() > 0.0);
+    let csv = std::fs::read_to_string(out.join("noise.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    assert!(csv.starts_with("trial,rmse_mean,rmse_min,rmse_max,rmse_true_mean"));
+    assert!(std::fs::read_to_string(out.join("report.html"))
+        .unwrap()
+        .contains("under sensor noise"));
+    // Without [noise] the summary has no `noise` and no files are written.
+    let (o, quiet) = run_text(work.path(), "quiet", &carts(REFERENCE, "trials = 1"));
+    assert!(o.status.success());
+    assert!(summary(&quiet).get("noise").is_none());
+    assert!(!quiet.join("noise.svg").exists());
+    for (name, section, want) in [
+        (
+            "noseed",
+            "[noise]\nstd = 1e-3",
+            "[noise]: missing field `seed`",
+        ),
+        (
+            "stdlen",
+            "[noise]\nstd = [1e-3, 1e-3, 1e-3]\nseed = 1",
+            "noise.std: 3 values for 2 axes",
+        ),
+        (
+            "stdneg",
+            "[noise]\nstd = -1e-3\nseed = 1",
+            "[noise]: invalid noise std: output 0: must be finite and >= 0",
+        ),
+        (
+            "runs",
+            "[noise]\nstd = 1e-3\nseed = 1\nruns = 0",
+            "[noise]: ",
+        ),
+    ] {
+        let (o, _) = run_text(
+            work.path(),
+            name,
+            &carts(&format!("{REFERENCE}\n{section}"), "trials = 1"),
+        );
         assert_eq!(o.status.code(), Some(1), "{name}");
         assert!(stderr(&o).contains(want), "{name}: {}", stderr(&o));
     }

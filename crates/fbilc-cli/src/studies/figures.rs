@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::figures::{write_csv, Figure};
 use crate::plot::{self, Panel, Series};
 
-fn band_series(name: &str, b: &Band, color: plotters::style::RGBColor) -> Series {
+pub(crate) fn band_series(name: &str, b: &Band, color: plotters::style::RGBColor) -> Series {
     let pts = b
         .mean
         .iter()
@@ -25,7 +25,7 @@ fn band_series(name: &str, b: &Band, color: plotters::style::RGBColor) -> Series
         .with_band(band)
 }
 
-fn band_rows(b: &Band) -> impl Iterator<Item = [Option<f64>; 3]> + '_ {
+pub(crate) fn band_rows(b: &Band) -> impl Iterator<Item = [Option<f64>; 3]> + '_ {
     (0..b.mean.len()).map(move |k| [Some(b.mean[k]), Some(b.min[k]), Some(b.max[k])])
 }
 

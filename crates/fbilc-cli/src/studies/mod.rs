@@ -3,7 +3,7 @@
 //! library's ([`fbilc::robust::run_studies`]), their `summary.json`
 //! sections `fbilc-config`'s.
 
-mod figures;
+pub(crate) mod figures;
 
 pub use figures::figures;
 

@@ -18,11 +18,13 @@ use fbilc::ilc::mimo::controller::MimoController;
 use fbilc::ilc::mimo::{BlockWeight, MimoWeights, Signals};
 use fbilc::plant::mimo::MimoSs;
 use fbilc::plant::PidGains;
+use fbilc::robust::mimo_noise::MimoNoiseStudy;
 use serde::Deserialize;
 
 /// The sections a MIMO file may have.
-const SECTIONS: [&str; 13] = [
+const SECTIONS: [&str; 14] = [
     "actuator",
+    "noise",
     "controller",
     "name",
     "description",
@@ -586,9 +588,36 @@ pub struct MimoLoaded {
     /// The resolved experiment (`extends` applied, reference files
     /// inlined), as TOML: what the rig's state keeps.
     pub resolved: String,
+    /// `[noise]`: the learning run repeated under sensor noise, after the
+    /// nominal run ([`fbilc::robust::mimo_noise`]).
+    pub noise: Option<MimoNoiseStudy>,
 }
 
 /// `[fit]`: what the constrained learned PIDs keep (defaults: [`AxisLimits`]'s).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MimoNoiseSpec {
+    std: toml::Value,
+    seed: u64,
+    #[serde(default = "super::studies::default_runs")]
+    runs: usize,
+}
+
+/// `[noise]`: `std` (a number or one per output), `seed`, `runs` (default
+/// [`super::studies::DEFAULT_RUNS`]), the study of
+/// [`fbilc::robust::mimo_noise`].
+fn noise(v: Option<toml::Value>, p: usize) -> Result<Option<MimoNoiseStudy>> {
+    let Some(v) = v else { return Ok(None) };
+    let spec: MimoNoiseSpec = v.try_into().context("[noise]")?;
+    let study = MimoNoiseStudy {
+        std: per_axis("noise.std", &spec.std, p)?,
+        seed: spec.seed,
+        runs: spec.runs,
+    };
+    study.check(p).map_err(|e| anyhow!("[noise]: {e}"))?;
+    Ok(Some(study))
+}
+
 fn fit_limits(v: Option<toml::Value>) -> Result<AxisLimits> {
     let fit: MimoFitSpec = match v {
         Some(v) => v.try_into().context("[fit]")?,
@@ -744,5 +773,6 @@ pub fn build(table: &toml::Table, origin: &str, default_name: &str) -> Result<Mi
         experiment,
         backend: backend_name,
         resolved: String::new(),
+        noise: noise(get("noise"), p)?,
     })
 }

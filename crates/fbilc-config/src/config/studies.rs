@@ -7,7 +7,7 @@ use serde::Deserialize;
 /// Monte Carlo runs when a study does not say.
 pub const DEFAULT_RUNS: usize = 100;
 
-fn default_runs() -> usize {
+pub(super) fn default_runs() -> usize {
     DEFAULT_RUNS
 }
 

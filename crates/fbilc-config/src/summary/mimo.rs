@@ -28,6 +28,53 @@ pub struct MimoSummary {
     pub learned_feedforward: MimoFeedforward,
     /// task name (`reference`: the learned task) -> controller -> errors.
     pub tasks: BTreeMap<String, BTreeMap<String, MimoTaskSummary>>,
+    /// The `[noise]` study (absent without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<MimoNoiseSummary>,
+}
+
+/// The learning run under sensor noise, over its runs (per trial: the mean,
+/// min and max of the measured and of the true RMSE).
+#[derive(Serialize)]
+pub struct MimoNoiseSummary {
+    /// Standard deviation by output name.
+    pub std: BTreeMap<String, f64>,
+    pub seed: u64,
+    pub runs: usize,
+    pub rmse: Vec<f64>,
+    pub rmse_min: Vec<f64>,
+    pub rmse_max: Vec<f64>,
+    pub rmse_true: Vec<f64>,
+    pub rmse_true_min: Vec<f64>,
+    pub rmse_true_max: Vec<f64>,
+    /// The last trial's true RMSE by output, mean over the runs.
+    pub last_rmse_true_by_output: BTreeMap<String, f64>,
+    /// The safeguard's returns to its best trial, per run.
+    pub safeguard_returns: Vec<usize>,
+    /// Run 0's noise estimate by output (null with the safeguard off).
+    pub noise_estimate: Option<BTreeMap<String, f64>>,
+}
+
+impl MimoNoiseSummary {
+    fn new(outs: &[String], r: &fbilc::robust::mimo_noise::MimoNoiseResult) -> Self {
+        let by = |v: &[f64]| -> BTreeMap<String, f64> {
+            outs.iter().cloned().zip(v.iter().copied()).collect()
+        };
+        Self {
+            std: by(&r.study.std),
+            seed: r.study.seed,
+            runs: r.study.runs,
+            rmse: r.band.mean.clone(),
+            rmse_min: r.band.min.clone(),
+            rmse_max: r.band.max.clone(),
+            rmse_true: r.band_true.mean.clone(),
+            rmse_true_min: r.band_true.min.clone(),
+            rmse_true_max: r.band_true.max.clone(),
+            last_rmse_true_by_output: by(&r.last_true_by_output),
+            safeguard_returns: r.returns.clone(),
+            noise_estimate: r.noise_estimate.as_deref().map(by),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -337,7 +384,11 @@ pub fn learned_feedforward(l: &MimoLoaded, f: &Result<MimoFir, String>) -> MimoF
 }
 
 impl MimoSummary {
-    pub fn new(l: &MimoLoaded, res: &MimoResult) -> Self {
+    pub fn new(
+        l: &MimoLoaded,
+        res: &MimoResult,
+        noise: Option<&fbilc::robust::mimo_noise::MimoNoiseResult>,
+    ) -> Self {
         let e = &l.experiment;
         let (outs, ins) = (&l.outputs, &l.inputs);
         let by_output = (0..outs.len())
@@ -419,6 +470,7 @@ impl MimoSummary {
             learned_pid: learned_pid(l, &res.literal, &res.constrained),
             learned_feedforward: learned_feedforward(l, &res.feedforward),
             tasks,
+            noise: noise.map(|r| MimoNoiseSummary::new(outs, r)),
         }
     }
 }

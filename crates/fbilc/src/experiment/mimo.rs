@@ -109,6 +109,16 @@ impl TrialErrors {
         }
     }
 
+    /// The errors of `y_d - y` (a trial's true errors under sensor noise).
+    pub fn between(y_d: &[Vec<f64>], y: &[Vec<f64>]) -> Self {
+        let e: Vec<Vec<f64>> = y_d
+            .iter()
+            .zip(y)
+            .map(|(a, b)| a.iter().zip(b).map(|(a, b)| a - b).collect())
+            .collect();
+        Self::of(&e)
+    }
+
     /// The errors of `e(0..N)`.
     pub fn of(e: &[Vec<f64>]) -> Self {
         let p = e.first().map_or(0, Vec::len);
@@ -187,6 +197,26 @@ pub struct MimoResult {
     pub best_trial: Option<usize>,
     /// What the safeguard did, trial by trial.
     pub safeguard_notes: Vec<String>,
+}
+
+/// One learning run ([`MimoExperiment::learning_run`]).
+pub struct LearningRun {
+    /// Trials `0..=kappa`, measured.
+    pub trials: Vec<TrialErrors>,
+    /// The true errors `y_d - y` per trial (with noise only).
+    pub true_errors: Vec<TrialErrors>,
+    /// Trial 0.
+    pub first: MimoTrial,
+    /// The last trial.
+    pub last: MimoTrial,
+    /// The safeguard's best trial (with the safeguard on).
+    pub best: Option<MimoTrial>,
+    /// What the safeguard did.
+    pub notes: Vec<String>,
+    /// The feedforward the last trial ran.
+    pub u: Vec<f64>,
+    /// The safeguard at the end.
+    pub guard: MimoSafeguard,
 }
 
 /// The initial loop is unstable (largest pole modulus `rho`).
@@ -366,15 +396,63 @@ impl MimoExperiment {
                 )
             });
         }
+        let run = self.learning_run(learner.as_ref(), &actual_loop, None)?;
+        // The fits and the feedforward learn from the best trial when the
+        // safeguard is on (the experience worth keeping), else the last.
+        let best_trial = run.guard.best.as_ref().map(|b| b.trial);
+        let fitted_on = run.best.unwrap_or_else(|| run.last.clone());
+        let learned = self.learn_controllers(&model_loop, &fitted_on, &run.first);
+        let (literal, constrained, feedforward) =
+            (learned.literal, learned.constrained, learned.feedforward);
+        let tasks = self.evaluate_tasks(&literal, &constrained, &feedforward)?;
+        Ok(MimoResult {
+            backend,
+            analysis,
+            trials: run.trials,
+            first: run.first,
+            last: run.last,
+            fitted_on,
+            u_ff: run.u.chunks(m).map(<[f64]>::to_vec).collect(),
+            literal,
+            constrained,
+            feedforward,
+            tasks,
+            best_trial,
+            safeguard_notes: run.notes,
+        })
+    }
+
+    /// Algorithm 1 on several axes: trials `0..=kappa` on `lp` from a zero
+    /// feedforward, each update by `learner` through the never-worse
+    /// safeguard when it is on. With `seen`, trial `k` runs on the
+    /// reference `seen(k)` the controller sees instead of `y_d` (a sensor's
+    /// noise `n`: `y_d - n`, as the loop acts on `y_d - (y + n)`), its error
+    /// is the measured one and its true error `y_d - y` is kept beside it
+    /// (`crate::robust::mimo_noise`).
+    pub fn learning_run(
+        &self,
+        learner: &dyn MimoLearner,
+        lp: &DecentralisedLoop,
+        seen: Option<&(dyn Fn(usize) -> Result<Signals> + Sync)>,
+    ) -> Result<LearningRun> {
+        let m = lp.axes();
+        let n = self.reference.len() - 1;
         let mut u = vec![0.0; m * n];
         let mut trials = Vec::with_capacity(self.trials + 1);
-        let mut first = None;
-        let mut last = None;
+        let mut true_errors = Vec::new();
+        let (mut first, mut last) = (None, None);
         let mut guard = MimoSafeguard::default();
         let (mut best, mut notes) = (None, Vec::new());
         for k in 0..=self.trials {
             let rows: Signals = u.chunks(m).map(<[f64]>::to_vec).collect();
-            let rec = self.trial(&actual_loop, &self.reference, &rows)?;
+            let rec = match seen {
+                None => self.trial(lp, &self.reference, &rows)?,
+                Some(seen) => {
+                    let rec = self.trial(lp, &seen(k)?, &rows)?;
+                    true_errors.push(TrialErrors::between(&self.reference, &rec.y));
+                    rec
+                }
+            };
             check_not_diverged(k, &self.reference, &rec)?;
             let errors = TrialErrors::of_trial(&rec);
             let window: Vec<f64> = rec.e[1..].iter().flatten().copied().collect();
@@ -392,37 +470,22 @@ impl MimoExperiment {
                 Verdict::Kept
             };
             if k < self.trials {
-                u = guard.next(learner.as_ref(), &verdict, &u, &window)?;
+                u = guard.next(learner, &verdict, &u, &window)?;
             }
             if k == 0 {
                 first = Some(rec.clone());
             }
             last = Some(rec);
         }
-        // The fits and the feedforward learn from the best trial when the
-        // safeguard is on (the experience worth keeping), else the last.
-        let best_trial = guard.best.as_ref().map(|b| b.trial);
-        let last = last.expect("a trial ran");
-        let fitted_on = best.unwrap_or_else(|| last.clone());
-        let first = first.expect("trial 0 ran");
-        let learned = self.learn_controllers(&model_loop, &fitted_on, &first);
-        let (literal, constrained, feedforward) =
-            (learned.literal, learned.constrained, learned.feedforward);
-        let tasks = self.evaluate_tasks(&literal, &constrained, &feedforward)?;
-        Ok(MimoResult {
-            backend,
-            analysis,
+        Ok(LearningRun {
             trials,
-            first,
-            last,
-            fitted_on,
-            u_ff: u.chunks(m).map(<[f64]>::to_vec).collect(),
-            literal,
-            constrained,
-            feedforward,
-            tasks,
-            best_trial,
-            safeguard_notes: notes,
+            true_errors,
+            first: first.expect("trial 0 ran"),
+            last: last.expect("a trial ran"),
+            best,
+            notes,
+            u,
+            guard,
         })
     }
 

@@ -35,6 +35,7 @@
 
 mod frequency;
 mod law_set;
+pub mod mimo_noise;
 mod noise;
 mod saturation;
 mod stats;

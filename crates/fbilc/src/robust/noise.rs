@@ -25,7 +25,8 @@ pub fn gaussian_noise(std: f64, len: usize, seed: u64, stream: u64) -> Result<Ve
     Ok((0..len).map(|_| normal.sample(&mut r)).collect())
 }
 
-fn noise_stream(run: usize, trial: usize) -> u64 {
+/// The generator stream of trial `trial` of Monte Carlo run `run`.
+pub(crate) fn noise_stream(run: usize, trial: usize) -> u64 {
     ((run as u64) << 32) | trial as u64
 }
 
