@@ -5,7 +5,7 @@
 use crate::config::mimo::MimoLoaded;
 use crate::figures::{write_csv, write_svg};
 use crate::plot::{self, Panel};
-use crate::studies::figures::{band_rows, band_series};
+use crate::studies::figures::{band_series, noise_band_rows, NOISE_BAND_HEADER};
 use anyhow::Result;
 use fbilc::robust::mimo_noise::MimoNoiseResult;
 use std::path::Path;
@@ -86,23 +86,7 @@ pub fn figure(l: &MimoLoaded, r: &MimoNoiseResult, out: &Path) -> Result<()> {
     write_svg(out, "noise.svg", &plot::render(&[p], 1, (800, 480))?)?;
     write_csv(
         &out.join("noise.csv"),
-        &[
-            "trial",
-            "rmse_mean",
-            "rmse_min",
-            "rmse_max",
-            "rmse_true_mean",
-            "rmse_true_min",
-            "rmse_true_max",
-        ],
-        band_rows(&r.band)
-            .zip(band_rows(&r.band_true))
-            .enumerate()
-            .map(|(k, (a, b))| {
-                let mut row = vec![Some(k as f64)];
-                row.extend(a);
-                row.extend(b);
-                row
-            }),
+        &NOISE_BAND_HEADER,
+        noise_band_rows(&r.band, &r.band_true),
     )
 }

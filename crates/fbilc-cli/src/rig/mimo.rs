@@ -426,7 +426,7 @@ pub(super) fn learn(
     let errors = TrialErrors::of(&rec.e);
     let window = flatten(&rec.e[1..]);
     let k = state.history.len();
-    let mut notes = Vec::new();
+    let (mut notes, mut kept) = (Vec::new(), None);
     let next = if loaded.experiment.safeguard {
         let mut guard = match &state.mimo_guard {
             Some(g) => g
@@ -444,6 +444,7 @@ pub(super) fn learn(
                 &rec.e,
             )
             .with_context(|| format!("{origin}: the learning update from this trial failed"))?;
+        kept = kept_line(k, errors.rmse, &guard, &verdict);
         if let Verdict::Reverted { note, .. } = verdict {
             notes.push(note);
         }
@@ -474,8 +475,34 @@ pub(super) fn learn(
     state.last_u = Some(logged_u.unwrap_or_else(|| flatten(&rec.u)));
     state.last_e = Some(flatten(&rec.e));
     super::learn::write_next(dir, &mut state, next, &out_path, k)?;
-    let by: Vec<String> = c
-        .outputs
+    let said = Said {
+        saturated_fraction,
+        notes: &notes,
+        kept: kept.as_deref(),
+    };
+    print_learned(&c.outputs, &loaded, k, &errors, &out_path, &said);
+    Ok(())
+}
+
+/// What `learn` says beyond the trial's errors: the saturation and what
+/// the safeguard did.
+struct Said<'a> {
+    saturated_fraction: Option<f64>,
+    notes: &'a [String],
+    kept: Option<&'a str>,
+}
+
+/// `learn`'s lines: the trial's errors by output, where the next
+/// feedforward went, then [`Said`].
+fn print_learned(
+    outputs: &[String],
+    loaded: &MimoLoaded,
+    k: usize,
+    errors: &TrialErrors,
+    out_path: &Path,
+    said: &Said,
+) {
+    let by: Vec<String> = outputs
         .iter()
         .zip(&errors.rmse_by_output)
         .map(|(o, r)| format!("{o} {r:.4e}"))
@@ -488,19 +515,29 @@ pub(super) fn learn(
         k + 1,
         out_path.display()
     );
-    print_after_trial(saturated_fraction, &notes);
-    Ok(())
-}
-
-/// What `learn` says after its first line: the saturation and the
-/// safeguard's notes.
-fn print_after_trial(saturated_fraction: Option<f64>, notes: &[String]) {
-    if let Some(f) = saturated_fraction {
+    if let Some(f) = said.saturated_fraction {
         say!("  the drive saturated on {:.2} % of the samples", 100.0 * f);
     }
-    for note in notes {
+    for note in said.notes.iter().map(String::as_str).chain(said.kept) {
         say!("  safeguard: {note}");
     }
+}
+
+/// For a trial the safeguard built on although it is not the best: how far
+/// above the best trial it is, and why that is allowed (said, not kept in
+/// the history).
+fn kept_line(k: usize, rmse: f64, guard: &MimoSafeguard, verdict: &Verdict) -> Option<String> {
+    let b = guard
+        .best
+        .as_ref()
+        .filter(|_| matches!(verdict, Verdict::Kept))?;
+    Some(format!(
+        "trial {k} is {:.1} % above the best, trial {} (RMSE {:.4e}): within the allowance (10 % \
+         in mean square plus what the sensor noise explains), so it is built on",
+        100.0 * (rmse / b.rmse - 1.0),
+        b.trial,
+        b.rmse
+    ))
 }
 
 #[derive(Serialize)]
@@ -674,4 +711,40 @@ pub(super) fn status(dir: &Path, state: &State, json: bool) -> Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fbilc::ilc::mimo::safeguard::MimoBest;
+
+    /// A trial built on that is not the best says how far above the best it
+    /// is; a new best and a return say nothing more here.
+    #[test]
+    fn a_kept_trial_says_how_far_above_the_best_it_is() {
+        let guard = MimoSafeguard {
+            best: Some(MimoBest {
+                trial: 2,
+                rmse: 0.5,
+                u: Vec::new(),
+                e: Vec::new(),
+            }),
+            ..MimoSafeguard::default()
+        };
+        assert_eq!(
+            kept_line(7, 0.52, &guard, &Verdict::Kept).unwrap(),
+            "trial 7 is 4.0 % above the best, trial 2 (RMSE 5.0000e-1): within the allowance \
+             (10 % in mean square plus what the sensor noise explains), so it is built on"
+        );
+        assert_eq!(kept_line(7, 0.5, &guard, &Verdict::NewBest), None);
+        let back = Verdict::Reverted {
+            to: 2,
+            note: String::new(),
+        };
+        assert_eq!(kept_line(7, 0.9, &guard, &back), None);
+        assert_eq!(
+            kept_line(7, 0.52, &MimoSafeguard::default(), &Verdict::Kept),
+            None
+        );
+    }
 }

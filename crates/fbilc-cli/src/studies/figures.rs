@@ -25,8 +25,36 @@ pub(crate) fn band_series(name: &str, b: &Band, color: plotters::style::RGBColor
         .with_band(band)
 }
 
-pub(crate) fn band_rows(b: &Band) -> impl Iterator<Item = [Option<f64>; 3]> + '_ {
+fn band_rows(b: &Band) -> impl Iterator<Item = [Option<f64>; 3]> + '_ {
     (0..b.mean.len()).map(move |k| [Some(b.mean[k]), Some(b.min[k]), Some(b.max[k])])
+}
+
+/// The columns of [`noise_band_rows`].
+pub(crate) const NOISE_BAND_HEADER: [&str; 7] = [
+    "trial",
+    "rmse_mean",
+    "rmse_min",
+    "rmse_max",
+    "rmse_true_mean",
+    "rmse_true_min",
+    "rmse_true_max",
+];
+
+/// Per trial: `k`, then the mean, min and max of the measured RMSE `m` and
+/// of the true RMSE `t` (a noise study's CSV, one axis or several).
+pub(crate) fn noise_band_rows<'a>(
+    m: &'a Band,
+    t: &'a Band,
+) -> impl Iterator<Item = Vec<Option<f64>>> + 'a {
+    band_rows(m)
+        .zip(band_rows(t))
+        .enumerate()
+        .map(|(k, (a, b))| {
+            let mut row = vec![Some(k as f64)];
+            row.extend(a);
+            row.extend(b);
+            row
+        })
 }
 
 fn pts(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
@@ -61,28 +89,15 @@ pub fn figures(dir: &Path, res: &StudyResults, units: &Units) -> Result<Vec<Figu
 /// The data of Fig. 7: the RMSE bands per trial, and the outputs of run 0.
 fn fig7_csv(dir: &Path, r: &fbilc::robust::NoiseResult) -> Result<()> {
     let (m, t) = (&r.band, &r.band_true);
+    let mut header = NOISE_BAND_HEADER.to_vec();
+    header.push("rmse_run0");
     write_csv(
         &dir.join("fig7_rmse.csv"),
-        &[
-            "trial",
-            "rmse_mean",
-            "rmse_min",
-            "rmse_max",
-            "rmse_true_mean",
-            "rmse_true_min",
-            "rmse_true_max",
-            "rmse_run0",
-        ],
-        band_rows(m)
-            .zip(band_rows(t))
-            .enumerate()
-            .map(|(k, (a, b))| {
-                let mut row = vec![Some(k as f64)];
-                row.extend(a);
-                row.extend(b);
-                row.push(Some(r.rmse[0][k]));
-                row
-            }),
+        &header,
+        noise_band_rows(m, t).enumerate().map(|(k, mut row)| {
+            row.push(Some(r.rmse[0][k]));
+            row
+        }),
     )?;
     let last = &r.run0.last;
     let time = last.time();
